@@ -1,0 +1,55 @@
+"""The ``swarmpaint`` command line.
+
+Each module in :mod:`swarmpaint.app.commands` adds one sub-command through ``register(subparsers)``
+and sets ``func(args) -> int`` on its parser. Domain errors are printed as one clear line and
+exit with status 2 instead of a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import pkgutil
+import sys
+from collections.abc import Sequence
+
+from swarmpaint import __version__
+from swarmpaint.app import commands
+from swarmpaint.errors import SwarmPaintError
+
+log = logging.getLogger("swarmpaint")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command found in :mod:`swarmpaint.app.commands`."""
+    parser = argparse.ArgumentParser(
+        prog="swarmpaint", description="Fly a drone swarm with hand gestures."
+    )
+    parser.add_argument("--version", action="version", version=f"swarmpaint {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"{commands.__name__}.{info.name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the process exit status."""
+    args = build_parser().parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose + 1, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        status: int = args.func(args)
+    except SwarmPaintError as exc:
+        print(f"swarmpaint {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"swarmpaint {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

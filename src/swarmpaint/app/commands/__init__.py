@@ -1,0 +1,1 @@
+"""Sub-commands of ``swarmpaint``: one module each, with ``register(subparsers)``."""

@@ -1,0 +1,262 @@
+"""One typed configuration for every stage, loaded from TOML and validated on load.
+
+Each section is a frozen dataclass; every numeric field declares its unit and allowed range with
+:func:`param`. Defaults reproduce the paper (SwarmPaint, sections III.A-III.E). Loading a bad
+value raises :class:`~swarmpaint.errors.ConfigError` naming the field, the value and the range.
+
+A TOML file only needs the fields it changes::
+
+    [zone]
+    size_x_m = 3.0
+
+    [swarm]
+    n_drones = 5
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+from swarmpaint.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def param(
+    default: Any,
+    *,
+    unit: str = "",
+    lo: float | None = None,
+    hi: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    doc: str = "",
+) -> Any:
+    """A config field with its unit, inclusive range or allowed choices, and a description."""
+    meta = {"unit": unit, "lo": lo, "hi": hi, "choices": choices, "doc": doc}
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class ZoneConfig:
+    """The flight zone: a box with its floor centre at the world origin (x right, y depth, z up)."""
+
+    size_x_m: float = param(2.0, unit="m", lo=0.5, hi=1000.0, doc="L_x, width")
+    size_y_m: float = param(2.0, unit="m", lo=0.5, hi=1000.0, doc="L_y, depth")
+    size_z_m: float = param(2.0, unit="m", lo=0.5, hi=500.0, doc="L_z, height")
+    margin_m: float = param(0.1, unit="m", lo=0.0, hi=10.0, doc="geofence inset from the walls")
+
+
+@dataclass(frozen=True)
+class ScreenConfig:
+    """The operator screen (camera image) that Eq. 1 maps to the flight zone."""
+
+    width_px: int = param(640, unit="px", lo=16, hi=16384, doc="F_x")
+    height_px: int = param(480, unit="px", lo=16, hi=16384, doc="F_y")
+    palm_min_px: float = param(40.0, unit="px", lo=1.0, hi=10000.0, doc="smallest palm size")
+    palm_max_px: float = param(200.0, unit="px", lo=2.0, hi=10000.0, doc="h_s max, largest palm")
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """Trajectory processing (paper III.C)."""
+
+    method: str = param(
+        "paper",
+        choices=("paper", "one_euro", "savgol", "spline", "corner"),
+        doc="smoother: 'paper' is the alpha-beta filter of the paper",
+    )
+    alpha: float = param(0.7, lo=0.0, hi=1.0, doc="alpha-beta filter coefficient")
+    spacing_m: float = param(0.05, unit="m", lo=0.001, hi=10.0, doc="resampled point spacing")
+    speed_mps: float = param(0.3, unit="m/s", lo=0.01, hi=10.0, doc="flight speed along a path")
+    erase_radius_px: float = param(25.0, unit="px", lo=1.0, hi=1000.0, doc="eraser radius")
+
+
+@dataclass(frozen=True)
+class SwarmConfig:
+    """Potential-field swarm control (paper III.D) and the safety envelope."""
+
+    n_drones: int = param(3, lo=1, hi=100000, doc="number of drones")
+    k_a: float = param(1.0, lo=0.0, hi=1000.0, doc="attraction constant")
+    k_r: float = param(30.0, lo=0.0, hi=10000.0, doc="repulsion constant")
+    r0_m: float = param(0.45, unit="m", lo=0.01, hi=100.0, doc="repulsion range")
+    safety_distance_m: float = param(0.30, unit="m", lo=0.01, hi=100.0, doc="minimum separation")
+    spacing_m: float = param(0.6, unit="m", lo=0.05, hi=100.0, doc="default formation spacing")
+    max_speed_mps: float = param(1.0, unit="m/s", lo=0.01, hi=50.0, doc="speed limit")
+    max_accel_mps2: float = param(2.0, unit="m/s^2", lo=0.01, hi=100.0, doc="acceleration limit")
+    takeoff_height_m: float = param(1.0, unit="m", lo=0.1, hi=100.0, doc="hover height")
+    control_rate_hz: float = param(50.0, unit="Hz", lo=1.0, hi=1000.0, doc="control rate")
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Quadrotor model (paper III.E) with Crazyflie 2.x-like defaults."""
+
+    mass_kg: float = param(0.027, unit="kg", lo=0.001, hi=100.0, doc="mass")
+    thrust_to_weight: float = param(2.25, lo=1.01, hi=20.0, doc="max thrust / weight")
+    max_tilt_deg: float = param(20.0, unit="deg", lo=1.0, hi=60.0, doc="roll/pitch limit")
+    drag_coeff_per_s: float = param(0.3, unit="1/s", lo=0.0, hi=100.0, doc="linear drag / mass")
+    physics_rate_hz: float = param(200.0, unit="Hz", lo=10.0, hi=10000.0, doc="integration rate")
+
+
+@dataclass(frozen=True)
+class GestureConfig:
+    """Gesture recognition and the hold-to-confirm rules (DESIGN.md section 5)."""
+
+    min_confidence: float = param(0.7, lo=0.0, hi=1.0, doc="rejection threshold")
+    smoothing_s: float = param(0.15, unit="s", lo=0.0, hi=5.0, doc="probability smoothing")
+    hold_s: float = param(0.5, unit="s", lo=0.0, hi=10.0, doc="hold for a mode command")
+    takeoff_hold_s: float = param(1.0, unit="s", lo=0.0, hi=10.0, doc="hold to take off")
+    land_hold_s: float = param(1.5, unit="s", lo=0.0, hi=10.0, doc="hold to land")
+    hand_lost_s: float = param(0.2, unit="s", lo=0.0, hi=5.0, doc="hover after losing the hand")
+    mirror: bool = param(True, doc="selfie view: flip the camera image left-right")
+
+
+@dataclass(frozen=True)
+class UiConfig:
+    """The web operator screen."""
+
+    host: str = param("127.0.0.1", doc="bind address; any other than loopback needs a token")
+    port: int = param(8765, lo=1, hi=65535, doc="HTTP port")
+    token: str = param("", doc="access token, required when host is not loopback")
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every section; ``Config()`` is the paper's setup."""
+
+    zone: ZoneConfig = field(default_factory=ZoneConfig)
+    screen: ScreenConfig = field(default_factory=ScreenConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    swarm: SwarmConfig = field(default_factory=SwarmConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    gestures: GestureConfig = field(default_factory=GestureConfig)
+    ui: UiConfig = field(default_factory=UiConfig)
+
+    def replace(self, section: str, **changes: Any) -> Config:
+        """A copy with fields of one section changed, validated like a loaded file."""
+        return from_dict({**to_dict(self), section: {**to_dict(self)[section], **changes}})
+
+
+def _check_value(where: str, f: dataclasses.Field[Any], value: Any) -> Any:
+    kind = _field_type(f)
+    meta = f.metadata
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} = {value!r}: expected true or false")
+        return value
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} = {value!r}: expected a string")
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise ConfigError(f"{where} = {value!r}: allowed values are {', '.join(choices)}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{where} = {value!r}: expected a number")
+    if kind is int and not float(value).is_integer():
+        raise ConfigError(f"{where} = {value!r}: expected a whole number")
+    if not math.isfinite(value):
+        raise ConfigError(f"{where} = {value!r}: expected a finite number")
+    lo, hi, unit = meta.get("lo"), meta.get("hi"), meta.get("unit", "")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        u = f" {unit}" if unit else ""
+        raise ConfigError(f"{where} = {value!r}{u}: allowed range is [{lo}, {hi}]{u}")
+    return int(value) if kind is int else float(value)
+
+
+def _field_type(f: dataclasses.Field[Any]) -> Any:
+    hints = {"float": float, "int": int, "str": str, "bool": bool}
+    name = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+    return hints.get(name, f.type)
+
+
+def _build(cls: type[T], data: Any, where: str) -> T:
+    if not isinstance(data, dict):
+        raise ConfigError(f"[{where}] must be a table, got {data!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"unknown field(s) {', '.join(unknown)} in [{where}]; known: {', '.join(fields)}"
+        )
+    hints = typing.get_type_hints(cls)
+    values: dict[str, Any] = {}
+    for name, value in data.items():
+        sub = hints[name]
+        if dataclasses.is_dataclass(sub) and isinstance(sub, type):
+            values[name] = _build(sub, value, name)
+        else:
+            values[name] = _check_value(f"{where}.{name}" if where else name, fields[name], value)
+    return cls(**values)
+
+
+def _check_consistency(cfg: Config) -> Config:
+    if cfg.screen.palm_min_px >= cfg.screen.palm_max_px:
+        raise ConfigError(
+            f"screen.palm_min_px = {cfg.screen.palm_min_px} must be below "
+            f"screen.palm_max_px = {cfg.screen.palm_max_px}"
+        )
+    if cfg.swarm.safety_distance_m > cfg.swarm.r0_m:
+        raise ConfigError(
+            f"swarm.safety_distance_m = {cfg.swarm.safety_distance_m} must not exceed "
+            f"swarm.r0_m = {cfg.swarm.r0_m}: repulsion must act before the safety distance"
+        )
+    zone = cfg.zone
+    if 2 * zone.margin_m >= min(zone.size_x_m, zone.size_y_m, zone.size_z_m):
+        raise ConfigError(f"zone.margin_m = {zone.margin_m} leaves no room inside the zone")
+    if cfg.swarm.takeoff_height_m > zone.size_z_m - zone.margin_m:
+        raise ConfigError(
+            f"swarm.takeoff_height_m = {cfg.swarm.takeoff_height_m} is above the geofence "
+            f"ceiling {zone.size_z_m - zone.margin_m} m"
+        )
+    return cfg
+
+
+def from_dict(data: dict[str, Any]) -> Config:
+    """Build and validate a :class:`Config` from nested tables (as parsed from TOML)."""
+    return _check_consistency(_build(Config, data, ""))
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """Nested plain tables of a config (or of one section)."""
+    return dataclasses.asdict(cfg)
+
+
+def load(path: str | Path | None = None) -> Config:
+    """Load a TOML file over the defaults; ``None`` gives the defaults."""
+    if path is None:
+        return Config()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {p}: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {p} is not valid TOML: {exc}") from exc
+    try:
+        return from_dict(data)
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from exc
+
+
+def describe(cfg: Config | None = None) -> list[tuple[str, Any, str, str]]:
+    """Rows of (field, value, unit, description) for documentation and ``swarmpaint config``."""
+    cfg = cfg or Config()
+    rows: list[tuple[str, Any, str, str]] = []
+    for section in dataclasses.fields(cfg):
+        sub = getattr(cfg, section.name)
+        for f in dataclasses.fields(sub):
+            rows.append(
+                (f"{section.name}.{f.name}", getattr(sub, f.name), f.metadata.get("unit", ""),
+                 f.metadata.get("doc", ""))
+            )
+    return rows
+

@@ -1,0 +1,1 @@
+"""Experiments and benchmarks: crossing, tracing, scale and gesture figures (paper IV)."""

@@ -1,0 +1,1 @@
+"""Gestures: landmark features, the eight-gesture classifier and its temporal stabilizer (paper III.B)."""

@@ -1,0 +1,1 @@
+"""Swarm control: formations, slot assignment and potential-field collision avoidance (paper III.D)."""

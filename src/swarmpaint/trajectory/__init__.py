@@ -1,0 +1,1 @@
+"""Trajectory processing: smoothing, uniform resampling, pixels to metres, timing (paper III.C)."""

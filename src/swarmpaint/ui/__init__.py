@@ -1,0 +1,1 @@
+"""The web operator screen: camera view, gesture state, 3D flight zone, controls."""

@@ -1,0 +1,1 @@
+"""Vehicles: the backend protocol, the vectorized quadrotor simulator and the fleet API (paper III.E)."""

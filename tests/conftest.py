@@ -1,0 +1,37 @@
+"""Shared test fixtures: where the real hand data lives, and a folder for artifacts to look at."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _fixtures_dir() -> Path:
+    env = os.environ.get("SWARMPAINT_FIXTURES")
+    return Path(env) if env else ROOT.parent / "shared" / "fixtures"
+
+
+@pytest.fixture(scope="session")
+def fixtures_dir() -> Path:
+    """The real hand photos, video and golden landmarks (third-party, Apache-2.0).
+
+    Skips when absent (a user's own clone); fails in CI, where SWARMPAINT_REQUIRE_FIXTURES=1.
+    """
+    path = _fixtures_dir()
+    if not (path / "README.md").is_file():
+        if os.environ.get("SWARMPAINT_REQUIRE_FIXTURES") == "1":
+            pytest.fail(f"real hand fixtures required but missing at {path}")
+        pytest.skip(f"real hand fixtures not found at {path}; set SWARMPAINT_FIXTURES")
+    return path
+
+
+@pytest.fixture(scope="session")
+def artifacts_dir() -> Path:
+    """``artifacts/`` in the checkout: screenshots and plots the tests write for people to look at."""
+    path = ROOT / "artifacts"
+    path.mkdir(exist_ok=True)
+    return path

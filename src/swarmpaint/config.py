@@ -255,8 +255,11 @@ def describe(cfg: Config | None = None) -> list[tuple[str, Any, str, str]]:
         sub = getattr(cfg, section.name)
         for f in dataclasses.fields(sub):
             rows.append(
-                (f"{section.name}.{f.name}", getattr(sub, f.name), f.metadata.get("unit", ""),
-                 f.metadata.get("doc", ""))
+                (
+                    f"{section.name}.{f.name}",
+                    getattr(sub, f.name),
+                    f.metadata.get("unit", ""),
+                    f.metadata.get("doc", ""),
+                )
             )
     return rows
-

@@ -40,7 +40,7 @@ class HandObservation:
     def landmarks_px(self) -> npt.NDArray[np.float64]:
         """Landmarks in pixels, ``(21, 3)``; z scaled by the image width."""
         scale = np.array([self.image_width_px, self.image_height_px, self.image_width_px], float)
-        return self.landmarks_norm * scale
+        return np.asarray(self.landmarks_norm * scale, dtype=np.float64)
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,9 @@ class TimedPath:
     def __post_init__(self) -> None:
         t, p = np.asarray(self.t_s), np.asarray(self.points_m)
         if t.ndim != 1 or p.shape != (t.size, 3):
-            raise InputDataError(f"TimedPath needs t_s (n,) and points_m (n, 3), got {t.shape}, {p.shape}")
+            raise InputDataError(
+                f"TimedPath needs t_s (n,) and points_m (n, 3), got {t.shape}, {p.shape}"
+            )
         if t.size == 0 or not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
             raise InputDataError("TimedPath needs at least one point and only finite values")
         if np.any(np.diff(t) <= 0):

@@ -182,8 +182,9 @@ def _build(cls: type[T], data: Any, where: str) -> T:
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(data) - set(fields))
     if unknown:
+        place = f"[{where}]" if where else "the file's top level"
         raise ConfigError(
-            f"unknown field(s) {', '.join(unknown)} in [{where}]; known: {', '.join(fields)}"
+            f"unknown field(s) {', '.join(unknown)} in {place}; known: {', '.join(fields)}"
         )
     hints = typing.get_type_hints(cls)
     values: dict[str, Any] = {}

@@ -68,10 +68,22 @@ class TrajectoryConfig:
 
     method: str = param(
         "paper",
-        choices=("paper", "one_euro", "savgol", "spline", "corner"),
+        choices=("paper", "one_euro", "savgol", "spline", "corner", "none"),
         doc="smoother: 'paper' is the alpha-beta filter of the paper",
     )
     alpha: float = param(0.7, lo=0.0, hi=1.0, doc="alpha-beta filter coefficient")
+    cutoff_hz: float = param(
+        1.5, unit="Hz", lo=0.05, hi=15.0, doc="cut-off of the spline, savgol and corner smoothers"
+    )
+    one_euro_min_cutoff_hz: float = param(
+        1.0, unit="Hz", lo=0.01, hi=15.0, doc="One Euro filter cut-off at rest"
+    )
+    one_euro_beta: float = param(
+        0.5, unit="1/px", lo=0.0, hi=100.0, doc="One Euro filter speed coefficient"
+    )
+    corner_angle_deg: float = param(
+        50.0, unit="deg", lo=10.0, hi=170.0, doc="turn that the corner smoother keeps sharp"
+    )
     spacing_m: float = param(0.05, unit="m", lo=0.001, hi=10.0, doc="resampled point spacing")
     speed_mps: float = param(0.3, unit="m/s", lo=0.01, hi=10.0, doc="flight speed along a path")
     erase_radius_px: float = param(25.0, unit="px", lo=1.0, hi=1000.0, doc="eraser radius")
@@ -102,6 +114,15 @@ class VehicleConfig:
     max_tilt_deg: float = param(20.0, unit="deg", lo=1.0, hi=60.0, doc="roll/pitch limit")
     drag_coeff_per_s: float = param(0.3, unit="1/s", lo=0.0, hi=100.0, doc="linear drag / mass")
     physics_rate_hz: float = param(200.0, unit="Hz", lo=10.0, hi=10000.0, doc="integration rate")
+    kp_per_s2: float = param(12.0, unit="1/s^2", lo=0.0, hi=1000.0, doc="position PID: P gain")
+    ki_per_s3: float = param(2.0, unit="1/s^3", lo=0.0, hi=1000.0, doc="position PID: I gain")
+    kd_per_s: float = param(7.0, unit="1/s", lo=0.0, hi=1000.0, doc="position PID: D gain")
+    integral_limit_m_s: float = param(0.3, unit="m*s", lo=0.0, hi=100.0, doc="PID anti-windup")
+    attitude_tau_s: float = param(0.04, unit="s", lo=0.001, hi=1.0, doc="attitude time constant")
+    disturbance_mps2: float = param(0.02, unit="m/s^2", lo=0.0, hi=10.0, doc="random gusts, std")
+    floor_spacing_m: float = param(0.5, unit="m", lo=0.1, hi=100.0, doc="start grid spacing")
+    landing_speed_mps: float = param(0.4, unit="m/s", lo=0.05, hi=5.0, doc="descent speed")
+    emergency_speed_mps: float = param(0.8, unit="m/s", lo=0.1, hi=5.0, doc="emergency descent")
 
 
 @dataclass(frozen=True)

@@ -138,6 +138,51 @@ class GestureConfig:
     mirror: bool = param(True, doc="selfie view: flip the camera image left-right")
 
 
+_COMMAND_GESTURES = ("one", "two", "three", "four", "five", "okay", "rock", "thumbs_up")
+"""Gestures a session command may be mapped to (``none`` never triggers anything)."""
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """Operator session (paper III.A, DESIGN.md section 5): the gesture map per mode, and how the
+    hand pose drives a formation. Map fields are named ``<mode>_<command>`` and hold a gesture."""
+
+    landed_take_off: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="landed: take off")
+    hover_land: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="hover: land")
+    hover_draw: str = param("one", choices=_COMMAND_GESTURES, doc="hover: drawing mode")
+    hover_formation: str = param("rock", choices=_COMMAND_GESTURES, doc="hover: formation mode")
+    draw_pen_down: str = param("one", choices=_COMMAND_GESTURES, doc="draw: pen down at index tip")
+    draw_pen_up: str = param("two", choices=_COMMAND_GESTURES, doc="draw: pen up")
+    draw_erase: str = param("three", choices=_COMMAND_GESTURES, doc="draw: erase near index tip")
+    draw_fly: str = param("okay", choices=_COMMAND_GESTURES, doc="draw: fly the drawn path")
+    draw_back: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="draw/flying: back to hover")
+    formation_line: str = param("two", choices=_COMMAND_GESTURES, doc="formation: line")
+    formation_triangle: str = param("three", choices=_COMMAND_GESTURES, doc="formation: triangle")
+    formation_square: str = param("four", choices=_COMMAND_GESTURES, doc="formation: square")
+    formation_follow: str = param("five", choices=_COMMAND_GESTURES, doc="formation: follow hand")
+    formation_freeze: str = param("okay", choices=_COMMAND_GESTURES, doc="formation: freeze")
+    formation_back: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="formation: back")
+    edit_hold_s: float = param(0.2, unit="s", lo=0.0, hi=10.0, doc="hold for pen down/up/erase")
+    pose_smoothing_s: float = param(
+        0.25, unit="s", lo=0.0, hi=10.0, doc="time constant of hand-pose smoothing"
+    )
+    min_spacing_m: float = param(0.5, unit="m", lo=0.05, hi=100.0, doc="smallest hand spacing")
+    max_spacing_m: float = param(1.0, unit="m", lo=0.05, hi=100.0, doc="largest hand spacing")
+    pinch_min_ratio: float = param(
+        0.5, lo=0.0, hi=10.0, doc="thumb-index / palm size giving min_spacing_m"
+    )
+    pinch_max_ratio: float = param(
+        1.5, lo=0.0, hi=10.0, doc="thumb-index / palm size giving max_spacing_m"
+    )
+    max_rotation_rad: float = param(
+        1.2, unit="rad", lo=0.0, hi=3.15, doc="largest formation rotation from hand roll"
+    )
+    path_shape: str = param(
+        "line", choices=("line", "triangle", "square", "circle", "grid"), doc="formation on paths"
+    )
+    draw_depth: bool = param(False, doc="drawn paths take depth from palm size (else y = 0)")
+
+
 @dataclass(frozen=True)
 class UiConfig:
     """The web operator screen."""
@@ -158,6 +203,7 @@ class Config:
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     gestures: GestureConfig = field(default_factory=GestureConfig)
     ui: UiConfig = field(default_factory=UiConfig)
+    session: SessionConfig = field(default_factory=SessionConfig)
 
     def replace(self, section: str, **changes: Any) -> Config:
         """A copy with fields of one section changed, validated like a loaded file."""

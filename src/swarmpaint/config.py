@@ -103,6 +103,21 @@ class SwarmConfig:
     max_accel_mps2: float = param(2.0, unit="m/s^2", lo=0.01, hi=100.0, doc="acceleration limit")
     takeoff_height_m: float = param(1.0, unit="m", lo=0.1, hi=100.0, doc="hover height")
     control_rate_hz: float = param(50.0, unit="Hz", lo=1.0, hi=1000.0, doc="control rate")
+    avoidance: str = param(
+        "safe",
+        choices=("safe", "paper"),
+        doc="'paper': potential field only; 'safe': plus safety filter and right-hand passing",
+    )
+    safety_margin_m: float = param(
+        0.05, unit="m", lo=0.0, hi=10.0, doc="safety filter keeps safety_distance_m plus this"
+    )
+    barrier_rate_per_s: float = param(
+        2.0, unit="1/s", lo=0.01, hi=100.0, doc="safety filter: closing speed allowed per m of gap"
+    )
+    pass_speed_mps: float = param(
+        0.3, unit="m/s", lo=0.0, hi=50.0, doc="right-hand-rule sidestep speed of head-on pairs"
+    )
+    leash_m: float = param(0.3, unit="m", lo=0.01, hi=100.0, doc="farthest a setpoint leads its drone")
 
 
 @dataclass(frozen=True)

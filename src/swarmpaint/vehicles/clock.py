@@ -1,0 +1,63 @@
+"""Clocks injected into backends: simulated time (as fast as the CPU allows) or wall-clock time.
+
+Tests and benchmarks use :class:`SimClock`, so nothing ever sleeps; live runs use :class:`WallClock`,
+which paces the simulator to real time (DESIGN.md section 2: an injected clock).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+
+class Clock(Protocol):
+    """A source of time that a backend waits on."""
+
+    def now_s(self) -> float:
+        """Seconds since the clock started."""
+        ...
+
+    def wait_until(self, t_s: float) -> None:
+        """Return once ``now_s() >= t_s``."""
+        ...
+
+
+class SimClock:
+    """Simulated time: ``wait_until`` jumps straight to the asked time."""
+
+    def __init__(self, start_s: float = 0.0) -> None:
+        self._t_s = start_s
+
+    def now_s(self) -> float:
+        """Current simulated time [s]."""
+        return self._t_s
+
+    def wait_until(self, t_s: float) -> None:
+        """Move time forward to ``t_s`` (never backwards)."""
+        self._t_s = max(self._t_s, t_s)
+
+
+class WallClock:
+    """Real time from a monotonic source; ``wait_until`` sleeps, deadlines do not drift."""
+
+    def __init__(
+        self,
+        monotonic: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        self._monotonic = monotonic
+        self._sleep = sleep
+        self._origin_s: float | None = None
+
+    def now_s(self) -> float:
+        """Seconds since the first call on this clock."""
+        if self._origin_s is None:
+            self._origin_s = self._monotonic()
+        return self._monotonic() - self._origin_s
+
+    def wait_until(self, t_s: float) -> None:
+        """Sleep until ``t_s``; returns at once when that time has passed (the caller is late)."""
+        remaining_s = t_s - self.now_s()
+        if remaining_s > 0:
+            self._sleep(remaining_s)

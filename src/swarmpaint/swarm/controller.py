@@ -1,0 +1,289 @@
+"""Potential-field swarm controller with a safety filter (paper III.D, plus what it lacks).
+
+One control tick, vectorized over drones (structure of arrays, no per-drone Python loop):
+
+1. **Reference points.** The controller keeps one reference point per drone, started at
+   :meth:`SwarmController.reset` (or at the first step) on the drones' positions and integrated as
+   ``ref += v dt``; the setpoint sent to a drone is ``(ref, v)``. Interactions are computed between
+   reference points, a smooth state the controller owns, so its guarantees hold exactly for the
+   references; a drone that falls behind drags its reference with it (the reference never leads its
+   drone by more than ``leash_m``) and an inactive drone's reference sits on the drone.
+2. **Potential field** (:mod:`swarmpaint.swarm.potentials`), used as a velocity command:
+   ``v = v_goal + k_a (q_g - q) + sum (k_r / r0)(1 - d/r0) u`` over neighbours closer than ``r0``
+   (drones, and obstacle points), found with a k-d tree. ``v_goal`` is the goal's own velocity
+   (feed-forward when the goal moves along a timed path).
+3. **Right-hand rule** (``avoidance = "safe"``): a pair whose goal-seeking velocities close on each
+   other sidesteps to its right, ``pass_speed_mps`` along ``u x z`` (each drone to its own right),
+   fading out between ``r0`` and ``2 r0``. This breaks the symmetry of exact head-on swaps, where a
+   pure potential field stalls face to face.
+4. **Limits**: the change of velocity per tick is limited to ``max_accel_mps2 dt``, the speed to
+   ``max_speed_mps``, and the velocity to what keeps ``ref + v dt`` inside the geofence.
+5. **Safety filter** (``avoidance = "safe"``): a discrete control-barrier-function condition on every
+   pair, ``closing speed <= gamma (d - d_s)`` with ``d_s = safety_distance_m + safety_margin_m`` and
+   ``gamma = barrier_rate_per_s``. Because the distance of two points moving straight is convex in
+   time, this gives ``h(t + dt) >= (1 - gamma dt) h(t)``: references that start ``d_s`` apart never
+   come closer than ``d_s``. Violations are projected out along the pair's axis (split between the
+   two drones; obstacles and inactive drones do not move) in a few Jacobi sweeps; drones still in a
+   violating pair are then stopped, which always satisfies the condition. The filter overrides the
+   acceleration limit (safety first); ``gamma <= max_accel / max_speed`` keeps its braking within it.
+6. **Geofence**: the new reference is clamped into the box of :func:`geofence_bounds`; no setpoint
+   leaves it.
+
+``avoidance = "paper"`` runs steps 1, 2, 4, 6 only: the paper's plain potential field.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.config import SwarmConfig, ZoneConfig
+from swarmpaint.errors import InputDataError
+from swarmpaint.swarm import potentials
+from swarmpaint.swarm.potentials import Pairs
+from swarmpaint.swarm.safety import geofence_bounds
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+log = logging.getLogger(__name__)
+
+FILTER_SWEEPS = 8
+_UP = np.array([0.0, 0.0, 1.0])
+_FORWARD = np.array([1.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Setpoints:
+    """What to send to the drones: ``positions_m`` ``(n, 3)`` [m] and ``velocities_mps`` ``(n, 3)`` [m/s]."""
+
+    positions_m: FloatArray
+    velocities_mps: FloatArray
+
+
+class SwarmController:
+    """Potential-field controller for n drones; see the module docstring for the scheme.
+
+    ``neighbours`` chooses how close pairs are found: ``"kdtree"`` (default, O(n log n)) or
+    ``"dense"`` (all pairs, O(n^2), the paper-style baseline of the ``scale`` benchmark).
+    """
+
+    def __init__(self, swarm: SwarmConfig, zone: ZoneConfig, neighbours: str = "kdtree") -> None:
+        self.swarm = swarm
+        self.zone = zone
+        self.neighbours = neighbours
+        self._ref: FloatArray | None = None
+        self._velocity: FloatArray | None = None
+
+    @property
+    def references_m(self) -> FloatArray | None:
+        """The reference points ``(n, 3)`` [m], or None before the first reset."""
+        return None if self._ref is None else self._ref.copy()
+
+    def reset(self, positions_m: npt.ArrayLike) -> None:
+        """Start the reference points on ``positions_m`` ``(n, 3)`` with zero velocity."""
+        positions = _as_array(positions_m, "positions_m", None)
+        lo, hi = geofence_bounds(self.zone)
+        self._ref = np.clip(positions, lo, hi)
+        self._velocity = np.zeros_like(positions)
+
+    def step(
+        self,
+        positions_m: npt.ArrayLike,
+        velocities_mps: npt.ArrayLike,
+        goals_m: npt.ArrayLike,
+        dt_s: float,
+        goal_velocities_mps: npt.ArrayLike | None = None,
+        obstacles_m: npt.ArrayLike | None = None,
+        active: npt.ArrayLike | None = None,
+    ) -> Setpoints:
+        """One control tick of ``dt_s`` [s]; returns the new setpoints.
+
+        ``positions_m``, ``velocities_mps`` are measured ``(n, 3)``; ``goals_m`` ``(n, 3)`` and
+        ``goal_velocities_mps`` ``(n, 3)`` the goals and their velocities; ``obstacles_m`` ``(m, 3)``
+        points to keep away from; ``active`` ``(n,)`` bool, False for drones that must stay put
+        (their setpoint is their position; they still repel the others).
+        """
+        pos = _as_array(positions_m, "positions_m", None)
+        n = pos.shape[0]
+        _as_array(velocities_mps, "velocities_mps", n)
+        goals = _as_array(goals_m, "goals_m", n)
+        goal_vel = _optional(goal_velocities_mps, "goal_velocities_mps", n)
+        obstacles = None if obstacles_m is None else _as_array(obstacles_m, "obstacles_m", None)
+        mobile = np.ones(n, bool) if active is None else np.asarray(active, dtype=bool).reshape(n)
+        if not (np.isfinite(dt_s) and dt_s > 0):
+            raise InputDataError(
+                f"control step dt_s must be a positive number of seconds, got {dt_s}"
+            )
+        if self._ref is None or self._ref.shape != pos.shape:
+            self.reset(pos)
+        ref = self._follow_drones(pos, mobile)
+        velocity = self._command(ref, goals, goal_vel, obstacles, mobile, dt_s)
+        return self._commit(ref, pos, velocity, mobile, dt_s)
+
+    def _follow_drones(self, pos: FloatArray, mobile: BoolArray) -> FloatArray:
+        assert self._ref is not None
+        lo, hi = geofence_bounds(self.zone)
+        ref = pos + _limit_norm(self._ref - pos, self.swarm.leash_m)
+        ref[~mobile] = pos[~mobile]
+        return np.clip(ref, lo, hi)
+
+    def _command(
+        self,
+        ref: FloatArray,
+        goals: FloatArray,
+        goal_vel: FloatArray,
+        obstacles: FloatArray | None,
+        mobile: BoolArray,
+        dt_s: float,
+    ) -> FloatArray:
+        cfg = self.swarm
+        lo, hi = geofence_bounds(self.zone)
+        intent = _limit_norm(goal_vel + cfg.k_a * (np.clip(goals, lo, hi) - ref), cfg.max_speed_mps)
+        safe = cfg.avoidance == "safe"
+        n = ref.shape[0]
+        pairs = self._pairs(ref, self._filter_radius_m() if safe else cfg.r0_m, obstacles)
+        desired = intent + self._repulsion(ref, pairs, obstacles)
+        if safe:
+            assert pairs is not None
+            desired += self._right_hand_bias(n, pairs, intent)
+        assert self._velocity is not None
+        change = _limit_norm(desired - self._velocity, cfg.max_accel_mps2 * dt_s)
+        velocity = _limit_norm(self._velocity + change, cfg.max_speed_mps)
+        velocity = np.clip(velocity, (lo - ref) / dt_s, (hi - ref) / dt_s)
+        velocity[~mobile] = 0.0
+        if pairs is not None and safe:
+            extra = 0 if obstacles is None else obstacles.shape[0]
+            weights = np.concatenate([mobile.astype(np.float64), np.zeros(extra)])
+            velocity = self._safety_filter(pairs, velocity, weights)
+        return velocity
+
+    def _pairs(
+        self, ref: FloatArray, radius_m: float, obstacles: FloatArray | None
+    ) -> Pairs | None:
+        if self.neighbours != "dense":
+            return potentials.neighbour_pairs(ref, radius_m, obstacles)
+        if self.swarm.avoidance == "safe":
+            return _dense_pairs(ref, radius_m, obstacles)
+        return None
+
+    def _repulsion(
+        self, ref: FloatArray, pairs: Pairs | None, obstacles: FloatArray | None
+    ) -> FloatArray:
+        cfg = self.swarm
+        if pairs is None or self.neighbours == "dense":
+            return potentials.dense_repulsion(ref, cfg.k_r, cfg.r0_m, obstacles)
+        return potentials.repulsion(ref.shape[0], pairs.within(cfg.r0_m), cfg.k_r, cfg.r0_m)
+
+    def _filter_radius_m(self) -> float:
+        cfg = self.swarm
+        reach = 2.0 * cfg.max_speed_mps / cfg.barrier_rate_per_s
+        return max(2.0 * cfg.r0_m, cfg.safety_distance_m + cfg.safety_margin_m + reach)
+
+    def _right_hand_bias(self, n: int, pairs: Pairs, intent: FloatArray) -> FloatArray:
+        cfg = self.swarm
+        near = pairs.within(2.0 * cfg.r0_m)
+        near = near.select(near.j < n)
+        closing = np.einsum("ij,ij->i", intent[near.i] - intent[near.j], near.u)
+        fade = np.clip((2.0 * cfg.r0_m - near.d_m) / cfg.r0_m, 0.0, 1.0)
+        size = cfg.pass_speed_mps * fade * np.clip(closing / cfg.max_speed_mps, 0.0, 1.0)
+        side = _right_of(near.u) * size[:, None]
+        return potentials.scatter_add(n, near.i, side) - potentials.scatter_add(n, near.j, side)
+
+    def _safety_filter(self, pairs: Pairs, velocity: FloatArray, weights: FloatArray) -> FloatArray:
+        cfg = self.swarm
+        n = velocity.shape[0]
+        share = weights[pairs.i] + weights[pairs.j]
+        live = share > 0
+        p = pairs.select(live)
+        wi, wj = weights[p.i] / share[live], weights[p.j] / share[live]
+        bound = cfg.barrier_rate_per_s * (p.d_m - cfg.safety_distance_m - cfg.safety_margin_m)
+        full = np.concatenate([velocity, np.zeros((weights.size - n, 3))])
+        for _ in range(FILTER_SWEEPS):
+            excess = np.einsum("ij,ij->i", full[p.i] - full[p.j], p.u) - bound
+            if not np.any(excess > 1e-12):
+                return full[:n]
+            fix = np.maximum(excess, 0.0)[:, None] * p.u
+            count = np.bincount(
+                np.concatenate([p.i, p.j])[np.tile(excess > 0, 2)], minlength=full.shape[0]
+            )
+            relax = 1.0 / np.maximum(count, 1)[:, None]
+            full -= potentials.scatter_add(full.shape[0], p.i, fix * wi[:, None]) * relax
+            full += potentials.scatter_add(full.shape[0], p.j, fix * wj[:, None]) * relax
+        return _stop_violators(p, full, np.maximum(bound, 0.0), weights)[:n]
+
+    def _commit(
+        self, ref: FloatArray, pos: FloatArray, velocity: FloatArray, mobile: BoolArray, dt_s: float
+    ) -> Setpoints:
+        lo, hi = geofence_bounds(self.zone)
+        new_ref = np.clip(ref + velocity * dt_s, lo, hi)
+        velocity = np.where(new_ref == ref + velocity * dt_s, velocity, 0.0)
+        new_ref[~mobile] = pos[~mobile]
+        velocity[~mobile] = 0.0
+        self._ref, self._velocity = new_ref, velocity
+        return Setpoints(new_ref.copy(), velocity.copy())
+
+
+def _stop_violators(
+    p: Pairs, full: FloatArray, bound: FloatArray, weights: FloatArray
+) -> FloatArray:
+    """Stop the movable drones of pairs that still close too fast, until none does."""
+    full = full.copy()
+    for _ in range(full.shape[0] + 1):
+        excess = np.einsum("ij,ij->i", full[p.i] - full[p.j], p.u) - bound
+        bad = excess > 1e-9
+        if not np.any(bad):
+            break
+        stop = np.zeros(full.shape[0], bool)
+        stop[p.i[bad]] = True
+        stop[p.j[bad]] = True
+        stop &= weights > 0
+        if not np.any(stop & np.any(full != 0.0, axis=1)):
+            break
+        log.debug("safety filter stops %d drone(s) to keep the separation", int(stop.sum()))
+        full[stop] = 0.0
+    return full
+
+
+def _right_of(u: FloatArray) -> FloatArray:
+    """Horizontal unit vectors to the right of heading ``u`` (``u x z``; x for vertical ``u``)."""
+    side = np.cross(u, _UP)
+    norm = np.linalg.norm(side, axis=1)
+    fallback = np.cross(u, _FORWARD)
+    side = np.where((norm > 1e-6)[:, None], side, fallback)
+    unit: FloatArray = side / np.maximum(np.linalg.norm(side, axis=1), 1e-12)[:, None]
+    return unit
+
+
+def _dense_pairs(ref: FloatArray, radius_m: float, obstacles: FloatArray | None) -> Pairs:
+    points = ref if obstacles is None else np.concatenate([ref, obstacles])
+    n = ref.shape[0]
+    diff = points[None, :, :] - ref[:, None, :]
+    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    i, j = np.nonzero(
+        (d < radius_m) & (np.arange(points.shape[0])[None, :] > np.arange(n)[:, None])
+    )
+    return potentials.make_pairs(points, i, j)
+
+
+def _limit_norm(vectors: FloatArray, limit: float) -> FloatArray:
+    norm = np.linalg.norm(vectors, axis=1, keepdims=True)
+    limited: FloatArray = vectors * np.minimum(1.0, limit / np.maximum(norm, 1e-12))
+    return limited
+
+
+def _as_array(values: npt.ArrayLike, name: str, n: int | None) -> FloatArray:
+    array = np.asarray(values, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 3 or (n is not None and array.shape[0] != n):
+        want = "(n, 3)" if n is None else f"({n}, 3)"
+        raise InputDataError(f"{name} must have shape {want}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise InputDataError(f"{name} contains NaN or infinite values; check the state estimate")
+    return array
+
+
+def _optional(values: npt.ArrayLike | None, name: str, n: int) -> FloatArray:
+    return np.zeros((n, 3)) if values is None else _as_array(values, name, n)

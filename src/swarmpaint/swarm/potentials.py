@@ -1,0 +1,161 @@
+"""The paper's attractive and repulsive potentials and their gradients (paper III.D, Eqs. 2-4).
+
+Attraction to the goal ``q_g``:  ``U_a(q) = 1/2 k_a |q - q_g|^2``, so ``-grad U_a = -k_a (q - q_g)``.
+
+Repulsion from another drone or an obstacle point at distance ``d`` (the paper writes ``q`` for the
+distance):  ``U_r(d) = 1/2 k_r (1/d - 1/r0)^2 d^2`` for ``d <= r0``, else 0. The ``d^2`` factor
+cancels the pole of Khatib's classic potential: ``(1/d - 1/r0) d = 1 - d/r0``, so
+``U_r(d) = 1/2 k_r (1 - d/r0)^2``, and with ``u = (q - q_o) / d`` the unit vector away from the other,
+
+    dU_r/dd = -(k_r / r0) (1 - d/r0),       -grad_q U_r = (k_r / r0) (1 - d/r0) u.
+
+The push is continuous, zero at ``r0`` and *bounded* by ``k_r / r0`` (66.7 m/s with the paper's
+k_r = 30, r0 = 0.45 m) at contact: this potential alone cannot guarantee a minimum separation,
+which is why the paper's crossing test ends at 0.36 m and why :mod:`swarmpaint.swarm.controller`
+adds a safety filter. The controller uses the negative gradient as a velocity command
+(first-order gradient flow), so ``k_a`` is in 1/s and ``k_r`` in m^2/s.
+
+Neighbours come from a k-d tree (pairs closer than ``r0``), O(n log n); :func:`dense_repulsion`
+is the all-pairs O(n^2) evaluation kept as the paper-style baseline for the ``scale`` benchmark.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class Pairs:
+    """Close pairs ``(i, j)`` of points: distance ``d_m`` ``(p,)``, unit vector ``u`` from i to j ``(p, 3)``."""
+
+    i: IntArray
+    j: IntArray
+    d_m: FloatArray
+    u: FloatArray
+
+    def within(self, radius_m: float) -> Pairs:
+        """The pairs closer than ``radius_m``."""
+        return self.select(self.d_m < radius_m)
+
+    def select(self, keep: npt.NDArray[np.bool_]) -> Pairs:
+        """The pairs where ``keep`` ``(p,)`` is True."""
+        return Pairs(self.i[keep], self.j[keep], self.d_m[keep], self.u[keep])
+
+
+def make_pairs(points_m: FloatArray, i: IntArray, j: IntArray) -> Pairs:
+    """Distances and unit vectors for index pairs; coincident points get the direction +x."""
+    diff = points_m[j] - points_m[i]
+    d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    safe = d > 1e-12
+    u = np.where(safe[:, None], diff / np.where(safe, d, 1.0)[:, None], np.array([1.0, 0.0, 0.0]))
+    return Pairs(i.astype(np.intp), j.astype(np.intp), d, u)
+
+
+def neighbour_pairs(
+    positions_m: FloatArray, radius_m: float, obstacles_m: FloatArray | None = None
+) -> Pairs:
+    """Drone-drone pairs and drone-obstacle pairs closer than ``radius_m`` (k-d tree).
+
+    Obstacle points are numbered after the drones: obstacle k has index ``n + k``.
+    """
+    n = positions_m.shape[0]
+    tree = cKDTree(positions_m)
+    ij = tree.query_pairs(radius_m, output_type="ndarray").astype(np.intp).reshape(-1, 2)
+    i, j = ij[:, 0], ij[:, 1]
+    if obstacles_m is not None and obstacles_m.shape[0] > 0:
+        sparse = tree.sparse_distance_matrix(cKDTree(obstacles_m), radius_m, output_type="ndarray")
+        i = np.concatenate([i, sparse["i"].astype(np.intp)])
+        j = np.concatenate([j, sparse["j"].astype(np.intp) + n])
+        positions_m = np.concatenate([positions_m, obstacles_m])
+    return make_pairs(positions_m, i, j)
+
+
+def attractive_potential(positions_m: FloatArray, goals_m: FloatArray, k_a: float) -> FloatArray:
+    """``U_a`` per drone ``(n,)``."""
+    diff = positions_m - goals_m
+    potential: FloatArray = 0.5 * k_a * np.einsum("ij,ij->i", diff, diff)
+    return potential
+
+
+def attractive_gradient(positions_m: FloatArray, goals_m: FloatArray, k_a: float) -> FloatArray:
+    """``grad U_a`` per drone ``(n, 3)``."""
+    return k_a * (positions_m - goals_m)
+
+
+def repulsive_potential(distance_m: npt.ArrayLike, k_r: float, r0_m: float) -> FloatArray:
+    """``U_r(d)`` as printed in the paper, elementwise; 0 beyond ``r0_m``."""
+    d = np.asarray(distance_m, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        printed = 0.5 * k_r * (1.0 / d - 1.0 / r0_m) ** 2 * d**2
+    closed_form = 0.5 * k_r * (1.0 - d / r0_m) ** 2
+    return np.where(d <= r0_m, np.where(d > 0, printed, closed_form), 0.0)
+
+
+def repulsive_push(distance_m: npt.ArrayLike, k_r: float, r0_m: float) -> FloatArray:
+    """``-dU_r/dd``: the size of the repulsive push, elementwise; 0 beyond ``r0_m``."""
+    d = np.asarray(distance_m, dtype=np.float64)
+    return np.where(d <= r0_m, (k_r / r0_m) * (1.0 - d / r0_m), 0.0)
+
+
+def scatter_add(n: int, index: IntArray, values: FloatArray) -> FloatArray:
+    """Sum rows of ``values`` ``(p, 3)`` into ``(n, 3)`` by ``index`` (vectorized, no Python loop)."""
+    return np.column_stack(
+        [np.bincount(index, weights=values[:, k], minlength=n)[:n] for k in range(3)]
+    )
+
+
+def repulsion(n: int, pairs: Pairs, k_r: float, r0_m: float) -> FloatArray:
+    """``-sum grad U_r`` on each of the first ``n`` points from the given pairs ``(n, 3)``."""
+    push = repulsive_push(pairs.d_m, k_r, r0_m)[:, None] * pairs.u
+    return scatter_add(n, pairs.j, push)[:n] - scatter_add(n, pairs.i, push)[:n]
+
+
+def total_potential(
+    positions_m: FloatArray,
+    goals_m: FloatArray,
+    k_a: float,
+    k_r: float,
+    r0_m: float,
+    obstacles_m: FloatArray | None = None,
+) -> float:
+    """Eq. 4: ``sum U_a + sum over close pairs of U_r`` (each pair once)."""
+    pairs = neighbour_pairs(positions_m, r0_m, obstacles_m)
+    attract = float(np.sum(attractive_potential(positions_m, goals_m, k_a)))
+    return attract + float(np.sum(repulsive_potential(pairs.d_m, k_r, r0_m)))
+
+
+def total_gradient(
+    positions_m: FloatArray,
+    goals_m: FloatArray,
+    k_a: float,
+    k_r: float,
+    r0_m: float,
+    obstacles_m: FloatArray | None = None,
+) -> FloatArray:
+    """Gradient of :func:`total_potential` with respect to every drone position ``(n, 3)``."""
+    n = positions_m.shape[0]
+    pairs = neighbour_pairs(positions_m, r0_m, obstacles_m)
+    return attractive_gradient(positions_m, goals_m, k_a) - repulsion(n, pairs, k_r, r0_m)
+
+
+def dense_repulsion(
+    positions_m: FloatArray, k_r: float, r0_m: float, obstacles_m: FloatArray | None = None
+) -> FloatArray:
+    """Same as :func:`repulsion` over neighbour pairs, but from all ``n^2`` pairs (paper baseline)."""
+    n = positions_m.shape[0]
+    others = positions_m if obstacles_m is None else np.concatenate([positions_m, obstacles_m])
+    diff = positions_m[:, None, :] - others[None, :, :]
+    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    np.fill_diagonal(d[:, :n], np.inf)
+    push = np.where(d <= r0_m, (k_r / r0_m) * (1.0 - d / r0_m), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(d > 0, push / d, 0.0)
+    force: FloatArray = np.einsum("ij,ijk->ik", scale, diff)
+    return force

@@ -134,7 +134,9 @@ class QuadrotorSimulator:
     @property
     def tilt_rad(self) -> FloatArray:
         """Angle between each drone's thrust axis and the vertical [rad], ``(n,)``."""
-        return np.arccos(np.clip(np.cos(self._att[:, 0]) * np.cos(self._att[:, 1]), -1.0, 1.0))
+        cos_tilt = np.cos(self._att[:, 0]) * np.cos(self._att[:, 1])
+        tilt: FloatArray = np.arccos(np.clip(cos_tilt, -1.0, 1.0))
+        return tilt
 
     def send_setpoints(
         self, positions_m: FloatArray, velocities_mps: FloatArray, active: BoolArray
@@ -178,7 +180,9 @@ class QuadrotorSimulator:
         accel[:, 2] -= GRAVITY_MPS2
         accel -= cfg.drag_coeff_per_s * self._v
         if cfg.disturbance_mps2 > 0:
-            accel += self._rng.normal(0.0, cfg.disturbance_mps2, accel.shape) * ~self._on_floor[:, None]
+            accel += (
+                self._rng.normal(0.0, cfg.disturbance_mps2, accel.shape) * ~self._on_floor[:, None]
+            )
         self._integrate(accel, dt)
 
     def _wanted_force(self) -> FloatArray:

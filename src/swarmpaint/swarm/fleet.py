@@ -1,0 +1,577 @@
+"""The fleet API: one set of commands for a whole swarm, on any :class:`VehicleBackend` (paper III.A).
+
+Take off, hover, follow a timed path as a formation, go to a formation, move it continuously by
+hand, land and emergency-land. Each :meth:`Fleet.step` is one control tick: goals for the current
+phase, the potential-field :class:`~swarmpaint.swarm.controller.SwarmController` (paper III.D)
+turns them into safe setpoints, the backend flies them for ``dt_s``.
+
+Phases and the commands each allows::
+
+    LANDED          take_off
+    TAKING_OFF      hover, land                          -> HOVERING when every drone is up
+    HOVERING        hover, follow_path, go_to_formation, land
+    FOLLOWING_PATH  hover, follow_path, go_to_formation, land   -> HOVERING at the path's end
+    FORMATION       hover, follow_path, go_to_formation, set_formation_pose, land
+    LANDING         (land again is a no-op)              -> LANDED when every drone is down
+    EMERGENCY       nothing but emergency_land           -> LANDED when every drone is down
+
+``emergency_land`` works in every phase. Landing first brakes to a hover, then descends; both
+landings hold each drone's x, y (repulsion still acts) and let a drone that has another airborne
+drone below it within ``r0`` wait, so no drone descends onto another. Motors stop on touchdown.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+from types import TracebackType
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from swarmpaint.config import Config
+from swarmpaint.errors import FlightError
+from swarmpaint.swarm.assignment import assign_slots
+from swarmpaint.swarm.controller import SwarmController
+from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.swarm.safety import geofence_bounds, min_separation_m
+from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleBackend, VehicleState
+
+log = logging.getLogger(__name__)
+
+GOAL_TOLERANCE_M = 0.1
+"""A goal counts as reached within this distance [m] ..."""
+SETTLED_SPEED_MPS = 0.1
+"""... and below this speed [m/s]."""
+MIN_FLIGHT_HEIGHT_M = 0.3
+"""Lowest height [m] a hover, formation or path goal may have."""
+TAKEOFF_WAVE_S = 1.0
+"""Delay [s] between take-off waves when drones start closer than r0."""
+FLOOR_TARGET_M = -0.1
+"""Descent setpoints end this far below the floor [m], so the thrust drops below the weight."""
+LANDING_SLOWDOWN_PER_S = 2.0
+"""Descent speed near the floor [m/s per m of height], never below MIN_DESCENT_MPS."""
+MIN_DESCENT_MPS = 0.2
+
+
+class FleetPhase(StrEnum):
+    """What the fleet is doing."""
+
+    LANDED = "landed"
+    TAKING_OFF = "taking_off"
+    HOVERING = "hovering"
+    FOLLOWING_PATH = "following_path"
+    FORMATION = "formation"
+    LANDING = "landing"
+    EMERGENCY = "emergency"
+
+
+@dataclass(frozen=True)
+class FleetState:
+    """The fleet after one control tick; arrays are ``(n, 3)`` [m, m/s; world frame] or ``(n,)``."""
+
+    time_s: float
+    phase: FleetPhase
+    positions_m: FloatArray
+    velocities_mps: FloatArray
+    goals_m: FloatArray
+    """Where each drone is commanded to be now (its slot on the path, in the formation, ...)."""
+    airborne: BoolArray
+    min_separation_m: float
+    """Smallest distance between two drones [m]; ``inf`` for one drone."""
+    path: TimedPath | None
+    """The centre path being followed (FOLLOWING_PATH only)."""
+    path_progress: float
+    """0..1 along ``path``; 0 while approaching its start."""
+    approaching: bool = False
+    """FOLLOWING_PATH: True while flying to the path's start, before the path clock runs."""
+
+    @property
+    def n_drones(self) -> int:
+        """Number of drones."""
+        return int(self.positions_m.shape[0])
+
+
+@dataclass
+class _PathPlan:
+    path: TimedPath
+    offsets_m: FloatArray
+    started_s: float | None = None
+
+
+class Fleet:
+    """Commands for every drone of ``backend``; ``with Fleet(...) as fleet:`` lands all on exit."""
+
+    def __init__(self, backend: VehicleBackend, cfg: Config) -> None:
+        self._backend = backend
+        self._cfg = cfg
+        self._is_open = False
+
+    def open(self) -> None:
+        """Open the backend and start LANDED, holding every drone where it is."""
+        self._backend.open()
+        self._controller = SwarmController(self._cfg.swarm, self._cfg.zone)
+        state = self._backend.state()
+        self._controller.reset(state.positions_m)
+        n = state.n_drones
+        self._phase = FleetPhase.LANDED
+        self._goals = state.positions_m.copy()
+        self._goal_vel = np.zeros((n, 3))
+        self._active = np.zeros(n, dtype=bool)
+        self._release_s = np.zeros(n)
+        self._shape: Shape | None = None
+        self._perm = np.arange(n)
+        self._spacing_m = self._cfg.swarm.spacing_m
+        self._plan: _PathPlan | None = None
+        self._descent_z = np.zeros(n)
+        self._braking = False
+        self._is_open = True
+        self._last = self._make_state(state)
+
+    def close(self) -> None:
+        """Land every drone (emergency landing if a normal one fails), then close the backend."""
+        if not self._is_open:
+            return
+        try:
+            self._land_all()
+        finally:
+            self._is_open = False
+            self._backend.close()
+
+    def __enter__(self) -> Fleet:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc is not None and self._is_open:
+            log.warning("leaving the fleet block on %s: landing every drone", type(exc).__name__)
+        self.close()
+
+    @property
+    def n_drones(self) -> int:
+        """Number of drones."""
+        return self._backend.n_drones
+
+    @property
+    def phase(self) -> FleetPhase:
+        """The current phase."""
+        return self._phase
+
+    @property
+    def state(self) -> FleetState:
+        """The fleet as of the last tick (or of :meth:`open`)."""
+        self._check_open()
+        return self._last
+
+    @property
+    def is_idle(self) -> bool:
+        """True when the current command is done: landed, or hovering / formation reached."""
+        self._check_open()
+        if self._phase is FleetPhase.LANDED:
+            return True
+        if self._phase in (FleetPhase.HOVERING, FleetPhase.FORMATION):
+            return self._reached(self._last)
+        return False
+
+    def take_off(self, height_m: float | None = None) -> None:
+        """Every drone straight up to ``height_m`` (default ``swarm.takeoff_height_m``)."""
+        self._require("take off", FleetPhase.LANDED)
+        height = self._cfg.swarm.takeoff_height_m if height_m is None else float(height_m)
+        lo, hi = geofence_bounds(self._cfg.zone)
+        if not (MIN_FLIGHT_HEIGHT_M <= height <= hi[2]):
+            raise FlightError(
+                f"take-off height {height} m is outside [{MIN_FLIGHT_HEIGHT_M}, {hi[2]:.2f}] m "
+                "(minimum flight height to the geofence ceiling); choose a height in that range"
+            )
+        state = self._backend.state()
+        self._goals = np.clip(state.positions_m, lo, hi)
+        self._goals[:, 2] = height
+        self._goal_vel = np.zeros_like(self._goals)
+        self._release_s = state.time_s + TAKEOFF_WAVE_S * _takeoff_waves(
+            state.positions_m, self._cfg.swarm.r0_m
+        )
+        self._controller.reset(state.positions_m)
+        self._set_phase(FleetPhase.TAKING_OFF)
+
+    def hover(self) -> None:
+        """Hold every drone where it is now (stops a path or a formation move)."""
+        self._require(
+            "hover",
+            FleetPhase.TAKING_OFF,
+            FleetPhase.HOVERING,
+            FleetPhase.FOLLOWING_PATH,
+            FleetPhase.FORMATION,
+        )
+        self._active[:] = True
+        self._hold_here()
+        self._set_phase(FleetPhase.HOVERING)
+
+    def land(self) -> None:
+        """Brake to a hover, descend at ``vehicle.landing_speed_mps``, stop motors on touchdown."""
+        if self._phase in (FleetPhase.LANDED, FleetPhase.LANDING):
+            return
+        self._require(
+            "land",
+            FleetPhase.TAKING_OFF,
+            FleetPhase.HOVERING,
+            FleetPhase.FOLLOWING_PATH,
+            FleetPhase.FORMATION,
+        )
+        self._hold_here(clamp_height=False)
+        self._braking = True
+        self._set_phase(FleetPhase.LANDING)
+
+    def emergency_land(self) -> None:
+        """Descend every airborne drone now at ``vehicle.emergency_speed_mps``; works in every phase."""
+        self._check_open()
+        if self._phase in (FleetPhase.LANDED, FleetPhase.EMERGENCY):
+            return
+        self._hold_here(clamp_height=False)
+        self._braking = False
+        self._set_phase(FleetPhase.EMERGENCY)
+
+    def go_to_formation(
+        self,
+        shape: Shape | str,
+        center_m: npt.ArrayLike,
+        spacing_m: float | None = None,
+        rotation_rad: float = 0.0,
+    ) -> None:
+        """Fly into ``shape`` around ``center_m``; drones get slots by least total squared travel."""
+        self._require(
+            "go to a formation",
+            FleetPhase.HOVERING,
+            FleetPhase.FOLLOWING_PATH,
+            FleetPhase.FORMATION,
+        )
+        self._shape = Shape(shape)
+        slots = self._fitted_slots(center_m, spacing_m, rotation_rad)
+        self._perm = assign_slots(self._backend.state().positions_m, slots)
+        self._goals = slots[self._perm]
+        self._goal_vel = np.zeros_like(self._goals)
+        self._set_phase(FleetPhase.FORMATION)
+
+    def set_formation_pose(
+        self,
+        center_m: npt.ArrayLike,
+        spacing_m: float | None = None,
+        rotation_rad: float = 0.0,
+        shape: Shape | str | None = None,
+    ) -> None:
+        """Move, spread and turn the current formation (hand control); re-assigns only on a new shape."""
+        self._require("set the formation pose", FleetPhase.FORMATION)
+        if shape is not None and Shape(shape) is not self._shape:
+            self.go_to_formation(shape, center_m, spacing_m, rotation_rad)
+            return
+        slots = self._fitted_slots(center_m, spacing_m, rotation_rad)
+        self._goals = slots[self._perm]
+
+    def follow_path(
+        self,
+        path: TimedPath,
+        shape: Shape | str | None = Shape.LINE,
+        spacing_m: float | None = None,
+        rotation_rad: float = 0.0,
+    ) -> None:
+        """The formation's centre flies ``path`` on its timing, after first flying to its start.
+
+        ``shape=None`` keeps the drones' current arrangement around their centroid. The centre is
+        kept inside the geofence shrunk by the formation's extent.
+        """
+        self._require(
+            "follow a path", FleetPhase.HOVERING, FleetPhase.FOLLOWING_PATH, FleetPhase.FORMATION
+        )
+        positions = self._backend.state().positions_m
+        if shape is None:
+            offsets = self._goals - self._goals.mean(axis=0)
+            offsets[:, 2] = 0.0
+        else:
+            self._shape = Shape(shape)
+            spacing = self._spacing(spacing_m)
+            slots = formation_slots(self._shape, self.n_drones, np.zeros(3), spacing, rotation_rad)
+            start = slots + path.points_m[0]
+            offsets = slots[assign_slots(positions, start)]
+        centre = self._fit_centre(path.points_m, offsets)
+        self._plan = _PathPlan(TimedPath(path.t_s.copy(), centre), offsets)
+        self._goals = centre[0] + offsets
+        self._goal_vel = np.zeros_like(self._goals)
+        self._set_phase(FleetPhase.FOLLOWING_PATH)
+
+    def step(self, dt_s: float) -> FleetState:
+        """One control tick of ``dt_s`` seconds: goals, controller, backend; returns the new state."""
+        self._check_open()
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise FlightError(f"step needs a positive time step dt_s, got {dt_s}")
+        state = self._backend.state()
+        self._update_goals(state, dt_s)
+        positions, velocities = self._setpoints(state, dt_s)
+        self._backend.send_setpoints(positions, velocities, self._active.copy())
+        self._backend.advance(dt_s)
+        after = self._backend.state()
+        self._update_phase(after)
+        self._last = self._make_state(after)
+        return self._last
+
+    def run_until_idle(self, dt_s: float, timeout_s: float) -> FleetState:
+        """Step until :attr:`is_idle` (or the path is flown); FlightError after ``timeout_s``."""
+        steps = math.ceil(timeout_s / dt_s)
+        for _ in range(steps):
+            if self.is_idle:
+                return self._last
+            self.step(dt_s)
+        if self.is_idle:
+            return self._last
+        raise FlightError(
+            f"the fleet did not finish {self._phase.value} within {timeout_s} s; "
+            "check the goals are reachable inside the geofence"
+        )
+
+    def _update_goals(self, state: VehicleState, dt_s: float) -> None:
+        if self._phase is FleetPhase.TAKING_OFF:
+            self._active |= state.time_s >= self._release_s
+        elif self._phase is FleetPhase.FOLLOWING_PATH and self._plan is not None:
+            self._update_path_goals(state, dt_s)
+
+    def _update_path_goals(self, state: VehicleState, dt_s: float) -> None:
+        plan = self._plan
+        assert plan is not None
+        if plan.started_s is None:
+            if not self._reached(self._last):
+                return
+            plan.started_s = state.time_s
+        tau_s = plan.path.t_s[0] + state.time_s + dt_s - plan.started_s
+        centre = _path_position(plan.path, tau_s)
+        ahead = _path_position(plan.path, tau_s + dt_s)
+        self._goals = centre + plan.offsets_m
+        self._goal_vel = np.broadcast_to((ahead - centre) / dt_s, self._goals.shape).copy()
+
+    def _setpoints(self, state: VehicleState, dt_s: float) -> tuple[FloatArray, FloatArray]:
+        if self._phase is FleetPhase.LANDED:
+            return state.positions_m, np.zeros_like(state.positions_m)
+        descending = self._phase is FleetPhase.EMERGENCY or (
+            self._phase is FleetPhase.LANDING and not self._braking
+        )
+        if descending:
+            self._lower_descent(state, dt_s)
+            self._goals[:, 2] = np.maximum(self._descent_z, 0.0)
+        sp = self._controller.step(
+            state.positions_m,
+            state.velocities_mps,
+            self._goals,
+            dt_s,
+            goal_velocities_mps=self._goal_vel,
+            active=self._active,
+        )
+        positions, velocities = sp.positions_m.copy(), sp.velocities_mps.copy()
+        if descending:
+            positions[:, 2] = self._descent_z
+            velocities[:, 2] = self._descent_vz
+        return positions, velocities
+
+    def _lower_descent(self, state: VehicleState, dt_s: float) -> None:
+        """Move each descending drone's height setpoint down; a drone above another waits."""
+        vcfg = self._cfg.vehicle
+        top = (
+            vcfg.emergency_speed_mps
+            if self._phase is FleetPhase.EMERGENCY
+            else vcfg.landing_speed_mps
+        )
+        speed = np.clip(LANDING_SLOWDOWN_PER_S * self._descent_z, MIN_DESCENT_MPS, top)
+        waiting = _waiting_above(
+            state.positions_m, state.airborne & self._active, self._cfg.swarm.r0_m
+        )
+        speed[waiting | ~self._active] = 0.0
+        self._descent_z = np.maximum(self._descent_z - speed * dt_s, FLOOR_TARGET_M)
+        self._descent_vz = np.where(self._descent_z > FLOOR_TARGET_M, -speed, 0.0)
+
+    def _update_phase(self, state: VehicleState) -> None:
+        phase = self._phase
+        if phase is FleetPhase.TAKING_OFF and self._active.all() and self._reached(state):
+            self._set_phase(FleetPhase.HOVERING)
+        elif phase is FleetPhase.LANDING and self._braking:
+            if np.all(np.linalg.norm(state.velocities_mps, axis=1) < SETTLED_SPEED_MPS):
+                self._braking = False
+                self._hold_here(clamp_height=False)
+        elif phase in (FleetPhase.LANDING, FleetPhase.EMERGENCY):
+            down = ~state.airborne & (self._descent_z <= 0.0)
+            self._active &= ~down
+            if not self._active.any():
+                self._plan = None
+                self._set_phase(FleetPhase.LANDED)
+        elif phase is FleetPhase.FOLLOWING_PATH and self._plan is not None:
+            plan = self._plan
+            if plan.started_s is not None and state.time_s - plan.started_s >= plan.path.duration_s:
+                self._plan = None
+                self._goal_vel[:] = 0.0
+                self._set_phase(FleetPhase.HOVERING)
+
+    def _hold_here(self, clamp_height: bool = True) -> None:
+        state = self._backend.state()
+        lo, hi = geofence_bounds(self._cfg.zone)
+        goals = np.clip(state.positions_m, lo, hi)
+        if clamp_height:
+            goals[:, 2] = np.maximum(goals[:, 2], MIN_FLIGHT_HEIGHT_M)
+        self._goals = goals
+        self._goal_vel = np.zeros_like(goals)
+        self._descent_z = state.positions_m[:, 2].copy()
+        self._descent_vz = np.zeros(state.n_drones)
+        self._plan = None
+
+    def _spacing(self, spacing_m: float | None) -> float:
+        spacing = self._spacing_m if spacing_m is None else float(spacing_m)
+        smallest = self._cfg.swarm.safety_distance_m + self._cfg.swarm.safety_margin_m
+        if not math.isfinite(spacing):
+            raise FlightError(f"formation spacing must be a finite number of metres, got {spacing}")
+        if spacing < smallest:
+            log.debug("spacing %.3f m raised to the safe minimum %.3f m", spacing, smallest)
+        self._spacing_m = max(spacing, smallest)
+        return self._spacing_m
+
+    def _fitted_slots(
+        self, center_m: npt.ArrayLike, spacing_m: float | None, rotation_rad: float
+    ) -> FloatArray:
+        """Slots of the current shape, the centre moved (if needed) so every slot is inside."""
+        assert self._shape is not None
+        centre = np.asarray(center_m, dtype=np.float64).reshape(3)
+        slots = formation_slots(
+            self._shape, self.n_drones, np.zeros(3), self._spacing(spacing_m), rotation_rad
+        )
+        fitted: FloatArray = self._fit_centre(centre[None, :], slots)[0] + slots
+        return fitted
+
+    def _fit_centre(self, centres_m: FloatArray, offsets_m: FloatArray) -> FloatArray:
+        """Centres ``(k, 3)`` clamped so that centre + every offset stays inside the geofence."""
+        lo, hi = geofence_bounds(self._cfg.zone)
+        lo = lo.copy()
+        lo[2] = MIN_FLIGHT_HEIGHT_M
+        lo_c, hi_c = lo - offsets_m.min(axis=0), hi - offsets_m.max(axis=0)
+        if np.any(lo_c > hi_c + 1e-9):
+            extent = np.ptp(offsets_m, axis=0)
+            raise FlightError(
+                f"a {self._shape} formation of {self.n_drones} drones spans "
+                f"{extent[0]:.2f} m x {extent[1]:.2f} m, more than the geofence "
+                f"{hi[0] - lo[0]:.2f} m x {hi[1] - lo[1]:.2f} m: use a smaller spacing, "
+                "fewer drones or a larger zone"
+            )
+        return np.clip(centres_m, lo_c, np.maximum(lo_c, hi_c))
+
+    def _reached(self, state: FleetState | VehicleState) -> bool:
+        """Every drone within GOAL_TOLERANCE_M of its goal and slower than SETTLED_SPEED_MPS."""
+        error = np.linalg.norm(state.positions_m - self._goals, axis=1)
+        speed = np.linalg.norm(state.velocities_mps, axis=1)
+        return bool(np.all(error < GOAL_TOLERANCE_M) and np.all(speed < SETTLED_SPEED_MPS))
+
+    def _land_all(self) -> None:
+        """Bring every drone down before closing; emergency landing if the normal one fails."""
+        dt_s = 1.0 / self._cfg.swarm.control_rate_hz
+        if self._phase is FleetPhase.LANDED:
+            return
+        try:
+            if self._phase is not FleetPhase.EMERGENCY:
+                self.land()
+            self._run_to_landed(dt_s)
+        except FlightError:
+            log.exception("normal landing failed; emergency landing")
+            self.emergency_land()
+            self._run_to_landed(dt_s)
+
+    def _run_to_landed(self, dt_s: float) -> None:
+        height = float(np.max(self._backend.state().positions_m[:, 2], initial=0.0))
+        timeout_s = 30.0 + 4.0 * height / MIN_DESCENT_MPS
+        for _ in range(math.ceil(timeout_s / dt_s)):
+            if self._phase is FleetPhase.LANDED:
+                return
+            self.step(dt_s)
+        raise FlightError(f"drones still airborne {timeout_s:.0f} s after the landing command")
+
+    def _require(self, action: str, *allowed: FleetPhase) -> None:
+        self._check_open()
+        if self._phase not in allowed:
+            names = ", ".join(p.value for p in allowed)
+            hint = " (emergency landing in progress)" if self._phase is FleetPhase.EMERGENCY else ""
+            raise FlightError(
+                f"cannot {action} while {self._phase.value}{hint}; allowed when: {names}"
+            )
+
+    def _set_phase(self, phase: FleetPhase) -> None:
+        if phase is not self._phase:
+            log.info("fleet: %s -> %s", self._phase.value, phase.value)
+        self._phase = phase
+
+    def _make_state(self, state: VehicleState) -> FleetState:
+        plan = self._plan
+        progress = 0.0
+        if plan is not None and plan.started_s is not None and plan.path.duration_s > 0:
+            progress = min(1.0, (state.time_s - plan.started_s) / plan.path.duration_s)
+        return FleetState(
+            time_s=state.time_s,
+            phase=self._phase,
+            positions_m=state.positions_m,
+            velocities_mps=state.velocities_mps,
+            goals_m=self._goals.copy(),
+            airborne=state.airborne,
+            min_separation_m=min_separation_m(state.positions_m),
+            path=plan.path if plan is not None else None,
+            path_progress=progress,
+            approaching=plan is not None and plan.started_s is None,
+        )
+
+    def _check_open(self) -> None:
+        if not self._is_open:
+            raise FlightError("the fleet is not open: call open() or use it in a with block")
+
+
+def _path_position(path: TimedPath, t_s: float) -> FloatArray:
+    return np.array([np.interp(t_s, path.t_s, path.points_m[:, k]) for k in range(3)])
+
+
+def _takeoff_waves(positions_m: FloatArray, r0_m: float) -> npt.NDArray[np.float64]:
+    """Take-off wave of each drone ``(n,)``: drones in one wave start >= r0 apart horizontally.
+
+    Horizontal cells of size r0, coloured by the parity of their indices (4 colours: same-colour
+    cells are a whole cell apart), times the drone's rank among the drones of its own cell.
+    """
+    xy = positions_m[:, :2]
+    if xy.shape[0] < 2 or _min_horizontal_gap(xy) >= r0_m:
+        return np.zeros(xy.shape[0])
+    cells = np.floor((xy - xy.min(axis=0)) / r0_m).astype(np.int64)
+    colour = (cells[:, 0] % 2) + 2 * (cells[:, 1] % 2)
+    _, cell_id = np.unique(cells, axis=0, return_inverse=True)
+    cell_id = cell_id.reshape(-1)
+    order = np.argsort(cell_id, kind="stable")
+    sorted_ids = cell_id[order]
+    first = np.searchsorted(sorted_ids, sorted_ids, side="left")
+    rank = np.empty_like(cell_id)
+    rank[order] = np.arange(sorted_ids.size) - first
+    waves: npt.NDArray[np.float64] = (4 * rank + colour).astype(np.float64)
+    return waves
+
+
+def _min_horizontal_gap(xy: FloatArray) -> float:
+    distances, _ = cKDTree(xy).query(xy, k=2)
+    return float(distances[:, 1].min())
+
+
+def _waiting_above(positions_m: FloatArray, flying: BoolArray, r0_m: float) -> BoolArray:
+    """``(n,)`` True for a drone with a lower flying drone within r0 horizontally."""
+    waiting = np.zeros(positions_m.shape[0], dtype=bool)
+    if positions_m.shape[0] < 2:
+        return waiting
+    pairs = cKDTree(positions_m[:, :2]).query_pairs(r0_m, output_type="ndarray")
+    if pairs.size == 0:
+        return waiting
+    i, j = pairs[:, 0], pairs[:, 1]
+    i_higher = positions_m[i, 2] > positions_m[j, 2]
+    upper = np.where(i_higher, i, j)
+    lower = np.where(i_higher, j, i)
+    waiting[upper[flying[lower]]] = True
+    return waiting

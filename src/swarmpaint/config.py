@@ -73,13 +73,13 @@ class TrajectoryConfig:
     )
     alpha: float = param(0.7, lo=0.0, hi=1.0, doc="alpha-beta filter coefficient")
     cutoff_hz: float = param(
-        1.5, unit="Hz", lo=0.05, hi=15.0, doc="cut-off of the spline, savgol and corner smoothers"
+        0.5, unit="Hz", lo=0.05, hi=15.0, doc="cut-off of the spline, savgol and corner smoothers"
     )
     one_euro_min_cutoff_hz: float = param(
-        1.0, unit="Hz", lo=0.01, hi=15.0, doc="One Euro filter cut-off at rest"
+        0.2, unit="Hz", lo=0.01, hi=15.0, doc="One Euro filter cut-off at rest"
     )
     one_euro_beta: float = param(
-        0.5, unit="1/px", lo=0.0, hi=100.0, doc="One Euro filter speed coefficient"
+        0.002, unit="1/px", lo=0.0, hi=100.0, doc="One Euro filter speed coefficient"
     )
     corner_angle_deg: float = param(
         50.0, unit="deg", lo=10.0, hi=170.0, doc="turn that the corner smoother keeps sharp"
@@ -170,6 +170,7 @@ class SessionConfig:
     draw_pen_up: str = param("two", choices=_COMMAND_GESTURES, doc="draw: pen up")
     draw_erase: str = param("three", choices=_COMMAND_GESTURES, doc="draw: erase near index tip")
     draw_fly: str = param("okay", choices=_COMMAND_GESTURES, doc="draw: fly the drawn path")
+    draw_clear: str = param("five", choices=_COMMAND_GESTURES, doc="draw: clear the path")
     draw_back: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="draw/flying: back to hover")
     formation_line: str = param("two", choices=_COMMAND_GESTURES, doc="formation: line")
     formation_triangle: str = param("three", choices=_COMMAND_GESTURES, doc="formation: triangle")
@@ -196,6 +197,7 @@ class SessionConfig:
         "line", choices=("line", "triangle", "square", "circle", "grid"), doc="formation on paths"
     )
     draw_depth: bool = param(False, doc="drawn paths take depth from palm size (else y = 0)")
+    min_height_m: float = param(0.3, unit="m", lo=0.0, hi=500.0, doc="lowest hand-set formation")
 
 
 @dataclass(frozen=True)

@@ -1,1 +1,14 @@
-"""Operator session: turns the stream of gestures and hand poses into fleet commands (paper III.A)."""
+"""Operator session: modes, gesture map and the state machine from gestures to fleet commands."""
+
+from swarmpaint.session.formation_control import FormationPose, HandFormationMapper
+from swarmpaint.session.modes import Command, GestureMap, Mode
+from swarmpaint.session.session import OperatorSession
+
+__all__ = [
+    "Command",
+    "FormationPose",
+    "GestureMap",
+    "HandFormationMapper",
+    "Mode",
+    "OperatorSession",
+]

@@ -1,0 +1,588 @@
+"""The operator session: a state machine from (stable gesture, hand pose) to fleet commands.
+
+Paper III.A (swarm guidance procedure) with the gesture map of DESIGN.md section 5, kept in the
+``[session]`` configuration (see :mod:`swarmpaint.session.modes`). Modes::
+
+    LANDED --take_off--> TAKING_OFF --(fleet hovering)--> HOVER
+    HOVER --draw_mode--> DRAW --fly_path--> FLY_PATH --(path flown)--> HOVER
+    HOVER --formation_mode--> FORMATION (line / triangle / square / follow / freeze)
+    DRAW, FLY_PATH, FORMATION --back--> HOVER --land--> LANDING --(landed)--> LANDED
+    any mode --emergency_land (operator)--> EMERGENCY --(landed)--> LANDED
+
+Safety rules:
+
+- every command needs its gesture held for the binding's hold time (shown as ``pending``), and a
+  hold fires once: the gesture must change before it fires again (except the chainable ``back``,
+  so holding thumbs up lands from every mode);
+- a ``none`` hand (or an unmapped gesture) does nothing;
+- losing the hand for ``gestures.hand_lost_s`` holds the swarm in place (``fleet.hover()``),
+  lifts the pen and stops following; take-off and landing are not interrupted;
+- the operator's emergency land always works and overrides everything;
+- the hand only sets goals; the fleet and its controller keep drones in the geofence and apart,
+  and the formation pose is clamped so that every slot lies in the geofence.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.config import Config
+from swarmpaint.errors import FlightError, InputDataError
+from swarmpaint.gestures.pose import HandPose
+from swarmpaint.gestures.types import Gesture, GestureEstimate
+from swarmpaint.session.formation_control import FormationPose, HandFormationMapper
+from swarmpaint.session.modes import AIRBORNE_MODES, Command, GestureMap, Mode
+from swarmpaint.swarm.formations import Shape
+from swarmpaint.swarm.safety import outside_geofence
+from swarmpaint.trajectory.editing import DrawnPath
+from swarmpaint.trajectory.processing import process_path
+from swarmpaint.trajectory.types import TimedPath
+
+log = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+_EPS_S = 1e-9
+_MOVING_PHASES = frozenset({"following_path", "formation"})
+
+
+class StableView(Protocol):
+    """What the session reads of a stabilized gesture (:class:`gestures.stabilizer.StableGesture`)."""
+
+    @property
+    def gesture(self) -> Gesture: ...
+    @property
+    def confidence(self) -> float: ...
+    @property
+    def held_s(self) -> float: ...
+    @property
+    def hand_present(self) -> bool: ...
+
+
+class FleetView(Protocol):
+    """What the session reads of a fleet state (:class:`swarmpaint.swarm.fleet.FleetState`)."""
+
+    @property
+    def phase(self) -> str: ...
+    @property
+    def positions_m(self) -> FloatArray: ...
+    @property
+    def goals_m(self) -> FloatArray: ...
+    @property
+    def airborne(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def min_separation_m(self) -> float: ...
+
+
+class FleetControl(Protocol):
+    """The fleet commands the session issues (:class:`swarmpaint.swarm.fleet.Fleet`)."""
+
+    @property
+    def state(self) -> Any: ...
+    @property
+    def is_idle(self) -> bool: ...
+    def take_off(self, height_m: float | None = None) -> None: ...
+    def land(self) -> None: ...
+    def hover(self) -> None: ...
+    def emergency_land(self) -> None: ...
+    def follow_path(
+        self,
+        path: TimedPath,
+        shape: Shape | None = ...,
+        spacing_m: float | None = ...,
+        rotation_rad: float = ...,
+    ) -> None: ...
+    def go_to_formation(
+        self, shape: Shape, center_m: FloatArray, spacing_m: float, rotation_rad: float
+    ) -> None: ...
+    def set_formation_pose(
+        self, center_m: FloatArray, spacing_m: float, rotation_rad: float
+    ) -> None: ...
+
+
+def _phase(fleet: FleetControl) -> str:
+    """The fleet phase as a lower-case string (FleetPhase is a StrEnum)."""
+    return str(fleet.state.phase).lower()
+
+
+class OperatorSession:
+    """Turns the operator's gestures, hand pose, buttons and mouse into fleet commands."""
+
+    def __init__(self, cfg: Config, fleet: FleetControl) -> None:
+        self.cfg = cfg
+        self.fleet = fleet
+        self.gesture_map = GestureMap(cfg)
+        self.mode = Mode.LANDED
+        self.path = DrawnPath()
+        self.processed_path: TimedPath | None = None
+        self.commands: list[Command] = []
+        self.events: deque[str] = deque(maxlen=12)
+        self.shape: Shape | None = None
+        self.formation: FormationPose | None = None
+        self.following = False
+        self.pen_is_down = False
+        self.erasing = False
+        self.paths_flown = 0
+        self.formations_reached = 0
+        self._mapper: HandFormationMapper | None = None
+        self._t_s = 0.0
+        self._last_hand_s = -np.inf
+        self._hand_lost = True
+        self._hold = Gesture.NONE
+        self._hold_start_s = 0.0
+        self._hold_used = False
+        self._pending: dict[str, Any] | None = None
+        self._stable: StableView | None = None
+        self._raw: GestureEstimate | None = None
+        self._awaiting_formation = False
+
+    # -- the per-frame update -------------------------------------------------------------
+
+    def update(
+        self,
+        stable: StableView,
+        pose: HandPose | None,
+        t_s: float,
+        raw: GestureEstimate | None = None,
+    ) -> list[Command]:
+        """One tick at session time ``t_s``: returns the commands executed in it, in order.
+
+        ``pose`` is None when no hand is seen in this frame; ``raw`` is the unsmoothed
+        classification, shown on the operator screen.
+        """
+        self._t_s, self._stable, self._raw = t_s, stable, raw
+        fired: list[Command] = []
+        self._track_fleet()
+        self._track_hand(pose, fired)
+        present = pose is not None and stable.hand_present
+        gesture = stable.gesture if present else Gesture.NONE
+        self._track_hold(gesture, stable.held_s if present else 0.0)
+        self._fire_held(gesture, fired)
+        if pose is not None:
+            self._continuous(gesture, pose)
+        return fired
+
+    def _track_hold(self, gesture: Gesture, held_s: float) -> None:
+        if gesture != self._hold:
+            self._hold = gesture
+            self._hold_start_s = self._t_s - max(held_s, 0.0)
+            self._hold_used = False
+
+    def _fire_held(self, gesture: Gesture, fired: list[Command]) -> None:
+        self._pending = None
+        binding = self.gesture_map.binding(self.mode, gesture)
+        if binding is None or self._hold_used or not self._available(binding.command):
+            return
+        elapsed = self._t_s - self._hold_start_s
+        if elapsed + _EPS_S < binding.hold_s:
+            self._pending = {"command": binding.command, "progress": elapsed / binding.hold_s}
+            return
+        self._hold_used = not binding.chainable
+        fired.extend(self._execute(binding.command, "gesture"))
+
+    def _available(self, command: str) -> bool:
+        if command == "pen_down":
+            return not self.pen_is_down
+        if command == "pen_up":
+            return self.pen_is_down
+        return True
+
+    def _continuous(self, gesture: Gesture, pose: HandPose) -> None:
+        if self.mode == Mode.DRAW:
+            tip = self._on_screen(pose.index_tip_px)
+            if self.pen_is_down and gesture == self.gesture_map.gesture_for(Mode.DRAW, "pen_down"):
+                palm = pose.palm_size_px if self.cfg.session.draw_depth else None
+                self.path.append(float(tip[0]), float(tip[1]), self._t_s, palm)
+            erase_gesture = self.gesture_map.gesture_for(Mode.DRAW, "erase")
+            self.erasing = self.erasing and gesture == erase_gesture
+            if self.erasing:
+                self.path.erase_near(
+                    float(tip[0]), float(tip[1]), self.cfg.trajectory.erase_radius_px
+                )
+        follow_gesture = self.gesture_map.gesture_for(Mode.FORMATION, "follow")
+        if self.mode == Mode.FORMATION and self.following and gesture == follow_gesture:
+            self._send_formation(self._formation_mapper().update(pose, self._t_s, self._shape()))
+
+    def _on_screen(self, point_px: FloatArray) -> FloatArray:
+        size = np.array([self.cfg.screen.width_px, self.cfg.screen.height_px], dtype=float)
+        return np.clip(point_px, 0.0, size)
+
+    # -- the fleet and the hand -----------------------------------------------------------
+
+    def _track_fleet(self) -> None:
+        phase, idle = _phase(self.fleet), self.fleet.is_idle
+        if self.mode == Mode.TAKING_OFF and phase == "hovering" and idle:
+            self._set_mode(Mode.HOVER, "airborne: choose a mode")
+        elif self.mode == Mode.FLY_PATH and phase == "hovering" and idle:
+            self.paths_flown += 1
+            self._set_mode(Mode.HOVER, "path flown")
+        elif self.mode in (Mode.LANDING, Mode.EMERGENCY) and phase == "landed":
+            self._set_mode(Mode.LANDED, "landed")
+        elif self.mode in AIRBORNE_MODES and phase == "landed":
+            self._set_mode(Mode.LANDED, "fleet landed")
+        if self._awaiting_formation and phase == "formation" and idle:
+            self._awaiting_formation = False
+            self.formations_reached += 1
+            self.events.append(f"{self._t_s:.1f} s formation reached")
+
+    def _track_hand(self, pose: HandPose | None, fired: list[Command]) -> None:
+        if pose is not None:
+            self._last_hand_s, self._hand_lost = self._t_s, False
+            return
+        if (
+            self._hand_lost
+            or self._t_s - self._last_hand_s + _EPS_S < self.cfg.gestures.hand_lost_s
+        ):
+            return
+        self._hand_lost = True
+        if self.mode in AIRBORNE_MODES:
+            fired.extend(self._hold_in_place())
+
+    def _hold_in_place(self) -> list[Command]:
+        self._lift_pen()
+        self.following = False
+        if self.mode == Mode.FLY_PATH:
+            self.mode = Mode.DRAW
+        if _phase(self.fleet) not in _MOVING_PHASES:
+            return []
+        if not self._try(self.fleet.hover):
+            return []
+        return [self._emit("hover", "safety")]
+
+    def _set_mode(self, mode: Mode, note: str) -> None:
+        self.mode = mode
+        self.events.append(f"{self._t_s:.1f} s {note}")
+        log.info("session: %s -> mode %s", note, mode)
+
+    def _emit(self, name: str, source: str) -> Command:
+        command = Command(self._t_s, name, source, self.mode)
+        self.commands.append(command)
+        self.events.append(f"{self._t_s:.1f} s {name} ({source})")
+        log.info("session command %s from %s, mode %s", name, source, self.mode)
+        return command
+
+    def _try(self, call: Callable[[], None]) -> bool:
+        try:
+            call()
+        except FlightError as exc:
+            self.events.append(f"{self._t_s:.1f} s refused: {exc}")
+            log.warning("fleet refused a command: %s", exc)
+            return False
+        return True
+
+    # -- commands -------------------------------------------------------------------------
+
+    def _execute(self, command: str, source: str) -> list[Command]:
+        actions: dict[str, Callable[[], Mode | None]] = {
+            "take_off": self._take_off,
+            "land": self._land,
+            "draw_mode": lambda: Mode.DRAW,
+            "formation_mode": self._formation_mode,
+            "back": self._back,
+            "pen_down": self._pen_down,
+            "pen_up": self._pen_up,
+            "erase": self._erase,
+            "clear_path": self._clear,
+            "fly_path": self._fly,
+            "follow": self._follow,
+            "freeze": self._freeze,
+        }
+        action = actions.get(command) or (lambda: self._choose_shape(Shape(command)))
+        try:
+            mode = action()
+        except FlightError as exc:
+            self.events.append(f"{self._t_s:.1f} s {command} refused: {exc}")
+            log.warning("%s refused by the fleet: %s", command, exc)
+            return []
+        if mode is None:
+            return []
+        self.mode = mode
+        return [self._emit(command, source)]
+
+    def _take_off(self) -> Mode:
+        self.fleet.take_off()
+        return Mode.TAKING_OFF
+
+    def _land(self) -> Mode:
+        self._lift_pen()
+        self.following = False
+        self.fleet.land()
+        return Mode.LANDING
+
+    def _back(self) -> Mode:
+        self._lift_pen()
+        self.following = False
+        if _phase(self.fleet) in _MOVING_PHASES:
+            self.fleet.hover()
+        return Mode.HOVER
+
+    def _lift_pen(self) -> None:
+        if self.pen_is_down:
+            self.path.pen_up()
+        self.pen_is_down = self.erasing = False
+
+    def _pen_down(self) -> Mode:
+        self.path.pen_down()
+        self.pen_is_down = True
+        return Mode.DRAW
+
+    def _pen_up(self) -> Mode:
+        self._lift_pen()
+        return Mode.DRAW
+
+    def _erase(self) -> Mode:
+        self._lift_pen()
+        self.erasing = True
+        return Mode.DRAW
+
+    def _clear(self) -> Mode:
+        self._lift_pen()
+        self.path.clear()
+        self.processed_path = None
+        return self.mode
+
+    def _fly(self) -> Mode | None:
+        self._lift_pen()
+        t_s, points_px, palm_px = self.path.to_arrays()
+        if len(t_s) < 2:
+            self.events.append(f"{self._t_s:.1f} s nothing to fly: draw a path first")
+            return None
+        palm = palm_px if self.cfg.session.draw_depth else None
+        try:
+            path = process_path(t_s, points_px, palm, self.cfg)
+        except InputDataError as exc:
+            self.events.append(f"{self._t_s:.1f} s path not flown: {exc}")
+            log.warning("drawn path rejected: %s", exc)
+            return None
+        self.fleet.follow_path(
+            path,
+            shape=Shape(self.cfg.session.path_shape),
+            spacing_m=self.cfg.swarm.spacing_m,
+            rotation_rad=0.0,
+        )
+        self.processed_path = path
+        return Mode.FLY_PATH
+
+    # -- formation ------------------------------------------------------------------------
+
+    def _formation_mapper(self) -> HandFormationMapper:
+        if self._mapper is None:
+            n = int(np.asarray(self.fleet.state.positions_m).shape[0])
+            self._mapper = HandFormationMapper(self.cfg, n)
+            self._mapper.check()
+        return self._mapper
+
+    def _shape(self) -> Shape:
+        return self.shape or Shape.LINE
+
+    def _formation_mode(self) -> Mode:
+        state = self.fleet.state
+        airborne = np.asarray(state.airborne, dtype=bool)
+        positions = np.asarray(state.positions_m, dtype=float)
+        center = positions[airborne].mean(axis=0) if airborne.any() else positions.mean(axis=0)
+        s = self.cfg.session
+        spacing = float(np.clip(self.cfg.swarm.spacing_m, s.min_spacing_m, s.max_spacing_m))
+        mapper = self._formation_mapper()
+        self.formation = mapper.clamp(FormationPose(center, spacing, 0.0), self._shape())
+        mapper.reset(self.formation, self._t_s)
+        self.following = False
+        return Mode.FORMATION
+
+    def _choose_shape(self, shape: Shape) -> Mode:
+        self.shape, self.following = shape, False
+        pose = self.formation or FormationPose(np.zeros(3), self.cfg.swarm.spacing_m, 0.0)
+        self.formation = self._formation_mapper().clamp(pose, shape)
+        self._go_to_formation(self.formation)
+        return Mode.FORMATION
+
+    def _go_to_formation(self, pose: FormationPose) -> None:
+        self.fleet.go_to_formation(self._shape(), pose.center_m, pose.spacing_m, pose.rotation_rad)
+        self._awaiting_formation = True
+
+    def _follow(self) -> Mode:
+        mapper = self._formation_mapper()
+        if self.formation is not None:
+            mapper.reset(self.formation, self._t_s)
+        if self.shape is None or _phase(self.fleet) != "formation":
+            self.shape = self._shape()
+            self.formation = mapper.clamp(
+                self.formation or mapper.pose or _origin(self.cfg), self.shape
+            )
+            self._go_to_formation(self.formation)
+        self.following = True
+        return Mode.FORMATION
+
+    def _freeze(self) -> Mode:
+        self.following = False
+        return Mode.FORMATION
+
+    def _send_formation(self, pose: FormationPose) -> None:
+        self.formation = pose
+        try:
+            if _phase(self.fleet) == "formation":
+                self.fleet.set_formation_pose(pose.center_m, pose.spacing_m, pose.rotation_rad)
+            else:
+                self._go_to_formation(pose)
+        except FlightError as exc:
+            self.events.append(f"{self._t_s:.1f} s formation refused: {exc}")
+            log.warning("formation pose refused by the fleet: %s", exc)
+
+    # -- operator actions -----------------------------------------------------------------
+
+    def request(self, action: str) -> list[Command]:
+        """A button or key: ``take_off``, ``land``, ``emergency_land`` or ``clear_path``."""
+        if action == "emergency_land":
+            return self._emergency()
+        allowed = {
+            "take_off": self.mode == Mode.LANDED,
+            "land": self.mode in AIRBORNE_MODES or self.mode == Mode.TAKING_OFF,
+            "clear_path": True,
+        }
+        if action not in allowed:
+            raise InputDataError(
+                f"unknown operator action {action!r}: use take_off, land, emergency_land, "
+                "clear_path or mouse_path"
+            )
+        if not allowed[action]:
+            self.events.append(f"{self._t_s:.1f} s {action} not possible in {self.mode} mode")
+            return []
+        return self._execute(action, "operator")
+
+    def _emergency(self) -> list[Command]:
+        self._lift_pen()
+        self.following = False
+        self._hold_used = True
+        self.fleet.emergency_land()
+        self.mode = Mode.EMERGENCY
+        return [self._emit("emergency_land", "operator")]
+
+    def mouse_path(self, points: npt.ArrayLike) -> list[Command]:
+        """Fly a path drawn with the mouse: ``(m, 3)`` rows of ``x_px, y_px, t_s`` on the screen.
+
+        The paper's baseline input; it goes through the same processing as a drawn path.
+        Points are clipped to the screen and kept only where time increases.
+        """
+        p = np.asarray(points, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3 or not np.all(np.isfinite(p)):
+            raise InputDataError(
+                f"mouse_path needs finite (m, 3) rows x_px, y_px, t_s; got {p.shape}"
+            )
+        if self.mode not in AIRBORNE_MODES:
+            self.events.append(f"{self._t_s:.1f} s mouse path ignored: take off first")
+            return []
+        keep = np.concatenate([[True], p[1:, 2] > np.maximum.accumulate(p[:, 2])[:-1]])
+        p = p[keep]
+        self._lift_pen()
+        self.following = False
+        self.path.clear()
+        self.path.pen_down()
+        xy = self._on_screen(p[:, :2])
+        for (x, y), t in zip(xy, p[:, 2], strict=True):
+            self.path.append(float(x), float(y), float(t))
+        self.path.pen_up()
+        return self._execute("fly_path", "mouse")
+
+    def apply_action(self, action: dict[str, Any]) -> list[Command]:
+        """An action message from the operator screen (contract ACTIONS); bad ones are logged."""
+        kind = action.get("type") if isinstance(action, dict) else None
+        try:
+            if kind == "mouse_path":
+                return self.mouse_path(action.get("points_px", []))
+            if isinstance(kind, str):
+                return self.request(kind)
+            raise InputDataError(f"operator action without a type: {action!r}")
+        except InputDataError as exc:
+            self.events.append(f"{self._t_s:.1f} s bad action: {exc}")
+            log.warning("ignored operator action: %s", exc)
+            return []
+
+    # -- the operator screen ----------------------------------------------------------------
+
+    @property
+    def pending(self) -> dict[str, Any] | None:
+        """The command the held gesture is about to fire, with progress 0..1, or None."""
+        return self._pending
+
+    @property
+    def hand_lost(self) -> bool:
+        """True once no hand has been seen for ``gestures.hand_lost_s``."""
+        return self._hand_lost
+
+    def snapshot(
+        self, camera: dict[str, Any] | None = None, warnings: tuple[str, ...] = ()
+    ) -> dict[str, Any]:
+        """The state for the operator screen (the SNAPSHOT contract); ``camera`` from the runtime."""
+        state = self.fleet.state
+        positions = np.asarray(state.positions_m, dtype=float)
+        airborne = np.asarray(state.airborne, dtype=bool)
+        sep = float(state.min_separation_m)
+        zone = self.cfg.zone
+        return {
+            "t_s": self._t_s,
+            "mode": str(self.mode),
+            "phase": str(state.phase),
+            "camera": camera or _empty_camera(self.cfg),
+            "gesture": self._gesture_snapshot(),
+            "pending": self._pending,
+            "path": {
+                "strokes_px": [s.tolist() for s in self.path.strokes],
+                "processed_m": []
+                if self.processed_path is None
+                else self.processed_path.points_m.tolist(),
+            },
+            "drones": {"positions_m": positions.tolist(), "airborne": airborne.tolist()},
+            "targets_m": np.asarray(state.goals_m, dtype=float).tolist(),
+            "status": {
+                "airborne": int(airborne.sum()),
+                "n_drones": int(positions.shape[0]),
+                "min_separation_m": sep if np.isfinite(sep) else None,
+                "warnings": [*warnings, *self._warnings(positions, airborne, sep)],
+            },
+            "gesture_map": self.gesture_map.rows(),
+            "zone": {"size_m": [zone.size_x_m, zone.size_y_m, zone.size_z_m]},
+            "events": list(self.events),
+        }
+
+    def _gesture_snapshot(self) -> dict[str, Any]:
+        stable, raw = self._stable, self._raw
+        name = raw.gesture if raw is not None else (stable.gesture if stable else Gesture.NONE)
+        conf = raw.confidence if raw is not None else (stable.confidence if stable else 0.0)
+        return {
+            "name": str(name),
+            "confidence": float(conf),
+            "stable": str(stable.gesture if stable else Gesture.NONE),
+            "held_s": float(stable.held_s if stable else 0.0),
+        }
+
+    def _warnings(
+        self, positions: FloatArray, airborne: npt.NDArray[np.bool_], sep: float
+    ) -> list[str]:
+        found = []
+        if self._hand_lost and self.mode in AIRBORNE_MODES:
+            found.append("hand lost: swarm holding position")
+        outside = (
+            int(outside_geofence(positions[airborne], self.cfg.zone).sum()) if airborne.any() else 0
+        )
+        if outside:
+            found.append(f"geofence: {outside} drone(s) outside")
+        if airborne.sum() >= 2 and sep < self.cfg.swarm.safety_distance_m:
+            found.append(f"separation {sep:.2f} m below {self.cfg.swarm.safety_distance_m:.2f} m")
+        return found
+
+
+def _origin(cfg: Config) -> FormationPose:
+    return FormationPose(np.array([0.0, 0.0, cfg.swarm.takeoff_height_m]), cfg.swarm.spacing_m, 0.0)
+
+
+def _empty_camera(cfg: Config) -> dict[str, Any]:
+    return {
+        "width_px": cfg.screen.width_px,
+        "height_px": cfg.screen.height_px,
+        "image_jpeg_b64": None,
+        "hands": [],
+    }

@@ -1,0 +1,272 @@
+"""Landmark recordings: a stream of hand observations saved to a file and replayed (paper III.B).
+
+A recording is JSON Lines, gzip-compressed when the file name ends in ``.gz`` (detected from the
+content on reading). Line 1 is a header, every further line one frame::
+
+    {"format": "swarmpaint-landmarks", "version": 1, "meta": {...}}
+    {"t_s": 0.04, "hands": [{"handedness": "right", "score": 0.98, "width_px": 640,
+      "height_px": 480, "landmarks": [[x, y, z], ... 21], "world_m": [[x, y, z], ... 21] | null}]}
+
+``landmarks`` are normalized image coordinates as in :class:`HandObservation` (x, y in 0..1 of
+the image, y down; z relative depth in the scale of x), ``handedness`` the person's actual hand.
+Timestamps must not decrease. Images are not stored. Reading a malformed file raises
+:class:`~swarmpaint.errors.InputDataError` naming the line; NaN or infinite values are refused
+on reading and on writing.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import json
+import logging
+import math
+import time
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.errors import InputDataError
+from swarmpaint.perception.types import N_LANDMARKS, Frame, Handedness, HandObservation
+
+log = logging.getLogger(__name__)
+
+FORMAT_NAME = "swarmpaint-landmarks"
+FORMAT_VERSION = 1
+_GZIP_MAGIC = b"\x1f\x8b"
+
+
+def write_recording(path: str | Path, frames: Iterable[Frame], meta: dict[str, Any]) -> int:
+    """Write ``frames`` (their hands, not images) to ``path``; the number of frames written.
+
+    gzip-compressed when ``path`` ends in ``.gz``. Raises :class:`InputDataError` for non-finite
+    landmarks or decreasing timestamps (the file is then incomplete and should be discarded).
+    """
+    target = Path(path)
+    header = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta}
+    count, last_t_s = 0, -math.inf
+    with _open_text(target, "w") as out:
+        out.write(_dumps(header, "the header (meta)") + "\n")
+        for frame in frames:
+            if not frame.timestamp_s >= last_t_s:
+                raise InputDataError(
+                    f"frame {count}: timestamp {frame.timestamp_s} s is before {last_t_s} s"
+                )
+            last_t_s = frame.timestamp_s
+            out.write(_dumps(frame_to_dict(frame), f"frame {count}") + "\n")
+            count += 1
+    log.info("wrote %d frames to %s", count, target)
+    return count
+
+
+def _dumps(value: dict[str, Any], what: str) -> str:
+    try:
+        return json.dumps(value, allow_nan=False, separators=(",", ":"))
+    except ValueError as exc:
+        raise InputDataError(
+            f"{what} holds NaN or infinite values; they cannot be recorded"
+        ) from exc
+    except TypeError as exc:
+        raise InputDataError(f"{what} is not JSON-serializable: {exc}") from exc
+
+
+def frame_to_dict(frame: Frame) -> dict[str, Any]:
+    """One frame as the JSON object of a recording line."""
+    return {"t_s": float(frame.timestamp_s), "hands": [_hand_to_dict(h) for h in frame.hands]}
+
+
+def _hand_to_dict(hand: HandObservation) -> dict[str, Any]:
+    world = hand.world_landmarks_m
+    return {
+        "handedness": str(hand.handedness),
+        "score": float(hand.handedness_score),
+        "width_px": int(hand.image_width_px),
+        "height_px": int(hand.image_height_px),
+        "landmarks": np.asarray(hand.landmarks_norm, dtype=float).tolist(),
+        "world_m": None if world is None else np.asarray(world, dtype=float).tolist(),
+    }
+
+
+def read_recording(path: str | Path) -> tuple[dict[str, Any], list[Frame]]:
+    """The header's ``meta`` and every frame of a recording."""
+    with _open_text(Path(path), "r") as lines:
+        meta = _read_header(lines, path)
+        return meta, list(_read_frames(lines, path))
+
+
+def iter_recording(path: str | Path) -> Iterator[Frame]:
+    """The frames of a recording, read one line at a time."""
+    with _open_text(Path(path), "r") as lines:
+        _read_header(lines, path)
+        yield from _read_frames(lines, path)
+
+
+def read_meta(path: str | Path) -> dict[str, Any]:
+    """Only the header's ``meta`` of a recording."""
+    with _open_text(Path(path), "r") as lines:
+        return _read_header(lines, path)
+
+
+def _open_text(path: Path, mode: str) -> IO[str]:
+    try:
+        if mode == "w":
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if path.suffix == ".gz":
+                return gzip.open(path, "wt", encoding="utf-8")
+            return path.open("w", encoding="utf-8")
+        with path.open("rb") as probe:
+            gzipped = probe.read(2) == _GZIP_MAGIC
+        if gzipped:
+            return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8")
+        return path.open("r", encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise InputDataError(f"recording {path} does not exist") from exc
+    except OSError as exc:
+        raise InputDataError(f"cannot open recording {path}: {exc}") from exc
+
+
+def _read_header(lines: IO[str], path: str | Path) -> dict[str, Any]:
+    first = _next_line(lines, path)
+    if first is None:
+        raise InputDataError(f"{path}: empty file, expected a {FORMAT_NAME} header on line 1")
+    header = _parse_json(first, path, 1)
+    if header.get("format") != FORMAT_NAME:
+        raise InputDataError(f"{path} line 1: not a {FORMAT_NAME} header: {first[:80]!r}")
+    if header.get("version") != FORMAT_VERSION:
+        raise InputDataError(
+            f"{path} line 1: format version {header.get('version')!r}, this SwarmPaint reads "
+            f"version {FORMAT_VERSION}"
+        )
+    meta = header.get("meta", {})
+    if not isinstance(meta, dict):
+        raise InputDataError(f"{path} line 1: 'meta' must be an object")
+    return meta
+
+
+def _next_line(lines: IO[str], path: str | Path) -> str | None:
+    try:
+        line = lines.readline()
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise InputDataError(f"{path}: unreadable ({exc}); is it truncated?") from exc
+    return line or None
+
+
+def _read_frames(lines: IO[str], path: str | Path) -> Iterator[Frame]:
+    number, last_t_s = 1, -math.inf
+    while (line := _next_line(lines, path)) is not None:
+        number += 1
+        if not line.strip():
+            continue
+        try:
+            frame = frame_from_dict(_parse_json(line, path, number))
+        except InputDataError as exc:
+            raise InputDataError(f"{path} line {number}: {exc}") from None
+        if frame.timestamp_s < last_t_s:
+            raise InputDataError(
+                f"{path} line {number}: t_s {frame.timestamp_s} is before the previous "
+                f"frame's {last_t_s}; timestamps must not decrease"
+            )
+        last_t_s = frame.timestamp_s
+        yield frame
+
+
+def _parse_json(line: str, path: str | Path, number: int) -> dict[str, Any]:
+    try:
+        value = json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise InputDataError(f"{path} line {number}: not valid JSON ({exc.msg})") from exc
+    if not isinstance(value, dict):
+        raise InputDataError(f"{path} line {number}: expected a JSON object")
+    return value
+
+
+def frame_from_dict(value: dict[str, Any]) -> Frame:
+    """One recording line's object as a :class:`Frame`; :class:`InputDataError` if malformed."""
+    t_s = value.get("t_s")
+    if isinstance(t_s, bool) or not isinstance(t_s, int | float) or not math.isfinite(t_s):
+        raise InputDataError(f"'t_s' must be a finite number of seconds, got {t_s!r}")
+    hands = value.get("hands", [])
+    if not isinstance(hands, list):
+        raise InputDataError("'hands' must be a list")
+    observations = tuple(_hand_from_dict(h, float(t_s), i) for i, h in enumerate(hands))
+    return Frame(timestamp_s=float(t_s), hands=observations)
+
+
+def _hand_from_dict(value: Any, t_s: float, index: int) -> HandObservation:
+    if not isinstance(value, dict):
+        raise InputDataError(f"hand {index} must be an object")
+    try:
+        handedness = Handedness(str(value["handedness"]))
+        width_px, height_px = int(value["width_px"]), int(value["height_px"])
+        score = float(value.get("score", 1.0))
+    except (KeyError, ValueError, TypeError) as exc:
+        raise InputDataError(
+            f"hand {index}: needs 'handedness' (left/right), integer 'width_px' and "
+            f"'height_px' and a numeric 'score' ({exc})"
+        ) from exc
+    if width_px <= 0 or height_px <= 0:
+        raise InputDataError(f"hand {index}: image size {width_px}x{height_px} px must be positive")
+    world = value.get("world_m")
+    return HandObservation(
+        landmarks_norm=_landmarks(value.get("landmarks"), f"hand {index} landmarks"),
+        handedness=handedness,
+        image_width_px=width_px,
+        image_height_px=height_px,
+        timestamp_s=t_s,
+        handedness_score=score,
+        world_landmarks_m=None if world is None else _landmarks(world, f"hand {index} world_m"),
+    )
+
+
+def _landmarks(value: Any, what: str) -> npt.NDArray[np.float64]:
+    try:
+        points = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputDataError(f"{what}: expected 21 [x, y, z] numbers ({exc})") from exc
+    if points.shape != (N_LANDMARKS, 3):
+        raise InputDataError(f"{what}: expected shape (21, 3), got {points.shape}")
+    if not np.isfinite(points).all():
+        bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+        raise InputDataError(f"{what}: landmark {bad} is NaN or infinite")
+    return points
+
+
+class RecordingSource:
+    """Replays a recording's frames (no images), at the original timing or as fast as possible.
+
+    With ``realtime`` each frame is released when ``clock() - start`` reaches its timestamp
+    relative to the first frame, waiting with ``sleep``; tests inject a fake clock and sleep.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        realtime: bool = True,
+        clock: Callable[[], float] | None = None,
+        sleep: Callable[[float], None] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self.realtime = realtime
+        self.clock = clock
+        self.sleep = sleep
+
+    def meta(self) -> dict[str, Any]:
+        """The recording's header ``meta``."""
+        return read_meta(self.path)
+
+    def __iter__(self) -> Iterator[Frame]:
+        clock = self.clock or time.monotonic
+        sleep = self.sleep or time.sleep
+        start_s: float | None = None
+        first_t_s = 0.0
+        for frame in iter_recording(self.path):
+            if self.realtime:
+                if start_s is None:
+                    start_s, first_t_s = clock(), frame.timestamp_s
+                wait_s = (frame.timestamp_s - first_t_s) - (clock() - start_s)
+                if wait_s > 0:
+                    sleep(wait_s)
+            yield frame

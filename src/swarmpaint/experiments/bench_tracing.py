@@ -1,0 +1,212 @@
+"""``swarmpaint bench tracing``: Table I of the paper (tracing accuracy) as a reproducible benchmark.
+
+For each shape (square, circle, triangle; 1 m) the hand model of :mod:`.tracing_model` draws
+``--trials`` attempts at 30 fps. Every attempt goes through the same pipeline
+(:func:`~swarmpaint.trajectory.processing.process_path`: smooth, Eq. 1, geofence, 5 cm spacing,
+timing at 0.3 m/s) with each smoother: ``none`` (the raw drawn path, only resampled), ``paper``
+(alpha-beta, 0.7) and every other method. Error against the true shape is the distance from each
+path point to the nearest point of the true polyline; per attempt its max, mean and RMS, averaged
+over attempts (the paper averages its participants' attempts the same way). Then a simulated
+Crazyflie (:class:`~swarmpaint.vehicles.simulator.QuadrotorSimulator` driven by
+:class:`~swarmpaint.swarm.fleet.Fleet`) flies the paper's and our processed path of the first
+``--fly`` attempts, and the path it actually flew is scored the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.config import Config
+from swarmpaint.experiments.tracing_model import (
+    HandModel,
+    Trace,
+    TraceShape,
+    error_stats,
+    simulate_trace,
+)
+from swarmpaint.swarm.fleet import Fleet, FleetPhase
+from swarmpaint.trajectory.processing import (
+    METHODS,
+    RECOMMENDED_METHOD,
+    process_path,
+    resample_uniform,
+)
+from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.vehicles.simulator import QuadrotorSimulator
+
+DESCRIPTION = "Table I: tracing error of raw, paper and our smoothing, and of the flown path"
+
+METRICS = ("max_m", "mean_m", "rmse_m")
+FLIGHT_SPACING_M = 0.01
+"""The flown track is resampled at this arc-length step before scoring, like the drawn paths."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--seed``, ``--trials``, ``--fly``, ``--method``."""
+    parser.add_argument("--seed", type=int, default=0, help="seed of the hand model (default 0)")
+    parser.add_argument("--trials", type=int, default=10, help="attempts per shape (default 10)")
+    parser.add_argument(
+        "--fly", type=int, default=1, help="attempts per shape flown by the simulator (default 1)"
+    )
+    parser.add_argument(
+        "--method",
+        default=RECOMMENDED_METHOD,
+        choices=[m for m in METHODS if m not in ("paper", "none")],
+        help=f"our smoother (default {RECOMMENDED_METHOD})",
+    )
+
+
+def _mean_stats(rows: list[dict[str, float]]) -> dict[str, float]:
+    return {k: float(np.mean([r[k] for r in rows])) for k in METRICS}
+
+
+def fly_path(path: TimedPath, cfg: Config, seed: int = 0) -> npt.NDArray[np.float64]:
+    """Positions ``(k, 3)`` [m] of one simulated drone while it follows ``path`` on its timing."""
+    one = cfg.replace("swarm", n_drones=1)
+    dt_s = 1.0 / one.swarm.control_rate_hz
+    start = np.array([[path.points_m[0, 0], path.points_m[0, 1], 0.0]])
+    sim = QuadrotorSimulator(1, one.vehicle, one.zone, start_positions_m=start, seed=seed)
+    track: list[npt.NDArray[np.float64]] = []
+    with sim, Fleet(sim, one) as fleet:
+        fleet.take_off(float(path.points_m[0, 2]))
+        fleet.run_until_idle(dt_s, timeout_s=30.0)
+        fleet.follow_path(path, shape=None)
+        limit = int((path.duration_s + 30.0) / dt_s)
+        for _ in range(limit):
+            state = fleet.step(dt_s)
+            if state.phase is not FleetPhase.FOLLOWING_PATH:
+                break
+            if not state.approaching:
+                track.append(state.positions_m[0].copy())
+    return np.asarray(track, dtype=np.float64).reshape(-1, 3)
+
+
+def _score_trace(trace: Trace, cfg: Config, ours: str) -> dict[str, dict[str, float]]:
+    scores = {}
+    for method in dict.fromkeys(("none", "paper", ours, *METHODS)):
+        path = process_path(trace.t_s, trace.points_px, None, cfg, method=method)
+        scores[method] = error_stats(path.points_m, trace.true_polyline_m)
+    return scores
+
+
+def _score_flight(trace: Trace, cfg: Config, method: str, seed: int) -> dict[str, float]:
+    path = process_path(trace.t_s, trace.points_px, None, cfg, method=method)
+    flown = resample_uniform(fly_path(path, cfg, seed), FLIGHT_SPACING_M)
+    return error_stats(flown, trace.true_polyline_m)
+
+
+def run_shape(
+    shape: TraceShape, cfg: Config, seed: int, trials: int, fly: int, ours: str
+) -> dict[str, Any]:
+    """Scores of one shape, averaged over ``trials`` attempts (``fly`` of them flown)."""
+    rng = np.random.default_rng([seed, list(TraceShape).index(shape)])
+    traces = [simulate_trace(shape, cfg, rng) for _ in range(trials)]
+    per_trace = [_score_trace(tr, cfg, ours) for tr in traces]
+    methods = {m: _mean_stats([s[m] for s in per_trace]) for m in per_trace[0]}
+    flown = (
+        {
+            who: _mean_stats(
+                [_score_flight(tr, cfg, m, seed + i) for i, tr in enumerate(traces[:fly])]
+            )
+            for who, m in (("paper", "paper"), ("ours", ours))
+        }
+        if fly > 0
+        else {}
+    )
+    return {
+        "raw": methods["none"],
+        "paper": methods["paper"],
+        "ours": methods[ours],
+        "methods": methods,
+        "flown": flown,
+        "ratio_ours_paper": {k: methods[ours][k] / methods["paper"][k] for k in METRICS},
+        "samples_per_trace": float(np.mean([len(tr.t_s) for tr in traces])),
+    }
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the benchmark with the default configuration; the figures measured in this run."""
+    cfg = Config()
+    trials, fly = max(1, int(args.trials)), max(0, min(int(args.fly), int(args.trials)))
+    start = time.perf_counter()
+    shapes = {
+        shape.value: run_shape(shape, cfg, int(args.seed), trials, fly, args.method)
+        for shape in TraceShape
+    }
+    return {
+        "ours_method": args.method,
+        "seed": int(args.seed),
+        "trials": trials,
+        "flown_trials": fly,
+        "hand_model": {k: v for k, v in vars(HandModel()).items()},
+        "shapes": shapes,
+        "ours_beats_paper_mean_everywhere": all(
+            s["ours"]["mean_m"] < s["paper"]["mean_m"] for s in shapes.values()
+        ),
+        "wall_s": time.perf_counter() - start,
+    }
+
+
+def _cm(stats: dict[str, float] | None, key: str) -> str:
+    return f"{100 * stats[key]:5.1f}" if stats else "    -"
+
+
+def format_text(result: dict[str, Any]) -> str:
+    """A readable Table I: errors in cm per shape, raw / paper / ours / flown, and ratios."""
+    shapes = result["shapes"]
+    ours = result["ours_method"]
+    head = "".join(f"{name:>28}" for name in shapes)
+    sub = "".join(f"{'max  mean  rmse':>28}" for _ in shapes)
+    lines = [
+        f"Tracing error vs the true 1 m shape [cm], mean of {result['trials']} attempts "
+        f"(seed {result['seed']}); ours = {ours}",
+        f"{'':22}{head}",
+        f"{'':22}{sub}",
+    ]
+    rows = [
+        ("raw (resampled only)", "raw"),
+        ("paper (alpha-beta 0.7)", "paper"),
+        (f"ours ({ours})", "ours"),
+    ]
+    for label, key in rows:
+        lines.append(
+            f"{label:22}"
+            + "".join(
+                f"{'':11}" + " ".join(_cm(s[key], k) for k in METRICS) for s in shapes.values()
+            )
+        )
+    for who in ("paper", "ours"):
+        label = f"flown, {who}"
+        lines.append(
+            f"{label:22}"
+            + "".join(
+                f"{'':11}" + " ".join(_cm(s["flown"].get(who), k) for k in METRICS)
+                for s in shapes.values()
+            )
+        )
+    lines.append(
+        f"{'ratio ours/paper':22}"
+        + "".join(
+            f"{'':11}" + " ".join(f"{s['ratio_ours_paper'][k]:5.2f}" for k in METRICS)
+            for s in shapes.values()
+        )
+    )
+    lines += ["", "every smoother (drawn path, cm):"]
+    for method in next(iter(shapes.values()))["methods"]:
+        lines.append(
+            f"  {method:20}"
+            + "".join(
+                f"{'':11}" + " ".join(_cm(s["methods"][method], k) for k in METRICS)
+                for s in shapes.values()
+            )
+        )
+    lines.append(
+        f"\nours beats the paper's mean error on every shape: "
+        f"{result['ours_beats_paper_mean_everywhere']}  ({result['wall_s']:.1f} s)"
+    )
+    return "\n".join(lines)

@@ -1,0 +1,228 @@
+// The SwarmPaint operator screen: connects to the operator server over a WebSocket, renders each
+// snapshot (camera view, gesture state, gesture map, 3D flight zone, status), and sends operator
+// actions (buttons, keyboard shortcuts, mouse-drawn paths). Reconnects by itself.
+
+import { CameraView } from "./camera_view.js";
+import { SceneView } from "./scene3d.js";
+
+const $ = (id) => document.getElementById(id);
+const DEFAULT_SAFETY_M = 0.3;
+const HOLD_CIRCUMFERENCE = 2 * Math.PI * 18;
+
+const debug = {
+  connected: false,
+  connections: 0,
+  snapshots: 0,
+  frames: 0,
+  lastSnapshot: null,
+  sent: [],
+  results: [],
+  dronePositions: () => [],
+  send: (action) => send(action),
+};
+window.swarmpaint = debug;
+
+let ws = null;
+let retryMs = 250;
+let toastTimer = 0;
+
+function socketUrl() {
+  const proto = location.protocol === "https:" ? "wss:" : "ws:";
+  const token = new URLSearchParams(location.search).get("token");
+  const base = new URL("ws", location.href);
+  return `${proto}//${base.host}${base.pathname}` + (token ? `?token=${encodeURIComponent(token)}` : "");
+}
+
+function setConnection(state, text) {
+  $("conn").dataset.state = state;
+  $("conn-text").textContent = text;
+  const banner = $("banner");
+  banner.hidden = state === "open";
+  if (state !== "open") banner.textContent = "Not connected to SwarmPaint — " + text;
+}
+
+function connect() {
+  setConnection("connecting", "connecting…");
+  ws = new WebSocket(socketUrl());
+  ws.onopen = () => {
+    retryMs = 250;
+    debug.connected = true;
+    debug.connections++;
+    setConnection("open", "live");
+  };
+  ws.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "action_result") return onResult(msg);
+    onSnapshot(msg);
+  };
+  ws.onclose = (ev) => {
+    debug.connected = false;
+    const why = ev.reason ? ` (${ev.reason})` : "";
+    setConnection("closed", `reconnecting in ${(retryMs / 1000).toFixed(1)} s${why}`);
+    setTimeout(connect, retryMs);
+    retryMs = Math.min(retryMs * 2, 3000);
+  };
+}
+
+function send(action) {
+  if (!ws || ws.readyState !== WebSocket.OPEN) {
+    toast("not connected: action not sent", true);
+    return false;
+  }
+  ws.send(JSON.stringify(action));
+  debug.sent.push(action.type);
+  return true;
+}
+
+function onResult(msg) {
+  debug.results.push(msg);
+  if (!msg.ok) toast(msg.reason, true);
+  else if (msg.action === "mouse_path") toast("path sent");
+  else if (msg.action === "emergency_land") toast("EMERGENCY LAND sent", true);
+}
+
+function toast(text, error = false) {
+  const el = $("toast");
+  el.textContent = text;
+  el.classList.toggle("error", error);
+  el.hidden = false;
+  clearTimeout(toastTimer);
+  toastTimer = setTimeout(() => { el.hidden = true; }, 2200);
+}
+
+const camera = new CameraView($("camera"), (points) => send({ type: "mouse_path", points_px: points }));
+let scene = null;
+try {
+  scene = new SceneView($("scene"));
+  debug.dronePositions = () => scene.dronePositions();
+} catch (err) {
+  $("scene").textContent = "3D view unavailable: " + err.message;
+}
+
+function onSnapshot(s) {
+  debug.snapshots++;
+  debug.lastSnapshot = s;
+  camera.update(s);
+  if (scene) scene.update(s);
+  renderHeader(s);
+  renderGesture(s);
+  renderLegend(s);
+  renderStatus(s);
+  renderEvents(s.events || []);
+}
+
+function lower(v) { return String(v ?? "").toLowerCase(); }
+function pretty(v) { return String(v ?? "—").replaceAll("_", " "); }
+
+function renderHeader(s) {
+  $("mode").textContent = pretty(s.mode);
+  $("mode-pill").dataset.mode = lower(s.mode);
+  $("phase").textContent = pretty(s.phase);
+  $("phase-pill").dataset.phase = lower(s.phase);
+  $("clock").textContent = `t = ${(s.t_s ?? 0).toFixed(1)} s`;
+  const size = s.zone?.size_m;
+  if (size) $("zone-size").textContent = `${size.map((v) => v.toFixed(1)).join(" × ")} m`;
+}
+
+function renderGesture(s) {
+  const g = s.gesture || {};
+  const name = lower(g.name || "none");
+  const el = $("gesture-name");
+  el.textContent = pretty(name);
+  el.classList.toggle("none", name === "none" || name === "");
+  const conf = Math.max(0, Math.min(1, g.confidence ?? 0));
+  $("confidence-bar").style.width = `${(conf * 100).toFixed(0)}%`;
+  $("confidence").textContent = `confidence ${(conf * 100).toFixed(0)} %`;
+  $("stable").textContent = `stable ${pretty(g.stable || "none")} · ${(g.held_s ?? 0).toFixed(1)} s`;
+  const p = s.pending;
+  $("hold").hidden = !p;
+  if (p) {
+    const progress = Math.max(0, Math.min(1, p.progress ?? 0));
+    $("hold-bar").style.strokeDashoffset = String(HOLD_CIRCUMFERENCE * (1 - progress));
+    $("hold-command").textContent = pretty(p.command);
+  }
+}
+
+let legendKey = "";
+function renderLegend(s) {
+  const map = s.gesture_map || [];
+  const mode = lower(s.mode);
+  const stable = lower(s.gesture?.stable);
+  const pending = lower(s.pending?.command);
+  const key = JSON.stringify(map) + mode + stable + pending;
+  if (key === legendKey) return;
+  legendKey = key;
+  $("legend-mode").textContent = mode ? `· now: ${pretty(mode)}` : "";
+  const body = $("gesture-map").tBodies[0];
+  body.replaceChildren();
+  const current = map.filter((r) => lower(r.mode) === mode);
+  const others = map.filter((r) => lower(r.mode) !== mode);
+  for (const row of [...current, ...others]) {
+    const tr = document.createElement("tr");
+    const isCurrent = lower(row.mode) === mode;
+    if (isCurrent) tr.classList.add("current");
+    if (isCurrent && (lower(row.gesture) === stable || lower(row.command) === pending)) tr.classList.add("active");
+    for (const [cls, text] of [["mode-cell", pretty(row.mode)], ["g", pretty(row.gesture)], ["c", pretty(row.command)], ["h", `${(row.hold_s ?? 0).toFixed(1)} s`]]) {
+      const td = document.createElement("td");
+      td.className = cls;
+      td.textContent = text;
+      tr.appendChild(td);
+    }
+    body.appendChild(tr);
+  }
+}
+
+function renderStatus(s) {
+  const st = s.status || {};
+  const n = st.n_drones ?? (s.drones?.positions_m || []).length;
+  $("airborne").textContent = `${st.airborne ?? 0} / ${n}`;
+  const sep = st.min_separation_m;
+  const safety = st.safety_distance_m ?? DEFAULT_SAFETY_M;
+  const sepEl = $("separation");
+  sepEl.textContent = sep == null ? "—" : `${sep.toFixed(2)} m`;
+  sepEl.classList.toggle("bad", sep != null && sep < safety);
+  sepEl.classList.toggle("good", sep != null && sep >= safety);
+  sepEl.title = `safety distance ${safety.toFixed(2)} m`;
+  const list = $("warnings");
+  const warnings = st.warnings || [];
+  if (list.dataset.key !== warnings.join("|")) {
+    list.dataset.key = warnings.join("|");
+    list.replaceChildren(...warnings.map((w) => Object.assign(document.createElement("li"), { textContent: w })));
+  }
+}
+
+function renderEvents(events) {
+  const list = $("events");
+  const key = events.join("|");
+  if (list.dataset.key === key) return;
+  list.dataset.key = key;
+  list.replaceChildren(...events.slice().reverse().map((e) => Object.assign(document.createElement("li"), { textContent: pretty(e) })));
+}
+
+function act(type) {
+  send({ type });
+}
+
+for (const [id, type] of [["btn-takeoff", "take_off"], ["btn-land", "land"], ["btn-clear", "clear_path"], ["btn-emergency", "emergency_land"]]) {
+  $(id).addEventListener("click", (ev) => { act(type); ev.currentTarget.blur(); });
+}
+
+const KEYS = { t: "take_off", l: "land", e: "emergency_land", " ": "emergency_land", c: "clear_path" };
+window.addEventListener("keydown", (ev) => {
+  if (ev.ctrlKey || ev.metaKey || ev.altKey || ev.repeat) return;
+  const type = KEYS[ev.key.toLowerCase()];
+  if (!type) return;
+  ev.preventDefault();
+  act(type);
+});
+window.addEventListener("keyup", (ev) => { if (ev.key === " ") ev.preventDefault(); });
+
+function frame(now) {
+  camera.draw(now);
+  if (scene) scene.render();
+  debug.frames++;
+  requestAnimationFrame(frame);
+}
+
+requestAnimationFrame(frame);
+connect();

@@ -1,0 +1,332 @@
+// 3D view of the flight zone (three.js, vendored): floor grid, zone box, drones as glowing
+// spheres coloured by state, their trails, height markers, the commanded path and formation
+// targets, with an orbit camera. World frame of SwarmPaint: x right, y away from the operator,
+// z up; three.js is y-up, so world (x, y, z) is drawn at (x, z, -y).
+
+import * as THREE from "three";
+import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+
+const TRAIL_LEN = 160;
+const MAX_TRAILS = 64;
+const LANDED = new THREE.Color("#5b6577");
+const EMERGENCY = new THREE.Color("#f43f5e");
+const PALETTE = ["#38bdf8", "#f472b6", "#facc15", "#4ade80", "#a78bfa", "#fb923c", "#2dd4bf", "#e879f9"];
+
+export function droneColour(i) {
+  if (i < PALETTE.length) return new THREE.Color(PALETTE[i]);
+  return new THREE.Color().setHSL(((i * 0.618034) % 1 + 1) % 1, 0.75, 0.62);
+}
+
+function toThree(p, out) {
+  return out.set(p[0], p[2], -p[1]);
+}
+
+function glowTexture() {
+  const c = document.createElement("canvas");
+  c.width = c.height = 64;
+  const g = c.getContext("2d");
+  const grad = g.createRadialGradient(32, 32, 0, 32, 32, 32);
+  grad.addColorStop(0, "rgba(255,255,255,1)");
+  grad.addColorStop(0.25, "rgba(255,255,255,0.55)");
+  grad.addColorStop(1, "rgba(255,255,255,0)");
+  g.fillStyle = grad;
+  g.fillRect(0, 0, 64, 64);
+  return new THREE.CanvasTexture(c);
+}
+
+function textSprite(text, colour) {
+  const c = document.createElement("canvas");
+  c.width = 256; c.height = 64;
+  const g = c.getContext("2d");
+  g.font = "28px sans-serif";
+  g.fillStyle = colour;
+  g.textAlign = "center";
+  g.textBaseline = "middle";
+  g.fillText(text, 128, 32);
+  const sprite = new THREE.Sprite(new THREE.SpriteMaterial({ map: new THREE.CanvasTexture(c), depthWrite: false }));
+  sprite.scale.set(0.8, 0.2, 1);
+  return sprite;
+}
+
+export class SceneView {
+  constructor(container) {
+    this.container = container;
+    this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    this.renderer.setClearColor("#05080d");
+    container.appendChild(this.renderer.domElement);
+    this.scene = new THREE.Scene();
+    this.scene.fog = new THREE.Fog("#05080d", 6, 16);
+    this.camera = new THREE.PerspectiveCamera(45, 1, 0.05, 100);
+    this.controls = new OrbitControls(this.camera, this.renderer.domElement);
+    this.controls.enableDamping = true;
+    this.scene.add(new THREE.HemisphereLight("#9fb7ff", "#0b0f17", 1.4));
+    const sun = new THREE.DirectionalLight("#ffffff", 1.2);
+    sun.position.set(2, 5, 3);
+    this.scene.add(sun);
+    this.glow = glowTexture();
+    this.zoneKey = "";
+    this.zoneGroup = new THREE.Group();
+    this.scene.add(this.zoneGroup);
+    this.n = -1;
+    this.current = new Float32Array(0);
+    this.goal = new Float32Array(0);
+    this.airborne = [];
+    this.pathKey = "";
+    this.pathLine = null;
+    this.frames = 0;
+    this.tmp = new THREE.Vector3();
+    this.matrix = new THREE.Matrix4();
+    this.setZone([2, 2, 2]);
+    this.ensureDrones(0);
+    new ResizeObserver(() => this.resize()).observe(container);
+    this.resize();
+  }
+
+  resize() {
+    const w = Math.max(1, this.container.clientWidth);
+    const h = Math.max(1, this.container.clientHeight);
+    this.renderer.setSize(w, h, false);
+    this.camera.aspect = w / h;
+    this.camera.updateProjectionMatrix();
+  }
+
+  setZone(size) {
+    const key = size.join(",");
+    if (key === this.zoneKey) return;
+    this.zoneKey = key;
+    this.size = size;
+    this.zoneGroup.clear();
+    const [lx, ly, lz] = size;
+    const grid = new THREE.GridHelper(Math.max(lx, ly), Math.round(Math.max(lx, ly) / 0.25), "#2b4a6f", "#16233a");
+    grid.scale.set(lx / Math.max(lx, ly), 1, ly / Math.max(lx, ly));
+    this.zoneGroup.add(grid);
+    const floor = new THREE.Mesh(
+      new THREE.PlaneGeometry(lx, ly),
+      new THREE.MeshBasicMaterial({ color: "#0a1526", transparent: true, opacity: 0.6, depthWrite: false }),
+    );
+    floor.rotation.x = -Math.PI / 2;
+    floor.position.y = -0.002;
+    this.zoneGroup.add(floor);
+    const box = new THREE.LineSegments(
+      new THREE.EdgesGeometry(new THREE.BoxGeometry(lx, lz, ly)),
+      new THREE.LineBasicMaterial({ color: "#38bdf8", transparent: true, opacity: 0.35 }),
+    );
+    box.position.set(0, lz / 2, 0);
+    this.zoneGroup.add(box);
+    const label = textSprite("operator", "#8391a7");
+    label.position.set(0, 0.05, ly / 2 + 0.25);
+    this.zoneGroup.add(label);
+    const dist = Math.max(lx, ly, lz) * 1.9;
+    this.camera.position.set(dist * 0.45, lz * 0.5 + dist * 0.45, dist * 0.85);
+    this.controls.target.set(0, lz * 0.4, 0);
+    this.controls.update();
+  }
+
+  ensureDrones(n) {
+    if (n === this.n) return;
+    for (const obj of [this.spheres, this.halos, this.shadows, this.drops, this.trails, this.targets, this.links]) {
+      if (obj) { this.scene.remove(obj); obj.geometry.dispose(); }
+    }
+    this.n = n;
+    this.current = new Float32Array(n * 3);
+    this.goal = new Float32Array(n * 3);
+    this.hasPosition = false;
+    this.spheres = new THREE.InstancedMesh(
+      new THREE.SphereGeometry(0.045, 20, 14),
+      new THREE.MeshStandardMaterial({ color: "#ffffff", emissive: "#ffffff", emissiveIntensity: 0.55, roughness: 0.35 }),
+      Math.max(1, n),
+    );
+    this.spheres.count = n;
+    this.scene.add(this.spheres);
+    this.halos = this.makePoints(n, 0.42, THREE.AdditiveBlending);
+    this.shadows = new THREE.InstancedMesh(
+      new THREE.CircleGeometry(0.06, 24).rotateX(-Math.PI / 2),
+      new THREE.MeshBasicMaterial({ color: "#000000", transparent: true, opacity: 0.45, depthWrite: false }),
+      Math.max(1, n),
+    );
+    this.shadows.count = n;
+    this.scene.add(this.shadows);
+    this.drops = this.makeSegments(n, "#3b4e6b", 0.5);
+    this.links = this.makeSegments(n, "#ffffff", 0.18);
+    this.targets = new THREE.InstancedMesh(
+      new THREE.TorusGeometry(0.07, 0.008, 8, 32),
+      new THREE.MeshBasicMaterial({ color: "#ffffff", transparent: true, opacity: 0.85 }),
+      Math.max(1, n),
+    );
+    this.targets.count = 0;
+    this.scene.add(this.targets);
+    this.makeTrails(Math.min(n, MAX_TRAILS));
+  }
+
+  makePoints(n, size, blending) {
+    const geom = new THREE.BufferGeometry();
+    geom.setAttribute("position", new THREE.BufferAttribute(new Float32Array(n * 3), 3));
+    geom.setAttribute("color", new THREE.BufferAttribute(new Float32Array(n * 3), 3));
+    const mat = new THREE.PointsMaterial({
+      size, map: this.glow, vertexColors: true, transparent: true, blending, depthWrite: false, sizeAttenuation: true,
+    });
+    const points = new THREE.Points(geom, mat);
+    points.frustumCulled = false;
+    this.scene.add(points);
+    return points;
+  }
+
+  makeSegments(n, colour, opacity) {
+    const geom = new THREE.BufferGeometry();
+    geom.setAttribute("position", new THREE.BufferAttribute(new Float32Array(n * 6), 3));
+    const lines = new THREE.LineSegments(geom, new THREE.LineBasicMaterial({ color: colour, transparent: true, opacity }));
+    lines.frustumCulled = false;
+    this.scene.add(lines);
+    return lines;
+  }
+
+  makeTrails(m) {
+    const geom = new THREE.BufferGeometry();
+    const segs = m * (TRAIL_LEN - 1);
+    geom.setAttribute("position", new THREE.BufferAttribute(new Float32Array(segs * 6), 3));
+    geom.setAttribute("color", new THREE.BufferAttribute(new Float32Array(segs * 6), 3));
+    this.trails = new THREE.LineSegments(geom, new THREE.LineBasicMaterial({ vertexColors: true, transparent: true, opacity: 0.9, blending: THREE.AdditiveBlending, depthWrite: false }));
+    this.trails.frustumCulled = false;
+    this.scene.add(this.trails);
+    this.trailData = new Float32Array(m * TRAIL_LEN * 3);
+    this.trailCount = 0;
+    this.trailHead = 0;
+    this.trailM = m;
+  }
+
+  update(snapshot) {
+    if (snapshot.zone?.size_m) this.setZone(snapshot.zone.size_m);
+    const pos = snapshot.drones?.positions_m || [];
+    this.ensureDrones(pos.length);
+    for (let i = 0; i < pos.length; i++) {
+      toThree(pos[i], this.tmp);
+      this.goal[3 * i] = this.tmp.x; this.goal[3 * i + 1] = this.tmp.y; this.goal[3 * i + 2] = this.tmp.z;
+    }
+    if (!this.hasPosition) { this.current.set(this.goal); this.hasPosition = pos.length > 0; }
+    this.airborne = snapshot.drones?.airborne || [];
+    this.emergency = String(snapshot.phase || "").toLowerCase() === "emergency";
+    this.updatePath(snapshot.path?.processed_m || []);
+    this.updateTargets(snapshot.targets_m || []);
+    this.pushTrail();
+  }
+
+  updatePath(points) {
+    const key = points.length + ":" + (points[0] || []).join(",") + ":" + (points[points.length - 1] || []).join(",");
+    if (key === this.pathKey) return;
+    this.pathKey = key;
+    if (this.pathLine) { this.scene.remove(this.pathLine); this.pathLine.geometry.dispose(); this.pathLine = null; }
+    if (points.length < 2) return;
+    const curve = new THREE.CatmullRomCurve3(points.map((p) => toThree(p, new THREE.Vector3())), false, "centripetal");
+    const tube = new THREE.TubeGeometry(curve, Math.min(600, points.length * 3), 0.012, 6, false);
+    this.pathLine = new THREE.Mesh(tube, new THREE.MeshBasicMaterial({ color: "#38bdf8", transparent: true, opacity: 0.75 }));
+    this.scene.add(this.pathLine);
+  }
+
+  updateTargets(targets) {
+    const m = Math.min(targets.length, this.n);
+    this.targets.count = m;
+    for (let i = 0; i < m; i++) {
+      toThree(targets[i], this.tmp);
+      this.matrix.makeRotationX(Math.PI / 2).setPosition(this.tmp);
+      this.targets.setMatrixAt(i, this.matrix);
+      this.targets.setColorAt(i, droneColour(i));
+    }
+    this.targets.instanceMatrix.needsUpdate = true;
+    if (this.targets.instanceColor) this.targets.instanceColor.needsUpdate = true;
+    const link = this.links.geometry.attributes.position;
+    for (let i = 0; i < this.n; i++) {
+      const has = i < m;
+      const src = has ? toThree(targets[i], this.tmp) : null;
+      link.setXYZ(2 * i, this.goal[3 * i], this.goal[3 * i + 1], this.goal[3 * i + 2]);
+      link.setXYZ(2 * i + 1, has ? src.x : this.goal[3 * i], has ? src.y : this.goal[3 * i + 1], has ? src.z : this.goal[3 * i + 2]);
+    }
+    link.needsUpdate = true;
+  }
+
+  pushTrail() {
+    if (!this.trailM) return;
+    const base = this.trailHead * this.trailM * 3;
+    this.trailData.set(this.goal.subarray(0, this.trailM * 3), base);
+    this.trailHead = (this.trailHead + 1) % TRAIL_LEN;
+    this.trailCount = Math.min(TRAIL_LEN, this.trailCount + 1);
+  }
+
+  colourOf(i, out) {
+    if (this.emergency) return out.copy(EMERGENCY);
+    if (!this.airborne[i]) return out.copy(LANDED);
+    return out.copy(droneColour(i));
+  }
+
+  writeTrails() {
+    const m = this.trailM;
+    if (!m) return;
+    const posAttr = this.trails.geometry.attributes.position;
+    const colAttr = this.trails.geometry.attributes.color;
+    const c = new THREE.Color();
+    let s = 0;
+    for (let d = 0; d < m; d++) {
+      this.colourOf(d, c);
+      for (let k = 0; k + 1 < this.trailCount; k++) {
+        const a = (this.trailHead - this.trailCount + k + TRAIL_LEN) % TRAIL_LEN;
+        const b = (a + 1) % TRAIL_LEN;
+        const fade = (k + 1) / this.trailCount;
+        for (const [slot, idx] of [[0, a], [1, b]]) {
+          const o = (idx * m + d) * 3;
+          posAttr.setXYZ(2 * s + slot, this.trailData[o], this.trailData[o + 1], this.trailData[o + 2]);
+          colAttr.setXYZ(2 * s + slot, c.r * fade, c.g * fade, c.b * fade);
+        }
+        s++;
+      }
+    }
+    this.trails.geometry.setDrawRange(0, 2 * s);
+    posAttr.needsUpdate = true;
+    colAttr.needsUpdate = true;
+  }
+
+  render() {
+    const alpha = 0.35;
+    for (let k = 0; k < this.current.length; k++) this.current[k] += (this.goal[k] - this.current[k]) * alpha;
+    const c = new THREE.Color();
+    const halo = this.halos?.geometry.attributes;
+    const drop = this.drops?.geometry.attributes.position;
+    for (let i = 0; i < this.n; i++) {
+      const x = this.current[3 * i], y = this.current[3 * i + 1], z = this.current[3 * i + 2];
+      this.matrix.makeTranslation(x, y, z);
+      this.spheres.setMatrixAt(i, this.matrix);
+      this.colourOf(i, c);
+      this.spheres.setColorAt(i, c);
+      halo.position.setXYZ(i, x, y, z);
+      const k = this.airborne[i] ? 1 : 0.25;
+      halo.color.setXYZ(i, c.r * k, c.g * k, c.b * k);
+      this.matrix.makeTranslation(x, 0.003, z);
+      this.shadows.setMatrixAt(i, this.matrix);
+      drop.setXYZ(2 * i, x, y, z);
+      drop.setXYZ(2 * i + 1, x, 0, z);
+    }
+    if (this.n) {
+      this.spheres.instanceMatrix.needsUpdate = true;
+      if (this.spheres.instanceColor) this.spheres.instanceColor.needsUpdate = true;
+      this.shadows.instanceMatrix.needsUpdate = true;
+      halo.position.needsUpdate = true;
+      halo.color.needsUpdate = true;
+      drop.needsUpdate = true;
+    }
+    this.writeTrails();
+    this.controls.update();
+    this.renderer.render(this.scene, this.camera);
+    this.frames++;
+  }
+
+  dronePositions() {
+    const out = [];
+    const m = new THREE.Matrix4();
+    const p = new THREE.Vector3();
+    for (let i = 0; i < this.n; i++) {
+      this.spheres.getMatrixAt(i, m);
+      p.setFromMatrixPosition(m);
+      out.push([p.x, -p.z, p.y]);
+    }
+    return out;
+  }
+}

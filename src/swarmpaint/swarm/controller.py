@@ -14,8 +14,9 @@ One control tick, vectorized over drones (structure of arrays, no per-drone Pyth
    (feed-forward when the goal moves along a timed path).
 3. **Right-hand rule** (``avoidance = "safe"``): a pair whose goal-seeking velocities close on each
    other sidesteps to its right, ``pass_speed_mps`` along ``u x z`` (each drone to its own right),
-   fading out between ``r0`` and ``2 r0``. This breaks the symmetry of exact head-on swaps, where a
-   pure potential field stalls face to face.
+   fading out between ``r0`` and ``2 r0``; a drone heading for an obstacle point sidesteps the
+   same way. This breaks the symmetry of exact head-on swaps, where a pure potential field stalls
+   face to face (a local minimum of the total potential).
 4. **Limits**: the change of velocity per tick is limited to ``max_accel_mps2 dt``, the speed to
    ``max_speed_mps``, and the velocity to what keeps ``ref + v dt`` inside the geofence.
 5. **Safety filter** (``avoidance = "safe"``): a discrete control-barrier-function condition on every
@@ -158,7 +159,7 @@ class SwarmController:
         if pairs is not None and safe:
             extra = 0 if obstacles is None else obstacles.shape[0]
             weights = np.concatenate([mobile.astype(np.float64), np.zeros(extra)])
-            velocity = self._safety_filter(pairs, velocity, weights)
+            velocity = _limit_norm(self._safety_filter(pairs, velocity, weights), cfg.max_speed_mps)
         return velocity
 
     def _pairs(
@@ -186,8 +187,9 @@ class SwarmController:
     def _right_hand_bias(self, n: int, pairs: Pairs, intent: FloatArray) -> FloatArray:
         cfg = self.swarm
         near = pairs.within(2.0 * cfg.r0_m)
-        near = near.select(near.j < n)
-        closing = np.einsum("ij,ij->i", intent[near.i] - intent[near.j], near.u)
+        other = np.zeros((max(n, int(near.j.max(initial=0)) + 1), 3))
+        other[:n] = intent
+        closing = np.einsum("ij,ij->i", intent[near.i] - other[near.j], near.u)
         fade = np.clip((2.0 * cfg.r0_m - near.d_m) / cfg.r0_m, 0.0, 1.0)
         size = cfg.pass_speed_mps * fade * np.clip(closing / cfg.max_speed_mps, 0.0, 1.0)
         side = _right_of(near.u) * size[:, None]

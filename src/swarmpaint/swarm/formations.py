@@ -12,7 +12,8 @@ Shapes, with ``s = spacing_m``:
   every slot is ``s`` from its lattice neighbours; a last partial row fills the middle of its row.
 * ``square``: a hollow square of side ``ceil(n / 4) s``: its perimeter lattice has ``4 ceil(n / 4)``
   points ``s`` apart, corners included; n of them are taken, evenly spread, so with n a multiple of
-  4 every one is a slot, and otherwise a few gaps are ``2 s`` (or ``s sqrt(2)`` across a corner).
+  4 every one is a slot, and otherwise a few gaps are ``2 s`` (or ``s sqrt(2)`` across a corner);
+  two drones take opposite corners of a square of side ``s``.
 * ``circle``: n slots on a circle whose chord between neighbours is ``s``.
 * ``grid``: a filled square lattice with ``ceil(sqrt(n))`` columns, rows ``s`` apart; a last
   partial row fills the middle of its row.

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import TracebackType
@@ -41,19 +42,22 @@ class ImageStream(Protocol):
         """``(timestamp_s, image_bgr)`` pairs."""
 
 
-class _OpenCloseIter:
+class _OpenCloseIter(ABC):
     """Context manager and open-on-iterate behaviour shared by the sources."""
 
     _is_open = False
 
+    @abstractmethod
     def open(self) -> Self:
-        raise NotImplementedError
+        """Open the device or file."""
 
+    @abstractmethod
     def close(self) -> None:
-        raise NotImplementedError
+        """Release the device or file."""
 
+    @abstractmethod
     def _frames(self) -> Iterator[TimedImage]:
-        raise NotImplementedError
+        """The frames of an open source."""
 
     def __enter__(self) -> Self:
         return self.open()
@@ -138,6 +142,7 @@ class VideoSource(_OpenCloseIter):
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._capture: Any = None
+        self._first: npt.NDArray[np.uint8] | None = None
         self.fps_hz = 0.0
 
     def open(self) -> Self:
@@ -150,19 +155,27 @@ class VideoSource(_OpenCloseIter):
         if not capture.isOpened():
             capture.release()
             raise InputDataError(f"{self.path} is not a video OpenCV can read")
+        ok, first = capture.read()
+        if not ok or first is None:
+            capture.release()
+            raise InputDataError(f"{self.path} is not a video OpenCV can read (no frame decodes)")
         fps = float(capture.get(cv2.CAP_PROP_FPS))
         self.fps_hz = fps if np.isfinite(fps) and fps > 0 else 30.0
         self._capture, self._is_open = capture, True
+        self._first = np.asarray(first, dtype=np.uint8)
         return self
 
     def close(self) -> None:
         """Close the file."""
         if self._capture is not None:
             self._capture.release()
-        self._capture, self._is_open = None, False
+        self._capture, self._first, self._is_open = None, None, False
 
     def _frames(self) -> Iterator[TimedImage]:
         index = 0
+        if self._first is not None:
+            yield 0.0, self._first
+            self._first, index = None, 1
         while self._is_open:
             ok, image = self._capture.read()
             if not ok or image is None:

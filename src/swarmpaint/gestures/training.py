@@ -1,0 +1,184 @@
+"""Training data, training and evaluation of the gesture classifier (paper III.B, IV).
+
+Synthetic hands of :mod:`swarmpaint.gestures.synthetic` (a population of people for training, a
+disjoint population for the held-out split) plus any landmark CSVs a user recorded. Half of the
+synthetic hands enter the features in pixels, half in normalized image coordinates of their
+(often non-square) image, because CSV files and recordings may hold either.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.gestures.classifier import GestureClassifier
+from swarmpaint.gestures.features import features
+from swarmpaint.gestures.synthetic import SyntheticHand
+from swarmpaint.gestures.types import GESTURES, Gesture
+
+log = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+
+TRAIN_SEED = 1
+TEST_SEED = 1_000_003
+"""Seeds of the training and the held-out populations (different people)."""
+
+
+@dataclass(frozen=True)
+class LabelledHands:
+    """Landmarks (m, 21, k) with gesture names (m,) and, for synthetic ones, person ids (m,)."""
+
+    landmarks: FloatArray
+    labels: npt.NDArray[np.str_]
+    person: npt.NDArray[np.intp]
+
+
+def synthetic_hands(
+    n_per_class: int, seed: int = TRAIN_SEED, n_people: int = 64, pixel_share: float = 0.5
+) -> LabelledHands:
+    """``n_per_class`` synthetic hands of every gesture from ``n_people`` people of ``seed``.
+
+    A ``pixel_share`` of them is in pixels (isotropic), the rest in normalized image units.
+    """
+    gen = SyntheticHand(n_people=n_people, seed=seed)
+    rng = np.random.default_rng(seed + 17)
+    parts, labels, people = [], [], []
+    for g in GESTURES:
+        lm, person, size_px = gen.sample_people(g, rng, n_per_class)
+        in_px = rng.uniform(size=n_per_class) < pixel_share
+        scale = np.c_[size_px, size_px[:, :1]][:, None, :]
+        parts.append(np.where(in_px[:, None, None], lm * scale, lm))
+        labels += [g.value] * n_per_class
+        people.append(person)
+    return LabelledHands(np.concatenate(parts), np.array(labels), np.concatenate(people))
+
+
+def merge(*sets: LabelledHands) -> LabelledHands:
+    """One set of several (x, y only when any of them lacks z)."""
+    k = min(s.landmarks.shape[2] for s in sets)
+    return LabelledHands(
+        np.concatenate([s.landmarks[..., :k] for s in sets]),
+        np.concatenate([s.labels for s in sets]),
+        np.concatenate([s.person for s in sets]),
+    )
+
+
+def train(
+    data: LabelledHands,
+    model: GestureClassifier | None = None,
+    progress: Callable[[int, float], None] | None = None,
+) -> GestureClassifier:
+    """Fit ``model`` (default hyper-parameters when None) on ``data``."""
+    model = model or GestureClassifier()
+    X = features(data.landmarks)
+    log.info("training on %d hands, %d features", X.shape[0], X.shape[1])
+    return model.fit(X, data.labels, progress=progress)
+
+
+def evaluate(model: GestureClassifier, data: LabelledHands) -> dict[str, Any]:
+    """Accuracy, per-class precision/recall, confusion matrix and the ``none`` acceptance rate.
+
+    ``none_accepted_rate`` is the share of true ``none`` hands predicted as a command gesture.
+    """
+    pred = model.predict(features(data.landmarks))
+    return metrics(data.labels, pred)
+
+
+def metrics(
+    truth: Sequence[str] | npt.NDArray[np.str_], pred: npt.NDArray[np.str_]
+) -> dict[str, Any]:
+    """Scores of predicted against true gesture names."""
+    names = [g.value for g in GESTURES]
+    t = np.array([names.index(str(Gesture(v))) for v in truth])
+    p = np.array([names.index(str(Gesture(v))) for v in pred])
+    cm = np.zeros((len(names), len(names)), dtype=int)
+    np.add.at(cm, (t, p), 1)
+    tp = np.diag(cm).astype(float)
+    precision = np.divide(tp, cm.sum(axis=0), out=np.full(len(names), np.nan), where=cm.sum(0) > 0)
+    recall = np.divide(tp, cm.sum(axis=1), out=np.full(len(names), np.nan), where=cm.sum(1) > 0)
+    none = names.index(Gesture.NONE.value)
+    n_none = int(cm[none].sum())
+    accepted = float((n_none - cm[none, none]) / n_none) if n_none else None
+    return {
+        "n": len(t),
+        "accuracy": float(tp.sum() / max(len(t), 1)),
+        "classes": names,
+        "precision": {n: _num(v) for n, v in zip(names, precision, strict=True)},
+        "recall": {n: _num(v) for n, v in zip(names, recall, strict=True)},
+        "confusion": cm.tolist(),
+        "none_accepted_rate": accepted,
+    }
+
+
+def _num(v: float) -> float | None:
+    return None if np.isnan(v) else float(v)
+
+
+def confusion_text(result: dict[str, Any]) -> str:
+    """The confusion matrix (rows: truth, columns: prediction) as aligned text."""
+    names = result["classes"]
+    short = [n[:6] for n in names]
+    lines = ["truth \\ predicted".ljust(18) + " ".join(f"{s:>6}" for s in short)]
+    for name, row in zip(names, result["confusion"], strict=True):
+        lines.append(f"{name:18}" + " ".join(f"{v:6d}" for v in row))
+    return "\n".join(lines)
+
+
+def report_text(result: dict[str, Any], title: str = "gesture classifier") -> str:
+    """Accuracy, per-class precision/recall and the confusion matrix as text."""
+    lines = [f"{title}: {result['n']} hands, accuracy {100 * result['accuracy']:.2f} %"]
+    rate = result["none_accepted_rate"]
+    if rate is not None:
+        lines.append(f"none hands accepted as a command: {100 * rate:.2f} %")
+    lines.append(f"{'class':12} {'precision':>9} {'recall':>9}")
+    for name in result["classes"]:
+        p, r = result["precision"][name], result["recall"][name]
+        fmt = lambda v: "    -    " if v is None else f"{100 * v:8.2f}%"  # noqa: E731
+        lines.append(f"{name:12} {fmt(p):>9} {fmt(r):>9}")
+    return "\n".join([*lines, "", confusion_text(result)])
+
+
+def write_report(out_dir: str | Path, result: dict[str, Any], title: str) -> list[Path]:
+    """``report.txt``, ``report.json`` and ``confusion.png`` in ``out_dir``; returns the paths."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "report.txt", out / "report.json", out / "confusion.png"]
+    paths[0].write_text(report_text(result, title) + "\n", encoding="utf-8")
+    paths[1].write_text(json.dumps(result, indent=2), encoding="utf-8")
+    cm = np.array(result["confusion"], float)
+    norm = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(7, 6))
+    ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
+    for (i, j), v in np.ndenumerate(cm):
+        ax.text(
+            j,
+            i,
+            f"{int(v)}",
+            ha="center",
+            va="center",
+            fontsize=7,
+            color="white" if norm[i, j] > 0.5 else "black",
+        )
+    ax.set_xticks(range(len(cm)), result["classes"], rotation=45, ha="right")
+    ax.set_yticks(range(len(cm)), result["classes"])
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(f"{title}: accuracy {100 * result['accuracy']:.2f} %")
+    fig.tight_layout()
+    fig.savefig(paths[2], dpi=120)
+    plt.close(fig)
+    return paths

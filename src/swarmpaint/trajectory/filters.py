@@ -113,9 +113,9 @@ def _arc(points: Array) -> Array:
 
 
 def corner_reach_px(points: Array) -> float:
-    """Arc length either side of a point over which its turn is measured: 5 % of the path's extent."""
+    """Arc length either side of a point over which its turn is measured: 10 % of the path's extent."""
     extent = np.ptp(points[:, :2], axis=0)
-    return max(2.0, 0.05 * float(np.hypot(extent[0], extent[1])))
+    return max(2.0, 0.1 * float(np.hypot(extent[0], extent[1])))
 
 
 def turn_angles_rad(points: Array, reach: float) -> Array:
@@ -138,7 +138,13 @@ def turn_angles_rad(points: Array, reach: float) -> Array:
     return np.where(inside, np.abs(np.arctan2(cross, dot)), 0.0)
 
 
-def find_corners(points: Array, t_s: Array, cutoff_hz: float, min_turn_rad: float) -> Array:
+DETECT_CUTOFF_HZ = 3.0
+"""Cut-off of the light smoothing before corner detection: below the 8-12 Hz tremor band."""
+
+
+def find_corners(
+    points: Array, t_s: Array, min_turn_rad: float, cutoff_hz: float = DETECT_CUTOFF_HZ
+) -> Array:
     """Sample indices ``(c,)`` of sharp turns: the largest turn angle of each run above the threshold.
 
     The turn is measured (:func:`turn_angles_rad`) on a spline-smoothed copy, so tremor and jitter
@@ -189,7 +195,7 @@ def _corner_point(before: Array, after: Array, reach: float) -> Array:
 
 def corner(values: Array, t_s: Array, cutoff_hz: float, min_turn_rad: float) -> Array:
     """Corner-preserving smoothing: smoothing spline per stretch between detected sharp turns."""
-    corners = find_corners(values, t_s, cutoff_hz, min_turn_rad)
+    corners = find_corners(values, t_s, min_turn_rad)
     if corners.size == 0:
         return spline(values, t_s, cutoff_hz)
     bounds = np.concatenate([[0], corners, [len(values) - 1]])

@@ -1,0 +1,74 @@
+"""The tracing benchmark's hand model and scoring, and that our smoother beats the paper's."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from swarmpaint.app.cli import main
+from swarmpaint.config import Config
+from swarmpaint.experiments.bench_tracing import fly_path, run_shape
+from swarmpaint.experiments.tracing_model import (
+    DRAW_TIME_S,
+    TraceShape,
+    distances_to_polyline,
+    error_stats,
+    shape_polyline,
+    simulate_trace,
+)
+from swarmpaint.trajectory.processing import RECOMMENDED_METHOD, process_path
+
+CFG = Config()
+
+
+def test_distance_to_polyline_is_exact() -> None:
+    square = shape_polyline(TraceShape.SQUARE, 1.0, np.array([0.0, 0.0, 1.0]))
+    pts = np.array([[0.0, 0.0, 1.0], [0.7, 0.0, 1.0], [0.6, 0.0, 1.6], [0.5, 0.3, 1.5]])
+    assert_allclose(distances_to_polyline(pts, square), [0.5, 0.2, np.hypot(0.1, 0.1), 0.3])
+    stats = error_stats(pts[:2], square)
+    assert stats == pytest.approx({"max_m": 0.5, "mean_m": 0.35, "rmse_m": np.sqrt(0.145)})
+
+
+@pytest.mark.parametrize("shape", list(TraceShape))
+def test_hand_model_draws_the_shape_at_30_fps_with_dropped_frames(shape: TraceShape) -> None:
+    trace = simulate_trace(shape, CFG, np.random.default_rng(7))
+    dt = np.diff(trace.t_s)
+    assert np.all(dt > 0)
+    assert np.median(dt) == pytest.approx(1 / 30, rel=0.1)
+    assert dt.max() > 1.5 / 30
+    assert len(trace.t_s) < DRAW_TIME_S[shape] * 30
+    assert trace.t_s[-1] == pytest.approx(DRAW_TIME_S[shape], abs=0.01)
+    raw = process_path(trace.t_s, trace.points_px, None, CFG, method="none")
+    stats = error_stats(raw.points_m, trace.true_polyline_m)
+    assert 0.01 < stats["mean_m"] < 0.1
+    assert 0.03 < stats["max_m"] < 0.3
+
+
+@pytest.mark.parametrize("shape", list(TraceShape))
+def test_ours_beats_the_paper_pipeline_on_a_fixed_seed(shape: TraceShape) -> None:
+    result = run_shape(shape, CFG, seed=0, trials=4, fly=0, ours=RECOMMENDED_METHOD)
+    assert result["ours"]["mean_m"] < result["paper"]["mean_m"]
+    assert result["ours"]["max_m"] < result["paper"]["max_m"]
+    assert result["ours"]["rmse_m"] < result["paper"]["rmse_m"]
+    assert result["ratio_ours_paper"]["mean_m"] < 1.0
+
+
+def test_simulated_drone_flies_the_processed_path() -> None:
+    trace = simulate_trace(TraceShape.TRIANGLE, CFG, np.random.default_rng(1))
+    path = process_path(trace.t_s, trace.points_px, None, CFG, method=RECOMMENDED_METHOD)
+    track = fly_path(path, CFG)
+    assert len(track) > 0.9 * path.duration_s * CFG.swarm.control_rate_hz
+    assert distances_to_polyline(track, np.column_stack([path.points_m])).max() < 0.1
+    assert error_stats(track, trace.true_polyline_m)["mean_m"] < 0.1
+
+
+def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "tracing", "--json", "--trials", "1", "--fly", "0", "--seed", "3"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(result["shapes"]) == {"square", "circle", "triangle"}
+    assert result["seed"] == 3
+    assert result["ours_method"] == RECOMMENDED_METHOD
+    assert result["shapes"]["circle"]["flown"] == {}

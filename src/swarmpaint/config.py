@@ -82,7 +82,7 @@ class TrajectoryConfig:
         0.002, unit="1/px", lo=0.0, hi=100.0, doc="One Euro filter speed coefficient"
     )
     corner_angle_deg: float = param(
-        50.0, unit="deg", lo=10.0, hi=170.0, doc="turn that the corner smoother keeps sharp"
+        70.0, unit="deg", lo=10.0, hi=170.0, doc="turn that the corner smoother keeps sharp"
     )
     spacing_m: float = param(0.05, unit="m", lo=0.001, hi=10.0, doc="resampled point spacing")
     speed_mps: float = param(0.3, unit="m/s", lo=0.01, hi=10.0, doc="flight speed along a path")

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Sets up everything SwarmPaint needs on a fresh machine, and does nothing when it is already done:
 # a virtual environment in .venv with the pinned packages of pyproject.toml, Debian's Chromium for
-# the browser tests and the operator screen (when run as root or with sudo), and the MediaPipe
-# hand model file (built offline from a pinned PyPI wheel, see README "Hand model").
+# the browser tests (when run as root or with sudo), three.js for the operator screen (from npm),
+# and the MediaPipe hand model file (built from a pinned PyPI wheel, see README "Hand model").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -28,4 +28,5 @@ if [ "${1:-}" = "--with-browser" ] && ! command -v chromium >/dev/null 2>&1; the
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q chromium
 fi
 
+bash scripts/build_ui.sh
 .venv/bin/swarmpaint hand-model ensure

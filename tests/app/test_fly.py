@@ -31,7 +31,7 @@ def test_fly_completes_every_phase_without_violations(
     )
     assert status == 0
     report = json.loads((tmp_path / "report.json").read_text())
-    assert REPORT_KEYS <= set(report)
+    assert set(report) >= REPORT_KEYS
     assert report["drones"] == drones
     assert report["phases_completed"] == list(MISSION_PHASES)
     assert report["separation_violations"] == 0

@@ -92,10 +92,12 @@ def test_take_off_lifts_every_drone_to_the_height_and_hovers() -> None:
     fleet = _fleet(4)
     start = fleet.state.positions_m.copy()
     fleet.take_off(1.2)
-    assert fleet.phase is FleetPhase.TAKING_OFF and not fleet.is_idle
+    assert fleet.phase is FleetPhase.TAKING_OFF
+    assert not fleet.is_idle
     seps = _run(fleet, lambda: fleet.is_idle)
     state = fleet.state
-    assert state.phase is FleetPhase.HOVERING and state.airborne.all()
+    assert state.phase is FleetPhase.HOVERING
+    assert state.airborne.all()
     assert_allclose(state.positions_m[:, 2], 1.2, atol=0.1)
     assert_allclose(state.positions_m[:, :2], start[:, :2], atol=0.05)
     assert min(seps) >= CFG.swarm.safety_distance_m
@@ -207,7 +209,8 @@ def test_land_brakes_descends_and_stops_motors() -> None:
     assert_allclose(state.positions_m[:, 2], 0.0)
     assert_allclose(state.positions_m[:, :2], xy, atol=0.05)
     fleet.step(DT_S)
-    assert backend.active is not None and not backend.active.any()
+    assert backend.active is not None
+    assert not backend.active.any()
 
 
 def _to_phase(phase: FleetPhase) -> Fleet:
@@ -271,15 +274,22 @@ def test_a_drone_above_another_waits_until_the_lower_one_is_down() -> None:
 
 def test_context_manager_lands_every_drone_on_exception() -> None:
     backend = KeepLastState(QuadrotorSimulator(3, CFG.vehicle, CFG.zone))
-    with pytest.raises(RuntimeError, match="operator code failed"), Fleet(backend, CFG) as fleet:
-        fleet.take_off()
-        _run(fleet, lambda: fleet.is_idle)
-        fleet.go_to_formation(Shape.TRIANGLE, [0, 0, 1.2], 0.6)
-        for _ in range(10):
-            fleet.step(DT_S)
-        raise RuntimeError("operator code failed")
+    fleet = Fleet(backend, CFG)
+
+    def fly_then_fail() -> None:
+        with fleet:
+            fleet.take_off()
+            _run(fleet, lambda: fleet.is_idle)
+            fleet.go_to_formation(Shape.TRIANGLE, [0, 0, 1.2], 0.6)
+            for _ in range(10):
+                fleet.step(DT_S)
+            raise RuntimeError("operator code failed")
+
+    with pytest.raises(RuntimeError, match="operator code failed"):
+        fly_then_fail()
     assert backend.closed
-    assert backend.last is not None and not backend.last.airborne.any()
+    assert backend.last is not None
+    assert not backend.last.airborne.any()
     assert fleet.phase is FleetPhase.LANDED
 
 

@@ -111,7 +111,8 @@ def test_drone_on_floor_stays_until_thrust_exceeds_weight() -> None:
         assert_allclose(state.positions_m[0], [0.0, 0.0, 0.0], atol=0)
     assert sim.thrust_n[0] < CALM.mass_kg * GRAVITY_MPS2
     assert not state.airborne[0]
-    assert state.airborne[1] and state.positions_m[1, 2] > 0.5
+    assert state.airborne[1]
+    assert state.positions_m[1, 2] > 0.5
 
 
 def test_falling_drone_stops_on_the_floor_never_below() -> None:
@@ -125,7 +126,8 @@ def test_falling_drone_stops_on_the_floor_never_below() -> None:
         sim.advance(DT_S)
         heights.append(sim.state().positions_m[0, 2])
     assert min(heights) == 0.0
-    assert heights[-1] == 0.0 and not sim.state().airborne[0]
+    assert heights[-1] == 0.0
+    assert not sim.state().airborne[0]
     assert_allclose(sim.state().velocities_mps, 0.0)
     assert sim.thrust_n[0] == 0.0
 

@@ -45,15 +45,13 @@ def test_floor_grid_is_spaced_on_the_floor_inside_the_geofence(
     n: int, size: float, spacing: float
 ) -> None:
     zone = ZoneConfig(size_x_m=size, size_y_m=size * 0.7)
-    try:
-        grid = floor_grid(n, zone, spacing)
-    except ConfigError as exc:
-        assert "do not fit" in str(exc)
-        capacity = (int((size - 0.2) / spacing + 1e-9) + 1) * (
-            int((size * 0.7 - 0.2) / spacing + 1e-9) + 1
-        )
-        assert capacity < n
+    columns = int((size - 0.2) / spacing + 1e-9) + 1
+    rows = int((size * 0.7 - 0.2) / spacing + 1e-9) + 1
+    if columns * rows < n:
+        with pytest.raises(ConfigError, match="do not fit"):
+            floor_grid(n, zone, spacing)
         return
+    grid = floor_grid(n, zone, spacing)
     assert grid.shape == (n, 3)
     assert np.all(grid[:, 2] == 0.0)
     assert not outside_geofence(grid, zone).any()

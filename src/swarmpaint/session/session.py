@@ -106,8 +106,12 @@ class FleetControl(Protocol):
 
 
 def _phase(fleet: FleetControl) -> str:
-    """The fleet phase as a lower-case string (FleetPhase is a StrEnum)."""
-    return str(fleet.state.phase).lower()
+    """The fleet phase now, as a lower-case string (FleetPhase is a StrEnum).
+
+    ``Fleet.phase`` changes as soon as a command is given; ``state.phase`` after the next tick.
+    """
+    phase = getattr(fleet, "phase", None)
+    return str(fleet.state.phase if phase is None else phase).lower()
 
 
 class OperatorSession:
@@ -255,7 +259,9 @@ class OperatorSession:
         return [self._emit("hover", "safety")]
 
     def _set_mode(self, mode: Mode, note: str) -> None:
+        """A mode change the fleet caused: a gesture held across it must be shown anew."""
         self.mode = mode
+        self._hold_used = True
         self.events.append(f"{self._t_s:.1f} s {note}")
         log.info("session: %s -> mode %s", note, mode)
 

@@ -76,7 +76,7 @@ class Rig:
         """Show ``gesture`` (None: no hand) for ``seconds``; returns the commands fired."""
         fired: list[Command] = []
         start = self.t_s
-        for _ in range(int(round(seconds / self.dt_s))):
+        for _ in range(round(seconds / self.dt_s)):
             p = pose(self.t_s - start) if pose else hand()
             fired += self.tick(gesture, p)
         return fired

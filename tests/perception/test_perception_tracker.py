@@ -12,7 +12,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from swarmpaint.errors import InputDataError, ModelError
-from swarmpaint.perception.landmarker import HandTracker, other_hand, true_handedness
+from swarmpaint.perception.landmarker import HandTracker, other_hand, track, true_handedness
 from swarmpaint.perception.sources import VideoSource
 from swarmpaint.perception.types import Frame, Handedness
 
@@ -147,6 +147,17 @@ def test_image_without_hand_gives_empty_frame(image_tracker: HandTracker) -> Non
     frame = image_tracker.detect(np.full((240, 320, 3), 255, np.uint8), 1.5)
     assert frame.hands == ()
     assert frame.timestamp_s == 1.5
+
+
+def test_track_runs_a_source_through_the_tracker(
+    fixtures_dir: Path, image_tracker: HandTracker
+) -> None:
+    blank = np.full((120, 160, 3), 255, np.uint8)
+    images = [(0.0, blank), (0.04, _image(fixtures_dir, "hands.jpg")), (0.08, blank)]
+    frames = list(track(image_tracker, images))
+    assert [f.timestamp_s for f in frames] == [0.0, 0.04, 0.08]
+    assert [len(f.hands) for f in frames] == [0, 2, 0]
+    assert all(h.timestamp_s == 0.04 for h in frames[1].hands)
 
 
 def test_bad_image_is_refused(image_tracker: HandTracker) -> None:

@@ -21,6 +21,7 @@ swapped back, so left and right stay the person's true hands.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -190,6 +191,14 @@ class HandTracker:
             handedness_score=float(best.score),
             world_landmarks_m=_points(world),
         )
+
+
+def track(
+    tracker: HandTracker, images: Iterable[tuple[float, npt.NDArray[np.uint8]]]
+) -> Iterator[Frame]:
+    """The frames of ``(timestamp_s, image_bgr)`` pairs from any source, through an open tracker."""
+    for timestamp_s, image_bgr in images:
+        yield tracker.detect(image_bgr, timestamp_s)
 
 
 def _points(landmarks: Any) -> npt.NDArray[np.float64]:

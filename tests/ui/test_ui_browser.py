@@ -61,7 +61,8 @@ def _hand_px(center_px: np.ndarray, size_px: float, phase: float) -> list[list[f
             base = wrist + np.array([-0.35 * size_px, -0.25 * size_px])
         direction = np.array([math.sin(ang), -math.cos(ang)])
         points.extend(base + direction * length * f for f in (0.0, 0.4, 0.7, 1.0))
-    return np.asarray(points).round(1).tolist()
+    rounded: list[list[float]] = np.asarray(points).round(1).tolist()
+    return rounded
 
 
 def _screen_to_world(points_px: np.ndarray) -> np.ndarray:
@@ -233,8 +234,13 @@ def test_page_loads_connects_and_renders(
     page.wait_for_function("window.swarmpaint.snapshots > 5 && window.swarmpaint.frames > 5")
     assert page.locator("#gesture-name").inner_text() == "FIVE"
     assert page.locator("#airborne").inner_text() == "0 / 3"
-    assert page.locator("#gesture-map tr").count() == len(GESTURE_MAP)
-    assert page.locator("#gesture-map tr.current").count() == 1
+    assert page.locator("#gesture-map tr.current").all_inner_texts() == [
+        "THUMBS UP\ttake off\thold 1.0 s"
+    ]
+    others = page.locator("#other-modes").inner_text()
+    assert "FORMATION MODE" not in others
+    assert "formation mode" in others
+    assert "DRAW" in others
     assert page.locator("#warnings li").all_inner_texts() == ["hand lost"]
     assert "Space" in page.locator("#btn-emergency").inner_text()
     page.screenshot(path=str(artifacts_dir / "ui_landed.png"))
@@ -285,6 +291,7 @@ def test_emergency_button_lands_every_drone(
     page.wait_for_function("window.swarmpaint.dronePositions().every(p => p[2] > 0.5)")
     page.locator("#btn-emergency").click()
     page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'emergency'")
+    assert page.locator("#scene-alert").is_visible()
     page.screenshot(path=str(artifacts_dir / "ui_emergency.png"))
     page.wait_for_function("window.swarmpaint.lastSnapshot.status.airborne === 0")
     page.wait_for_function("window.swarmpaint.dronePositions().every(p => p[2] < 0.02)")

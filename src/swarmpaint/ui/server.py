@@ -64,8 +64,9 @@ def is_loopback(host: str) -> bool:
     return host.strip("[]").lower() in LOOPBACK_HOSTS or host.startswith("127.")
 
 
-def check_assets(static_dir: Path = STATIC_DIR) -> None:
+def check_assets(static_dir: Path | None = None) -> None:
     """Raise UiAssetsMissingError when the page or the vendored three.js is missing."""
+    static_dir = STATIC_DIR if static_dir is None else static_dir
     missing = [n for n in ("index.html", *VENDOR_FILES) if not (static_dir / n).is_file()]
     if missing:
         raise UiAssetsMissingError(

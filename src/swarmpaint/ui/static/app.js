@@ -153,23 +153,36 @@ function renderLegend(s) {
   if (key === legendKey) return;
   legendKey = key;
   $("legend-mode").textContent = mode ? `· now: ${pretty(mode)}` : "";
-  const body = $("gesture-map").tBodies[0];
-  body.replaceChildren();
   const current = map.filter((r) => lower(r.mode) === mode);
-  const others = map.filter((r) => lower(r.mode) !== mode);
-  for (const row of [...current, ...others]) {
+  const rows = current.map((row) => {
     const tr = document.createElement("tr");
-    const isCurrent = lower(row.mode) === mode;
-    if (isCurrent) tr.classList.add("current");
-    if (isCurrent && (lower(row.gesture) === stable || lower(row.command) === pending)) tr.classList.add("active");
-    for (const [cls, text] of [["mode-cell", pretty(row.mode)], ["g", pretty(row.gesture)], ["c", pretty(row.command)], ["h", `${(row.hold_s ?? 0).toFixed(1)} s`]]) {
-      const td = document.createElement("td");
-      td.className = cls;
-      td.textContent = text;
-      tr.appendChild(td);
-    }
-    body.appendChild(tr);
+    tr.classList.add("current");
+    if (lower(row.gesture) === stable || lower(row.command) === pending) tr.classList.add("active");
+    const cells = [["g", pretty(row.gesture)], ["c", pretty(row.command)], ["h", `hold ${(row.hold_s ?? 0).toFixed(1)} s`]];
+    tr.replaceChildren(...cells.map(([cls, text]) => Object.assign(document.createElement("td"), { className: cls, textContent: text })));
+    return tr;
+  });
+  if (!rows.length) {
+    const td = Object.assign(document.createElement("td"), { textContent: "no gestures in this mode", className: "c" });
+    rows.push(Object.assign(document.createElement("tr"), {}));
+    rows[0].appendChild(td);
   }
+  $("gesture-map").tBodies[0].replaceChildren(...rows);
+  const others = new Map();
+  for (const row of map) {
+    if (lower(row.mode) === mode) continue;
+    if (!others.has(row.mode)) others.set(row.mode, []);
+    others.get(row.mode).push(row);
+  }
+  const groups = [...others.entries()].map(([m, list]) => {
+    const span = document.createElement("span");
+    span.append(Object.assign(document.createElement("span"), { className: "m", textContent: pretty(m) }));
+    list.forEach((row, k) => {
+      span.append(Object.assign(document.createElement("b"), { textContent: pretty(row.gesture) }), ` ${pretty(row.command)}${k + 1 < list.length ? " · " : ""}`);
+    });
+    return span;
+  });
+  $("other-modes").replaceChildren(...groups);
 }
 
 function renderStatus(s) {
@@ -187,8 +200,11 @@ function renderStatus(s) {
   const warnings = st.warnings || [];
   if (list.dataset.key !== warnings.join("|")) {
     list.dataset.key = warnings.join("|");
-    list.replaceChildren(...warnings.map((w) => Object.assign(document.createElement("li"), { textContent: w })));
+    const items = warnings.map((w) => Object.assign(document.createElement("li"), { textContent: w }));
+    if (!items.length) items.push(Object.assign(document.createElement("li"), { className: "clear", textContent: "no warnings" }));
+    list.replaceChildren(...items);
   }
+  $("scene-alert").hidden = lower(s.phase) !== "emergency";
 }
 
 function renderEvents(events) {

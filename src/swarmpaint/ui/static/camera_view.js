@@ -2,6 +2,8 @@
 // (21 MediaPipe landmarks), the drawn strokes (raw), the processed path mapped back to screen
 // pixels through the inverse of Eq. 1 (up is up), and mouse drawing, the paper's baseline input.
 
+import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR } from "./palette.js";
+
 const BONES = [
   [0, 1], [1, 2], [2, 3], [3, 4],
   [0, 5], [5, 6], [6, 7], [7, 8],
@@ -176,12 +178,17 @@ export class CameraView {
   drawDrones(ctx, snap) {
     const pos = snap.drones?.positions_m || [];
     const air = snap.drones?.airborne || [];
+    const emergency = String(snap.phase || "").toLowerCase() === "emergency";
+    const r = 6 * (this.widthPx / 640);
     ctx.save();
+    ctx.globalAlpha = 0.8;
     for (let i = 0; i < pos.length; i++) {
       const [x, y] = this.worldToScreen(pos[i]);
       ctx.beginPath();
-      ctx.arc(x, y, 5, 0, 2 * Math.PI);
-      ctx.fillStyle = air[i] ? "rgba(56, 189, 248, 0.55)" : "rgba(131, 145, 167, 0.4)";
+      ctx.arc(x, y, r, 0, 2 * Math.PI);
+      ctx.fillStyle = emergency ? EMERGENCY_COLOUR : air[i] ? droneCss(i) : LANDED_COLOUR;
+      ctx.shadowColor = ctx.fillStyle;
+      ctx.shadowBlur = air[i] ? 10 : 0;
       ctx.fill();
     }
     ctx.restore();

@@ -5,16 +5,17 @@
 
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR } from "./palette.js";
 
 const TRAIL_LEN = 160;
 const MAX_TRAILS = 64;
-const LANDED = new THREE.Color("#5b6577");
-const EMERGENCY = new THREE.Color("#f43f5e");
-const PALETTE = ["#38bdf8", "#f472b6", "#facc15", "#4ade80", "#a78bfa", "#fb923c", "#2dd4bf", "#e879f9"];
+const LANDED = new THREE.Color(LANDED_COLOUR);
+const EMERGENCY = new THREE.Color(EMERGENCY_COLOUR);
+const colourCache = [];
 
-export function droneColour(i) {
-  if (i < PALETTE.length) return new THREE.Color(PALETTE[i]);
-  return new THREE.Color().setHSL(((i * 0.618034) % 1 + 1) % 1, 0.75, 0.62);
+function droneColour(i) {
+  if (!colourCache[i]) colourCache[i] = new THREE.Color(droneCss(i));
+  return colourCache[i];
 }
 
 function toThree(p, out) {
@@ -133,13 +134,13 @@ export class SceneView {
     this.goal = new Float32Array(n * 3);
     this.hasPosition = false;
     this.spheres = new THREE.InstancedMesh(
-      new THREE.SphereGeometry(0.045, 20, 14),
-      new THREE.MeshStandardMaterial({ color: "#ffffff", emissive: "#ffffff", emissiveIntensity: 0.55, roughness: 0.35 }),
+      new THREE.SphereGeometry(0.055, 24, 16),
+      new THREE.MeshBasicMaterial({ color: "#ffffff" }),
       Math.max(1, n),
     );
     this.spheres.count = n;
     this.scene.add(this.spheres);
-    this.halos = this.makePoints(n, 0.42, THREE.AdditiveBlending);
+    this.halos = this.makePoints(n, 0.5, THREE.AdditiveBlending);
     this.shadows = new THREE.InstancedMesh(
       new THREE.CircleGeometry(0.06, 24).rotateX(-Math.PI / 2),
       new THREE.MeshBasicMaterial({ color: "#000000", transparent: true, opacity: 0.45, depthWrite: false }),
@@ -297,7 +298,7 @@ export class SceneView {
       this.colourOf(i, c);
       this.spheres.setColorAt(i, c);
       halo.position.setXYZ(i, x, y, z);
-      const k = this.airborne[i] ? 1 : 0.25;
+      const k = this.airborne[i] ? 1.6 : 0.3;
       halo.color.setXYZ(i, c.r * k, c.g * k, c.b * k);
       this.matrix.makeTranslation(x, 0.003, z);
       this.shadows.setMatrixAt(i, this.matrix);

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from swarmpaint.config import ScreenConfig
+from swarmpaint.config import Config, ScreenConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.trajectory.editing import DrawnPath
+from swarmpaint.trajectory.processing import process_path
 
 
 def _draw_line(path: DrawnPath, xs: np.ndarray, y: float, t0: float) -> float:
@@ -88,3 +89,22 @@ def test_screen_clips_points_and_bad_samples_are_rejected() -> None:
     t_s, pts, _ = DrawnPath().to_arrays()
     assert t_s.shape == (0,)
     assert pts.shape == (0, 2)
+
+
+def test_strokes_are_smoothed_apart_so_the_pen_up_hop_stays_straight() -> None:
+    path = DrawnPath()
+    path.pen_down()
+    t = _draw_line(path, np.linspace(100.0, 300.0, 40), 100.0, 0.0)
+    path.pen_up()
+    path.pen_down()
+    _draw_line(path, np.linspace(300.0, 100.0, 40), 300.0, t + 0.5)
+    path.pen_up()
+    assert path.stroke_starts == [0, 40]
+    t_s, pts, _ = path.to_arrays()
+    cfg = Config()
+    apart = process_path(t_s, pts, None, cfg, method="spline", stroke_starts=path.stroke_starts)
+    joined = process_path(t_s, pts, None, cfg, method="spline")
+    top_z = cfg.zone.size_z_m * (1 - 100.0 / cfg.screen.height_px)
+    first = apart.points_m[apart.points_m[:, 0] < -0.1]
+    assert_allclose(first[first[:, 2] > 1.0][:, 2], top_z, atol=1e-6)
+    assert np.abs(joined.points_m[:, 2] - top_z)[joined.points_m[:, 2] > 1.2].max() > 0.01

@@ -114,6 +114,12 @@ class DrawnPath:
         """True when no sample is left."""
         return not any(s.rows for s in self._strokes)
 
+    @property
+    def stroke_starts(self) -> list[int]:
+        """Index in :meth:`to_arrays` of each stroke's first sample (for ``process_path``)."""
+        lengths = [len(s.rows) for s in self._strokes if s.rows]
+        return [int(i) for i in np.cumsum([0, *lengths[:-1]])] if lengths else []
+
     def __len__(self) -> int:
         return sum(len(s.rows) for s in self._strokes)
 

@@ -22,6 +22,7 @@ The pipeline of :func:`process_path`:
 
 from __future__ import annotations
 
+import itertools
 import logging
 from collections.abc import Sequence
 
@@ -130,6 +131,17 @@ def smooth(points_px: Array, t_s: Array, method: str, cfg: TrajectoryConfig) -> 
     raise InputDataError(f"unknown smoothing method {method!r}; choose one of {', '.join(METHODS)}")
 
 
+def _smooth_strokes(
+    values: Array, t: Array, method: str, cfg: TrajectoryConfig, starts: Sequence[int] | None
+) -> Array:
+    bounds = sorted({0, len(t), *(int(i) for i in (starts or ()) if 0 < int(i) < len(t))})
+    pieces = [
+        smooth(values[a:b], t[a:b], method, cfg) if b - a >= 2 else values[a:b]
+        for a, b in itertools.pairwise(bounds)
+    ]
+    return np.concatenate(pieces)
+
+
 def arc_length(points: Array) -> Array:
     """Cumulative distance along a polyline ``(n, k)``: ``(n,)`` starting at 0."""
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -203,12 +215,18 @@ def process_path(
     palm_px: npt.ArrayLike | None,
     cfg: Config,
     method: str | None = None,
+    stroke_starts: Sequence[int] | None = None,
 ) -> TimedPath:
-    """The whole pipeline (module docstring) with ``method`` or ``cfg.trajectory.method``."""
+    """The whole pipeline (module docstring) with ``method`` or ``cfg.trajectory.method``.
+
+    ``stroke_starts`` (sample indices where a new pen-down stroke begins, e.g.
+    :attr:`DrawnPath.stroke_starts`) smooths each stroke on its own, so the straight pen-up hop
+    between strokes does not bend their ends; the drones fly the hop as a straight line.
+    """
     t, p, palm = validate_drawn(t_s, points_px, palm_px, cfg.screen)
     name = method or cfg.trajectory.method
     values = p if palm is None else np.column_stack([p, palm])
-    smoothed = smooth(values, t, name, cfg.trajectory)
+    smoothed = _smooth_strokes(values, t, name, cfg.trajectory, stroke_starts)
     palm_s = None if palm is None else np.maximum(smoothed[:, 2], 0.0)
     world = clamp_to_geofence(
         screen_to_world(smoothed[:, :2], palm_s, cfg.screen, cfg.zone), cfg.zone

@@ -53,9 +53,11 @@ def make_pairs(points_m: FloatArray, i: IntArray, j: IntArray) -> Pairs:
     """Distances and unit vectors for index pairs; coincident points get the direction +x."""
     diff = points_m[j] - points_m[i]
     d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    safe = d > 1e-12
-    u = np.where(safe[:, None], diff / np.where(safe, d, 1.0)[:, None], np.array([1.0, 0.0, 0.0]))
-    return Pairs(i.astype(np.intp), j.astype(np.intp), d, u)
+    u = diff / np.maximum(d, 1e-12)[:, None]
+    coincident = d <= 1e-12
+    if np.any(coincident):
+        u[coincident] = (1.0, 0.0, 0.0)
+    return Pairs(i.astype(np.intp, copy=False), j.astype(np.intp, copy=False), d, u)
 
 
 def neighbour_pairs(
@@ -67,8 +69,8 @@ def neighbour_pairs(
     """
     n = positions_m.shape[0]
     tree = cKDTree(positions_m)
-    ij = tree.query_pairs(radius_m, output_type="ndarray").astype(np.intp).reshape(-1, 2)
-    i, j = ij[:, 0], ij[:, 1]
+    ij = tree.query_pairs(radius_m, output_type="ndarray").reshape(-1, 2).astype(np.intp)
+    i, j = np.ascontiguousarray(ij[:, 0]), np.ascontiguousarray(ij[:, 1])
     if obstacles_m is not None and obstacles_m.shape[0] > 0:
         sparse = tree.sparse_distance_matrix(cKDTree(obstacles_m), radius_m, output_type="ndarray")
         i = np.concatenate([i, sparse["i"].astype(np.intp)])

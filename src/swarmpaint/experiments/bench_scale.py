@@ -1,0 +1,211 @@
+"""``swarmpaint bench scale``: cost of one control + simulation tick as the swarm grows (paper III.D-E).
+
+For n = 10, 100, 1 000, 10 000 drones (``--sizes``) hovering in a grid formation 0.6 m apart that
+turns slowly about its centre (rim speed at most 0.5 m/s, goal velocities fed forward), it times
+the swarm controller (k-d tree neighbours, safety filter, right-hand rule) and the quadrotor
+simulator (200 Hz physics, so 4 physics steps per 50 Hz control tick) separately, as the median over
+the timed ticks, and gives the real-time factor at the configured control rate:
+``(1 / control_rate_hz) / (controller + simulator time)``.
+
+The paper's method evaluates the repulsion over all pairs. It is timed too, as the controller with
+``neighbours="dense"`` and ``avoidance="paper"``, against the same potential field with k-d tree
+neighbours, at the sizes where its ``n^2`` distance matrix fits (``n <= --dense-max``, default
+2 000: 96 MB); the ratios dense / k-d tree and the growth of each from n to 10 n are reported.
+All times come from this run on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.config import Config, ZoneConfig
+from swarmpaint.swarm.controller import SwarmController
+from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.vehicles.simulator import QuadrotorSimulator
+
+DESCRIPTION = "ms per control + simulation tick and real-time factor for 10 to 10 000 drones"
+FloatArray = npt.NDArray[np.float64]
+
+SPACING_M = 0.6
+HEIGHT_M = 1.0
+RIM_SPEED_MPS = 0.5
+WARMUP_TICKS = 3
+TIME_BUDGET_S = 1.0
+MAX_TICKS = 100
+MIN_TICKS = 5
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the benchmark."""
+    parser.add_argument(
+        "--sizes", default="10,100,1000,10000", metavar="N,N,...", help="swarm sizes to time"
+    )
+    parser.add_argument(
+        "--dense-max", type=int, default=2000, metavar="N", help="largest n for all-pairs timing"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """A rotating grid formation of ``n`` drones in a zone big enough for it."""
+
+    n: int
+    cfg: Config
+    omega_rad_s: float
+
+    @classmethod
+    def make(cls, n: int) -> Scene:
+        base = Config()
+        side_m = math.ceil(math.sqrt(n)) * SPACING_M * 1.5 + 2.0
+        zone = ZoneConfig(size_x_m=side_m, size_y_m=side_m, size_z_m=3.0)
+        radius_m = math.ceil(math.sqrt(n)) * SPACING_M / math.sqrt(2.0)
+        omega = min(0.2, RIM_SPEED_MPS / max(radius_m, 1e-9))
+        return cls(n, dataclasses.replace(base, zone=zone), omega)
+
+    def goals(self, t_s: float) -> tuple[FloatArray, FloatArray]:
+        """Slots at ``t_s`` and their velocities ``(n, 3)``."""
+        centre = np.array([0.0, 0.0, HEIGHT_M])
+        slots = formation_slots(Shape.GRID, self.n, centre, SPACING_M, self.omega_rad_s * t_s)
+        velocity = np.cross([0.0, 0.0, self.omega_rad_s], slots - centre)
+        return slots, velocity
+
+
+def _median_ms(tick: Callable[[int], tuple[float, ...]]) -> tuple[list[float], int]:
+    """Median [ms] of each part ``tick(k)`` reports [s], after a warm-up, within the time budget."""
+    for k in range(WARMUP_TICKS):
+        tick(k)
+    parts: list[tuple[float, ...]] = []
+    started = time.perf_counter()
+    while len(parts) < MIN_TICKS or (
+        len(parts) < MAX_TICKS and time.perf_counter() - started < TIME_BUDGET_S
+    ):
+        parts.append(tick(WARMUP_TICKS + len(parts)))
+    return [1e3 * float(m) for m in np.median(np.array(parts), axis=0)], len(parts)
+
+
+def time_closed_loop(scene: Scene) -> dict[str, Any]:
+    """Controller and simulator time per tick, flying the scene in closed loop."""
+    cfg, n = scene.cfg, scene.n
+    dt_s = 1.0 / cfg.swarm.control_rate_hz
+    start, _ = scene.goals(0.0)
+    controller = SwarmController(cfg.swarm, cfg.zone)
+    active = np.ones(n, bool)
+    with QuadrotorSimulator(n, cfg.vehicle, cfg.zone, start_positions_m=start) as sim:
+        sim.send_setpoints(start, np.zeros_like(start), active)
+
+        def tick(k: int) -> tuple[float, float]:
+            state = sim.state()
+            goals, goal_vel = scene.goals(k * dt_s)
+            t0 = time.perf_counter()
+            out = controller.step(state.positions_m, state.velocities_mps, goals, dt_s, goal_vel)
+            t1 = time.perf_counter()
+            sim.send_setpoints(out.positions_m, out.velocities_mps, active)
+            sim.advance(dt_s)
+            return t1 - t0, time.perf_counter() - t1
+
+        (controller_ms, sim_ms), ticks = _median_ms(tick)
+    total_ms = controller_ms + sim_ms
+    return {
+        "n": n,
+        "ticks": ticks,
+        "controller_ms": round(controller_ms, 3),
+        "simulator_ms": round(sim_ms, 3),
+        "total_ms": round(total_ms, 3),
+        "real_time_factor": round(1e3 * dt_s / total_ms, 2),
+    }
+
+
+def time_paper_field(scene: Scene, neighbours: str) -> float:
+    """Controller time per tick [ms] of the plain potential field with the given neighbour search."""
+    cfg = scene.cfg
+    swarm = dataclasses.replace(cfg.swarm, avoidance="paper")
+    controller = SwarmController(swarm, cfg.zone, neighbours=neighbours)
+    positions, _ = scene.goals(0.0)
+    dt_s = 1.0 / cfg.swarm.control_rate_hz
+
+    def tick(k: int) -> tuple[float]:
+        goals, goal_vel = scene.goals(k * dt_s)
+        t0 = time.perf_counter()
+        controller.step(positions, goal_vel, goals, dt_s, goal_vel)
+        return (time.perf_counter() - t0,)
+
+    (ms,), _ = _median_ms(tick)
+    return ms
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Time every size; figures measured in this run."""
+    sizes = [int(s) for s in str(getattr(args, "sizes", "10,100,1000,10000")).split(",") if s]
+    dense_max = int(getattr(args, "dense_max", 2000))
+    rows, paper = [], []
+    for n in sizes:
+        scene = Scene.make(n)
+        rows.append(time_closed_loop(scene))
+        kdtree_ms = time_paper_field(scene, "kdtree")
+        dense_ms = time_paper_field(scene, "dense") if n <= dense_max else None
+        paper.append(
+            {
+                "n": n,
+                "kdtree_ms": round(kdtree_ms, 3),
+                "dense_ms": None if dense_ms is None else round(dense_ms, 3),
+                "dense_over_kdtree": None if dense_ms is None else round(dense_ms / kdtree_ms, 2),
+            }
+        )
+    return {
+        "control_rate_hz": Config().swarm.control_rate_hz,
+        "closed_loop": rows,
+        "paper_field": paper,
+        "growth_10x": _growth(paper),
+    }
+
+
+def _growth(paper: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Time ratio from n to 10 n for both neighbour searches, where both sizes were timed."""
+    by_n = {row["n"]: row for row in paper}
+    out = []
+    for n, row in by_n.items():
+        big = by_n.get(10 * n)
+        if big is None:
+            continue
+        dense = None
+        if row["dense_ms"] and big["dense_ms"]:
+            dense = round(big["dense_ms"] / row["dense_ms"], 1)
+        out.append(
+            {"from_n": n, "kdtree": round(big["kdtree_ms"] / row["kdtree_ms"], 1), "dense": dense}
+        )
+    return out
+
+
+def format_text(result: dict[str, Any]) -> str:
+    """Tables of the timings."""
+    lines = [
+        f"closed loop at {result['control_rate_hz']:.0f} Hz (controller: k-d tree + safety filter; "
+        "simulator: 200 Hz physics)",
+        f"{'n':>6} {'controller ms':>13} {'simulator ms':>12} {'total ms':>9} {'x real time':>11}",
+    ]
+    for r in result["closed_loop"]:
+        lines.append(
+            f"{r['n']:6d} {r['controller_ms']:13.3f} {r['simulator_ms']:12.3f} "
+            f"{r['total_ms']:9.3f} {r['real_time_factor']:11.2f}"
+        )
+    lines += ["", "paper's potential field: all pairs (dense) vs k-d tree neighbours, ms per tick"]
+    lines.append(f"{'n':>6} {'k-d tree':>9} {'dense':>9} {'dense/kd':>9}")
+    for r in result["paper_field"]:
+        dense = "-" if r["dense_ms"] is None else f"{r['dense_ms']:.3f}"
+        ratio = "-" if r["dense_over_kdtree"] is None else f"{r['dense_over_kdtree']:.2f}"
+        lines.append(f"{r['n']:6d} {r['kdtree_ms']:9.3f} {dense:>9} {ratio:>9}")
+    for g in result["growth_10x"]:
+        dense = "-" if g["dense"] is None else f"{g['dense']}x"
+        lines.append(
+            f"n {g['from_n']} -> {10 * g['from_n']}: k-d tree {g['kdtree']}x, dense {dense}"
+        )
+    lines.append("'-': all-pairs matrix too big for this machine (see --dense-max)")
+    return "\n".join(lines)

@@ -138,3 +138,27 @@ def golden_agreement(
         "mean_error_px": float(finite.mean()) if len(finite) else float("inf"),
         "median_error_px": float(np.median(finite)) if len(finite) else float("inf"),
     }
+
+
+def format_mediapipe(result: dict[str, Any]) -> str:
+    """One paragraph of text for a :func:`measure_mediapipe` result."""
+    if not result.get("available"):
+        return f"MediaPipe cost: not measured ({result.get('reason', 'unknown reason')})"
+    video, image = result["video_ms_per_frame"], result["image_ms_per_frame"]
+    width_px, height_px = result["image_size_px"]
+    lines = [
+        f"MediaPipe on {result['video']} ({result['frames']} frames, {width_px}x{height_px} px):",
+        f"  VIDEO mode {video['mean']:.1f} ms/frame mean, median {video['median']:.1f}, "
+        f"p95 {video['p95']:.1f} -> {result['video_fps']:.1f} fps",
+        f"  IMAGE mode {image['mean']:.1f} ms/frame mean, median {image['median']:.1f}",
+        f"  decoding {result['decode_ms_per_frame']:.1f} ms/frame; "
+        f"hand found in {100 * result['hand_found_fraction']:.1f} % of frames",
+    ]
+    golden = result.get("golden")
+    if golden:
+        lines.append(
+            f"  vs golden landmarks: {100 * golden['fraction_within_tolerance']:.1f} % of frames "
+            f"within {golden['tolerance_px']:.0f} px mean error "
+            f"(mean {golden['mean_error_px']:.2f} px, median {golden['median_error_px']:.2f} px)"
+        )
+    return "\n".join(lines)

@@ -45,43 +45,85 @@ def write_plots(
 
 
 def plot_top_view(record: MissionRecord) -> Figure:
-    """Every drone's flown path seen from above, with its commanded path and the geofence."""
-    fig = Figure(figsize=(7.5, 7.0), dpi=110)
-    ax = fig.add_subplot()
-    lo, hi = geofence_bounds(record.zone)
-    ax.add_patch(
-        Rectangle(tuple(lo[:2]), *(hi[:2] - lo[:2]), fill=False, ec="0.4", ls="--", lw=1.0)
-    )
+    """Seen from above: the path phase (flown vs commanded) and the whole mission, with the geofence."""
+    fig = Figure(figsize=(13.0, 7.2), dpi=100, layout="constrained")
+    path_ax, whole_ax = fig.subplots(1, 2)
     colours = _drone_colours(record.n_drones)
+    _draw_path_phase(path_ax, record, colours)
+    _draw_whole_mission(whole_ax, record, colours)
+    for ax in (path_ax, whole_ax):
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m] (right)")
+        ax.set_ylabel("y [m] (depth, away from the operator)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8, frameon=False)
+    fig.suptitle(f"Top view, {record.n_drones} drones (one colour per drone)")
+    return fig
+
+
+def _draw_path_phase(ax: Axes, record: MissionRecord, colours: npt.NDArray[np.float64]) -> None:
+    rows = record.tracking
+    if not rows.any():
+        ax.set_title("Path following: no path was flown")
+        return
+    flown = record.positions_m[rows][:, :, :2]
+    goals = record.goals_m[rows][:, :, :2]
+    ax.add_collection(LineCollection(list(goals.transpose(1, 0, 2)), colors="k", lw=0.9, ls="--"))
+    ax.plot([], [], color="k", lw=0.9, ls="--", label="commanded (each drone's slot)")
+    ax.add_collection(
+        LineCollection(list(flown.transpose(1, 0, 2)), colors=colours, lw=1.6, alpha=0.85)
+    )
+    ax.plot([], [], color="C0", lw=1.6, label="flown")
+    centre = goals.mean(axis=1)
+    ax.plot(
+        centre[:, 0], centre[:, 1], color="0.35", lw=2.5, alpha=0.6, label="formation centre path"
+    )
+    ax.autoscale()
+    error = record.tracking_error_m[rows]
+    ax.set_title(f"Path following: mean error {np.mean(error):.3f} m, max {np.max(error):.3f} m")
+
+
+def _draw_whole_mission(ax: Axes, record: MissionRecord, colours: npt.NDArray[np.float64]) -> None:
+    lo, hi = geofence_bounds(record.zone)
+    ax.add_patch(Rectangle(tuple(lo[:2]), *(hi[:2] - lo[:2]), fill=False, ec="C3", ls="--", lw=1.0))
+    ax.plot([], [], color="C3", ls="--", lw=1.0, label="geofence")
     xy = record.positions_m[:, :, :2]
     ax.add_collection(
-        LineCollection(list(xy.transpose(1, 0, 2)), colors=colours, lw=1.0, alpha=0.8)
+        LineCollection(list(xy.transpose(1, 0, 2)), colors=colours, lw=0.9, alpha=0.7)
     )
-    goals = record.goals_m[record.tracking][:, :, :2]
-    if goals.size:
-        ax.plot(goals[:, :, 0], goals[:, :, 1], color="k", lw=0.8, ls=":", alpha=0.7)
-        ax.plot([], [], color="k", lw=0.8, ls=":", label="commanded slot paths")
-    for k, path in enumerate(record.paths_m):
-        ax.plot(
-            path[:, 0],
-            path[:, 1],
-            color="k",
-            lw=2.2,
-            label="commanded centre path" if k == 0 else None,
+    ax.plot([], [], color="C0", lw=0.9, label="flown")
+    formation = np.flatnonzero(np.array(record.phase) == "formation")
+    if formation.size:
+        slots = record.goals_m[formation[-1]]
+        ax.scatter(
+            slots[:, 0],
+            slots[:, 1],
+            s=70,
+            marker="s",
+            facecolors="none",
+            ec="k",
+            lw=0.8,
+            label="final formation slots",
+            zorder=3,
         )
-    ax.scatter(xy[0, :, 0], xy[0, :, 1], s=22, marker="o", c=colours, ec="k", lw=0.5, zorder=3)
-    ax.scatter(xy[-1, :, 0], xy[-1, :, 1], s=30, marker="x", c=colours, lw=1.2, zorder=3)
-    ax.scatter([], [], s=22, marker="o", c="w", ec="k", lw=0.5, label="start (floor)")
-    ax.scatter([], [], s=30, marker="x", c="k", lw=1.2, label="touchdown")
-    ax.plot([], [], color="0.4", ls="--", lw=1.0, label="geofence")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m] (right)")
-    ax.set_ylabel("y [m] (depth)")
-    ax.set_title(f"Top view: {record.n_drones} drones, flown paths (colour per drone)")
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    ax.scatter(
+        xy[0, :, 0],
+        xy[0, :, 1],
+        s=22,
+        marker="o",
+        c=colours,
+        ec="k",
+        lw=0.5,
+        zorder=4,
+        label="start (floor)",
+    )
+    ax.scatter(
+        xy[-1, :, 0], xy[-1, :, 1], s=30, marker="x", c=colours, lw=1.3, zorder=4, label="touchdown"
+    )
+    pad = 0.15
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_title("Whole mission: take off, path, formation change, landing")
 
 
 def plot_separation(record: MissionRecord, r0_m: float | None = None) -> Figure:

@@ -171,6 +171,15 @@ class OperatorSession:
             self._continuous(gesture, pose)
         return fired
 
+    def advance(self, t_s: float) -> list[Command]:
+        """Between camera frames: move the clock on, follow the fleet, time out a lost hand."""
+        self._t_s = t_s
+        fired: list[Command] = []
+        self._track_fleet()
+        if self._t_s - self._last_hand_s + _EPS_S >= self.cfg.gestures.hand_lost_s:
+            self._track_hand(None, fired)
+        return fired
+
     def _track_hold(self, gesture: Gesture, held_s: float) -> None:
         if gesture != self._hold:
             self._hold = gesture

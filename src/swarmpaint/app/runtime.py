@@ -1,0 +1,361 @@
+"""The run loop: frames -> classifier -> stabilizer -> operator session -> fleet, and the UI.
+
+Paper III.A / Fig. 1 (the ROS graph of gesture recognition, trajectory planning, swarm control
+and simulation), here one loop ticking at ``swarm.control_rate_hz``. Each tick:
+
+1. take the frames that arrived (a live tracker thread, or a landmark recording replayed on its
+   own timestamps); for each, pick the operator's hand (largest palm), classify it with the
+   shipped gesture model, feed the stabilizer, and compute the hand pose;
+2. update the :class:`~swarmpaint.session.OperatorSession` (or, between frames, only advance its
+   clock so fleet-driven mode changes and the hand-lost timeout still happen);
+3. apply the operator screen's actions (buttons, keys, mouse paths);
+4. step the fleet (controller + vehicle backend) by one control period;
+5. publish a snapshot to the operator screen at ``publish_hz``.
+
+Time comes from an injected clock (:mod:`swarmpaint.vehicles.clock`): ``SimClock`` runs as fast
+as the CPU allows (tests, ``--headless``), ``WallClock`` follows real time (live runs).
+"""
+
+from __future__ import annotations
+
+import base64
+import logging
+import math
+import queue
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.config import Config
+from swarmpaint.experiments.report import MissionRecorder
+from swarmpaint.gestures.classifier import GestureClassifier, classify, load_default
+from swarmpaint.gestures.pose import HandPose, hand_pose
+from swarmpaint.gestures.stabilizer import GestureStabilizer, StableGesture
+from swarmpaint.gestures.types import GestureEstimate
+from swarmpaint.perception.types import Frame, HandObservation
+from swarmpaint.session import Command, Mode, OperatorSession
+from swarmpaint.swarm.fleet import Fleet
+from swarmpaint.vehicles.clock import Clock
+
+log = logging.getLogger(__name__)
+
+
+class FrameFeed(Protocol):
+    """Frames that have arrived by a given time."""
+
+    def poll(self, t_s: float) -> list[Frame]:
+        """Frames with timestamps up to ``t_s`` not returned before, oldest first."""
+        ...
+
+    @property
+    def exhausted(self) -> bool:
+        """True when no frame will ever come again."""
+        ...
+
+
+class ScheduledFrames:
+    """A finite frame list (e.g. a landmark recording) released on its timestamps.
+
+    Timestamps are shifted so that the first frame arrives at ``start_s``.
+    """
+
+    def __init__(self, frames: Sequence[Frame], start_s: float = 0.0) -> None:
+        self.frames = frames
+        self.start_s = start_s
+        self._next = 0
+        self._offset_s = start_s - (frames[0].timestamp_s if frames else 0.0)
+
+    def poll(self, t_s: float) -> list[Frame]:
+        """Frames due by ``t_s``, re-stamped on the loop's time axis."""
+        out: list[Frame] = []
+        while self._next < len(self.frames):
+            frame = self.frames[self._next]
+            due = frame.timestamp_s + self._offset_s
+            if due > t_s + 1e-9:
+                break
+            out.append(_restamp(frame, due))
+            self._next += 1
+        return out
+
+    @property
+    def exhausted(self) -> bool:
+        """True once every frame was returned."""
+        return self._next >= len(self.frames)
+
+    @property
+    def end_s(self) -> float:
+        """Loop time of the last frame."""
+        return self.frames[-1].timestamp_s + self._offset_s if self.frames else self.start_s
+
+
+def _restamp(frame: Frame, t_s: float) -> Frame:
+    hands = tuple(
+        HandObservation(
+            h.landmarks_norm,
+            h.handedness,
+            h.image_width_px,
+            h.image_height_px,
+            t_s,
+            h.handedness_score,
+            h.world_landmarks_m,
+        )
+        for h in frame.hands
+    )
+    return Frame(t_s, hands, frame.image_bgr)
+
+
+class ThreadedFrames:
+    """Frames produced by a background thread (camera + hand tracker), queued for the loop.
+
+    ``produce(stop_event, put)`` runs in the thread and calls ``put(frame)`` per frame; when it
+    returns or raises, the feed is exhausted and ``error`` holds the exception, if any.
+    """
+
+    def __init__(self, produce: Callable[[threading.Event, Callable[[Frame], None]], None]) -> None:
+        self.produce = produce
+        self.error: BaseException | None = None
+        self._queue: queue.Queue[Frame] = queue.Queue(maxsize=8)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._done = threading.Event()
+
+    def open(self) -> None:
+        """Start the producer thread."""
+        self._thread = threading.Thread(target=self._run, name="swarmpaint-frames", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Ask the producer to stop and wait for it briefly."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        try:
+            self.produce(self._stop, self._put)
+        except Exception as exc:  # reported through .error and the snapshot warnings
+            self.error = exc
+            log.warning("frame source stopped: %s", exc)
+        finally:
+            self._done.set()
+
+    def _put(self, frame: Frame) -> None:
+        if self._queue.full():
+            self._queue.get_nowait()
+        self._queue.put_nowait(frame)
+
+    def poll(self, t_s: float) -> list[Frame]:
+        """Every queued frame (the producer stamps them on the same clock)."""
+        out: list[Frame] = []
+        while True:
+            try:
+                out.append(self._queue.get_nowait())
+            except queue.Empty:
+                return out
+
+    @property
+    def exhausted(self) -> bool:
+        """True once the producer has stopped and its frames were taken."""
+        return self._done.is_set() and self._queue.empty()
+
+
+class Publisher(Protocol):
+    """The operator screen's side of the loop (:class:`swarmpaint.ui.server.OperatorServer`)."""
+
+    def publish(self, snapshot: dict[str, Any]) -> None: ...
+    def actions(self) -> list[dict[str, Any]]: ...
+
+
+@dataclass
+class HandReading:
+    """What the pipeline made of the latest frame."""
+
+    t_s: float
+    observation: HandObservation | None
+    estimate: GestureEstimate | None
+    stable: StableGesture
+    pose: HandPose | None
+    frame: Frame
+
+
+@dataclass
+class RunResult:
+    """What a run did: commands in order, the fleet history, and the final session."""
+
+    commands: list[Command]
+    recorder: MissionRecorder
+    session: OperatorSession
+    duration_s: float
+    frames: int
+    formation_poses: list[tuple[float, npt.NDArray[np.float64], float, float]] = field(
+        default_factory=list
+    )
+    """``(t_s, centre (3,), spacing_m, rotation_rad)`` while the hand drove the formation."""
+
+
+def pick_hand(frame: Frame) -> HandObservation | None:
+    """The operator's hand: the one with the largest palm (nearest the camera)."""
+    if not frame.hands:
+        return None
+    sizes = [float(np.hypot(*(h.landmarks_px[9, :2] - h.landmarks_px[0, :2]))) for h in frame.hands]
+    return frame.hands[int(np.argmax(sizes))]
+
+
+class Runtime:
+    """One operator session over one fleet, fed by ``feed``, paced by ``clock``.
+
+    ``model`` is the gesture classifier (default: the shipped one); ``publisher`` the operator
+    screen (optional); ``camera_warning`` a function giving a warning to show (e.g. no camera).
+    """
+
+    def __init__(
+        self,
+        cfg: Config,
+        fleet: Fleet,
+        feed: FrameFeed,
+        clock: Clock,
+        model: GestureClassifier | None = None,
+        publisher: Publisher | None = None,
+        publish_hz: float = 20.0,
+        camera_warning: Callable[[], str | None] = lambda: None,
+    ) -> None:
+        self.cfg = cfg
+        self.fleet = fleet
+        self.feed = feed
+        self.clock = clock
+        self.model = model
+        self.publisher = publisher
+        self.publish_hz = publish_hz
+        self.camera_warning = camera_warning
+        self.session: OperatorSession | None = None
+        self.last: HandReading | None = None
+
+    def run(
+        self,
+        until: Callable[[Runtime], bool] | None = None,
+        max_duration_s: float | None = None,
+    ) -> RunResult:
+        """Tick until ``until(self)`` is True or ``max_duration_s`` passes (None: forever)."""
+        self._start()
+        assert self.session is not None
+        k = 0
+        while max_duration_s is None or k * self._dt_s < max_duration_s:
+            self.tick(k * self._dt_s)
+            k += 1
+            self.clock.wait_until(self._t0_s + k * self._dt_s)
+            if until is not None and until(self):
+                break
+        return RunResult(
+            list(self.session.commands),
+            self.recorder,
+            self.session,
+            k * self._dt_s,
+            self._frames,
+            self._formation_poses,
+        )
+
+    def _start(self) -> None:
+        self.model = self.model or load_default()
+        self.session = OperatorSession(self.cfg, self.fleet)
+        self.stabilizer = GestureStabilizer(self.cfg.gestures)
+        self.recorder = MissionRecorder(self.cfg.swarm.safety_distance_m, self.cfg.zone)
+        self._dt_s = 1.0 / self.cfg.swarm.control_rate_hz
+        self._t0_s = self.clock.now_s()
+        self._last_frame_s = -math.inf
+        self._next_publish_s = 0.0
+        self._frames = 0
+        self._formation_poses: list[tuple[float, npt.NDArray[np.float64], float, float]] = []
+
+    def tick(self, t_s: float) -> list[Command]:
+        """One control period at loop time ``t_s`` (steps 1-5 of the module docstring)."""
+        session = self.session
+        assert session is not None
+        fired: list[Command] = []
+        frames = self.feed.poll(t_s)
+        for frame in frames:
+            fired += self._on_frame(frame)
+        if not frames:
+            fired += self._between_frames(t_s)
+        if self.publisher is not None:
+            for action in self.publisher.actions():
+                fired += session.apply_action(action)
+        state = self.fleet.step(self._dt_s)
+        self.recorder.record(state)
+        self._note_formation(t_s)
+        if self.publisher is not None and t_s + 1e-9 >= self._next_publish_s:
+            self._next_publish_s = t_s + 1.0 / self.publish_hz
+            self.publisher.publish(self.snapshot())
+        return fired
+
+    def _on_frame(self, frame: Frame) -> list[Command]:
+        assert self.session is not None
+        self._frames += 1
+        t_s = frame.timestamp_s
+        obs = pick_hand(frame)
+        estimate = None if obs is None else classify(obs, self.cfg.gestures, self.model)
+        stable = self.stabilizer.update(estimate, t_s)
+        screen = self.cfg.screen
+        pose = None if obs is None else hand_pose(obs, screen.width_px, screen.height_px)
+        self.last = HandReading(t_s, obs, estimate, stable, pose, frame)
+        self._last_frame_s = t_s
+        return self.session.update(stable, pose, t_s, raw=estimate)
+
+    def _between_frames(self, t_s: float) -> list[Command]:
+        assert self.session is not None
+        if t_s - self._last_frame_s < self.cfg.gestures.hand_lost_s:
+            return self.session.advance(t_s)
+        stable = self.stabilizer.update(None, max(t_s, self._last_frame_s))
+        return self.session.update(stable, None, t_s)
+
+    def _note_formation(self, t_s: float) -> None:
+        session = self.session
+        assert session is not None
+        if session.following and session.formation is not None and session.mode == Mode.FORMATION:
+            p = session.formation
+            self._formation_poses.append((t_s, p.center_m.copy(), p.spacing_m, p.rotation_rad))
+
+    def snapshot(self) -> dict[str, Any]:
+        """The operator-screen snapshot with the camera part filled in."""
+        assert self.session is not None
+        warnings = [w for w in (self.camera_warning(),) if w]
+        return self.session.snapshot(camera=self._camera(), warnings=tuple(warnings))
+
+    def _camera(self) -> dict[str, Any]:
+        screen = self.cfg.screen
+        reading = self.last
+        hands: list[dict[str, Any]] = []
+        image: str | None = None
+        if reading is not None:
+            scale = np.array([screen.width_px, screen.height_px], dtype=float)
+            hands = [
+                {
+                    "landmarks_px": (np.asarray(h.landmarks_norm)[:, :2] * scale).round(1).tolist(),
+                    "handedness": str(h.handedness),
+                }
+                for h in reading.frame.hands
+            ]
+            image = encode_jpeg(reading.frame.image_bgr)
+        return {
+            "width_px": screen.width_px,
+            "height_px": screen.height_px,
+            "image_jpeg_b64": image,
+            "hands": hands,
+        }
+
+
+def encode_jpeg(image_bgr: npt.NDArray[np.uint8] | None, width_px: int = 480) -> str | None:
+    """A camera image as base64 JPEG, scaled down to ``width_px`` wide; None without an image."""
+    if image_bgr is None:
+        return None
+    import cv2
+
+    h, w = image_bgr.shape[:2]
+    small: Any = image_bgr
+    if w > width_px:
+        small = cv2.resize(image_bgr, (width_px, round(h * width_px / w)))
+    ok, data = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 70])
+    return base64.b64encode(data.tobytes()).decode("ascii") if ok else None

@@ -189,3 +189,17 @@ def test_cli_build_and_ensure_offline(
     verify_model(out, check_digests=True)
     assert main(["hand-model", "ensure", "--out", str(out)]) == 0
     assert capsys.readouterr().out.strip() == str(out)
+
+
+def test_bundle_with_invalid_networks_fails_to_load_with_model_error(empty_env: Path) -> None:
+    from swarmpaint.perception.hand_model import check_model_loads
+    from swarmpaint.perception.landmarker import HandTracker
+
+    broken = empty_env / "broken.task"
+    with zipfile.ZipFile(broken, "w") as z:
+        for member in BUNDLE_MEMBERS:
+            z.writestr(member.name, b"not a flatbuffer")
+    with pytest.raises(ModelError, match="MediaPipe cannot load"):
+        check_model_loads(broken)
+    with pytest.raises(ModelError, match="could not load the hand model"):
+        HandTracker(broken).open()

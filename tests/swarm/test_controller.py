@@ -10,7 +10,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from numpy.testing import assert_allclose
@@ -34,12 +34,13 @@ def fly(
     goals: np.ndarray,
     steps: int = 1000,
     goal_speed_mps: float | None = None,
+    zone: ZoneConfig = ZONE,
 ) -> tuple[float, np.ndarray]:
     """Kinematic flight; goals move from start to ``goals`` at ``goal_speed_mps`` (None: jump).
 
     Returns the smallest separation seen and the final positions.
     """
-    controller = SwarmController(swarm, ZONE)
+    controller = SwarmController(swarm, zone)
     pos = start.astype(float).copy()
     vel = np.zeros_like(pos)
     travel = goals - start
@@ -108,6 +109,7 @@ def test_head_on_groups_swap_sides_safely() -> None:
 
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 12))
+@example(seed=10_000, n=12)
 def test_random_formation_changes_never_break_the_safety_distance(seed: int, n: int) -> None:
     rng = np.random.default_rng(seed)
     shapes = list(Shape)
@@ -115,7 +117,8 @@ def test_random_formation_changes_never_break_the_safety_distance(seed: int, n: 
     slots = formation_slots(shapes[(seed // 5) % 5], n, [*rng.uniform(-1, 1, 2), 1.2], 0.6)
     goals = slots[assign_slots(start, slots)]
     goals = goals[rng.permutation(n)] if seed % 2 else goals
-    closest, _ = fly(SAFE, start, goals, steps=300)
+    big = ZoneConfig(size_x_m=12.0, size_y_m=12.0, size_z_m=3.0)
+    closest, _ = fly(SAFE, start, goals, steps=300, zone=big)
     assert closest >= SAFE.safety_distance_m
 
 

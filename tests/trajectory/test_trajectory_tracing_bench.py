@@ -12,7 +12,8 @@ from swarmpaint.app.cli import main
 from swarmpaint.config import Config
 from swarmpaint.experiments.bench_tracing import fly_path, run_shape
 from swarmpaint.experiments.tracing_model import (
-    DRAW_TIME_S,
+    MOUSE_MODEL,
+    HandModel,
     TraceShape,
     distances_to_polyline,
     error_stats,
@@ -39,8 +40,9 @@ def test_hand_model_draws_the_shape_at_30_fps_with_dropped_frames(shape: TraceSh
     assert np.all(dt > 0)
     assert np.median(dt) == pytest.approx(1 / 30, rel=0.1)
     assert dt.max() > 1.5 / 30
-    assert len(trace.t_s) < DRAW_TIME_S[shape] * 30
-    assert trace.t_s[-1] == pytest.approx(DRAW_TIME_S[shape], abs=0.01)
+    draw_time_s = HandModel().draw_time_s[list(TraceShape).index(shape)]
+    assert len(trace.t_s) < draw_time_s * 30
+    assert trace.t_s[-1] == pytest.approx(draw_time_s, abs=0.01)
     raw = process_path(trace.t_s, trace.points_px, None, CFG, method="none")
     stats = error_stats(raw.points_m, trace.true_polyline_m)
     assert 0.01 < stats["mean_m"] < 0.1
@@ -72,3 +74,12 @@ def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert result["seed"] == 3
     assert result["ours_method"] == RECOMMENDED_METHOD
     assert result["shapes"]["circle"]["flown"] == {}
+
+
+def test_mouse_model_is_steadier_than_the_hand() -> None:
+    hand = run_shape(TraceShape.SQUARE, CFG, seed=2, trials=3, fly=0, ours=RECOMMENDED_METHOD)
+    mouse = run_shape(
+        TraceShape.SQUARE, CFG, 2, trials=3, fly=0, ours=RECOMMENDED_METHOD, model=MOUSE_MODEL
+    )
+    assert mouse["raw"]["mean_m"] < hand["raw"]["mean_m"]
+    assert mouse["samples_per_trace"] == round(5.52 * 30) + 1

@@ -23,6 +23,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import Config
 from swarmpaint.experiments.tracing_model import (
+    MOUSE_MODEL,
     HandModel,
     Trace,
     TraceShape,
@@ -52,6 +53,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, default=10, help="attempts per shape (default 10)")
     parser.add_argument(
         "--fly", type=int, default=1, help="attempts per shape flown by the simulator (default 1)"
+    )
+    parser.add_argument(
+        "--input",
+        choices=("hand", "mouse"),
+        default="hand",
+        help="drawing input to model: the hand in the air (default) or the paper's mouse baseline",
     )
     parser.add_argument(
         "--method",
@@ -101,11 +108,17 @@ def _score_flight(trace: Trace, cfg: Config, method: str, seed: int) -> dict[str
 
 
 def run_shape(
-    shape: TraceShape, cfg: Config, seed: int, trials: int, fly: int, ours: str
+    shape: TraceShape,
+    cfg: Config,
+    seed: int,
+    trials: int,
+    fly: int,
+    ours: str,
+    model: HandModel | None = None,
 ) -> dict[str, Any]:
     """Scores of one shape, averaged over ``trials`` attempts (``fly`` of them flown)."""
     rng = np.random.default_rng([seed, list(TraceShape).index(shape)])
-    traces = [simulate_trace(shape, cfg, rng) for _ in range(trials)]
+    traces = [simulate_trace(shape, cfg, rng, model) for _ in range(trials)]
     per_trace = [_score_trace(tr, cfg, ours) for tr in traces]
     methods = {m: _mean_stats([s[m] for s in per_trace]) for m in per_trace[0]}
     flown = (
@@ -133,9 +146,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the benchmark with the default configuration; the figures measured in this run."""
     cfg = Config()
     trials, fly = max(1, int(args.trials)), max(0, min(int(args.fly), int(args.trials)))
+    model = MOUSE_MODEL if getattr(args, "input", "hand") == "mouse" else HandModel()
     start = time.perf_counter()
     shapes = {
-        shape.value: run_shape(shape, cfg, int(args.seed), trials, fly, args.method)
+        shape.value: run_shape(shape, cfg, int(args.seed), trials, fly, args.method, model)
         for shape in TraceShape
     }
     return {
@@ -143,7 +157,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "seed": int(args.seed),
         "trials": trials,
         "flown_trials": fly,
-        "hand_model": {k: v for k, v in vars(HandModel()).items()},
+        "input": getattr(args, "input", "hand"),
+        "hand_model": dict(vars(model)),
         "shapes": shapes,
         "ours_beats_paper_mean_everywhere": all(
             s["ours"]["mean_m"] < s["paper"]["mean_m"] for s in shapes.values()
@@ -163,7 +178,8 @@ def format_text(result: dict[str, Any]) -> str:
     head = "".join(f"{name:>28}" for name in shapes)
     sub = "".join(f"{'max  mean  rmse':>28}" for _ in shapes)
     lines = [
-        f"Tracing error vs the true 1 m shape [cm], mean of {result['trials']} attempts "
+        f"Tracing error vs the true 1 m shape [cm], {result['input']} input, "
+        f"mean of {result['trials']} attempts "
         f"(seed {result['seed']}); ours = {ours}",
         f"{'':22}{head}",
         f"{'':22}{sub}",

@@ -50,14 +50,6 @@ class TraceShape(StrEnum):
     TRIANGLE = "triangle"
 
 
-DRAW_TIME_S: dict[TraceShape, float] = {
-    TraceShape.SQUARE: 15.50,
-    TraceShape.CIRCLE: 13.47,
-    TraceShape.TRIANGLE: 12.04,
-}
-"""Mean time to trace each shape by hand, Table I of the paper."""
-
-
 @dataclass(frozen=True)
 class HandModel:
     """Parameters of the simulated hand (module docstring gives the sources); pixels of 640 x 480."""
@@ -80,6 +72,25 @@ class HandModel:
     loss_rate_hz: float = 0.1
     loss_frames: tuple[int, int] = (3, 10)
     timestamp_jitter_s: float = 0.002
+    draw_time_s: tuple[float, float, float] = (15.50, 13.47, 12.04)
+    """Time to trace the square, circle and triangle [s]; Table I, hand."""
+
+
+MOUSE_MODEL = HandModel(
+    drift_px=9.0,
+    drift_tau_s=0.8,
+    corner_slowdown=0.5,
+    tremor_px=0.0,
+    jitter_px=0.3,
+    glitch_rate=0.0,
+    drop_rate=0.0,
+    loss_rate_hz=0.0,
+    timestamp_jitter_s=0.0,
+    draw_time_s=(5.52, 4.89, 4.50),
+)
+"""The paper's baseline, a mouse: Table I's mouse times, no tremor, jitter or lost frames, less drift
+(calibrated to Table I's mouse errors, mean 2-4 cm); sub-pixel jitter stands for the pointer's
+quantisation."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +169,8 @@ def _kept_frames(n: int, model: HandModel, rng: np.random.Generator) -> npt.NDAr
     for a, k in zip(starts, lengths, strict=True):
         keep[a : a + k] = False
     keep[0] = keep[-1] = True
+    if n_losses == 0:
+        return keep
     return keep
 
 
@@ -167,7 +180,7 @@ def simulate_trace(
     """One simulated attempt at tracing ``shape`` (module docstring)."""
     m = model or HandModel()
     poly = shape_polyline(shape, m.size_m, np.asarray(m.center_m))
-    n = round(DRAW_TIME_S[shape] * m.fps_hz) + 1
+    n = round(m.draw_time_s[list(TraceShape).index(shape)] * m.fps_hz) + 1
     t = np.arange(n) / m.fps_hz
     s = _progress(shape, poly, t, m, rng)
     s_poly = _arc(poly)

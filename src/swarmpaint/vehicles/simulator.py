@@ -4,9 +4,9 @@ Model, per drone, integrated for all drones at once (structure of arrays, no per
 fixed physics step ``1 / VehicleConfig.physics_rate_hz``:
 
 - a discrete PID (integrating only within 0.1 m of the target, against wind-up) maps the target position (plus feed-forward velocity) to a wanted acceleration
-  ``a = kp (p* - p) + kd (v* - v) + ki \u222b(p* - p) dt + drag v*``;
+  ``a = kp (p* - p) + kd (v* - v) + ki ∫(p* - p) dt + drag v*``;
 - the wanted specific force ``a + g e_z`` gives the commanded roll and pitch (yaw is held at 0),
-  its tilt from vertical limited to ``max_tilt_deg`` (20\u00b0 in the paper) by shrinking its
+  its tilt from vertical limited to ``max_tilt_deg`` (20° in the paper) by shrinking its
   horizontal part;
 - roll and pitch follow their commands with a first-order lag ``attitude_tau_s``;
 - the collective thrust acts along the body z axis, its magnitude is the wanted force projected on

@@ -146,6 +146,12 @@ class GestureConfig:
 
     min_confidence: float = param(0.7, lo=0.0, hi=1.0, doc="rejection threshold")
     smoothing_s: float = param(0.15, unit="s", lo=0.0, hi=5.0, doc="probability smoothing")
+    leave_confidence: float = param(
+        0.45, lo=0.0, hi=1.0, doc="hysteresis: a stable gesture is kept while above this"
+    )
+    confirm_updates: int = param(
+        2, lo=1, hi=100, doc="consecutive frames before the stable gesture changes"
+    )
     hold_s: float = param(0.5, unit="s", lo=0.0, hi=10.0, doc="hold for a mode command")
     takeoff_hold_s: float = param(1.0, unit="s", lo=0.0, hi=10.0, doc="hold to take off")
     land_hold_s: float = param(1.5, unit="s", lo=0.0, hi=10.0, doc="hold to land")

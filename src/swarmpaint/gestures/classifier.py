@@ -150,7 +150,8 @@ class GestureClassifier:
 
     def score(self, X: npt.ArrayLike, y: Sequence[str] | npt.ArrayLike) -> float:
         """Accuracy of :meth:`predict` against ``y``."""
-        return float(np.mean(self.predict(X) == np.asarray([str(Gesture(v)) for v in y])))
+        truth = [str(Gesture(str(v))) for v in np.asarray(y).ravel()]
+        return float(np.mean(self.predict(X) == np.asarray(truth)))
 
     def probabilities(self, X: npt.ArrayLike) -> FloatArray:
         """Probabilities (m, 9) in :data:`GESTURES` order (0 for classes the model lacks)."""

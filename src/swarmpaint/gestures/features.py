@@ -64,7 +64,7 @@ def _as_batch(landmarks: npt.ArrayLike) -> FloatArray:
 
 
 def _unit(v: FloatArray) -> FloatArray:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    return np.asarray(v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12))
 
 
 def canonical_frame(xy: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:

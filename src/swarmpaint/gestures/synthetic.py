@@ -31,7 +31,7 @@ width and height (y down), z relative depth to the wrist in units of the image w
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -225,7 +225,8 @@ class HandPeople:
         """``n`` people with independent anatomy."""
 
         def vary(base: FloatArray, rel: float) -> FloatArray:
-            return base * rng.normal(1.0, rel, (n, *base.shape)).clip(1 - 2.5 * rel, 1 + 2.5 * rel)
+            factor = rng.normal(1.0, rel, (n, *base.shape)).clip(1 - 2.5 * rel, 1 + 2.5 * rel)
+            return np.asarray(base * factor, dtype=np.float64)
 
         mcp = np.zeros((n, 4, 3))
         width = rng.normal(1.0, 0.08, (n, 1)).clip(0.8, 1.2)
@@ -281,7 +282,7 @@ class _Joints:
 
 def _fingers(people: HandPeople, joints: _Joints) -> FloatArray:
     """(n, 4, 4, 3): MCP, PIP, DIP, tip of index..little in the hand frame."""
-    n = joints.flex_rad.shape[0]
+    n = int(joints.flex_rad.shape[0])
     frame = np.broadcast_to(_rot_z(-joints.abduct_rad), (n, 4, 3, 3))
     pts = np.zeros((n, 4, 4, 3))
     pts[:, :, 0] = people.mcp
@@ -316,13 +317,14 @@ def _thumb_targets(
     rng: np.random.Generator,
 ) -> FloatArray:
     """Where the thumb tip goes, (n, 3) in the hand frame."""
-    n = mcp2.shape[0]
+    n = int(mcp2.shape[0])
     reach = people.thumb_bones[:, 1] + people.thumb_bones[:, 2]
     if state is ThumbState.TOUCH:
         return fingers[:, 0, 3] + rng.normal(0, 0.02, (n, 3))
     if state is ThumbState.SIDE:
         side = 0.5 * (fingers[:, 0, 1] + fingers[:, 0, 2])
-        return side + np.array([0.12, 0.0, 0.02]) + rng.normal(0, 0.03, (n, 3))
+        offset = np.array([0.12, 0.0, 0.02])
+        return np.asarray(side + offset + rng.normal(0, 0.03, (n, 3)), np.float64)
     if state is ThumbState.ACROSS:
         folded = fingers[:, 1:3, 1:3].mean(axis=2)  # middle and ring, between PIP and DIP
         w = rng.uniform(0, 1, (n, 1))
@@ -333,7 +335,7 @@ def _thumb_targets(
             rng.uniform(0.06, 0.14, n),
         ]
         curled = (joints.flex_rad[:, 1:3, 0].mean(axis=1) > np.radians(45))[:, None]
-        return np.where(curled, over, palm) + rng.normal(0, 0.03, (n, 3))
+        return np.asarray(np.where(curled, over, palm) + rng.normal(0, 0.03, (n, 3)), np.float64)
     return mcp2 + (joints.thumb_reach * reach)[:, None] * joints.thumb_dir
 
 
@@ -345,12 +347,18 @@ def _articulate(
     pinch: FloatArray | None = None,
 ) -> FloatArray:
     """(n, 21, 3) landmarks in the hand frame of a right hand (palm length 1)."""
-    n = joints.flex_rad.shape[0]
+    n = int(joints.flex_rad.shape[0])
     fingers = _fingers(people, joints)
     pts = np.zeros((n, 21, 3))
     pts[:, 5:] = fingers.reshape(n, 16, 3)
     pts[:, 1] = people.thumb_cmc
-    pts[:, 2] = pts[:, 1] + people.thumb_bones[:, :1] * joints.thumb_dir
+    direction = joints.thumb_dir
+    if pinch is not None:
+        towards = fingers[:, 0, 3] - pts[:, 1]
+        towards /= np.linalg.norm(towards, axis=-1, keepdims=True)
+        direction = (1 - pinch[:, None]) * direction + pinch[:, None] * towards
+        direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    pts[:, 2] = pts[:, 1] + people.thumb_bones[:, :1] * direction
     target = _thumb_targets(thumb, fingers, pts[:, 2], joints, people, rng)
     if pinch is not None:
         target = (1 - pinch[:, None]) * target + pinch[:, None] * fingers[:, 0, 3]
@@ -390,24 +398,24 @@ def _image_angle(v: FloatArray) -> FloatArray:
 
 def _orient(pts: FloatArray, rng: np.random.Generator, max_tilt_rad: float) -> FloatArray:
     """Random left/right, palm/back facing and out-of-plane tilt; camera frame, palm centred."""
-    n = pts.shape[0]
+    n = int(pts.shape[0])
     pts = pts - pts[:, _PALM_IDS].mean(axis=1, keepdims=True)
-    left = rng.uniform(size=n) < 0.5
+    left = rng.random(n) < 0.5
     pts = np.where(left[:, None, None], pts * [-1, 1, 1], pts)
-    back = rng.uniform(size=n) < 0.5
+    back = rng.random(n) < 0.5
     pts = np.where(back[:, None, None], pts * [-1, 1, -1], pts)
     cam = pts * [1.0, -1.0, -1.0]
     psi = rng.uniform(0, 2 * np.pi, n)
     axis = np.stack([np.cos(psi), np.sin(psi), np.zeros(n)], -1)
     tilt = rng.uniform(0, max_tilt_rad, n)
-    return np.einsum("nij,nkj->nki", _rodrigues(axis, tilt), cam)
+    return np.asarray(np.einsum("nij,nkj->nki", _rodrigues(axis, tilt), cam), np.float64)
 
 
 def _roll_targets(orientation: Orientation, rng: np.random.Generator, n: int) -> FloatArray:
     if orientation is Orientation.THUMB_UP:
         return np.radians(rng.uniform(-65, 65, n))
     if orientation is Orientation.THUMB_DOWN:
-        return np.radians(rng.uniform(100, 180, n)) * rng.choice([-1.0, 1.0], n)
+        return np.asarray(np.radians(rng.uniform(100, 180, n)) * rng.choice([-1.0, 1.0], n))
     return rng.uniform(-np.pi, np.pi, n)
 
 
@@ -422,7 +430,7 @@ def _camera(
 
     Returns normalized landmarks (n, 21, 3) and the image sizes (n, 2) in pixels.
     """
-    n = cam_hand.shape[0]
+    n = int(cam_hand.shape[0])
     size = np.array(IMAGE_SIZES_PX, float)[rng.integers(0, len(IMAGE_SIZES_PX), n)]
     w, h = size[:, 0], size[:, 1]
     f = w / 2 / np.tan(np.radians(rng.uniform(50, 80, n)) / 2)
@@ -529,10 +537,12 @@ def pose_landmarks(
     """A scripted hand: (21, 3) normalized landmarks, the same for the same arguments.
 
     The hand faces the camera (palm or back), upright for ``roll_rad = 0``; ``roll_rad`` turns
-    it counter-clockwise as seen on screen. ``palm_center_px`` is the mean of landmarks 0, 5, 9,
+    it clockwise as seen on screen (the fingers lean right), as :func:`~swarmpaint.gestures.pose.hand_pose`
+    measures it. For thumbs up, ``roll_rad`` is the thumb's angle from image up instead (0: the
+    thumb points straight up). ``palm_center_px`` is the mean of landmarks 0, 5, 9,
     13, 17 and ``palm_size_px`` the wrist to middle-knuckle (landmarks 0 to 9) distance, both in
-    pixels of an ``image_size_px`` = (width, height) image. ``pinch`` in [0, 1] moves the thumb tip
-    from its place in the gesture (0) onto the index tip (1). ``seed`` picks the person. The
+    pixels of an ``image_size_px`` = (width, height) image. ``pinch`` in [0, 1] curls the index
+    and moves the thumb tip from its place in the gesture (0) onto the index tip (1). ``seed`` picks the person. The
     handedness is the person's hand, shown as an unmirrored camera sees it.
     """
     if not 0.0 <= pinch <= 1.0:
@@ -543,16 +553,22 @@ def pose_landmarks(
     people = HandPeople.random(rng, 1)
     recipe = RECIPES[Gesture(gesture)][0]
     joints = _sample_joints(recipe, people, rng, jitter=0.0)
+    curved = np.radians(np.mean(_FLEX_DEG[FingerState.CURVED], axis=1))
+    flex = joints.flex_rad.copy()
+    flex[:, 0] = (1.0 - pinch) * flex[:, 0] + pinch * curved
+    joints = replace(joints, flex_rad=flex)
     hand = _articulate(people, joints, recipe.thumb, rng, np.array([pinch]))[0]
     if handedness is Handedness.LEFT:
         hand = hand * [-1, 1, 1]
     if not palm_facing:
         hand = hand * [-1, 1, -1]
     cam = hand * [1.0, -1.0, -1.0]
+    if recipe.orientation is not Orientation.FREE:
+        roll_rad -= float(_image_angle(cam[4, :2] - cam[2, :2]))
     c, s = math.cos(roll_rad), math.sin(roll_rad)
-    xy = cam[:, :2] @ np.array([[c, -s], [s, c]])
+    xy = cam[:, :2] @ np.array([[c, s], [-s, c]])
     xy = xy * palm_size_px / np.linalg.norm(xy[9] - xy[0])
     xy = xy - xy[_PALM_IDS].mean(axis=0) + np.asarray(palm_center_px, float)
     z = cam[:, 2] * palm_size_px / np.linalg.norm(cam[9, :2] - cam[0, :2])
     w, h = image_size_px
-    return np.c_[xy[:, 0] / w, xy[:, 1] / h, (z - z[0]) / w]
+    return np.asarray(np.c_[xy[:, 0] / w, xy[:, 1] / h, (z - z[0]) / w], np.float64)

@@ -121,6 +121,10 @@ def _num(v: float) -> float | None:
     return None if np.isnan(v) else float(v)
 
 
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:.2f}%"
+
+
 def confusion_text(result: dict[str, Any]) -> str:
     """The confusion matrix (rows: truth, columns: prediction) as aligned text."""
     names = result["classes"]
@@ -140,8 +144,7 @@ def report_text(result: dict[str, Any], title: str = "gesture classifier") -> st
     lines.append(f"{'class':12} {'precision':>9} {'recall':>9}")
     for name in result["classes"]:
         p, r = result["precision"][name], result["recall"][name]
-        fmt = lambda v: "    -    " if v is None else f"{100 * v:8.2f}%"  # noqa: E731
-        lines.append(f"{name:12} {fmt(p):>9} {fmt(r):>9}")
+        lines.append(f"{name:12} {_pct(p):>9} {_pct(r):>9}")
     return "\n".join([*lines, "", confusion_text(result)])
 
 

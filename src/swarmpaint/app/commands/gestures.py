@@ -1,0 +1,290 @@
+"""``swarmpaint gestures record|train|eval|classify``: gesture data tools (paper III.B, issue 3).
+
+- ``record``: webcam capture of labelled hands into a landmark CSV (keys pick the label);
+- ``train``: train the MLP on synthetic hands plus CSVs, write the model and a report;
+- ``eval``: score a model on labelled CSVs;
+- ``classify``: hands, landmarks and gestures in one image.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmpaint.config import GestureConfig
+from swarmpaint.errors import DeviceError, InputDataError
+from swarmpaint.gestures import csvio, training
+from swarmpaint.gestures.classifier import GestureClassifier, load_default
+from swarmpaint.gestures.types import GESTURES, Gesture
+
+KEYS: dict[str, Gesture] = {
+    "1": Gesture.ONE,
+    "2": Gesture.TWO,
+    "3": Gesture.THREE,
+    "4": Gesture.FOUR,
+    "5": Gesture.FIVE,
+    "o": Gesture.OKAY,
+    "r": Gesture.ROCK,
+    "t": Gesture.THUMBS_UP,
+    "n": Gesture.NONE,
+}
+"""Keys of ``gestures record``: each press saves the current hand under that label."""
+
+
+def register(sub: Any) -> None:
+    """Add ``gestures`` and its four sub-commands."""
+    parser = sub.add_parser("gestures", help="record, train, evaluate and try the gesture model")
+    tools = parser.add_subparsers(dest="tool", metavar="TOOL", required=True)
+    _add_record(tools)
+    _add_train(tools)
+    _add_eval(tools)
+    _add_classify(tools)
+
+
+def _model_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", metavar="FILE", help="gesture model (.npz); default: the shipped one")
+
+
+def _load_model(path: str | None) -> GestureClassifier:
+    return load_default() if path is None else GestureClassifier.load(path)
+
+
+def _add_record(tools: Any) -> None:
+    keys = ", ".join(f"{k}={g.value}" for k, g in KEYS.items())
+    p = tools.add_parser(
+        "record",
+        help="capture labelled hands from a webcam into a CSV",
+        description=f"Webcam capture; keys pick the label ({keys}); q or Esc quits.",
+    )
+    p.add_argument("--out", required=True, metavar="CSV", help="CSV to append to")
+    p.add_argument("--camera", type=int, default=0, help="OpenCV camera index")
+    p.add_argument("--hand-model", metavar="FILE", help="MediaPipe hand model (.task)")
+    p.add_argument("--no-mirror", action="store_true", help="do not flip the view (selfie)")
+    p.set_defaults(func=_record)
+
+
+def _record(args: argparse.Namespace) -> int:
+    import cv2
+
+    from swarmpaint.perception.landmarker import HandTracker
+    from swarmpaint.perception.sources import CameraSource
+
+    out = Path(args.out)
+    counts = _existing_counts(out)
+    try:
+        with (
+            CameraSource(args.camera) as camera,
+            HandTracker(args.hand_model, mirror=not args.no_mirror, max_hands=1) as tracker,
+        ):
+            for t_s, image in camera:
+                frame = tracker.detect(image, t_s)
+                view = cv2.flip(image, 1) if not args.no_mirror else image.copy()
+                _draw_counts(cv2, view, counts, bool(frame.hands))
+                cv2.imshow("swarmpaint gestures record", view)
+                key = cv2.waitKey(1) & 0xFF
+                if key in (ord("q"), 27):
+                    break
+                label = KEYS.get(chr(key)) if key < 256 else None
+                if label is not None and frame.hands:
+                    csvio.write_csv(out, frame.hands[0].landmarks_norm[None], [label], append=True)
+                    counts[label] += 1
+    except cv2.error as exc:
+        raise DeviceError(f"cannot show the capture window (no display?): {exc}") from exc
+    finally:
+        cv2.destroyAllWindows()
+    print(f"{out}: " + ", ".join(f"{g.value} {n}" for g, n in counts.items()))
+    return 0
+
+
+def _existing_counts(path: Path) -> dict[Gesture, int]:
+    counts = dict.fromkeys(GESTURES, 0)
+    if path.is_file() and path.stat().st_size > 0:
+        for label in csvio.read_csv(path)[1]:
+            counts[label] += 1
+    return counts
+
+
+def _draw_counts(cv2: Any, view: Any, counts: dict[Gesture, int], hand: bool) -> None:
+    keys = {g: k for k, g in KEYS.items()}
+    for i, (g, n) in enumerate(counts.items()):
+        text = f"[{keys[g]}] {g.value}: {n}"
+        cv2.putText(view, text, (10, 24 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 255, 0), 2)
+    status = "hand found" if hand else "no hand"
+    cv2.putText(
+        view, status, (10, view.shape[0] - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 200, 255), 2
+    )
+
+
+def _add_train(tools: Any) -> None:
+    p = tools.add_parser("train", help="train the gesture model on synthetic hands and CSVs")
+    p.add_argument("--data", nargs="*", default=[], metavar="CSV", help="labelled landmark CSVs")
+    p.add_argument(
+        "--synthetic", type=int, default=8000, metavar="N", help="synthetic hands per gesture"
+    )
+    p.add_argument("--people", type=int, default=64, help="synthetic people to train on")
+    p.add_argument("--test", type=int, default=1000, metavar="N", help="held-out hands per gesture")
+    p.add_argument("--epochs", type=int, default=50)
+    p.add_argument("--hidden", default="256,128", help="hidden layer sizes, comma separated")
+    p.add_argument("--seed", type=int, default=training.TRAIN_SEED, help="synthetic people seed")
+    p.add_argument(
+        "--out", default="gesture_model.npz", metavar="MODEL", help="model file to write"
+    )
+    p.add_argument("--report", metavar="DIR", help="write report.txt/json and confusion.png here")
+    p.set_defaults(func=_train)
+
+
+def _user_data(
+    paths: list[str], rng: np.random.Generator
+) -> tuple[list[training.LabelledHands], list[training.LabelledHands]]:
+    """Each CSV split 80 / 20 into training and held-out hands."""
+    train_sets: list[training.LabelledHands] = []
+    test_sets: list[training.LabelledHands] = []
+    for path in paths:
+        hands, labels = csvio.read_csv(path)
+        if not labels:
+            raise InputDataError(f"{path} holds no hands")
+        order = rng.permutation(len(labels))
+        cut = round(0.8 * len(labels)) if len(labels) > 4 else len(labels)
+        lab = np.array([g.value for g in labels])
+        person = np.full(len(labels), -1)
+        for part, sets in ((order[:cut], train_sets), (order[cut:], test_sets)):
+            if part.size:
+                sets.append(training.LabelledHands(hands[part], lab[part], person[part]))
+    return train_sets, test_sets
+
+
+def _train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    try:
+        hidden = tuple(int(v) for v in args.hidden.split(",") if v.strip())
+    except ValueError:
+        raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 256,128") from None
+    rng = np.random.default_rng(args.seed)
+    user_train, user_test = _user_data(args.data, rng)
+    sets = (
+        [training.synthetic_hands(args.synthetic, args.seed, args.people)] if args.synthetic else []
+    )
+    if not sets + user_train:
+        raise InputDataError("nothing to train on: give --data CSV files or --synthetic N > 0")
+    data = training.merge(*sets, *user_train)
+    model = GestureClassifier(
+        hidden_layer_sizes=hidden, max_iter=args.epochs, random_state=args.seed
+    )
+    with tqdm(total=args.epochs, desc="training", unit="epoch") as bar:
+
+        def progress(epoch: int, loss: float) -> None:
+            bar.set_postfix(loss=f"{loss:.4f}")
+            bar.update(1)
+
+        training.train(data, model, progress)
+    held_out = training.synthetic_hands(args.test, training.TEST_SEED, args.people)
+    result = training.evaluate(model, held_out)
+    info = {
+        "synthetic_per_class": args.synthetic,
+        "synthetic_people": args.people,
+        "user_csv": [Path(p).name for p in args.data],
+        "epochs": args.epochs,
+        "heldout_synthetic_accuracy": result["accuracy"],
+    }
+    text = training.report_text(result, "held-out synthetic people")
+    if user_test:
+        user_result = training.evaluate(model, training.merge(*user_test))
+        info["heldout_user_accuracy"] = user_result["accuracy"]
+        text += "\n\n" + training.report_text(user_result, "held-out 20 % of the CSV hands")
+    path = model.save(args.out, info)
+    if args.report:
+        training.write_report(args.report, result, "held-out synthetic people")
+    print(text)
+    print(f"\nmodel written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
+    return 0
+
+
+def _add_eval(tools: Any) -> None:
+    p = tools.add_parser("eval", help="score a gesture model on labelled CSVs")
+    p.add_argument("--data", nargs="+", required=True, metavar="CSV")
+    _model_arg(p)
+    p.add_argument("--min-confidence", type=float, help="rejection threshold (default: config)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.set_defaults(func=_eval)
+
+
+def _eval(args: argparse.Namespace) -> int:
+    model = _load_model(args.model)
+    model.min_confidence = (
+        GestureConfig().min_confidence if args.min_confidence is None else args.min_confidence
+    )
+    sets = []
+    for path in args.data:
+        hands, labels = csvio.read_csv(path)
+        lab = np.array([g.value for g in labels])
+        sets.append(training.LabelledHands(hands, lab, np.full(len(lab), -1)))
+    data = training.merge(*sets)
+    if len(data.labels) == 0:
+        raise InputDataError("the CSV files hold no hands")
+    result = training.evaluate(model, data)
+    print(json.dumps(result, indent=2) if args.json else training.report_text(result, "eval"))
+    return 0
+
+
+def _add_classify(tools: Any) -> None:
+    p = tools.add_parser("classify", help="find hands in an image and name their gestures")
+    p.add_argument("--image", required=True, metavar="FILE")
+    _model_arg(p)
+    p.add_argument("--hand-model", metavar="FILE", help="MediaPipe hand model (.task)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=_classify)
+
+
+def classify_image(
+    image_path: str | Path,
+    model: GestureClassifier,
+    hand_model: str | Path | None = None,
+    cfg: GestureConfig | None = None,
+) -> dict[str, Any]:
+    """Hands in one image with their landmarks (pixels), handedness, gesture and confidence."""
+    from swarmpaint.perception.landmarker import HandTracker
+    from swarmpaint.perception.sources import ImageSource
+
+    cfg = cfg or GestureConfig()
+    with (
+        ImageSource(image_path) as source,
+        HandTracker(hand_model, running_mode="image") as tracker,
+    ):
+        t_s, image = next(iter(source))
+        frame = tracker.detect(image, t_s)
+    hands = []
+    for obs in frame.hands:
+        est = model.classify(obs, cfg.min_confidence)
+        probs = {
+            g.value: round(float(p), 4) for g, p in zip(GESTURES, est.probabilities, strict=True)
+        }
+        hands.append(
+            {
+                "handedness": obs.handedness.value,
+                "gesture": est.gesture.value,
+                "confidence": est.confidence,
+                "probabilities": probs,
+                "landmarks_px": np.round(obs.landmarks_px[:, :2], 1).tolist(),
+            }
+        )
+    height, width = image.shape[:2]
+    return {"image": str(image_path), "width_px": width, "height_px": height, "hands": hands}
+
+
+def _classify(args: argparse.Namespace) -> int:
+    result = classify_image(args.image, _load_model(args.model), args.hand_model)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{result['image']}: {len(result['hands'])} hand(s)")
+    for i, hand in enumerate(result["hands"]):
+        print(f"  hand {i}: {hand['handedness']:5} {hand['gesture']:10} {hand['confidence']:.3f}")
+    return 0
+
+
+__all__ = ["KEYS", "classify_image", "register"]

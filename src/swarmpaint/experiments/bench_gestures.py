@@ -1,0 +1,215 @@
+"""``swarmpaint bench gestures``: gesture recognition accuracy and per-frame cost (paper III.B).
+
+Figures measured in one run: accuracy of a model (default: the shipped one) on held-out synthetic
+people; on MediaPipe's golden landmarks of real photos (fixtures); on the expected keypoints of
+``hands.jpg``; the share of frames of the real sign-language video classified as a command; on
+real photos through MediaPipe when its hand model is available; the per-hand cost of features +
+classifier in microseconds; MediaPipe's cost per frame on the real video.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.errors import SwarmPaintError
+from swarmpaint.gestures import training
+from swarmpaint.gestures.classifier import GestureClassifier, load_default
+from swarmpaint.gestures.features import features
+from swarmpaint.gestures.types import Gesture
+
+log = logging.getLogger(__name__)
+
+DESCRIPTION = "gesture accuracy (unseen synthetic people, real fixtures) and per-frame cost"
+
+FIXTURE_LABELS: dict[str, Gesture] = {
+    "thumb_up": Gesture.THUMBS_UP,
+    "pointing_up": Gesture.ONE,
+    "victory": Gesture.TWO,
+    "fist": Gesture.NONE,
+    "expected_": Gesture.FIVE,
+}
+"""File-name prefixes of MediaPipe's golden landmark files and the gesture each shows."""
+
+PHOTO_LABELS: dict[str, Gesture] = {
+    "hand_thumb_up.jpg": Gesture.THUMBS_UP,
+    "hand_landmarker_test_image.jpg": Gesture.THUMBS_UP,
+    "thumbs-up_960px.jpg": Gesture.THUMBS_UP,
+    "hands.jpg": Gesture.FIVE,
+}
+
+
+def default_fixtures_dir() -> Path:
+    """``SWARMPAINT_FIXTURES`` or ``shared/fixtures`` beside the checkout."""
+    env = os.environ.get("SWARMPAINT_FIXTURES")
+    return Path(env) if env else Path(__file__).resolve().parents[3].parent / "shared" / "fixtures"
+
+
+def fixture_hands(fixtures: Path) -> list[tuple[str, npt.NDArray[np.float64], Gesture]]:
+    """(file name, landmarks (21, 2|3) normalized, expected gesture) of the golden landmark files."""
+    data = json.loads((fixtures / "landmarks" / "ALL_landmarks_converted.json").read_text())
+    out = []
+    for name, entry in sorted(data.items()):
+        label = next(g for prefix, g in FIXTURE_LABELS.items() if name.startswith(prefix))
+        out.append((name, np.asarray(entry["landmarks_normalized"], float), label))
+    return out
+
+
+def expected_keypoint_hands(fixtures: Path) -> npt.NDArray[np.float64]:
+    """The two hands of ``hands.jpg`` as expected by the upstream tests, (2, 21, 2) pixels."""
+    data = json.loads((fixtures / "photos" / "hands_expected_keypoints.json").read_text())
+    return np.asarray(data["hands_xy_px"], float)
+
+
+def video_hands(fixtures: Path) -> npt.NDArray[np.float64]:
+    """Golden MediaPipe landmarks of every frame of the real video, (frames, 21, 3) pixels."""
+    return np.asarray(json.loads((fixtures / "video" / "asl_hand.full.json").read_text()), float)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``bench gestures``."""
+    parser.add_argument("--model", metavar="FILE", help="gesture model; default: the shipped one")
+    parser.add_argument("--n", type=int, default=1000, help="held-out synthetic hands per gesture")
+    parser.add_argument("--fixtures", metavar="DIR", help="real hand data folder")
+    parser.add_argument("--no-mediapipe", action="store_true", help="skip MediaPipe timing")
+
+
+def _fixture_figures(model: GestureClassifier, fixtures: Path) -> dict[str, Any]:
+    rows = fixture_hands(fixtures)
+    got = model.predict(features(np.array([lm[:, :2] for _, lm, _ in rows])))
+    golden = [
+        {"file": name, "expected": want.value, "predicted": str(p)}
+        for (name, _, want), p in zip(rows, got, strict=True)
+    ]
+    hands = model.predict(features(expected_keypoint_hands(fixtures)))
+    video = Counter(str(p) for p in model.predict(features(video_hands(fixtures))))
+    n_frames = sum(video.values())
+    return {
+        "golden_landmarks": golden,
+        "golden_accuracy": float(np.mean([r["expected"] == r["predicted"] for r in golden])),
+        "hands_jpg_keypoints": [str(p) for p in hands],
+        "asl_video_frames": n_frames,
+        "asl_video_gestures": dict(video.most_common()),
+        "asl_video_command_rate": 1.0 - video.get(Gesture.NONE.value, 0) / max(n_frames, 1),
+    }
+
+
+def _photo_figures(model: GestureClassifier, fixtures: Path) -> dict[str, Any]:
+    from swarmpaint.app.commands.gestures import classify_image
+
+    photos: dict[str, Any] = {}
+    for name, want in PHOTO_LABELS.items():
+        result = classify_image(fixtures / "photos" / name, model)
+        photos[name] = {
+            "expected": want.value,
+            "predicted": [h["gesture"] for h in result["hands"]],
+            "confidence": [round(h["confidence"], 3) for h in result["hands"]],
+        }
+    return photos
+
+
+def _cost_us(model: GestureClassifier, n: int = 2000) -> dict[str, float]:
+    hands = training.synthetic_hands(max(n // 9, 1), seed=7).landmarks
+    single = []
+    for lm in hands[:n]:
+        t0 = time.perf_counter()
+        model.predict_proba(features(lm))
+        single.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    model.predict_proba(features(hands))
+    batch = (time.perf_counter() - t0) / len(hands)
+    return {
+        "per_hand_us_median": 1e6 * float(np.median(single)),
+        "batched_per_hand_us": 1e6 * batch,
+    }
+
+
+def _mediapipe(fixtures: Path, skip: bool) -> dict[str, Any]:
+    if skip:
+        return {"available": False, "reason": "skipped (--no-mediapipe)"}
+    try:
+        from swarmpaint.experiments.mediapipe_cost import measure_mediapipe
+    except ImportError as exc:
+        return {"available": False, "reason": f"mediapipe_cost not importable: {exc}"}
+    try:
+        result: dict[str, Any] = measure_mediapipe(fixtures / "video" / "asl_hand.25fps.mp4")
+    except SwarmPaintError as exc:
+        return {"available": False, "reason": str(exc)}
+    return result
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Measure every figure; parts whose data is missing say why instead."""
+    model = load_default() if args.model is None else GestureClassifier.load(args.model)
+    held_out = training.evaluate(model, training.synthetic_hands(args.n, training.TEST_SEED))
+    result: dict[str, Any] = {
+        "model": args.model or "shipped",
+        "heldout_synthetic": {
+            "n": held_out["n"],
+            "accuracy": held_out["accuracy"],
+            "none_accepted_rate": held_out["none_accepted_rate"],
+            "recall": held_out["recall"],
+        },
+        "cost": _cost_us(model),
+    }
+    fixtures = Path(args.fixtures) if args.fixtures else default_fixtures_dir()
+    if not (fixtures / "landmarks").is_dir():
+        result["real"] = {"available": False, "reason": f"no fixtures at {fixtures}"}
+        return result
+    result["real"] = _fixture_figures(model, fixtures)
+    try:
+        result["photos"] = _photo_figures(model, fixtures)
+    except SwarmPaintError as exc:
+        result["photos"] = {"available": False, "reason": str(exc)}
+    result["mediapipe"] = _mediapipe(fixtures, args.no_mediapipe)
+    return result
+
+
+def format_text(result: dict[str, Any]) -> str:
+    """The figures as a short report."""
+    h = result["heldout_synthetic"]
+    lines = [
+        f"model: {result['model']}",
+        f"held-out synthetic people: {100 * h['accuracy']:.2f} % of {h['n']} hands; "
+        f"none accepted as a command {100 * h['none_accepted_rate']:.2f} %",
+        f"features + classifier: {result['cost']['per_hand_us_median']:.0f} us per hand "
+        f"({result['cost']['batched_per_hand_us']:.1f} us batched)",
+    ]
+    real = result["real"]
+    if real.get("available") is False:
+        return "\n".join([*lines, f"real data: not measured ({real['reason']})"])
+    lines.append(f"MediaPipe golden landmarks: {100 * real['golden_accuracy']:.0f} % correct")
+    lines += [
+        f"  {r['file']:46} {r['expected']:10} -> {r['predicted']}" for r in real["golden_landmarks"]
+    ]
+    lines.append(f"hands.jpg expected keypoints: {', '.join(real['hands_jpg_keypoints'])}")
+    lines.append(
+        f"ASL video ({real['asl_video_frames']} frames): "
+        f"{100 * real['asl_video_command_rate']:.1f} % classified as a command; "
+        f"{real['asl_video_gestures']}"
+    )
+    photos = result["photos"]
+    if photos.get("available") is False:
+        lines.append(f"photos through MediaPipe: not measured ({photos['reason']})")
+    else:
+        for name, p in photos.items():
+            lines.append(
+                f"  photo {name:32} {p['expected']:10} -> {p['predicted']} {p['confidence']}"
+            )
+    mp = result["mediapipe"]
+    if mp.get("available") is False:
+        lines.append(f"MediaPipe cost: not measured ({mp['reason']})")
+    else:
+        lines.append(
+            "MediaPipe cost: " + json.dumps({k: v for k, v in mp.items() if k != "available"})
+        )
+    return "\n".join(lines)

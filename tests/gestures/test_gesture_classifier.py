@@ -1,0 +1,142 @@
+"""The shipped classifier on real landmarks, safe model files, estimator API, train/eval round trip."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from swarmpaint.config import GestureConfig
+from swarmpaint.errors import ModelError
+from swarmpaint.experiments.bench_gestures import (
+    expected_keypoint_hands,
+    fixture_hands,
+    video_hands,
+)
+from swarmpaint.gestures import training
+from swarmpaint.gestures.classifier import GestureClassifier, classify, load_default
+from swarmpaint.gestures.features import features
+from swarmpaint.gestures.synthetic import pose_landmarks
+from swarmpaint.gestures.types import GESTURES, Gesture
+from swarmpaint.perception.types import Handedness, HandObservation
+
+
+@pytest.fixture(scope="module")
+def small_model() -> GestureClassifier:
+    data = training.synthetic_hands(120, seed=11, n_people=12)
+    model = GestureClassifier(hidden_layer_sizes=(32,), max_iter=25, random_state=0)
+    return training.train(data, model)
+
+
+@pytest.mark.fixtures
+def test_shipped_model_names_every_golden_fixture(fixtures_dir: Path) -> None:
+    model = load_default()
+    rows = fixture_hands(fixtures_dir)
+    assert len(rows) == 10
+    for name, lm, want in rows:
+        got = model.predict(features(lm))[0]
+        assert got == want.value, f"{name}: expected {want.value}, got {got}"
+
+
+@pytest.mark.fixtures
+def test_shipped_model_sees_five_in_both_hands_of_hands_jpg(fixtures_dir: Path) -> None:
+    got = load_default().predict(features(expected_keypoint_hands(fixtures_dir)))
+    assert list(got) == ["five", "five"]
+
+
+@pytest.mark.fixtures
+def test_sign_language_video_rarely_looks_like_a_command(fixtures_dir: Path) -> None:
+    """Unlabelled ASL signs: most frames are no command gesture (a sanity check for ``none``)."""
+    got = load_default().predict(features(video_hands(fixtures_dir)))
+    assert np.mean(got != "none") < 0.3
+
+
+def test_shipped_model_on_scripted_poses() -> None:
+    for g in GESTURES:
+        for roll in (-0.5, 0.0, 0.5):
+            lm = pose_landmarks(g, (320, 240), 110.0, roll, seed=4)
+            obs = HandObservation(lm, Handedness.RIGHT, 640, 480, 0.0)
+            assert classify(obs).gesture is g, (g, roll)
+
+
+def test_rejection_threshold_turns_unsure_hands_into_none() -> None:
+    model = load_default()
+    lm = pose_landmarks(Gesture.TWO, (320, 240), 110.0, seed=1)
+    obs = HandObservation(lm, Handedness.RIGHT, 640, 480, 0.0)
+    sure = classify(obs, GestureConfig(min_confidence=0.5))
+    assert sure.gesture is Gesture.TWO
+    assert sure.probabilities.shape == (len(GESTURES),)
+    assert sure.probabilities.sum() == pytest.approx(1.0)
+    strict = model.classify(obs, min_confidence=1.01)
+    assert strict.gesture is Gesture.NONE
+    assert strict.confidence == pytest.approx(sure.confidence)
+
+
+def test_estimator_api_and_save_load_round_trip(
+    small_model: GestureClassifier, tmp_path: Path
+) -> None:
+    held_out = training.synthetic_hands(40, seed=training.TEST_SEED, n_people=12)
+    X = features(held_out.landmarks)
+    assert list(small_model.classes_) == [g.value for g in GESTURES]
+    proba = small_model.predict_proba(X)
+    assert proba.shape == (len(X), 9)
+    assert_allclose(proba.sum(axis=1), 1.0)
+    assert small_model.score(X, held_out.labels) > 0.7
+    path = small_model.save(tmp_path / "m.npz")
+    loaded = GestureClassifier.load(path)
+    assert_allclose(loaded.predict_proba(X), proba, atol=1e-5)
+    assert list(loaded.predict(X)) == list(small_model.predict(X))
+    result = training.evaluate(loaded, held_out)
+    assert result["accuracy"] == pytest.approx(loaded.score(X, held_out.labels))
+    assert np.sum(result["confusion"]) == len(X)
+
+
+def test_metrics_count_none_accepted_as_a_command() -> None:
+    truth = np.array(["none", "none", "none", "none", "one", "two"])
+    pred = np.array(["none", "one", "none", "none", "one", "none"])
+    result = training.metrics(truth, pred)
+    assert result["none_accepted_rate"] == pytest.approx(0.25)
+    assert result["accuracy"] == pytest.approx(4 / 6)
+    assert result["recall"]["two"] == 0.0
+    assert result["precision"]["one"] == pytest.approx(0.5)
+
+
+def test_a_pickle_is_never_loaded(tmp_path: Path) -> None:
+    path = tmp_path / "evil.npz"
+    path.write_bytes(pickle.dumps({"w0": np.zeros(3)}))
+    with pytest.raises(ModelError, match="not a SwarmPaint gesture model"):
+        GestureClassifier.load(path)
+
+
+def test_object_arrays_are_refused(tmp_path: Path) -> None:
+    path = tmp_path / "objects.npz"
+    np.savez(path, meta=np.array([{"format": "x"}], dtype=object))
+    with pytest.raises(ModelError):
+        GestureClassifier.load(path)
+
+
+def test_wrong_shapes_and_missing_arrays_are_refused(
+    small_model: GestureClassifier, tmp_path: Path
+) -> None:
+    good = small_model.save(tmp_path / "good.npz")
+    with np.load(good) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    bad = dict(arrays, w0=arrays["w0"][:-1])
+    np.savez(tmp_path / "shape.npz", **bad)
+    with pytest.raises(ModelError, match="layer 0"):
+        GestureClassifier.load(tmp_path / "shape.npz")
+    del arrays["b1"]
+    np.savez(tmp_path / "missing.npz", **arrays)
+    with pytest.raises(ModelError, match="do not match"):
+        GestureClassifier.load(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip file at all")
+    with pytest.raises(ModelError):
+        GestureClassifier.load(tmp_path / "junk.npz")
+
+
+def test_untrained_model_says_so() -> None:
+    with pytest.raises(ModelError, match="not trained"):
+        GestureClassifier().predict_proba(np.zeros((1, 296)))

@@ -1,0 +1,83 @@
+"""``swarmpaint gestures train|eval|classify`` and ``bench gestures`` end to end (small and fast)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmpaint.app.cli import main
+from swarmpaint.errors import ModelError
+from swarmpaint.gestures import training
+from swarmpaint.gestures.csvio import write_csv
+from swarmpaint.perception.hand_model import ensure_model
+
+
+def test_train_then_eval_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = training.synthetic_hands(30, seed=5, n_people=6)
+    csv = write_csv(tmp_path / "mine.csv", data.landmarks, list(data.labels))
+    model, report = tmp_path / "m.npz", tmp_path / "report"
+    argv = ["gestures", "train", "--data", str(csv), "--synthetic", "60", "--people", "8"]
+    argv += ["--test", "20", "--epochs", "8", "--hidden", "24", "--out", str(model)]
+    assert main([*argv, "--report", str(report)]) == 0
+    out = capsys.readouterr().out
+    assert "held-out synthetic people" in out
+    assert "held-out 20 % of the CSV hands" in out
+    assert {p.name for p in report.iterdir()} == {"report.txt", "report.json", "confusion.png"}
+    saved = json.loads((report / "report.json").read_text())
+    assert np.sum(saved["confusion"]) == 9 * 20
+    assert main(["gestures", "eval", "--data", str(csv), "--model", str(model), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["n"] == 9 * 30
+    assert 0.0 <= result["accuracy"] <= 1.0
+    assert set(result["precision"]) == set(result["classes"])
+    assert result["none_accepted_rate"] is not None
+
+
+def test_eval_rejects_a_bad_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    csv = write_csv(
+        tmp_path / "a.csv", np.random.default_rng(0).uniform(size=(2, 21, 3)), ["one", "two"]
+    )
+    (tmp_path / "bad.npz").write_bytes(b"junk")
+    assert main(["gestures", "eval", "--data", str(csv), "--model", str(tmp_path / "bad.npz")]) == 2
+    assert "not a SwarmPaint gesture model" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def hand_model() -> Path:
+    try:
+        return ensure_model()
+    except ModelError as exc:
+        if os.environ.get("SWARMPAINT_REQUIRE_FIXTURES") == "1":
+            pytest.fail(f"hand model required but unavailable: {exc}")
+        pytest.skip(f"hand model unavailable: {exc}")
+
+
+@pytest.mark.fixtures
+@pytest.mark.parametrize(
+    ("photo", "expected"),
+    [
+        ("hand_thumb_up.jpg", ("thumbs_up", 1)),
+        ("thumbs-up_960px.jpg", ("thumbs_up", 1)),
+        ("hand_landmarker_test_image.jpg", ("thumbs_up", 1)),
+        ("hands.jpg", ("five", 2)),
+    ],
+)
+def test_classify_real_photos(
+    fixtures_dir: Path,
+    hand_model: Path,
+    photo: str,
+    expected: tuple[str, int],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Every hand MediaPipe finds gets the photo's gesture (thumbs-up photos: at least one)."""
+    argv = ["gestures", "classify", "--image", str(fixtures_dir / "photos" / photo)]
+    assert main([*argv, "--hand-model", str(hand_model), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    gesture, min_hands = expected
+    assert len(result["hands"]) >= min_hands
+    assert [h["gesture"] for h in result["hands"]] == [gesture] * len(result["hands"])
+    assert all(len(h["landmarks_px"]) == 21 for h in result["hands"])

@@ -1,0 +1,68 @@
+"""Landmark CSV: round trips with and without z, and errors that name the line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from swarmpaint.errors import InputDataError
+from swarmpaint.gestures.csvio import header, read_csv, write_csv
+from swarmpaint.gestures.types import Gesture
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_round_trip_and_append(tmp_path: Path, k: int) -> None:
+    rng = np.random.default_rng(0)
+    hands = rng.uniform(0, 1, (5, 21, k))
+    labels = ["one", "two", "none", "thumbs_up", "okay"]
+    path = write_csv(tmp_path / "h.csv", hands[:3], labels[:3])
+    write_csv(path, hands[3:], labels[3:], append=True)
+    got, got_labels = read_csv(path)
+    assert got.shape == (5, 21, k)
+    assert_allclose(got, hands, rtol=1e-5)
+    assert got_labels == [Gesture(v) for v in labels]
+    assert path.read_text().splitlines()[0] == ",".join(header(k == 3))
+
+
+def _write(tmp_path: Path, lines: list[str]) -> Path:
+    path = tmp_path / "bad.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+ROW = ",".join(["0.5"] * 63)
+
+
+@pytest.mark.parametrize(
+    ("lines", "message"),
+    [
+        (["label,a,b"], r"bad.csv:1: header"),
+        ([",".join(header()), "one," + ROW, "wave," + ROW], r"bad.csv:3: unknown label 'wave'"),
+        (
+            [",".join(header()), "one," + ROW, "", "two,0.5,0.5"],
+            r"bad.csv:4: expected a label and 63",
+        ),
+        ([",".join(header()), "five," + ROW.replace("0.5", "x", 1)], r"bad.csv:2: a coordinate"),
+        ([",".join(header()), "five," + ROW.replace("0.5", "nan", 1)], r"bad.csv:2: .*finite"),
+        ([",".join(header(False)), "five," + ROW], r"bad.csv:2: expected a label and 42"),
+    ],
+)
+def test_bad_rows_name_the_line(tmp_path: Path, lines: list[str], message: str) -> None:
+    with pytest.raises(InputDataError, match=message):
+        read_csv(_write(tmp_path, lines))
+
+
+def test_missing_empty_and_mismatched_files(tmp_path: Path) -> None:
+    with pytest.raises(InputDataError, match="cannot read"):
+        read_csv(tmp_path / "nope.csv")
+    (tmp_path / "empty.csv").write_text("")
+    with pytest.raises(InputDataError, match="empty"):
+        read_csv(tmp_path / "empty.csv")
+    path = write_csv(tmp_path / "xy.csv", np.zeros((1, 21, 2)), ["one"])
+    with pytest.raises(InputDataError, match="cannot append"):
+        write_csv(path, np.zeros((1, 21, 3)), ["one"], append=True)
+    with pytest.raises(ValueError, match="wave"):
+        write_csv(tmp_path / "l.csv", np.zeros((1, 21, 3)), ["wave"])

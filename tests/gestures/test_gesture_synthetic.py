@@ -1,0 +1,85 @@
+"""The synthetic hand generator and scripted poses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from swarmpaint.errors import InputDataError
+from swarmpaint.gestures.pose import hand_pose
+from swarmpaint.gestures.synthetic import RECIPES, SyntheticHand, pose_landmarks
+from swarmpaint.gestures.types import GESTURES, Gesture
+from swarmpaint.perception.types import Handedness, HandObservation
+
+
+def _thumb_angle_deg(lm: np.ndarray, size: np.ndarray) -> np.ndarray:
+    px = lm[..., :2] * size[:, None, :]
+    v = px[:, 4] - px[:, 2]
+    return np.degrees(np.arctan2(v[:, 0], -v[:, 1]))
+
+
+def test_every_gesture_has_recipes_and_samples_are_finite() -> None:
+    gen = SyntheticHand(n_people=5, seed=0)
+    rng = np.random.default_rng(0)
+    for g in GESTURES:
+        assert RECIPES[g]
+        lm = gen.sample(g, rng, 30)
+        assert lm.shape == (30, 21, 3)
+        assert np.isfinite(lm).all()
+        assert 0.0 < np.median(lm[..., 0]) < 1.0
+        assert 0.0 < np.median(lm[..., 1]) < 1.0
+
+
+def test_thumbs_up_points_up_and_thumbs_down_points_down() -> None:
+    gen = SyntheticHand(n_people=6, seed=2)
+    rng = np.random.default_rng(4)
+    lm, _, size = gen.sample_people(Gesture.THUMBS_UP, rng, 200)
+    # landmark noise moves the measured angle by a few degrees around the 65-degree limit
+    assert np.all(np.abs(_thumb_angle_deg(lm, size)) <= 75.0)
+    lm, _, size = gen.sample_people(Gesture.NONE, rng, 3000)
+    assert np.mean(np.abs(_thumb_angle_deg(lm, size)) > 100.0) > 0.1
+
+
+def test_populations_differ_by_seed_and_repeat_for_the_same_seed() -> None:
+    a, b = SyntheticHand(seed=1).people, SyntheticHand(seed=2).people
+    assert not np.allclose(a.phalanx, b.phalanx)
+    assert_allclose(SyntheticHand(seed=1).people.phalanx, a.phalanx)
+
+
+@pytest.mark.parametrize("gesture", list(Gesture))
+@pytest.mark.parametrize("roll", [-0.6, 0.0, 0.4])
+def test_pose_landmarks_match_hand_pose(gesture: Gesture, roll: float) -> None:
+    lm = pose_landmarks(gesture, (300.0, 200.0), 90.0, roll, image_size_px=(640, 480), seed=3)
+    obs = HandObservation(lm, Handedness.RIGHT, 640, 480, 0.0)
+    pose = hand_pose(obs)
+    assert_allclose(pose.palm_center_px, [300.0, 200.0], atol=1e-6)
+    assert pose.palm_size_px == pytest.approx(90.0, rel=1e-6)
+    if gesture is Gesture.THUMBS_UP:
+        thumb = obs.landmarks_px[4, :2] - obs.landmarks_px[2, :2]
+        assert np.arctan2(thumb[0], -thumb[1]) == pytest.approx(roll, abs=1e-6)
+    else:
+        assert pose.roll_rad == pytest.approx(roll, abs=1e-6)
+    assert_allclose(lm, pose_landmarks(gesture, (300.0, 200.0), 90.0, roll, seed=3))
+
+
+def test_pinch_closes_the_thumb_on_the_index_tip() -> None:
+    def gap(pinch: float) -> float:
+        lm = pose_landmarks(Gesture.FIVE, (320, 240), 100.0, pinch=pinch)
+        obs = HandObservation(lm, Handedness.LEFT, 640, 480, 0.0)
+        return hand_pose(obs).thumb_index_px
+
+    gaps = [gap(p) for p in (0.0, 0.5, 1.0)]
+    assert gaps[0] > gaps[1] > gaps[2]
+    assert gaps[2] < 20.0  # within 20 % of the palm size
+    with pytest.raises(InputDataError, match="pinch"):
+        pose_landmarks(Gesture.FIVE, (320, 240), 100.0, pinch=1.5)
+
+
+def test_left_hand_is_the_mirror_of_the_right() -> None:
+    right = pose_landmarks(Gesture.ROCK, (320, 240), 100.0, image_size_px=(640, 480))
+    left = pose_landmarks(
+        Gesture.ROCK, (320, 240), 100.0, image_size_px=(640, 480), handedness=Handedness.LEFT
+    )
+    assert_allclose(left[:, 0] * 640 - 320, -(right[:, 0] * 640 - 320), atol=1e-9)
+    assert_allclose(left[:, 1], right[:, 1])

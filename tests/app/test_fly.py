@@ -81,3 +81,30 @@ def test_fit_zone_grows_but_never_shrinks_the_zone() -> None:
     radius_m = cfg.swarm.spacing_m / 2 / math.sin(math.pi / 50)
     assert big.size_x_m / 2 - big.margin_m > radius_m
     assert big.size_y_m == big.size_x_m
+
+
+def test_live_view_draws_the_drones_from_above() -> None:
+    import matplotlib.pyplot as plt
+
+    from swarmpaint.app.commands.fly import _LiveView
+    from swarmpaint.swarm.fleet import FleetPhase, FleetState
+
+    positions = np.array([[0.0, 0.0, 1.0], [0.5, 0.2, 1.0]])
+    view = _LiveView()
+    for t_s, shift in ((0.0, 0.0), (0.05, 0.1), (0.2, 0.3)):
+        view.update(
+            FleetState(
+                time_s=t_s,
+                phase=FleetPhase.HOVERING,
+                positions_m=positions + shift,
+                velocities_mps=np.zeros((2, 3)),
+                goals_m=positions,
+                airborne=np.ones(2, bool),
+                min_separation_m=0.54,
+                path=None,
+                path_progress=0.0,
+            )
+        )
+    assert_allclose(view._artist.get_offsets(), (positions + 0.3)[:, :2])
+    assert "t = 0.2 s" in view._title.get_text()
+    plt.close("all")

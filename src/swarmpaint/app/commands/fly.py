@@ -211,7 +211,7 @@ def _print_summary(report: dict[str, Any], files: list[Path]) -> None:
     )
     print(f"  phases completed: {', '.join(report['phases_completed'])}")
     print(
-        f"  min separation {sep if sep is None else f'{sep:.3f}'} m "
+        f"  min separation {'n/a (one drone)' if sep is None else f'{sep:.3f} m'} "
         f"(safety {report['safety_distance_m']} m), violations: separation "
         f"{report['separation_violations']}, geofence {report['geofence_violations']}"
     )

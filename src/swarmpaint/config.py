@@ -203,6 +203,9 @@ class SessionConfig:
         "line", choices=("line", "triangle", "square", "circle", "grid"), doc="formation on paths"
     )
     draw_depth: bool = param(False, doc="drawn paths take depth from palm size (else y = 0)")
+    path_rotation_rad: float = param(
+        1.5708, unit="rad", lo=-3.15, hi=3.15, doc="path formation turn (pi/2: line in depth)"
+    )
     min_height_m: float = param(0.3, unit="m", lo=0.0, hi=500.0, doc="lowest hand-set formation")
 
 

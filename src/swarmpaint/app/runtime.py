@@ -233,6 +233,8 @@ class Runtime:
         self.camera_warning = camera_warning
         self.session: OperatorSession | None = None
         self.last: HandReading | None = None
+        self.t_s = 0.0
+        """Loop time of the latest tick [s] (the clock's time axis)."""
 
     def run(
         self,
@@ -244,7 +246,7 @@ class Runtime:
         assert self.session is not None
         k = 0
         while max_duration_s is None or k * self._dt_s < max_duration_s:
-            self.tick(k * self._dt_s)
+            self.tick(self._t0_s + k * self._dt_s)
             k += 1
             self.clock.wait_until(self._t0_s + k * self._dt_s)
             if until is not None and until(self):
@@ -275,6 +277,7 @@ class Runtime:
         session = self.session
         assert session is not None
         fired: list[Command] = []
+        self.t_s = t_s
         frames = self.feed.poll(t_s)
         for frame in frames:
             fired += self._on_frame(frame)

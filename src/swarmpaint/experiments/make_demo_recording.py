@@ -84,7 +84,7 @@ def _rotate(u: float) -> HandAt:
 
 def _spread(u: float) -> HandAt:
     return HandAt(
-        palm_px=(410, 200), roll_rad=0.5, pinch=_lerp(0.45, 0.0, u), palm_size_px=_lerp(100, 115, u)
+        palm_px=(410, 200), roll_rad=0.5, pinch=_lerp(0.3, 0.0, u), palm_size_px=_lerp(100, 115, u)
     )
 
 
@@ -95,7 +95,7 @@ def _held(at: HandAt) -> Callable[[float], HandAt]:
 def demo_script() -> list[Segment]:
     """The demo, segment by segment (names say what the session should do)."""
     start_tip = HandAt(tip_px=(160.0, 120.0))
-    pinched = HandAt(pinch=0.45)
+    pinched = HandAt(pinch=0.3)
     end = HandAt(palm_px=(410, 200), roll_rad=0.5, palm_size_px=115)
     return [
         Segment("no hand", 1.0, None),
@@ -111,8 +111,8 @@ def demo_script() -> list[Segment]:
         Segment("triangle (three)", 1.2, Gesture.THREE),
         Segment("formation forms", 3.0, Gesture.FIVE, _held(pinched)),
         Segment("follow the hand (five)", 1.0, Gesture.FIVE, _held(pinched)),
-        Segment("move it", 3.0, Gesture.FIVE, lambda u: _with_pinch(_move(u), 0.45)),
-        Segment("turn it", 2.5, Gesture.FIVE, lambda u: _with_pinch(_rotate(u), 0.45)),
+        Segment("move it", 3.0, Gesture.FIVE, lambda u: _with_pinch(_move(u), 0.3)),
+        Segment("turn it", 2.5, Gesture.FIVE, lambda u: _with_pinch(_rotate(u), 0.3)),
         Segment("spread it", 2.5, Gesture.FIVE, _spread),
         Segment("hold", 1.5, Gesture.FIVE, _held(end)),
         Segment("freeze (okay)", 1.2, Gesture.OKAY, _held(end)),
@@ -189,3 +189,19 @@ def write_demo(path: str | Path) -> int:
 def bundled_demo_path() -> Path:
     """The recording shipped in the package."""
     return Path(str(resources.files("swarmpaint") / "data" / DEMO_FILE))
+
+
+DEMO_COMMANDS: tuple[str, ...] = (
+    "take_off",
+    "draw_mode",
+    "pen_down",
+    "pen_up",
+    "fly_path",
+    "formation_mode",
+    "triangle",
+    "follow",
+    "freeze",
+    "back",
+    "land",
+)
+"""The commands the demo recording must produce, in order, through the real classifier."""

@@ -378,7 +378,7 @@ class OperatorSession:
             path,
             shape=Shape(self.cfg.session.path_shape),
             spacing_m=self.cfg.swarm.spacing_m,
-            rotation_rad=0.0,
+            rotation_rad=self.cfg.session.path_rotation_rad,
         )
         self.processed_path = path
         return Mode.FLY_PATH

@@ -1,0 +1,78 @@
+"""``swarmpaint demo``: replay the bundled hand session through the real pipeline (issue 4).
+
+The recording (made with the synthetic hand, landmarks only) is classified frame by frame by the
+shipped gesture model, stabilized, turned into commands by the operator session and flown by the
+simulated swarm, while the operator screen shows it all. ``--headless --out DIR`` runs it as fast
+as the CPU allows and writes ``DIR/report.json`` and PNG plots instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from swarmpaint import config
+from swarmpaint.app.operator_runs import run_demo_headless, serve
+from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS, bundled_demo_path, write_demo
+from swarmpaint.perception.recording import read_recording
+
+
+def register(sub: Any) -> None:
+    """Add the ``demo`` sub-command."""
+    p = sub.add_parser("demo", help="fly the simulated swarm from a recorded hand session")
+    p.add_argument("--headless", action="store_true", help="no browser: write a report")
+    p.add_argument("--out", metavar="DIR", default="demo_out", help="report folder (headless)")
+    p.add_argument("--port", type=int, help="HTTP port (default: ui.port of the config)")
+    p.add_argument("--no-browser", action="store_true", help="serve without opening a browser")
+    p.add_argument("--config", metavar="FILE", help="TOML configuration file")
+    p.add_argument("--drones", type=int, metavar="N", help="number of drones (swarm.n_drones)")
+    p.add_argument("--recording", metavar="FILE", help="another landmark recording to replay")
+    p.add_argument(
+        "--record-script", metavar="OUT", help="re-make the demo recording into OUT and exit"
+    )
+    p.set_defaults(func=_run)
+
+
+def load_config(args: argparse.Namespace) -> config.Config:
+    """The configuration of ``--config`` with ``--drones`` applied."""
+    cfg = config.load(args.config)
+    if args.drones is not None:
+        cfg = cfg.replace("swarm", n_drones=args.drones)
+    return cfg
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.record_script:
+        n = write_demo(args.record_script)
+        print(f"wrote {n} frames to {args.record_script}")
+        return 0
+    cfg = load_config(args)
+    recording = args.recording or bundled_demo_path()
+    if args.headless:
+        report = run_demo_headless(cfg, recording, args.out)
+        print(json.dumps({k: report[k] for k in _SUMMARY}, indent=2))
+        print(f"report: {args.out}/report.json, plots: {', '.join(report['plots'])}")
+        return 0 if _ok(report, args.recording is None) else 1
+    _, frames = read_recording(recording)
+    port = cfg.ui.port if args.port is None else args.port
+    return serve(cfg, port, not args.no_browser, frames=frames)
+
+
+_SUMMARY = (
+    "command_names",
+    "phases_completed",
+    "min_separation_m",
+    "separation_violations",
+    "geofence_violations",
+    "mean_tracking_error_m",
+)
+
+
+def _ok(report: dict[str, Any], scripted: bool) -> bool:
+    """Every phase done, no violation, and (for the bundled demo) the scripted commands."""
+    phases = {"take_off", "draw", "fly_path", "formation", "hand_control", "land"}
+    fine = set(report["phases_completed"]) >= phases and not (
+        report["separation_violations"] or report["geofence_violations"]
+    )
+    return fine and (not scripted or report["command_names"] == list(DEMO_COMMANDS))

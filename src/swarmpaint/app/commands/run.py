@@ -1,0 +1,31 @@
+"""``swarmpaint run``: fly the simulated swarm live from the webcam (issue 4, paper III.A).
+
+Webcam -> MediaPipe hand tracker -> gesture classifier -> stabilizer -> operator session ->
+simulated swarm, with the operator screen in the browser. Without a camera the page says so and
+still offers mouse drawing and the take-off / land / emergency buttons.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from swarmpaint.app.commands.demo import load_config
+from swarmpaint.app.operator_runs import serve
+
+
+def register(sub: Any) -> None:
+    """Add the ``run`` sub-command."""
+    p = sub.add_parser("run", help="fly the simulated swarm live with your hand (webcam)")
+    p.add_argument("--camera", type=int, default=0, metavar="N", help="webcam index (default 0)")
+    p.add_argument("--port", type=int, help="HTTP port (default: ui.port of the config)")
+    p.add_argument("--no-browser", action="store_true", help="serve without opening a browser")
+    p.add_argument("--config", metavar="FILE", help="TOML configuration file")
+    p.add_argument("--drones", type=int, metavar="N", help="number of drones (swarm.n_drones)")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    cfg = load_config(args)
+    port = cfg.ui.port if args.port is None else args.port
+    return serve(cfg, port, not args.no_browser, camera_index=args.camera)

@@ -1,0 +1,255 @@
+"""Demo and live runs of the whole pipeline, and the demo's report (issue 4, paper III.A).
+
+- :func:`run_demo_headless`: the bundled hand recording through the real pipeline into the
+  simulator as fast as the CPU allows; :func:`demo_report` sums it up for ``report.json``.
+- :func:`serve`: the same loop at wall-clock pace with the operator screen (demo or webcam).
+
+Report definitions (beyond :func:`swarmpaint.experiments.report.summarize`):
+
+- ``commands``: every command the session executed, in order (time, name, source, mode);
+- ``phases_completed``: ``take_off`` (the swarm reached its hover), ``draw`` (a path was drawn
+  and sent), ``fly_path`` (a path was flown to its end), ``formation`` (a commanded formation was
+  reached), ``hand_control`` (while following the hand the formation centre moved >= 0.2 m, its
+  rotation changed >= 0.2 rad and its spacing >= 0.1 m), ``land`` (every drone down after a land);
+- ``mean_tracking_error_m``: mean distance from the swarm's centroid to the *drawn* path (the
+  strokes mapped to metres by Eq. 1) while the path clock runs; ``mean_slot_error_m`` is each
+  drone's distance to its own commanded slot on the processed path.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import webbrowser
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from swarmpaint.app.runtime import RunResult, Runtime, ScheduledFrames, ThreadedFrames
+from swarmpaint.config import Config
+from swarmpaint.experiments.plots import write_plots
+from swarmpaint.experiments.report import summarize, write_report
+from swarmpaint.perception.recording import read_recording
+from swarmpaint.perception.types import Frame
+from swarmpaint.session import Mode
+from swarmpaint.swarm.fleet import Fleet
+from swarmpaint.trajectory.processing import resample_uniform, screen_to_world
+from swarmpaint.vehicles.clock import Clock, SimClock, WallClock
+from swarmpaint.vehicles.simulator import QuadrotorSimulator
+
+log = logging.getLogger(__name__)
+
+LEAD_IN_S = 0.5
+"""Loop time before the recording's first frame [s]."""
+SETTLE_S = 1.0
+"""Loop time after the recording ends and the swarm is down [s]."""
+
+
+def make_fleet(cfg: Config, clock: Clock | None = None) -> Fleet:
+    """A fleet of ``cfg.swarm.n_drones`` simulated quadrotors (not opened yet)."""
+    sim = QuadrotorSimulator(cfg.swarm.n_drones, cfg.vehicle, cfg.zone, clock=clock)
+    return Fleet(sim, cfg)
+
+
+def run_recording(
+    cfg: Config,
+    frames: list[Frame],
+    clock: Clock,
+    publisher: Any = None,
+    keep_running: bool = False,
+) -> RunResult:
+    """Replay ``frames`` through the pipeline; stop when done (or never, ``keep_running``)."""
+    feed = ScheduledFrames(frames, start_s=LEAD_IN_S)
+    with make_fleet(cfg) as fleet:
+        runtime = Runtime(cfg, fleet, feed, clock, publisher=publisher)
+        until = None if keep_running else _finished(feed)
+        limit = None if keep_running else feed.end_s + 120.0
+        return runtime.run(until=until, max_duration_s=limit)
+
+
+def _finished(feed: ScheduledFrames) -> Callable[[Runtime], bool]:
+    def done(rt: Runtime) -> bool:
+        landed = rt.session is not None and rt.session.mode == Mode.LANDED
+        return feed.exhausted and landed and rt.t_s >= feed.end_s + SETTLE_S
+
+    return done
+
+
+def run_demo_headless(cfg: Config, recording: str | Path, out_dir: str | Path) -> dict[str, Any]:
+    """The demo without a browser: writes ``out_dir/report.json`` and PNG plots; returns the report."""
+    meta, frames = read_recording(recording)
+    result = run_recording(cfg, frames, SimClock())
+    report = demo_report(result, cfg, meta)
+    out = Path(out_dir)
+    record = result.recorder.finish()
+    report["plots"] = [p.name for p in write_plots(record, out, cfg.swarm.r0_m)]
+    write_report(out / "report.json", report)
+    return report
+
+
+def demo_report(result: RunResult, cfg: Config, meta: dict[str, Any]) -> dict[str, Any]:
+    """The figures of one run (module docstring)."""
+    record = result.recorder.finish()
+    base = summarize(record)
+    centroids = np.array(
+        [
+            p[a].mean(axis=0) if a.any() else p.mean(axis=0)
+            for p, a in zip(record.positions_m, record.airborne, strict=True)
+        ]
+    )
+    drawn = _drawn_path_m(result, cfg)
+    path_error = _distance_to_path(centroids[record.tracking], drawn)
+    return {
+        "recording": {"source": meta.get("source"), "description": meta.get("description")},
+        "frames": result.frames,
+        "drones": base["drones"],
+        "duration_s": base["duration_s"],
+        "commands": [
+            {"t_s": round(c.t_s, 3), "name": c.name, "source": c.source, "mode": str(c.mode)}
+            for c in result.commands
+        ],
+        "command_names": [c.name for c in result.commands],
+        "phases_completed": _phases(result, record.phase),
+        "min_separation_m": base["min_separation_m"],
+        "safety_distance_m": base["safety_distance_m"],
+        "separation_violations": base["separation_violations"],
+        "geofence_violations": base["geofence_violations"],
+        "mean_tracking_error_m": _round(
+            float(np.mean(path_error)) if path_error.size else math.nan
+        ),
+        "max_tracking_error_m": _round(float(np.max(path_error)) if path_error.size else math.nan),
+        "mean_slot_error_m": base["mean_tracking_error_m"],
+        "formation_motion": _formation_motion(result),
+        "zone_size_m": base["zone_size_m"],
+    }
+
+
+def _round(value: float) -> float | None:
+    return round(value, 4) if math.isfinite(value) else None
+
+
+def _drawn_path_m(result: RunResult, cfg: Config) -> npt.NDArray[np.float64]:
+    strokes = result.session.path.strokes
+    if strokes:
+        px = np.concatenate(strokes)
+        world = screen_to_world(px, None, cfg.screen, cfg.zone)
+        return resample_uniform(world, 0.01)
+    processed = result.session.processed_path
+    return np.zeros((0, 3)) if processed is None else processed.points_m
+
+
+def _distance_to_path(
+    points_m: npt.NDArray[np.float64], path_m: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    if len(points_m) == 0 or len(path_m) == 0:
+        return np.zeros(0)
+    distances, _ = cKDTree(path_m).query(points_m)
+    return np.asarray(distances, dtype=float)
+
+
+def _formation_motion(result: RunResult) -> dict[str, float | None]:
+    poses = result.formation_poses
+    if not poses:
+        return {"center_travel_m": None, "rotation_range_rad": None, "spacing_range_m": None}
+    centers = np.array([p[1] for p in poses])
+    spacing = np.array([p[2] for p in poses])
+    rotation = np.array([p[3] for p in poses])
+    return {
+        "center_travel_m": round(float(np.linalg.norm(np.ptp(centers, axis=0))), 3),
+        "rotation_range_rad": round(float(np.ptp(rotation)), 3),
+        "spacing_range_m": round(float(np.ptp(spacing)), 3),
+    }
+
+
+def _phases(result: RunResult, phases: tuple[str, ...]) -> list[str]:
+    names = [c.name for c in result.commands]
+    session = result.session
+    motion = _formation_motion(result)
+    checks = {
+        "take_off": "take_off" in names and "hovering" in phases,
+        "draw": "pen_down" in names and session.processed_path is not None,
+        "fly_path": session.paths_flown >= 1,
+        "formation": session.formations_reached >= 1,
+        "hand_control": (motion["center_travel_m"] or 0.0) >= 0.2
+        and (motion["rotation_range_rad"] or 0.0) >= 0.2
+        and (motion["spacing_range_m"] or 0.0) >= 0.1,
+        "land": "land" in names and phases[-1] == "landed",
+    }
+    return [name for name, ok in checks.items() if ok]
+
+
+def serve(
+    cfg: Config,
+    port: int,
+    open_browser: bool,
+    frames: list[Frame] | None = None,
+    camera_index: int | None = None,
+    announce: Callable[[str], None] = print,
+) -> int:
+    """Run at wall-clock pace with the operator screen until interrupted (Ctrl-C).
+
+    ``frames``: replay a recording (the demo); else ``camera_index``: the live webcam. Without
+    a camera the page still offers mouse drawing and the buttons.
+    """
+    from swarmpaint.ui.server import OperatorServer
+
+    server = OperatorServer(cfg.ui.host, port, cfg.ui.token)
+    server.start()
+    try:
+        announce(f"SwarmPaint operator screen: {server.url}  (Ctrl-C to stop)")
+        if open_browser:
+            webbrowser.open(server.url)
+        clock = WallClock()
+        if frames is not None:
+            run_recording(cfg, frames, clock, publisher=server, keep_running=True)
+        else:
+            _serve_camera(cfg, camera_index or 0, clock, server, announce)
+    finally:
+        server.stop()
+    return 0
+
+
+def _serve_camera(
+    cfg: Config, index: int, clock: WallClock, server: Any, announce: Callable[[str], None]
+) -> None:
+    feed = ThreadedFrames(camera_producer(cfg, index, clock))
+    feed.open()
+    reported: list[str] = []
+
+    def warning() -> str | None:
+        if feed.error is None:
+            return None
+        text = f"no camera: {feed.error} (draw with the mouse on the camera view)"
+        if not reported:
+            reported.append(text)
+            announce(text)
+        return text
+
+    try:
+        with make_fleet(cfg) as fleet:
+            Runtime(cfg, fleet, feed, clock, publisher=server, camera_warning=warning).run()
+    finally:
+        feed.close()
+
+
+def camera_producer(
+    cfg: Config, index: int, clock: Clock
+) -> Callable[[Any, Callable[[Frame], None]], None]:
+    """The live frame producer: webcam -> MediaPipe hand tracker, stamped on ``clock``."""
+
+    def produce(stop: Any, put: Callable[[Frame], None]) -> None:
+        from swarmpaint.perception.landmarker import HandTracker
+        from swarmpaint.perception.sources import CameraSource
+
+        camera = CameraSource(index, cfg.screen.width_px, cfg.screen.height_px, clock.now_s)
+        with camera, HandTracker(mirror=cfg.gestures.mirror) as tracker:
+            for _, image in camera:
+                if stop.is_set():
+                    return
+                put(tracker.detect(image, clock.now_s()))
+
+    return produce

@@ -322,7 +322,7 @@ class Fleet:
         return self._last
 
     def run_until_idle(self, dt_s: float, timeout_s: float) -> FleetState:
-        """Step until :attr:`is_idle` (or the path is flown); FlightError after ``timeout_s``."""
+        """Step until :attr:`is_idle`; FlightError after ``timeout_s`` of fleet time."""
         steps = math.ceil(timeout_s / dt_s)
         for _ in range(steps):
             if self.is_idle:
@@ -349,8 +349,8 @@ class Fleet:
                 return
             plan.started_s = state.time_s
         tau_s = plan.path.t_s[0] + state.time_s + dt_s - plan.started_s
-        centre = _path_position(plan.path, tau_s)
-        ahead = _path_position(plan.path, tau_s + dt_s)
+        centre = plan.path.position_at(tau_s)
+        ahead = plan.path.position_at(tau_s + dt_s)
         self._goals = centre + plan.offsets_m
         self._goal_vel = np.broadcast_to((ahead - centre) / dt_s, self._goals.shape).copy()
 
@@ -528,10 +528,6 @@ class Fleet:
     def _check_open(self) -> None:
         if not self._is_open:
             raise FlightError("the fleet is not open: call open() or use it in a with block")
-
-
-def _path_position(path: TimedPath, t_s: float) -> FloatArray:
-    return np.array([np.interp(t_s, path.t_s, path.points_m[:, k]) for k in range(3)])
 
 
 def _takeoff_waves(positions_m: FloatArray, r0_m: float) -> npt.NDArray[np.float64]:

@@ -215,11 +215,11 @@ def test_dense_and_kdtree_neighbours_give_the_same_setpoints() -> None:
             SwarmController(swarm, ZONE, neighbours="dense"),
         )
         pa = pb = start
-        for _ in range(50):
+        for _ in range(20):
             a = sparse.step(pa, pa * 0, goals, DT_S)
             b = dense.step(pb, pb * 0, goals, DT_S)
+            assert_allclose(a.velocities_mps, b.velocities_mps, atol=1e-9)
             pa, pb = a.positions_m, b.positions_m
-        assert_allclose(pa, pb, atol=1e-9)
 
 
 def test_geofence_bounds_are_respected_even_for_goals_outside() -> None:

@@ -21,7 +21,9 @@ One control tick, vectorized over drones (structure of arrays, no per-drone Pyth
    ``max_speed_mps``, and the velocity to what keeps ``ref + v dt`` inside the geofence.
 5. **Safety filter** (``avoidance = "safe"``): a discrete control-barrier-function condition on every
    pair, ``closing speed <= gamma (d - d_s)`` with ``d_s = safety_distance_m + safety_margin_m`` and
-   ``gamma = barrier_rate_per_s``. Because the distance of two points moving straight is convex in
+   ``gamma = barrier_rate_per_s``, checked on the pairs within ``d_s + 2 v_cap / gamma``, where
+   ``v_cap`` (the fastest drone's last speed plus one tick of acceleration) also caps every speed
+   the filter returns, so pairs farther apart cannot break it. Because the distance of two points moving straight is convex in
    time, this gives ``h(t + dt) >= (1 - gamma dt) h(t)``: references that start ``d_s`` apart never
    come closer than ``d_s``. Violations are projected out along the pair's axis (split between the
    two drones; obstacles and inactive drones do not move) in a few Jacobi sweeps; drones still in a
@@ -53,7 +55,6 @@ BoolArray = npt.NDArray[np.bool_]
 log = logging.getLogger(__name__)
 
 FILTER_SWEEPS = 8
-_UP = np.array([0.0, 0.0, 1.0])
 _FORWARD = np.array([1.0, 0.0, 0.0])
 
 
@@ -146,12 +147,16 @@ class SwarmController:
         intent = _limit_norm(goal_vel + cfg.k_a * (np.clip(goals, lo, hi) - ref), cfg.max_speed_mps)
         safe = cfg.avoidance == "safe"
         n = ref.shape[0]
-        pairs = self._pairs(ref, self._filter_radius_m() if safe else cfg.r0_m, obstacles)
+        assert self._velocity is not None
+        speed_cap = min(
+            cfg.max_speed_mps,
+            float(np.max(_norms(self._velocity), initial=0.0)) + cfg.max_accel_mps2 * dt_s,
+        )
+        pairs = self._pairs(ref, self._filter_radius_m(speed_cap) if safe else cfg.r0_m, obstacles)
         desired = intent + self._repulsion(ref, pairs, obstacles)
         if safe:
             assert pairs is not None
             desired += self._right_hand_bias(n, pairs, intent)
-        assert self._velocity is not None
         change = _limit_norm(desired - self._velocity, cfg.max_accel_mps2 * dt_s)
         velocity = _limit_norm(self._velocity + change, cfg.max_speed_mps)
         velocity = np.clip(velocity, (lo - ref) / dt_s, (hi - ref) / dt_s)
@@ -159,7 +164,7 @@ class SwarmController:
         if pairs is not None and safe:
             extra = 0 if obstacles is None else obstacles.shape[0]
             weights = np.concatenate([mobile.astype(np.float64), np.zeros(extra)])
-            velocity = _limit_norm(self._safety_filter(pairs, velocity, weights), cfg.max_speed_mps)
+            velocity = _limit_norm(self._safety_filter(pairs, velocity, weights), speed_cap)
         return velocity
 
     def _pairs(
@@ -179,9 +184,10 @@ class SwarmController:
             return potentials.dense_repulsion(ref, cfg.k_r, cfg.r0_m, obstacles)
         return potentials.repulsion(ref.shape[0], pairs.within(cfg.r0_m), cfg.k_r, cfg.r0_m)
 
-    def _filter_radius_m(self) -> float:
+    def _filter_radius_m(self, speed_cap_mps: float) -> float:
+        """Pairs farther apart than this cannot close fast enough to need the filter."""
         cfg = self.swarm
-        reach = 2.0 * cfg.max_speed_mps / cfg.barrier_rate_per_s
+        reach = 2.0 * speed_cap_mps / cfg.barrier_rate_per_s
         return max(2.0 * cfg.r0_m, cfg.safety_distance_m + cfg.safety_margin_m + reach)
 
     def _right_hand_bias(self, n: int, pairs: Pairs, intent: FloatArray) -> FloatArray:
@@ -200,7 +206,7 @@ class SwarmController:
         n = velocity.shape[0]
         share = weights[pairs.i] + weights[pairs.j]
         live = share > 0
-        p = pairs.select(live)
+        p = pairs if np.all(live) else pairs.select(live)
         wi, wj = weights[p.i] / share[live], weights[p.j] / share[live]
         bound = cfg.barrier_rate_per_s * (p.d_m - cfg.safety_distance_m - cfg.safety_margin_m)
         full = np.concatenate([velocity, np.zeros((weights.size - n, 3))])
@@ -252,11 +258,11 @@ def _stop_violators(
 
 def _right_of(u: FloatArray) -> FloatArray:
     """Horizontal unit vectors to the right of heading ``u`` (``u x z``; x for vertical ``u``)."""
-    side = np.cross(u, _UP)
-    norm = np.linalg.norm(side, axis=1)
-    fallback = np.cross(u, _FORWARD)
-    side = np.where((norm > 1e-6)[:, None], side, fallback)
-    unit: FloatArray = side / np.maximum(np.linalg.norm(side, axis=1), 1e-12)[:, None]
+    side = np.column_stack([u[:, 1], -u[:, 0], np.zeros(u.shape[0])])
+    vertical = np.hypot(u[:, 0], u[:, 1]) < 1e-6
+    if np.any(vertical):
+        side[vertical] = np.cross(u[vertical], _FORWARD)
+    unit: FloatArray = side / np.maximum(_norms(side), 1e-12)[:, None]
     return unit
 
 
@@ -271,8 +277,13 @@ def _dense_pairs(ref: FloatArray, radius_m: float, obstacles: FloatArray | None)
     return potentials.make_pairs(points, i, j)
 
 
+def _norms(vectors: FloatArray) -> FloatArray:
+    norms: FloatArray = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
+    return norms
+
+
 def _limit_norm(vectors: FloatArray, limit: float) -> FloatArray:
-    norm = np.linalg.norm(vectors, axis=1, keepdims=True)
+    norm = _norms(vectors)[:, None]
     limited: FloatArray = vectors * np.minimum(1.0, limit / np.maximum(norm, 1e-12))
     return limited
 

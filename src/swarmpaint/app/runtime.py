@@ -268,7 +268,7 @@ class Runtime:
         self._dt_s = 1.0 / self.cfg.swarm.control_rate_hz
         self._t0_s = self.clock.now_s()
         self._last_frame_s = -math.inf
-        self._next_publish_s = 0.0
+        self._next_publish_s = self._t0_s
         self._frames = 0
         self._formation_poses: list[tuple[float, npt.NDArray[np.float64], float, float]] = []
 
@@ -290,7 +290,8 @@ class Runtime:
         self.recorder.record(state)
         self._note_formation(t_s)
         if self.publisher is not None and t_s + 1e-9 >= self._next_publish_s:
-            self._next_publish_s = t_s + 1.0 / self.publish_hz
+            period = 1.0 / self.publish_hz
+            self._next_publish_s = max(self._next_publish_s + period, t_s)
             self.publisher.publish(self.snapshot())
         return fired
 

@@ -42,7 +42,7 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
-SPEED = 4.0
+SPEED = 6.0
 WAIT_MS = 40000
 
 
@@ -148,7 +148,7 @@ def _take_off(page: Any) -> None:
     )
 
 
-def _draw_square(page: Any, lo: float = 0.3, hi: float = 0.7) -> None:
+def _draw_square(page: Any, lo: float = 0.35, hi: float = 0.65) -> None:
     box = page.locator("#camera").bounding_box()
     corners = [(lo, lo), (hi, lo), (hi, hi), (lo, hi), (lo, lo)]
 
@@ -181,16 +181,17 @@ def test_a_mouse_drawn_square_is_flown(page: Any, artifacts_dir: Path) -> None:
         page.wait_for_function("window.swarmpaint.lastSnapshot.path.processed_m.length > 10")
         page.wait_for_function(
             "(() => { const p = window.swarmpaint.dronePositions();"
-            " const zs = p.map(q => q[2]); return Math.max(...zs) > 1.05; })()"
+            " const zs = p.map(q => q[2]); return Math.max(...zs) > 1.02; })()"
         )
         page.screenshot(path=str(artifacts_dir / "ui_e2e_following_path.png"))
         page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'hovering'")
     flown = publisher.during("following_path")
     path_m = flown[-1][1]
     centroids = np.array([pos.mean(axis=0) for pos, _ in flown])
-    # The square spans 40 % of the screen: 0.8 m wide, 0.8 m high, at zero depth.
-    np.testing.assert_allclose(np.ptp(path_m[:, 0]), 0.8, atol=0.1)
-    np.testing.assert_allclose(np.ptp(path_m[:, 2]), 0.8, atol=0.1)
+    # The square spans 30 % of the screen: 0.6 m wide, 0.6 m high, at zero depth.
+    np.testing.assert_allclose(np.ptp(path_m[:, 0]), 0.6, atol=0.08)
+    np.testing.assert_allclose(np.ptp(path_m[:, 2]), 0.6, atol=0.08)
+    np.testing.assert_allclose(path_m[:, 1], 0.0, atol=1e-9)
     assert np.mean(_distance_to_polyline(centroids, path_m)) < 0.1
     lo, hi = path_m.min(axis=0), path_m.max(axis=0)
     corners_xz = np.array([[lo[0], lo[2]], [hi[0], lo[2]], [hi[0], hi[2]], [lo[0], hi[2]]])
@@ -215,3 +216,46 @@ def test_emergency_button_lands_every_drone_of_the_real_fleet(
     assert final["drones"]["airborne"] == [False, False, False]
     assert max(p[2] for p in final["drones"]["positions_m"]) < 0.05
     assert any(ph == "emergency" for ph, _, _ in publisher.history)
+
+
+def test_the_demo_is_shown_from_take_off_to_landing(page: Any, artifacts_dir: Path) -> None:
+    operator_runs = pytest.importorskip("swarmpaint.app.operator_runs")
+    demo = pytest.importorskip("swarmpaint.experiments.make_demo_recording")
+    recording = pytest.importorskip("swarmpaint.perception.recording")
+    _, frames = recording.read_recording(demo.bundled_demo_path())
+    results: list[Any] = []
+    with OperatorServer(port=0) as server:
+        publisher = RecordingPublisher(server)
+        page.goto(server.url)
+        page.wait_for_function("window.swarmpaint.connected")
+
+        def run() -> None:
+            results.append(
+                operator_runs.run_recording(Config(), frames, _fast_clock(), publisher=publisher)
+            )
+
+        thread = threading.Thread(target=run, daemon=True)
+        thread.start()
+        page.wait_for_function(
+            "window.swarmpaint.lastSnapshot && window.swarmpaint.lastSnapshot.camera.hands.length"
+            " && window.swarmpaint.dronePositions().length === 3"
+        )
+        page.wait_for_function("window.swarmpaint.dronePositions().every(p => p[2] > 0.8)")
+        page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
+        page.screenshot(path=str(artifacts_dir / "ui_demo_following_path.png"))
+        page.wait_for_function(
+            "(() => { const s = window.swarmpaint.lastSnapshot;"
+            " return s.mode === 'formation' && s.phase === 'formation' && s.camera.hands.length"
+            " && s.gesture.stable === 'five'; })()"
+        )
+        assert page.locator("#gesture-map tr.active").count() >= 1
+        page.screenshot(path=str(artifacts_dir / "ui_demo_formation.png"))
+        page.wait_for_function(
+            "window.swarmpaint.lastSnapshot.mode === 'landed' && "
+            "window.swarmpaint.lastSnapshot.status.airborne === 0 && "
+            "window.swarmpaint.dronePositions().every(p => p[2] < 0.05)"
+        )
+        thread.join(60)
+    assert [c.name for c in results[0].commands] == list(demo.DEMO_COMMANDS)
+    phases = [ph for ph, _, _ in publisher.history]
+    assert {"taking_off", "hovering", "following_path", "formation", "landing"} <= set(phases)

@@ -123,6 +123,7 @@ export class CameraView {
       this.drawStrokes(ctx, snap.path?.strokes_px || [], "#f8fafc", 3, [8, 6]);
       const processed = (snap.path?.processed_m || []).map((p) => this.worldToScreen(p));
       if (processed.length) this.drawStrokes(ctx, [processed], "#38bdf8", 4, [], 10);
+      this.drawTargets(ctx, snap);
       this.drawDrones(ctx, snap);
       for (const hand of snap.camera?.hands || []) this.drawHand(ctx, hand, snap.mode);
     }
@@ -190,6 +191,23 @@ export class CameraView {
       ctx.shadowColor = ctx.fillStyle;
       ctx.shadowBlur = air[i] ? 10 : 0;
       ctx.fill();
+    }
+    ctx.restore();
+  }
+
+  drawTargets(ctx, snap) {
+    if (String(snap.mode || "").toLowerCase() !== "formation") return;
+    const targets = snap.targets_m || [];
+    const r = 9 * (this.widthPx / 640);
+    ctx.save();
+    ctx.lineWidth = 2;
+    ctx.setLineDash([4, 3]);
+    for (let i = 0; i < targets.length; i++) {
+      const [x, y] = this.worldToScreen(targets[i]);
+      ctx.strokeStyle = droneCss(i);
+      ctx.beginPath();
+      ctx.arc(x, y, r, 0, 2 * Math.PI);
+      ctx.stroke();
     }
     ctx.restore();
   }

@@ -223,7 +223,7 @@ def _serve_camera(
     def warning() -> str | None:
         if feed.error is None:
             return None
-        text = f"no camera: {feed.error} (draw with the mouse on the camera view)"
+        text = f"camera: {feed.error} (draw with the mouse on the camera view)"
         if not reported:
             reported.append(text)
             announce(text)

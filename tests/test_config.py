@@ -68,7 +68,7 @@ def test_in_range_values_round_trip(size_x_m: float, n_drones: int) -> None:
 
 @given(st.floats(allow_nan=True, allow_infinity=True).filter(lambda v: not 0.0 <= v <= 1.0))
 def test_out_of_range_alpha_always_rejected(alpha: float) -> None:
-    with pytest.raises(ConfigError, match="trajectory.alpha"):
+    with pytest.raises(ConfigError, match=r"trajectory\.alpha"):
         config.Config().replace("trajectory", alpha=alpha)
 
 

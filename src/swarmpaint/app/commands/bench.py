@@ -1,6 +1,7 @@
 """``swarmpaint bench NAME [--json]``: run one benchmark and print its figures.
 
-Benchmarks live in :mod:`swarmpaint.experiments` as modules named ``bench_<name>`` that define
+Benchmarks are modules named ``bench_<name>`` in :mod:`swarmpaint.experiments` (and, for the
+operator server, in :mod:`swarmpaint.ui`, which no lower stage may import) that define
 ``DESCRIPTION: str``, ``run(args) -> dict`` (figures measured in this run) and
 ``format_text(result) -> str``; ``add_arguments(parser)`` is optional.
 """
@@ -14,16 +15,17 @@ import pkgutil
 from types import ModuleType
 from typing import Any
 
-from swarmpaint import experiments
+from swarmpaint import experiments, ui
 
 
 def _benches() -> dict[str, ModuleType]:
     found = {}
-    for info in pkgutil.iter_modules(experiments.__path__):
-        if info.name.startswith("bench_"):
-            found[info.name.removeprefix("bench_")] = importlib.import_module(
-                f"{experiments.__name__}.{info.name}"
-            )
+    for package in (experiments, ui):
+        for info in pkgutil.iter_modules(package.__path__):
+            if info.name.startswith("bench_"):
+                found[info.name.removeprefix("bench_")] = importlib.import_module(
+                    f"{package.__name__}.{info.name}"
+                )
     return dict(sorted(found.items()))
 
 

@@ -117,7 +117,9 @@ class SwarmConfig:
     pass_speed_mps: float = param(
         0.3, unit="m/s", lo=0.0, hi=50.0, doc="right-hand-rule sidestep speed of head-on pairs"
     )
-    leash_m: float = param(0.3, unit="m", lo=0.01, hi=100.0, doc="farthest a setpoint leads its drone")
+    leash_m: float = param(
+        0.3, unit="m", lo=0.01, hi=100.0, doc="farthest a setpoint leads its drone"
+    )
 
 
 @dataclass(frozen=True)

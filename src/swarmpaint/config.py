@@ -62,14 +62,21 @@ class ScreenConfig:
     palm_max_px: float = param(200.0, unit="px", lo=2.0, hi=10000.0, doc="h_s max, largest palm")
 
 
+SMOOTHERS = ("paper", "one_euro", "savgol", "spline", "corner", "none")
+"""Names of the trajectory smoothers (see :mod:`swarmpaint.trajectory.filters`)."""
+
+
 @dataclass(frozen=True)
 class TrajectoryConfig:
     """Trajectory processing (paper III.C)."""
 
     method: str = param(
         "paper",
-        choices=("paper", "one_euro", "savgol", "spline", "corner", "none"),
-        doc="smoother: 'paper' is the alpha-beta filter of the paper",
+        choices=SMOOTHERS,
+        doc="smoother of hand-drawn paths; 'paper' is the paper's alpha-beta filter",
+    )
+    mouse_method: str = param(
+        "paper", choices=SMOOTHERS, doc="smoother of mouse-drawn paths (the paper's baseline)"
     )
     alpha: float = param(0.7, lo=0.0, hi=1.0, doc="alpha-beta filter coefficient")
     cutoff_hz: float = param(

@@ -123,6 +123,7 @@ class OperatorSession:
         self.gesture_map = GestureMap(cfg)
         self.mode = Mode.LANDED
         self.path = DrawnPath()
+        self.path_from_mouse = False
         self.processed_path: TimedPath | None = None
         self.commands: list[Command] = []
         self.events: deque[str] = deque(maxlen=12)
@@ -342,6 +343,9 @@ class OperatorSession:
         self.pen_is_down = self.erasing = False
 
     def _pen_down(self) -> Mode:
+        if self.path_from_mouse:
+            self.path.clear()
+            self.path_from_mouse = False
         self.path.pen_down()
         self.pen_is_down = True
         return Mode.DRAW
@@ -369,7 +373,10 @@ class OperatorSession:
             return None
         palm = palm_px if self.cfg.session.draw_depth else None
         try:
-            path = process_path(t_s, points_px, palm, self.cfg)
+            method = self.cfg.trajectory.mouse_method if self.path_from_mouse else None
+            path = process_path(
+                t_s, points_px, palm, self.cfg, method, stroke_starts=self.path.stroke_starts
+            )
         except InputDataError as exc:
             self.events.append(f"{self._t_s:.1f} s path not flown: {exc}")
             log.warning("drawn path rejected: %s", exc)
@@ -495,6 +502,7 @@ class OperatorSession:
         self._lift_pen()
         self.following = False
         self.path.clear()
+        self.path_from_mouse = True
         self.path.pen_down()
         xy = self._on_screen(p[:, :2])
         for (x, y), t in zip(xy, p[:, 2], strict=True):

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from swarmpaint.config import Config, ScreenConfig, TrajectoryConfig, ZoneConfig
+from swarmpaint.config import SMOOTHERS, Config, ScreenConfig, TrajectoryConfig, ZoneConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.trajectory import filters
 from swarmpaint.trajectory.types import TimedPath
@@ -38,7 +38,7 @@ log = logging.getLogger(__name__)
 
 Array = npt.NDArray[np.float64]
 
-METHODS: tuple[str, ...] = ("paper", "one_euro", "savgol", "spline", "corner", "none")
+METHODS: tuple[str, ...] = SMOOTHERS
 """Smoother names accepted by :func:`smooth` (``trajectory.method`` in the configuration)."""
 
 RECOMMENDED_METHOD = "spline"

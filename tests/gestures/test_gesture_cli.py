@@ -62,13 +62,7 @@ def hand_model() -> Path:
     [
         ("hand_thumb_up.jpg", ("thumbs_up", 1)),
         ("thumbs-up_960px.jpg", ("thumbs_up", 1)),
-        pytest.param(
-            "hand_landmarker_test_image.jpg",
-            ("thumbs_up", 1),
-            marks=pytest.mark.xfail(
-                strict=True, reason="known miss: classified none (thumbs_up p = 0.44)"
-            ),
-        ),
+        ("hand_landmarker_test_image.jpg", ("thumbs_up", 1)),
         ("hands.jpg", ("five", 2)),
     ],
 )

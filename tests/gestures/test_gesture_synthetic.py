@@ -83,3 +83,36 @@ def test_left_hand_is_the_mirror_of_the_right() -> None:
     )
     assert_allclose(left[:, 0] * 640 - 320, -(right[:, 0] * 640 - 320), atol=1e-9)
     assert_allclose(left[:, 1], right[:, 1])
+
+
+def _hand_frame(recipe_index: int, gesture: Gesture, n: int = 400) -> np.ndarray:
+    from swarmpaint.gestures import synthetic
+
+    rng = np.random.default_rng(4)
+    people = synthetic.HandPeople.random(rng, n)
+    recipe = RECIPES[gesture][recipe_index]
+    joints = synthetic._sample_joints(recipe, people, rng)
+    return synthetic._articulate(people, joints, recipe.thumb, rng)
+
+
+def test_flexed_fingers_converge_towards_the_thumb_side() -> None:
+    """In a fist the little and ring fingertips lie nearer the thumb side than their knuckles."""
+    fist = _hand_frame(0, Gesture.NONE)  # x points to the thumb side
+    shift = fist[:, [16, 20], 0] - fist[:, [13, 17], 0]
+    assert np.mean(shift[:, 1]) > 0.08
+    assert np.mean(shift[:, 0]) > 0.03
+    open_hand = _hand_frame(0, Gesture.FIVE)  # extended fingers keep their splay
+    assert np.mean(open_hand[:, 20, 0] - open_hand[:, 17, 0]) < 0.0
+
+
+def test_about_half_of_the_raised_thumbs_bend_backwards() -> None:
+    """The thumb's IP joint (landmark 3) bulges to the back of the hand or, hyperextended, to
+    the palm side of the line from its MCP (2) to the tip (4)."""
+    for gesture, index, lo, hi in ((Gesture.THUMBS_UP, 0, 0.35, 0.65), (Gesture.NONE, 0, 0, 0)):
+        hand = _hand_frame(index, gesture)
+        chord = hand[:, 4] - hand[:, 2]
+        chord /= np.linalg.norm(chord, axis=1, keepdims=True)
+        off = hand[:, 3] - hand[:, 2]
+        off -= np.sum(off * chord, axis=1, keepdims=True) * chord
+        palm_side = off[:, 2] > 0  # z points to the palm side
+        assert lo <= palm_side.mean() <= hi, gesture

@@ -8,18 +8,23 @@ What the model covers:
 
 - **Anatomy per person** (:class:`HandPeople`): palm length 8-11.5 cm, knuckle (MCP) positions and
   palm width, palm arch, thumb base (CMC) position, phalanx lengths of all five fingers (each
-  +-12 % around MediaPipe-like proportions), natural finger splay, and personal joint-angle habits.
+  +-12 % around MediaPipe-like proportions), natural finger splay, the obliquity of the finger
+  flexion axes (flexed fingers converge towards the thumb base, the little finger most), and
+  personal joint-angle habits.
 - **Articulation**: per finger MCP flexion and abduction, PIP and DIP flexion (correlated, as real
   fingers curl together); the thumb's metacarpal direction (abduction, opposition) with its tip
   placed by two-link inverse kinematics, so that okay/pinch tips touch and a folded thumb lies over
-  the folded fingers or across the palm.
+  the folded fingers or across the palm; half of the stretched-out thumbs bend backwards at the
+  interphalangeal joint ("hitchhiker's thumb").
 - **Gestures** of DESIGN.md section 5 as finger states (:data:`RECIPES`): both ways of "three",
   spread and together "two" and "five", and many ``none`` poses (fist with the thumb across or at
   the side, thumbs down, thumb sideways, pinch, "call", L-shape, horns with the thumb out, relaxed,
-  half-open and claw hands, single middle/little/ring fingers, hooked index).
+  half-open and claw hands, single middle/little/ring fingers, hooked index); tight and loose
+  fists (index or index and middle curled loosely) for thumbs up and thumbs down.
 - **Viewing**: left or right hand, palm or back to the camera, tilt out of the image plane up to
-  70 degrees (85 for thumb poses), any in-plane roll except for thumb poses (thumbs up: thumb within
-  65 degrees of image up; thumbs down / sideways: beyond 100 degrees), a pinhole camera with a
+  70 degrees (85 for thumb poses; 10 % of the views, 35 % for thumb poses, uniform over that
+  cone of directions, so steep side views with the palm plane near the optical axis are common),
+  any in-plane roll except for thumb poses (thumbs up: thumb within 65 degrees of image up; thumbs down / sideways: beyond 100 degrees), a pinhole camera with a
   50-80 degree field of view at 0.3-1.2 m, landscape, portrait and square images, and Gaussian
   landmark noise of 0.4-2.5 % of the palm size.
 
@@ -60,7 +65,10 @@ _PHALANX = np.array(
 _THUMB_CMC = np.array([0.24, 0.14, 0.03])
 _THUMB_BONES = np.array([0.36, 0.32, 0.26])
 _SPLAY_RAD = np.radians([9.0, 1.0, -7.0, -16.0])
+_CONVERGE_RAD = np.radians([4.0, 9.0, 15.0, 21.0])
 _PALM_IDS = np.array([0, 5, 9, 13, 17])
+_SIDE_VIEW_SHARE = (0.1, 0.35)
+"""Share of views drawn uniformly over the cone of directions, for free and for thumb poses."""
 
 
 class FingerState(StrEnum):
@@ -114,6 +122,12 @@ _THUMB_DEG: dict[
 }
 """Thumb metacarpal abduction (from the palm axis towards the thumb side), opposition (towards
 the palm side) in degrees, and reach of the tip as a fraction of the thumb's length."""
+
+_HYPER_THUMBS = frozenset({ThumbState.OUT, ThumbState.WIDE, ThumbState.UP})
+_HYPER_SHARE = 0.5
+_HYPER_REACH = (0.88, 0.99)
+"""A stretched-out thumb bends backwards at its interphalangeal joint in many people (the
+"hitchhiker's thumb", up to about 50 degrees): that share of extended thumbs, with this reach."""
 
 
 @dataclass(frozen=True)
@@ -169,12 +183,17 @@ RECIPES: dict[Gesture, tuple[PoseRecipe, ...]] = {
     Gesture.THUMBS_UP: (
         PoseRecipe((_F, _F, _F, _F), _T.UP, orientation=_UP, name="thumbs up"),
         PoseRecipe((_F, _F, _F, _F), _T.OUT, orientation=_UP, name="thumbs up, thumb angled"),
+        PoseRecipe((_C, _F, _F, _F), _T.UP, orientation=_UP, name="thumbs up, loose index"),
+        PoseRecipe(
+            (_C, _C, _F, _F), _T.UP, orientation=_UP, name="thumbs up, loose fist", weight=0.5
+        ),
     ),
     Gesture.NONE: (
         PoseRecipe((_F, _F, _F, _F), _T.ACROSS, name="fist", weight=2.0),
         PoseRecipe((_F, _F, _F, _F), _T.SIDE, name="fist, thumb at the side", weight=1.5),
         PoseRecipe((_F, _F, _F, _F), _T.UP, orientation=_DOWN, name="thumbs down", weight=2.0),
         PoseRecipe((_F, _F, _F, _F), _T.OUT, orientation=_DOWN, name="thumb sideways", weight=1.0),
+        PoseRecipe((_C, _F, _F, _F), _T.UP, orientation=_DOWN, name="thumbs down, loose index"),
         PoseRecipe((_C, _F, _F, _F), _T.TOUCH, name="pinch", weight=1.5),
         PoseRecipe((_C, _H, _H, _H), _T.TOUCH, name="pinch, relaxed fingers"),
         PoseRecipe((_F, _F, _F, _E), _T.WIDE, name="call", weight=1.5),
@@ -212,6 +231,9 @@ class HandPeople:
     """(P, 3) thumb metacarpal, proximal and distal lengths."""
     splay_rad: FloatArray
     """(P, 4) natural abduction of index..little (positive towards the thumb)."""
+    converge_rad: FloatArray
+    """(P, 4) obliquity of the flexion axes of index..little: flexed fingers turn towards the
+    thumb base (in a fist the little fingertip lands near the middle of the palm)."""
     flex_bias_rad: FloatArray
     """(P, 3) personal offset of MCP, PIP, DIP flexion."""
 
@@ -244,6 +266,8 @@ class HandPeople:
             thumb_bones=vary(_THUMB_BONES, 0.07),
             splay_rad=_SPLAY_RAD + rng.normal(0, np.radians(3.0), (n, 4)),
             flex_bias_rad=rng.normal(0, np.radians(4.0), (n, 3)),
+            converge_rad=_CONVERGE_RAD * rng.uniform(0.4, 1.4, (n, 1))
+            + rng.normal(0, np.radians(3.0), (n, 4)),
         )
 
     def take(self, idx: npt.NDArray[np.intp]) -> HandPeople:
@@ -255,6 +279,12 @@ def _rot_x(a: FloatArray) -> FloatArray:
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
     return np.stack([o, z, z, z, c, -s, z, s, c], -1).reshape(*a.shape, 3, 3)
+
+
+def _rot_y(a: FloatArray) -> FloatArray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, z, s, z, o, z, -s, z, c], -1).reshape(*a.shape, 3, 3)
 
 
 def _rot_z(a: FloatArray) -> FloatArray:
@@ -278,12 +308,13 @@ class _Joints:
     abduct_rad: FloatArray  # (n, 4)
     thumb_dir: FloatArray  # (n, 3) unit metacarpal direction
     thumb_reach: FloatArray  # (n,)
+    thumb_hyper: npt.NDArray[np.bool_]  # (n,) interphalangeal joint bent backwards
 
 
 def _fingers(people: HandPeople, joints: _Joints) -> FloatArray:
     """(n, 4, 4, 3): MCP, PIP, DIP, tip of index..little in the hand frame."""
     n = int(joints.flex_rad.shape[0])
-    frame = np.broadcast_to(_rot_z(-joints.abduct_rad), (n, 4, 3, 3))
+    frame = np.broadcast_to(_rot_z(-joints.abduct_rad) @ _rot_y(people.converge_rad), (n, 4, 3, 3))
     pts = np.zeros((n, 4, 4, 3))
     pts[:, :, 0] = people.mcp
     for j in range(3):
@@ -362,7 +393,7 @@ def _articulate(
     target = _thumb_targets(thumb, fingers, pts[:, 2], joints, people, rng)
     if pinch is not None:
         target = (1 - pinch[:, None]) * target + pinch[:, None] * fingers[:, 0, 3]
-    hint = np.broadcast_to(np.array([0.55, 0.3, -0.78]), (n, 3))
+    hint = np.array([0.55, 0.3, -0.78]) * np.where(joints.thumb_hyper, -1.0, 1.0)[:, None]
     pts[:, 3], pts[:, 4] = _two_link(
         pts[:, 2], target, people.thumb_bones[:, 1], people.thumb_bones[:, 2], hint
     )
@@ -388,7 +419,12 @@ def _sample_joints(
     a = np.radians(alpha[0] + t[:, 0] * (alpha[1] - alpha[0]))
     b = np.radians(beta[0] + t[:, 1] * (beta[1] - beta[0]))
     direction = np.stack([np.sin(a) * np.cos(b), np.cos(a) * np.cos(b), np.sin(b)], -1)
-    return _Joints(flex, abduct, direction, reach[0] + t[:, 2] * (reach[1] - reach[0]))
+    reach_t = reach[0] + t[:, 2] * (reach[1] - reach[0])
+    hyper = np.zeros(n, dtype=bool)
+    if recipe.thumb in _HYPER_THUMBS and jitter:
+        hyper = rng.random(n) < _HYPER_SHARE
+        reach_t = np.where(hyper, rng.uniform(*_HYPER_REACH, n), reach_t)
+    return _Joints(flex, abduct, direction, reach_t, hyper)
 
 
 def _image_angle(v: FloatArray) -> FloatArray:
@@ -408,6 +444,11 @@ def _orient(pts: FloatArray, rng: np.random.Generator, max_tilt_rad: float) -> F
     psi = rng.uniform(0, 2 * np.pi, n)
     axis = np.stack([np.cos(psi), np.sin(psi), np.zeros(n)], -1)
     tilt = rng.uniform(0, max_tilt_rad, n)
+    # a share of views uniform over the sphere cap: more steep side views (palm plane near the
+    # optical axis, fist seen edge-on) than uniform tilt angles give
+    cap = np.arccos(rng.uniform(math.cos(max_tilt_rad), 1.0, n))
+    share = _SIDE_VIEW_SHARE[1] if max_tilt_rad > math.radians(80) else _SIDE_VIEW_SHARE[0]
+    tilt = np.where(rng.random(n) < share, cap, tilt)
     return np.asarray(np.einsum("nij,nkj->nki", _rodrigues(axis, tilt), cam), np.float64)
 
 

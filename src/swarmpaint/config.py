@@ -62,7 +62,7 @@ class ScreenConfig:
     palm_max_px: float = param(200.0, unit="px", lo=2.0, hi=10000.0, doc="h_s max, largest palm")
 
 
-SMOOTHERS = ("paper", "one_euro", "savgol", "spline", "corner", "none")
+SMOOTHERS = ("arc", "paper", "one_euro", "savgol", "spline", "corner", "none")
 """Names of the trajectory smoothers (see :mod:`swarmpaint.trajectory.filters`)."""
 
 
@@ -71,12 +71,15 @@ class TrajectoryConfig:
     """Trajectory processing (paper III.C)."""
 
     method: str = param(
-        "paper",
+        "arc",
         choices=SMOOTHERS,
         doc="smoother of hand-drawn paths; 'paper' is the paper's alpha-beta filter",
     )
     mouse_method: str = param(
-        "paper", choices=SMOOTHERS, doc="smoother of mouse-drawn paths (the paper's baseline)"
+        "arc", choices=SMOOTHERS, doc="smoother of mouse-drawn paths ('paper': the paper's)"
+    )
+    arc_sigma_px: float = param(
+        20.0, unit="px", lo=0.0, hi=10000.0, doc="Gaussian width along the path of the arc smoother"
     )
     alpha: float = param(0.7, lo=0.0, hi=1.0, doc="alpha-beta filter coefficient")
     cutoff_hz: float = param(

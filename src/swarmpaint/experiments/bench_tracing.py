@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import Config
 from swarmpaint.experiments.tracing_model import (
-    MOUSE_MODEL,
+    INPUT_MODELS,
     HandModel,
     Trace,
     TraceShape,
@@ -56,9 +56,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--input",
-        choices=("hand", "mouse"),
+        choices=tuple(INPUT_MODELS),
         default="hand",
-        help="drawing input to model: the hand in the air (default) or the paper's mouse baseline",
+        help="drawing input to model: the hand in the air at Table I's pace (default), a hand "
+        "drawing 3.5 times faster ('fast'), or the paper's mouse baseline",
     )
     parser.add_argument(
         "--method",
@@ -146,7 +147,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the benchmark with the default configuration; the figures measured in this run."""
     cfg = Config()
     trials, fly = max(1, int(args.trials)), max(0, min(int(args.fly), int(args.trials)))
-    model = MOUSE_MODEL if getattr(args, "input", "hand") == "mouse" else HandModel()
+    model = INPUT_MODELS[getattr(args, "input", "hand")]
     start = time.perf_counter()
     shapes = {
         shape.value: run_shape(shape, cfg, int(args.seed), trials, fly, args.method, model)
@@ -162,6 +163,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "shapes": shapes,
         "ours_beats_paper_mean_everywhere": all(
             s["ours"]["mean_m"] < s["paper"]["mean_m"] for s in shapes.values()
+        ),
+        "ours_beats_paper_mean_and_max_everywhere": all(
+            s["ours"][k] < s["paper"][k] for s in shapes.values() for k in ("mean_m", "max_m")
         ),
         "wall_s": time.perf_counter() - start,
     }
@@ -223,6 +227,7 @@ def format_text(result: dict[str, Any]) -> str:
         )
     lines.append(
         f"\nours beats the paper's mean error on every shape: "
-        f"{result['ours_beats_paper_mean_everywhere']}  ({result['wall_s']:.1f} s)"
+        f"{result['ours_beats_paper_mean_everywhere']}; mean and max: "
+        f"{result['ours_beats_paper_mean_and_max_everywhere']}  ({result['wall_s']:.1f} s)"
     )
     return "\n".join(lines)

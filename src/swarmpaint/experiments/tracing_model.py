@@ -93,6 +93,19 @@ MOUSE_MODEL = HandModel(
 quantisation."""
 
 
+FAST_HAND_MODEL = HandModel(draw_time_s=(4.43, 3.85, 3.44))
+"""A hand drawing 3.5 times faster than Table I's participants (a square in 4.4 s, the speed of the
+drawing tests and of a hurried operator): the same tremor, jitter, drift and lost frames. At this
+speed a smoother that works in time at a fixed cut-off sees the corners as high frequencies."""
+
+INPUT_MODELS: dict[str, HandModel] = {
+    "hand": HandModel(),
+    "fast": FAST_HAND_MODEL,
+    "mouse": MOUSE_MODEL,
+}
+"""The drawing inputs of ``swarmpaint bench tracing --input``."""
+
+
 @dataclass(frozen=True)
 class Trace:
     """One simulated attempt: what the camera saw and the shape that was meant."""

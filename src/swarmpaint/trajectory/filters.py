@@ -23,6 +23,17 @@ as a third column) at strictly increasing times ``t_s`` ``(n,)`` and returns ``(
 * :func:`corner` finds sharp turns (heading change over a short arc above a threshold), fits the
   smoothing spline to each stretch between them separately, and puts each corner where the
   tangent lines of its two neighbouring stretches meet, so squares and triangles keep their corners.
+* :func:`arc` (the default) is Gaussian smoothing along the path's arc length instead of time, so
+  it does the same to a shape however fast it is drawn. The arc length is measured on a copy
+  smoothed lightly in time (6 Hz smoothing spline), so frame jitter does not lengthen the path; the samples are re-read on a 1 px grid of that arc length, extended past each
+  end by point reflection about the end (``2 a - u``, which continues a straight approach as a
+  straight line), convolved with a Gaussian of ``sigma_px`` of arc length, and read back at the
+  samples' arc lengths. Properties: zero phase (no lag); both ends stay where the lightly smoothed
+  path ends (the reflected extension makes the end its own average); the kernel is non-negative, so
+  away from the ends every output point is a weighted mean of drawn points and cannot overshoot the
+  drawn extent (a spline's kernel has negative lobes and rings past fast corners). The cost is
+  rounding: a sharp 90-degree corner moves inwards by about ``0.56 sigma``, a circle of radius ``R``
+  shrinks by about ``sigma^2 / (2 R)``.
 """
 
 from __future__ import annotations
@@ -32,6 +43,7 @@ import itertools
 import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import make_smoothing_spline
+from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
 Array = npt.NDArray[np.float64]
@@ -209,3 +221,33 @@ def corner(values: Array, t_s: Array, cutoff_hz: float, min_turn_rad: float) -> 
     for j, c in enumerate(corners):
         out[c] = _corner_point(pieces[j], pieces[j + 1], reach)
     return out
+
+
+ARC_GRID_PX = 1.0
+"""Arc-length step of the grid on which :func:`arc` convolves [px]."""
+
+ARC_PARAM_CUTOFF_HZ = 6.0
+"""Cut-off of the light smoothing whose arc length :func:`arc` smooths along: it removes the frame
+jitter that would lengthen the path, but is high enough not to round a square drawn in 2 s (a
+lower cut-off would make fast corners sharper than slow ones)."""
+
+
+def arc(
+    values: Array, t_s: Array, sigma_px: float, param_cutoff_hz: float = ARC_PARAM_CUTOFF_HZ
+) -> Array:
+    """Gaussian smoothing along arc length (module docstring); arc measured on the first 2 columns."""
+    x = values.astype(np.float64)
+    light = spline(x, t_s, param_cutoff_hz)
+    s = _arc(light[:, :2])
+    if s[-1] <= 0.0 or sigma_px <= 0.0:
+        return light
+    keep = np.concatenate([[True], np.diff(s) > 0])
+    n = int(np.ceil(s[-1] / ARC_GRID_PX)) + 1
+    grid = np.linspace(0.0, s[-1], n)
+    u = np.column_stack([np.interp(grid, s[keep], col) for col in x[keep].T])
+    u[0], u[-1] = light[0], light[-1]
+    sigma = sigma_px / (grid[1] - grid[0])
+    pad = min(n - 1, int(np.ceil(4.0 * sigma)))
+    ext = np.concatenate([2.0 * u[0] - u[pad:0:-1], u, 2.0 * u[-1] - u[-2 : -pad - 2 : -1]])
+    smoothed = gaussian_filter1d(ext, sigma, axis=0, mode="nearest")[pad : pad + n]
+    return np.column_stack([np.interp(s, grid, col) for col in smoothed.T])

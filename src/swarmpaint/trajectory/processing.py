@@ -41,8 +41,9 @@ Array = npt.NDArray[np.float64]
 METHODS: tuple[str, ...] = SMOOTHERS
 """Smoother names accepted by :func:`smooth` (``trajectory.method`` in the configuration)."""
 
-RECOMMENDED_METHOD = "spline"
-"""The smoother with the lowest error on every shape of ``swarmpaint bench tracing``."""
+RECOMMENDED_METHOD = "arc"
+"""The default smoother: beats the paper's on every shape of ``swarmpaint bench tracing`` for hand,
+fast hand and mouse input, keeps the drawn ends and does not overshoot fast corners."""
 
 
 def _where(i: int, line_numbers: Sequence[int] | None) -> str:
@@ -116,6 +117,8 @@ def smooth(points_px: Array, t_s: Array, method: str, cfg: TrajectoryConfig) -> 
     """Smooth drawn samples ``(n, k)`` (k = 2, or 3 with the palm size) taken at ``t_s`` ``(n,)``."""
     values = np.asarray(points_px, dtype=np.float64)
     t = np.asarray(t_s, dtype=np.float64)
+    if method == "arc":
+        return filters.arc(values, t, cfg.arc_sigma_px)
     if method == "paper":
         return filters.alpha_beta(values, t, cfg.alpha)
     if method == "one_euro":

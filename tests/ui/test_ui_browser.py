@@ -9,7 +9,6 @@ Screenshots go to ``artifacts/`` for people to look at.
 from __future__ import annotations
 
 import math
-import shutil
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,22 +17,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from swarmpaint.errors import SwarmPaintError
-from swarmpaint.ui.server import OperatorServer, check_assets
+from swarmpaint.ui.server import OperatorServer
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-WAIT_MS = 20000
 ZONE_M = np.array([2.0, 2.0, 2.0])
 SCREEN_PX = np.array([640.0, 480.0])
 GESTURE_MAP = [
@@ -187,33 +174,6 @@ class ScriptedSwarm:
             "zone": {"size_m": ZONE_M},
             "events": self.events[-8:],
         }
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    if shutil.which(CHROMIUM) is None:
-        pytest.skip(f"Debian's Chromium not found at {CHROMIUM} (apt-get install chromium)")
-    try:
-        check_assets()
-    except SwarmPaintError as exc:
-        pytest.skip(str(exc))
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        chromium = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield chromium
-        chromium.close()
-
-
-@pytest.fixture
-def page(browser: Any) -> Iterator[Any]:
-    context = browser.new_context(viewport={"width": 1440, "height": 1000})
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.set_default_timeout(WAIT_MS)
-    yield page
-    context.close()
-    assert errors == [], f"JavaScript errors on the page: {errors}"
 
 
 @pytest.fixture

@@ -9,7 +9,6 @@ condition of the page or of the published snapshots.
 from __future__ import annotations
 
 import json
-import shutil
 import threading
 import time
 from collections.abc import Iterator
@@ -21,8 +20,7 @@ import numpy as np
 import pytest
 
 from swarmpaint.config import Config
-from swarmpaint.errors import SwarmPaintError
-from swarmpaint.ui.server import OperatorServer, check_assets
+from swarmpaint.ui.server import OperatorServer
 
 pytestmark = pytest.mark.browser
 
@@ -32,18 +30,7 @@ simulator = pytest.importorskip("swarmpaint.vehicles.simulator")
 clock_module = pytest.importorskip("swarmpaint.vehicles.clock")
 classifier = pytest.importorskip("swarmpaint.gestures.classifier")
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 SPEED = 6.0
-WAIT_MS = 40000
 
 
 class RecordingPublisher:
@@ -110,33 +97,6 @@ def live_pipeline(n_drones: int = 3) -> Iterator[tuple[OperatorServer, Recording
             stop.set()
             thread.join(10)
     assert failures == [], f"runtime failed: {failures}"
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    if shutil.which(CHROMIUM) is None:
-        pytest.skip(f"Debian's Chromium not found at {CHROMIUM} (apt-get install chromium)")
-    try:
-        check_assets()
-    except SwarmPaintError as exc:
-        pytest.skip(str(exc))
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        chromium = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield chromium
-        chromium.close()
-
-
-@pytest.fixture
-def page(browser: Any) -> Iterator[Any]:
-    context = browser.new_context(viewport={"width": 1440, "height": 1000})
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.set_default_timeout(WAIT_MS)
-    yield page
-    context.close()
-    assert errors == [], f"JavaScript errors on the page: {errors}"
 
 
 def _take_off(page: Any) -> None:

@@ -191,29 +191,54 @@ class SwarmController:
         return max(2.0 * cfg.r0_m, cfg.safety_distance_m + cfg.safety_margin_m + reach)
 
     def _right_hand_bias(self, n: int, pairs: Pairs, intent: FloatArray) -> FloatArray:
+        """Sidestep velocities ``(n, 3)`` of the pairs closer than ``2 r0`` that close on each other.
+
+        Only those pairs get a sidestep; the geometry is computed for them alone.
+        """
         cfg = self.swarm
-        near = pairs.within(2.0 * cfg.r0_m)
-        other = np.zeros((max(n, int(near.j.max(initial=0)) + 1), 3))
-        other[:n] = intent
-        closing = np.einsum("ij,ij->i", intent[near.i] - other[near.j], near.u)
-        fade = np.clip((2.0 * cfg.r0_m - near.d_m) / cfg.r0_m, 0.0, 1.0)
+        closing = _closing_speeds(_padded(intent, pairs), pairs)
+        fade = np.clip((2.0 * cfg.r0_m - pairs.d_m) / cfg.r0_m, 0.0, 1.0)
         size = cfg.pass_speed_mps * fade * np.clip(closing / cfg.max_speed_mps, 0.0, 1.0)
-        side = _right_of(near.u) * size[:, None]
-        return potentials.scatter_add(n, near.i, side) - potentials.scatter_add(n, near.j, side)
+        passing = size > 0
+        if not np.any(passing):
+            return np.zeros((n, 3))
+        near = pairs.select(passing)
+        side = _right_of(near.u) * np.compress(passing, size)[:, None]
+        return potentials.scatter_pairs(n, near, side)
 
     def _safety_filter(self, pairs: Pairs, velocity: FloatArray, weights: FloatArray) -> FloatArray:
-        cfg = self.swarm
-        n = velocity.shape[0]
+        """Velocities ``(n, 3)`` that meet the barrier condition on every pair (module step 5).
+
+        Most ticks no pair breaks the condition: one closing-speed check over all pairs returns
+        the velocities unchanged; only otherwise are the violations projected out.
+        """
+        bound = self.swarm.barrier_rate_per_s * (
+            pairs.d_m - self.swarm.safety_distance_m - self.swarm.safety_margin_m
+        )
+        full = np.concatenate([velocity, np.zeros((weights.size - velocity.shape[0], 3))])
+        if not np.any(_closing_speeds(full, pairs) - bound > 1e-12):
+            return velocity
+        return self._project_violations(pairs, full, bound, weights)[: velocity.shape[0]]
+
+    def _project_violations(
+        self, pairs: Pairs, full: FloatArray, bound: FloatArray, weights: FloatArray
+    ) -> FloatArray:
+        """Jacobi sweeps that project violating closing speeds out, then stop what still violates.
+
+        ``full`` ``(n + m, 3)`` holds the drones' and (zero) obstacle velocities, ``bound`` ``(p,)``
+        each pair's allowed closing speed; pairs of two unmovable points are left out.
+        """
         share = weights[pairs.i] + weights[pairs.j]
         live = share > 0
         p = pairs if np.all(live) else pairs.select(live)
-        wi, wj = weights[p.i] / share[live], weights[p.j] / share[live]
-        bound = cfg.barrier_rate_per_s * (p.d_m - cfg.safety_distance_m - cfg.safety_margin_m)
-        full = np.concatenate([velocity, np.zeros((weights.size - n, 3))])
+        bound = np.compress(live, bound)
+        share = np.compress(live, share)
+        wi, wj = weights[p.i] / share, weights[p.j] / share
+        full = full.copy()
         for _ in range(FILTER_SWEEPS):
-            excess = np.einsum("ij,ij->i", full[p.i] - full[p.j], p.u) - bound
+            excess = _closing_speeds(full, p) - bound
             if not np.any(excess > 1e-12):
-                return full[:n]
+                return full
             fix = np.maximum(excess, 0.0)[:, None] * p.u
             count = np.bincount(
                 np.concatenate([p.i, p.j])[np.tile(excess > 0, 2)], minlength=full.shape[0]
@@ -221,7 +246,7 @@ class SwarmController:
             relax = 1.0 / np.maximum(count, 1)[:, None]
             full -= potentials.scatter_add(full.shape[0], p.i, fix * wi[:, None]) * relax
             full += potentials.scatter_add(full.shape[0], p.j, fix * wj[:, None]) * relax
-        return _stop_violators(p, full, np.maximum(bound, 0.0), weights)[:n]
+        return _stop_violators(p, full, np.maximum(bound, 0.0), weights)
 
     def _commit(
         self, ref: FloatArray, pos: FloatArray, velocity: FloatArray, mobile: BoolArray, dt_s: float
@@ -235,13 +260,27 @@ class SwarmController:
         return Setpoints(new_ref.copy(), velocity.copy())
 
 
+def _padded(values: FloatArray, pairs: Pairs) -> FloatArray:
+    """``values`` ``(n, 3)`` with zero rows appended for the obstacle points the pairs index."""
+    extra = int(pairs.j.max(initial=0)) + 1 - values.shape[0]
+    return values if extra <= 0 else np.concatenate([values, np.zeros((extra, 3))])
+
+
+def _closing_speeds(velocities: FloatArray, pairs: Pairs) -> FloatArray:
+    """``(v_i - v_j) . u`` per pair ``(p,)``: how fast each pair closes [m/s]."""
+    relative = potentials.gather(velocities, pairs.i)
+    relative -= potentials.gather(velocities, pairs.j)
+    closing: FloatArray = np.einsum("ij,ij->i", relative, pairs.u)
+    return closing
+
+
 def _stop_violators(
     p: Pairs, full: FloatArray, bound: FloatArray, weights: FloatArray
 ) -> FloatArray:
     """Stop the movable drones of pairs that still close too fast, until none does."""
     full = full.copy()
     for _ in range(full.shape[0] + 1):
-        excess = np.einsum("ij,ij->i", full[p.i] - full[p.j], p.u) - bound
+        excess = _closing_speeds(full, p) - bound
         bad = excess > 1e-9
         if not np.any(bad):
             break
@@ -258,12 +297,15 @@ def _stop_violators(
 
 def _right_of(u: FloatArray) -> FloatArray:
     """Horizontal unit vectors to the right of heading ``u`` (``u x z``; x for vertical ``u``)."""
-    side = np.column_stack([u[:, 1], -u[:, 0], np.zeros(u.shape[0])])
+    side = np.zeros_like(u)
+    side[:, 0] = u[:, 1]
+    side[:, 1] = -u[:, 0]
     vertical = np.hypot(u[:, 0], u[:, 1]) < 1e-6
     if np.any(vertical):
         side[vertical] = np.cross(u[vertical], _FORWARD)
-    unit: FloatArray = side / np.maximum(_norms(side), 1e-12)[:, None]
-    return unit
+    horizontal = _norms(side)
+    side /= np.maximum(horizontal, 1e-12)[:, None]
+    return side
 
 
 def _dense_pairs(ref: FloatArray, radius_m: float, obstacles: FloatArray | None) -> Pairs:

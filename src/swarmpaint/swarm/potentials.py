@@ -42,18 +42,35 @@ class Pairs:
 
     def within(self, radius_m: float) -> Pairs:
         """The pairs closer than ``radius_m``."""
+        if self.d_m.size == 0 or float(self.d_m.max()) < radius_m:
+            return self
         return self.select(self.d_m < radius_m)
 
     def select(self, keep: npt.NDArray[np.bool_]) -> Pairs:
-        """The pairs where ``keep`` ``(p,)`` is True."""
-        return Pairs(self.i[keep], self.j[keep], self.d_m[keep], self.u[keep])
+        """The pairs where ``keep`` ``(p,)`` is True.
+
+        ``np.compress`` copies rows several times faster than boolean fancy indexing.
+        """
+        return Pairs(
+            np.compress(keep, self.i),
+            np.compress(keep, self.j),
+            np.compress(keep, self.d_m),
+            np.compress(keep, self.u, axis=0),
+        )
+
+
+def gather(values: FloatArray, index: IntArray) -> FloatArray:
+    """Rows ``values[index]``; ``np.take`` is several times faster than fancy indexing on rows."""
+    rows: FloatArray = np.take(values, index, axis=0)
+    return rows
 
 
 def make_pairs(points_m: FloatArray, i: IntArray, j: IntArray) -> Pairs:
     """Distances and unit vectors for index pairs; coincident points get the direction +x."""
-    diff = points_m[j] - points_m[i]
-    d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    u = diff / np.maximum(d, 1e-12)[:, None]
+    u = gather(points_m, j)
+    u -= gather(points_m, i)
+    d = np.sqrt(np.einsum("ij,ij->i", u, u))
+    u /= np.maximum(d, 1e-12)[:, None]
     coincident = d <= 1e-12
     if np.any(coincident):
         u[coincident] = (1.0, 0.0, 0.0)
@@ -65,10 +82,12 @@ def neighbour_pairs(
 ) -> Pairs:
     """Drone-drone pairs and drone-obstacle pairs closer than ``radius_m`` (k-d tree).
 
-    Obstacle points are numbered after the drones: obstacle k has index ``n + k``.
+    Obstacle points are numbered after the drones: obstacle k has index ``n + k``. The tree is
+    built unbalanced and without node compaction: it is used for one query per tick, and
+    building it that way is about 3x faster at 10 000 drones for the same pairs.
     """
     n = positions_m.shape[0]
-    tree = cKDTree(positions_m)
+    tree = cKDTree(positions_m, balanced_tree=False, compact_nodes=False)
     ij = tree.query_pairs(radius_m, output_type="ndarray").reshape(-1, 2).astype(np.intp)
     i, j = np.ascontiguousarray(ij[:, 0]), np.ascontiguousarray(ij[:, 1])
     if obstacles_m is not None and obstacles_m.shape[0] > 0:
@@ -107,16 +126,26 @@ def repulsive_push(distance_m: npt.ArrayLike, k_r: float, r0_m: float) -> FloatA
 
 
 def scatter_add(n: int, index: IntArray, values: FloatArray) -> FloatArray:
-    """Sum rows of ``values`` ``(p, 3)`` into ``(n, 3)`` by ``index`` (vectorized, no Python loop)."""
-    return np.column_stack(
-        [np.bincount(index, weights=values[:, k], minlength=n)[:n] for k in range(3)]
-    )
+    """Sum rows of ``values`` ``(p, 3)`` into ``(n, 3)`` by ``index`` (vectorized, no Python loop).
+
+    One ``np.bincount`` per coordinate on a contiguous column (``np.add.at`` is ~10x slower).
+    """
+    columns = np.ascontiguousarray(values.T)
+    out = np.empty((n, 3))
+    for k in range(3):
+        out[:, k] = np.bincount(index, weights=columns[k], minlength=n)[:n]
+    return out
+
+
+def scatter_pairs(n: int, pairs: Pairs, values: FloatArray) -> FloatArray:
+    """``(n, 3)``: each pair's ``values`` row added to its point i and subtracted from its point j."""
+    return scatter_add(n, pairs.i, values) - scatter_add(n, pairs.j, values)
 
 
 def repulsion(n: int, pairs: Pairs, k_r: float, r0_m: float) -> FloatArray:
     """``-sum grad U_r`` on each of the first ``n`` points from the given pairs ``(n, 3)``."""
     push = repulsive_push(pairs.d_m, k_r, r0_m)[:, None] * pairs.u
-    return scatter_add(n, pairs.j, push)[:n] - scatter_add(n, pairs.i, push)[:n]
+    return -scatter_pairs(n, pairs, push)
 
 
 def total_potential(

@@ -46,6 +46,7 @@ import numpy.typing as npt
 from swarmpaint.config import SwarmConfig, ZoneConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.swarm import potentials
+from swarmpaint.swarm.neighbours import NeighbourList
 from swarmpaint.swarm.potentials import Pairs
 from swarmpaint.swarm.safety import geofence_bounds
 
@@ -70,7 +71,8 @@ class SwarmController:
     """Potential-field controller for n drones; see the module docstring for the scheme.
 
     ``neighbours`` chooses how close pairs are found: ``"kdtree"`` (default, O(n log n)) or
-    ``"dense"`` (all pairs, O(n^2), the paper-style baseline of the ``scale`` benchmark).
+    ``"dense"`` (all pairs, O(n^2), the paper-style baseline of the ``scale`` benchmark). The
+    k-d tree's pairs are kept between ticks as a Verlet list (:mod:`swarmpaint.swarm.neighbours`).
     """
 
     def __init__(self, swarm: SwarmConfig, zone: ZoneConfig, neighbours: str = "kdtree") -> None:
@@ -79,6 +81,7 @@ class SwarmController:
         self.neighbours = neighbours
         self._ref: FloatArray | None = None
         self._velocity: FloatArray | None = None
+        self._neighbours = NeighbourList()
 
     @property
     def references_m(self) -> FloatArray | None:
@@ -91,6 +94,7 @@ class SwarmController:
         lo, hi = geofence_bounds(self.zone)
         self._ref = np.clip(positions, lo, hi)
         self._velocity = np.zeros_like(positions)
+        self._neighbours.clear()
 
     def step(
         self,
@@ -171,7 +175,7 @@ class SwarmController:
         self, ref: FloatArray, radius_m: float, obstacles: FloatArray | None
     ) -> Pairs | None:
         if self.neighbours != "dense":
-            return potentials.neighbour_pairs(ref, radius_m, obstacles)
+            return self._neighbours.pairs(ref, radius_m, obstacles)
         if self.swarm.avoidance == "safe":
             return _dense_pairs(ref, radius_m, obstacles)
         return None

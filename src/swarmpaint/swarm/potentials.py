@@ -67,8 +67,14 @@ def gather(values: FloatArray, index: IntArray) -> FloatArray:
 
 def make_pairs(points_m: FloatArray, i: IntArray, j: IntArray) -> Pairs:
     """Distances and unit vectors for index pairs; coincident points get the direction +x."""
-    u = gather(points_m, j)
-    u -= gather(points_m, i)
+    offsets = gather(points_m, j)
+    offsets -= gather(points_m, i)
+    return pairs_from_offsets(i, j, offsets)
+
+
+def pairs_from_offsets(i: IntArray, j: IntArray, offsets_m: FloatArray) -> Pairs:
+    """Pairs from their offsets ``points[j] - points[i]`` ``(p, 3)`` (overwritten by ``u``)."""
+    u = offsets_m
     d = np.sqrt(np.einsum("ij,ij->i", u, u))
     u /= np.maximum(d, 1e-12)[:, None]
     coincident = d <= 1e-12

@@ -160,23 +160,39 @@ class QuadrotorSimulator:
         if not np.isfinite(dt_s) or dt_s < 0:
             raise InputDataError(f"advance needs a finite dt_s >= 0, got {dt_s}")
         target_steps = round((self.time_s + dt_s) / self.dt_s)
-        for _ in range(target_steps - self._steps):
-            self._physics_step()
-            self._steps += 1
+        if target_steps > self._steps:
+            feed_forward = self._feed_forward()
+            for _ in range(target_steps - self._steps):
+                self._physics_step(feed_forward)
+                self._steps += 1
         self._clock.wait_until(self._clock_origin_s + self.time_s)
 
-    def _physics_step(self) -> None:
+    def _feed_forward(self) -> FloatArray:
+        """The part of the wanted force that is fixed between setpoints: ``(kd + drag) v*`` plus g."""
+        cfg = self._vehicle
+        feed_forward = (cfg.kd_per_s + cfg.drag_coeff_per_s) * self._target_v
+        feed_forward[:, 2] += GRAVITY_MPS2
+        return feed_forward
+
+    def _physics_step(self, feed_forward: FloatArray) -> None:
+        """One physics step of every drone; whole-array operations, in place where possible."""
         cfg, dt = self._vehicle, self.dt_s
-        force = self._wanted_force()
+        idle = None if np.all(self._active) else ~self._active
+        force = self._wanted_force(feed_forward)
         att_cmd = _attitude_from_force(force)
-        att_cmd[~self._active] = 0.0
-        self._att += (att_cmd - self._att) * (dt / (cfg.attitude_tau_s + dt))
+        if idle is not None:
+            att_cmd[idle] = 0.0
+        att_cmd -= self._att
+        att_cmd *= dt / (cfg.attitude_tau_s + dt)
+        self._att += att_cmd
         axis = _body_z(self._att)
         thrust = np.einsum("ij,ij->i", force, axis)
         np.clip(thrust, 0.0, cfg.thrust_to_weight * GRAVITY_MPS2, out=thrust)
-        thrust[~self._active] = 0.0
+        if idle is not None:
+            thrust[idle] = 0.0
         self._thrust = thrust
-        accel = axis * thrust[:, None]
+        accel = axis
+        accel *= thrust[:, None]
         accel[:, 2] -= GRAVITY_MPS2
         accel -= cfg.drag_coeff_per_s * self._v
         if cfg.disturbance_mps2 > 0:
@@ -185,35 +201,42 @@ class QuadrotorSimulator:
             )
         self._integrate(accel, dt)
 
-    def _wanted_force(self) -> FloatArray:
-        """Specific force [m/s^2] the PID asks for, ``(n, 3)``."""
+    def _wanted_force(self, feed_forward: FloatArray) -> FloatArray:
+        """Specific force [m/s^2] the PID asks for, ``(n, 3)``, tilt-limited."""
         cfg, dt = self._vehicle, self.dt_s
         error = self._target_p - self._p
-        near = (np.abs(error) < _INTEGRATE_WITHIN_M) & (self._active & ~self._on_floor)[:, None]
-        self._integral += error * dt * near
+        near = np.abs(error) < _INTEGRATE_WITHIN_M
+        grounded = ~(self._active & ~self._on_floor)
+        if np.any(grounded):
+            near[grounded] = False
+        self._integral += error * near * dt
         lim = cfg.integral_limit_m_s
         np.clip(self._integral, -lim, lim, out=self._integral)
-        force = cfg.kp_per_s2 * error
-        force += cfg.kd_per_s * (self._target_v - self._v)
+        force = error
+        force *= cfg.kp_per_s2
+        force -= cfg.kd_per_s * self._v
         force += cfg.ki_per_s3 * self._integral
-        force += cfg.drag_coeff_per_s * self._target_v
-        force[:, 2] += GRAVITY_MPS2
+        force += feed_forward
         np.maximum(force[:, 2], _MIN_LIFT_FRACTION * GRAVITY_MPS2, out=force[:, 2])
-        horizontal = np.hypot(force[:, 0], force[:, 1])
+        horizontal = np.sqrt(force[:, 0] ** 2 + force[:, 1] ** 2)
         allowed = force[:, 2] * np.tan(np.radians(cfg.max_tilt_deg))
         scale = np.minimum(1.0, allowed / np.maximum(horizontal, 1e-12))
-        force[:, :2] *= scale[:, None]
+        force[:, 0] *= scale
+        force[:, 1] *= scale
         return force
 
     def _integrate(self, accel: FloatArray, dt: float) -> None:
         """Semi-implicit Euler with floor contact: no sinking, no sliding on the floor."""
-        v = self._v + accel * dt
-        p = self._p + v * dt
+        accel *= dt
+        self._v += accel
+        p = self._v * dt
+        p += self._p
         floor = p[:, 2] <= 0.0
-        p[floor, :2] = np.where(self._on_floor[floor, None], self._p[floor, :2], p[floor, :2])
-        p[floor, 2] = 0.0
-        v[floor] = 0.0
-        self._p, self._v, self._on_floor = p, v, floor
+        if np.any(floor):
+            p[floor, :2] = np.where(self._on_floor[floor, None], self._p[floor, :2], p[floor, :2])
+            p[floor, 2] = 0.0
+            self._v[floor] = 0.0
+        self._p, self._on_floor = p, floor
 
     def _start_positions(self) -> FloatArray:
         if self._start is None:
@@ -234,13 +257,17 @@ class QuadrotorSimulator:
 
 def _attitude_from_force(force: FloatArray) -> FloatArray:
     """Roll and pitch ``(n, 2)`` whose body z axis points along ``force`` (yaw 0)."""
-    roll = np.arctan2(-force[:, 1], np.hypot(force[:, 0], force[:, 2]))
-    pitch = np.arctan2(force[:, 0], force[:, 2])
-    return np.column_stack([roll, pitch])
+    att = np.empty((force.shape[0], 2))
+    np.arctan2(-force[:, 1], np.sqrt(force[:, 0] ** 2 + force[:, 2] ** 2), out=att[:, 0])
+    np.arctan2(force[:, 0], force[:, 2], out=att[:, 1])
+    return att
 
 
 def _body_z(att: FloatArray) -> FloatArray:
     """Body z axis in the world frame ``(n, 3)`` for roll, pitch ``(n, 2)`` and yaw 0."""
-    cr, sr = np.cos(att[:, 0]), np.sin(att[:, 0])
-    cp, sp = np.cos(att[:, 1]), np.sin(att[:, 1])
-    return np.column_stack([sp * cr, -sr, cp * cr])
+    cos, sin = np.cos(att), np.sin(att)
+    axis = np.empty((att.shape[0], 3))
+    np.multiply(sin[:, 1], cos[:, 0], out=axis[:, 0])
+    np.negative(sin[:, 0], out=axis[:, 1])
+    np.multiply(cos[:, 1], cos[:, 0], out=axis[:, 2])
+    return axis

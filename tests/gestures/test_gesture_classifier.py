@@ -10,7 +10,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from swarmpaint.config import GestureConfig
-from swarmpaint.errors import ModelError
+from swarmpaint.errors import InputDataError, ModelError
 from swarmpaint.experiments.bench_gestures import (
     expected_keypoint_hands,
     fixture_hands,
@@ -140,3 +140,49 @@ def test_wrong_shapes_and_missing_arrays_are_refused(
 def test_untrained_model_says_so() -> None:
     with pytest.raises(ModelError, match="not trained"):
         GestureClassifier().predict_proba(np.zeros((1, 296)))
+
+
+def test_refresh_swaps_in_fresh_training_data_at_the_scheduled_epochs() -> None:
+    made: list[int] = []
+
+    def make(k: int) -> training.LabelledHands:
+        made.append(k)
+        return training.synthetic_hands(20, seed=3, n_people=4, draw=k)
+
+    refresh = training.fresh_synthetic(epochs=6, rounds=3, make=make)
+    assert [refresh(e) is None for e in range(6)] == [True, True, False, True, False, True]
+    assert made == [1, 2]
+    first = training.synthetic_hands(20, seed=3, n_people=4)
+    other = training.synthetic_hands(20, seed=3, n_people=4, draw=1)
+    assert not np.allclose(first.landmarks, other.landmarks)
+    assert_allclose(first.landmarks, training.synthetic_hands(20, seed=3, n_people=4).landmarks)
+
+
+def test_refreshed_data_is_what_the_network_learns_from() -> None:
+    """Epoch 1 on swaps the labels of two classes: the model must end up with the swapped ones."""
+    data = training.synthetic_hands(60, seed=2, n_people=6)
+    swap = {"one": "two", "two": "one"}
+    swapped = training.LabelledHands(
+        data.landmarks, np.array([swap.get(v, v) for v in data.labels]), data.person
+    )
+    model = GestureClassifier(hidden_layer_sizes=(32,), max_iter=30, random_state=0)
+    training.train(data, model, refresh=lambda e: swapped if e == 1 else None)
+    X = features(data.landmarks)
+    pred = model.predict_proba(X).argmax(axis=1)
+    was_one = data.labels == "one"
+    assert np.mean(model.classes_[pred[was_one]] == "two") > 0.8
+
+
+def test_refreshed_data_must_keep_the_classes() -> None:
+    data = training.synthetic_hands(10, seed=2, n_people=3)
+    keep = data.labels != "rock"
+    fewer = training.LabelledHands(data.landmarks[keep], data.labels[keep], data.person[keep])
+    model = GestureClassifier(hidden_layer_sizes=(8,), max_iter=3)
+    with pytest.raises(InputDataError, match="refreshed data has classes"):
+        training.train(data, model, refresh=lambda e: fewer)
+
+
+def test_none_factor_draws_more_none_hands() -> None:
+    data = training.synthetic_hands(10, seed=2, n_people=3, none_factor=2.5)
+    assert np.sum(data.labels == "none") == 25
+    assert np.sum(data.labels == "one") == 10

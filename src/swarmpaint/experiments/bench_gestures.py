@@ -25,6 +25,7 @@ from swarmpaint.errors import SwarmPaintError
 from swarmpaint.gestures import training
 from swarmpaint.gestures.classifier import GestureClassifier, load_default
 from swarmpaint.gestures.features import features
+from swarmpaint.gestures.images import classify_image
 from swarmpaint.gestures.types import Gesture
 
 log = logging.getLogger(__name__)
@@ -104,8 +105,6 @@ def _fixture_figures(model: GestureClassifier, fixtures: Path) -> dict[str, Any]
 
 
 def _photo_figures(model: GestureClassifier, fixtures: Path) -> dict[str, Any]:
-    from swarmpaint.app.commands.gestures import classify_image
-
     photos: dict[str, Any] = {}
     for name, want in PHOTO_LABELS.items():
         result = classify_image(fixtures / "photos" / name, model)

@@ -82,8 +82,16 @@ class GestureClassifier:
         X: npt.ArrayLike,
         y: Sequence[str] | npt.ArrayLike,
         progress: Callable[[int, float], None] | None = None,
+        refresh: Callable[[int], tuple[npt.ArrayLike, Sequence[str] | npt.ArrayLike] | None]
+        | None = None,
     ) -> GestureClassifier:
-        """Train on feature rows ``X`` (m, F) and labels ``y`` (m,); ``progress(epoch, loss)``."""
+        """Train on feature rows ``X`` (m, F) and labels ``y`` (m,); ``progress(epoch, loss)``.
+
+        ``refresh(epoch)``, called before every epoch after the first, may return new rows and
+        labels (same classes) to train on from then on, e.g. freshly drawn synthetic hands, so
+        that the network does not memorize one finite sample; ``None`` keeps the current rows.
+        The feature standardization is taken from ``X``.
+        """
         from sklearn.neural_network import MLPClassifier
 
         X_arr, labels = self._check_xy(X, y)
@@ -99,6 +107,14 @@ class GestureClassifier:
             random_state=self.random_state,
         )
         for epoch in range(self.max_iter):
+            new = refresh(epoch) if refresh is not None and epoch > 0 else None
+            if new is not None:
+                X_new, labels = self._check_xy(*new)
+                if set(labels) != set(present):
+                    raise InputDataError(
+                        f"refreshed data has classes {sorted(set(labels))}, expected {present}"
+                    )
+                Z = (X_new - self.mean_) / self.scale_
             mlp.partial_fit(Z, labels, classes=present)
             if progress is not None:
                 progress(epoch + 1, float(mlp.loss_))

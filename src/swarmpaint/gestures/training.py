@@ -41,21 +41,29 @@ class LabelledHands:
 
 
 def synthetic_hands(
-    n_per_class: int, seed: int = TRAIN_SEED, n_people: int = 64, pixel_share: float = 0.5
+    n_per_class: int,
+    seed: int = TRAIN_SEED,
+    n_people: int = 64,
+    pixel_share: float = 0.5,
+    none_factor: float = 1.0,
+    draw: int = 0,
 ) -> LabelledHands:
     """``n_per_class`` synthetic hands of every gesture from ``n_people`` people of ``seed``.
 
     A ``pixel_share`` of them is in pixels (isotropic), the rest in normalized image units.
+    ``none`` gets ``none_factor`` times as many hands (it is many poses, not one). ``draw``
+    numbers independent samples of the same people (0 is the one the held-out split uses).
     """
     gen = SyntheticHand(n_people=n_people, seed=seed)
-    rng = np.random.default_rng(seed + 17)
+    rng = np.random.default_rng(seed + 17 if draw == 0 else (seed, 17, draw))
     parts, labels, people = [], [], []
     for g in GESTURES:
-        lm, person, size_px = gen.sample_people(g, rng, n_per_class)
-        in_px = rng.uniform(size=n_per_class) < pixel_share
+        n = round(n_per_class * none_factor) if g is Gesture.NONE else n_per_class
+        lm, person, size_px = gen.sample_people(g, rng, n)
+        in_px = rng.uniform(size=n) < pixel_share
         scale = np.c_[size_px, size_px[:, :1]][:, None, :]
         parts.append(np.where(in_px[:, None, None], lm * scale, lm))
-        labels += [g.value] * n_per_class
+        labels += [g.value] * n
         people.append(person)
     return LabelledHands(np.concatenate(parts), np.array(labels), np.concatenate(people))
 
@@ -74,12 +82,39 @@ def train(
     data: LabelledHands,
     model: GestureClassifier | None = None,
     progress: Callable[[int, float], None] | None = None,
+    refresh: Callable[[int], LabelledHands | None] | None = None,
 ) -> GestureClassifier:
-    """Fit ``model`` (default hyper-parameters when None) on ``data``."""
+    """Fit ``model`` (default hyper-parameters when None) on ``data``.
+
+    ``refresh(epoch)`` may return a new set to train on from that epoch on (see
+    :func:`fresh_synthetic`); ``None`` keeps the current one.
+    """
     model = model or GestureClassifier()
     X = features(data.landmarks)
     log.info("training on %d hands, %d features", X.shape[0], X.shape[1])
-    return model.fit(X, data.labels, progress=progress)
+
+    def refresh_features(epoch: int) -> tuple[FloatArray, npt.NDArray[np.str_]] | None:
+        new = refresh(epoch) if refresh is not None else None
+        return None if new is None else (features(new.landmarks), new.labels)
+
+    return model.fit(X, data.labels, progress=progress, refresh=refresh_features)
+
+
+def fresh_synthetic(
+    epochs: int,
+    rounds: int,
+    make: Callable[[int], LabelledHands],
+) -> Callable[[int], LabelledHands | None]:
+    """A ``refresh`` for :func:`train`: ``make(k)`` (draw ``k`` = 1 .. rounds-1) at the start of
+    each of ``rounds`` equal parts of ``epochs``, so the network sees ``rounds`` independent
+    samples instead of memorizing one."""
+    starts = {round(k * epochs / rounds): k for k in range(1, max(rounds, 1))}
+
+    def refresh(epoch: int) -> LabelledHands | None:
+        k = starts.get(epoch)
+        return None if k is None else make(k)
+
+    return refresh
 
 
 def evaluate(model: GestureClassifier, data: LabelledHands) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from swarmpaint.config import GestureConfig
 from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.gestures import csvio, training
 from swarmpaint.gestures.classifier import GestureClassifier, load_default
+from swarmpaint.gestures.images import classify_image
 from swarmpaint.gestures.types import GESTURES, Gesture
 
 KEYS: dict[str, Gesture] = {
@@ -126,6 +127,18 @@ def _add_train(tools: Any) -> None:
         "--synthetic", type=int, default=8000, metavar="N", help="synthetic hands per gesture"
     )
     p.add_argument("--people", type=int, default=64, help="synthetic people to train on")
+    p.add_argument(
+        "--rounds",
+        type=int,
+        default=10,
+        help="fresh synthetic samples drawn over the epochs (1: one sample for every epoch)",
+    )
+    p.add_argument(
+        "--none-factor",
+        type=float,
+        default=2.0,
+        help="training hands of 'none' relative to each command gesture",
+    )
     p.add_argument("--test", type=int, default=1000, metavar="N", help="held-out hands per gesture")
     p.add_argument("--epochs", type=int, default=50)
     p.add_argument("--hidden", default="256,128", help="hidden layer sizes, comma separated")
@@ -166,12 +179,23 @@ def _train(args: argparse.Namespace) -> int:
         raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 256,128") from None
     rng = np.random.default_rng(args.seed)
     user_train, user_test = _user_data(args.data, rng)
-    sets = (
-        [training.synthetic_hands(args.synthetic, args.seed, args.people)] if args.synthetic else []
-    )
-    if not sets + user_train:
+    if args.rounds < 1 or args.none_factor <= 0:
+        raise InputDataError("--rounds must be at least 1 and --none-factor positive")
+
+    def draw(k: int) -> training.LabelledHands:
+        synthetic = training.synthetic_hands(
+            args.synthetic, args.seed, args.people, none_factor=args.none_factor, draw=k
+        )
+        return training.merge(synthetic, *user_train)
+
+    if not args.synthetic and not user_train:
         raise InputDataError("nothing to train on: give --data CSV files or --synthetic N > 0")
-    data = training.merge(*sets, *user_train)
+    data = draw(0) if args.synthetic else training.merge(*user_train)
+    refresh = (
+        training.fresh_synthetic(args.epochs, args.rounds, draw)
+        if args.synthetic and args.rounds > 1
+        else None
+    )
     model = GestureClassifier(
         hidden_layer_sizes=hidden, max_iter=args.epochs, random_state=args.seed
     )
@@ -181,12 +205,14 @@ def _train(args: argparse.Namespace) -> int:
             bar.set_postfix(loss=f"{loss:.4f}")
             bar.update(1)
 
-        training.train(data, model, progress)
+        training.train(data, model, progress, refresh)
     held_out = training.synthetic_hands(args.test, training.TEST_SEED, args.people)
     result = training.evaluate(model, held_out)
     info = {
         "synthetic_per_class": args.synthetic,
         "synthetic_people": args.people,
+        "synthetic_rounds": args.rounds,
+        "none_factor": args.none_factor,
         "user_csv": [Path(p).name for p in args.data],
         "epochs": args.epochs,
         "heldout_synthetic_accuracy": result["accuracy"],
@@ -238,42 +264,6 @@ def _add_classify(tools: Any) -> None:
     p.add_argument("--hand-model", metavar="FILE", help="MediaPipe hand model (.task)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_classify)
-
-
-def classify_image(
-    image_path: str | Path,
-    model: GestureClassifier,
-    hand_model: str | Path | None = None,
-    cfg: GestureConfig | None = None,
-) -> dict[str, Any]:
-    """Hands in one image with their landmarks (pixels), handedness, gesture and confidence."""
-    from swarmpaint.perception.landmarker import HandTracker
-    from swarmpaint.perception.sources import ImageSource
-
-    cfg = cfg or GestureConfig()
-    with (
-        ImageSource(image_path) as source,
-        HandTracker(hand_model, running_mode="image") as tracker,
-    ):
-        t_s, image = next(iter(source))
-        frame = tracker.detect(image, t_s)
-    hands = []
-    for obs in frame.hands:
-        est = model.classify(obs, cfg.min_confidence)
-        probs = {
-            g.value: round(float(p), 4) for g, p in zip(GESTURES, est.probabilities, strict=True)
-        }
-        hands.append(
-            {
-                "handedness": obs.handedness.value,
-                "gesture": est.gesture.value,
-                "confidence": est.confidence,
-                "probabilities": probs,
-                "landmarks_px": np.round(obs.landmarks_px[:, :2], 1).tolist(),
-            }
-        )
-    height, width = image.shape[:2]
-    return {"image": str(image_path), "width_px": width, "height_px": height, "hands": hands}
 
 
 def _classify(args: argparse.Namespace) -> int:

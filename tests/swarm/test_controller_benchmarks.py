@@ -32,3 +32,15 @@ def test_scale_benchmark_times_each_size_and_compares_neighbour_searches() -> No
     assert result["growth_10x"][0]["from_n"] == 10
     assert all(r["dense_ms"] is not None for r in result["paper_field"])
     assert "real time" in bench_scale.format_text(result)
+
+
+def test_scale_benchmark_splits_the_largest_tick_into_controller_and_simulator() -> None:
+    result = bench_scale.run(argparse.Namespace(sizes="100,10", dense_max=0))
+    split = result["time_split"]
+    big = result["closed_loop"][0]
+    assert split["n"] == 100
+    assert split["controller_share"] == pytest.approx(
+        big["controller_ms"] / (big["controller_ms"] + big["simulator_ms"]), abs=1e-3
+    )
+    assert split["controller_share"] + split["simulator_share"] == pytest.approx(1.0)
+    assert "where the time goes at n = 100" in bench_scale.format_text(result)

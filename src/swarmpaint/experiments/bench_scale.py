@@ -9,8 +9,9 @@ the timed ticks, and gives the real-time factor at the configured control rate:
 
 The paper's method evaluates the repulsion over all pairs. It is timed too, as the controller with
 ``neighbours="dense"`` and ``avoidance="paper"``, against the same potential field with k-d tree
-neighbours, at the sizes where its ``n^2`` distance matrix fits (``n <= --dense-max``, default
+neighbours (kept between ticks as a Verlet list; the drones sit on their turning slots), at the sizes where its ``n^2`` distance matrix fits (``n <= --dense-max``, default
 2 000: 96 MB); the ratios dense / k-d tree and the growth of each from n to 10 n are reported.
+The largest size's tick is split into controller and simulator shares ("where the time goes").
 All times come from this run on this machine.
 """
 
@@ -128,13 +129,12 @@ def time_paper_field(scene: Scene, neighbours: str) -> float:
     cfg = scene.cfg
     swarm = dataclasses.replace(cfg.swarm, avoidance="paper")
     controller = SwarmController(swarm, cfg.zone, neighbours=neighbours)
-    positions, _ = scene.goals(0.0)
     dt_s = 1.0 / cfg.swarm.control_rate_hz
 
     def tick(k: int) -> tuple[float]:
         goals, goal_vel = scene.goals(k * dt_s)
         t0 = time.perf_counter()
-        controller.step(positions, goal_vel, goals, dt_s, goal_vel)
+        controller.step(goals, goal_vel, goals, dt_s, goal_vel)
         return (time.perf_counter() - t0,)
 
     (ms,), _ = _median_ms(tick)
@@ -162,8 +162,23 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return {
         "control_rate_hz": Config().swarm.control_rate_hz,
         "closed_loop": rows,
+        "time_split": _time_split(rows),
         "paper_field": paper,
         "growth_10x": _growth(paper),
+    }
+
+
+def _time_split(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """Where one tick's time goes at the largest size: controller vs simulator shares."""
+    if not rows:
+        return None
+    big = max(rows, key=lambda row: row["n"])
+    total = big["controller_ms"] + big["simulator_ms"]
+    share = big["controller_ms"] / total if total > 0 else 0.0
+    return {
+        "n": big["n"],
+        "controller_share": round(share, 3),
+        "simulator_share": round(1.0 - share, 3),
     }
 
 
@@ -195,6 +210,14 @@ def format_text(result: dict[str, Any]) -> str:
         lines.append(
             f"{r['n']:6d} {r['controller_ms']:13.3f} {r['simulator_ms']:12.3f} "
             f"{r['total_ms']:9.3f} {r['real_time_factor']:11.2f}"
+        )
+    split = result.get("time_split")
+    if split:
+        big = max(result["closed_loop"], key=lambda row: row["n"])
+        lines.append(
+            f"where the time goes at n = {split['n']}: controller "
+            f"{100 * split['controller_share']:.0f} % ({big['controller_ms']:.1f} ms), simulator "
+            f"{100 * split['simulator_share']:.0f} % ({big['simulator_ms']:.1f} ms)"
         )
     lines += ["", "paper's potential field: all pairs (dense) vs k-d tree neighbours, ms per tick"]
     lines.append(f"{'n':>6} {'k-d tree':>9} {'dense':>9} {'dense/kd':>9}")

@@ -207,7 +207,7 @@ class SwarmController:
         if not np.any(passing):
             return np.zeros((n, 3))
         near = pairs.select(passing)
-        side = _right_of(near.u) * np.compress(passing, size)[:, None]
+        side = _right_of(near.u, np.compress(passing, size))
         return potentials.scatter_pairs(n, near, side)
 
     def _safety_filter(self, pairs: Pairs, velocity: FloatArray, weights: FloatArray) -> FloatArray:
@@ -299,16 +299,21 @@ def _stop_violators(
     return full
 
 
-def _right_of(u: FloatArray) -> FloatArray:
-    """Horizontal unit vectors to the right of heading ``u`` (``u x z``; x for vertical ``u``)."""
+def _right_of(u: FloatArray, size: FloatArray) -> FloatArray:
+    """``size`` ``(p,)`` times the horizontal unit vector right of heading ``u`` ``(p, 3)``.
+
+    That unit vector is ``u x z`` normalised, or ``u x x`` normalised for a vertical ``u``.
+    """
+    horizontal = np.sqrt(u[:, 0] ** 2 + u[:, 1] ** 2)
     side = np.zeros_like(u)
-    side[:, 0] = u[:, 1]
-    side[:, 1] = -u[:, 0]
-    vertical = np.hypot(u[:, 0], u[:, 1]) < 1e-6
+    vertical = horizontal < 1e-6
     if np.any(vertical):
         side[vertical] = np.cross(u[vertical], _FORWARD)
-    horizontal = _norms(side)
-    side /= np.maximum(horizontal, 1e-12)[:, None]
+        horizontal[vertical] = _norms(side[vertical])
+    scale = size / np.maximum(horizontal, 1e-12)
+    side[vertical] *= scale[vertical, None]
+    np.multiply(u[:, 1], scale, out=side[:, 0], where=~vertical)
+    np.multiply(u[:, 0], -scale, out=side[:, 1], where=~vertical)
     return side
 
 

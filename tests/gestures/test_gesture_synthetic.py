@@ -116,3 +116,22 @@ def test_about_half_of_the_raised_thumbs_bend_backwards() -> None:
         off -= np.sum(off * chord, axis=1, keepdims=True) * chord
         palm_side = off[:, 2] > 0  # z points to the palm side
         assert lo <= palm_side.mean() <= hi, gesture
+
+
+def _palm_tilt_deg(lm: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Angle between the palm plane's normal (wrist, index and little knuckles) and the camera axis."""
+    p = lm * np.c_[size, size[:, :1]][:, None]
+    normal = np.cross(p[:, 5] - p[:, 0], p[:, 17] - p[:, 0])
+    return np.degrees(np.arccos(np.abs(normal[:, 2]) / np.linalg.norm(normal, axis=1)))
+
+
+def test_command_poses_are_shown_less_steeply_than_none_and_thumb_poses() -> None:
+    """Commands tilt up to 60 degrees, ``none`` up to 70, thumb poses up to 85 (side views)."""
+    gen = SyntheticHand(n_people=8, seed=3, noise_rel=(0.0, 0.0))
+    steep = {}
+    for g in (Gesture.ONE, Gesture.NONE, Gesture.THUMBS_UP):
+        lm, _, size = gen.sample_people(g, np.random.default_rng(0), 3000)
+        steep[g] = float(np.mean(_palm_tilt_deg(lm, size) > 66.0))
+    assert steep[Gesture.ONE] < 0.03
+    assert steep[Gesture.NONE] > 0.06
+    assert steep[Gesture.THUMBS_UP] > 0.15

@@ -22,7 +22,8 @@ What the model covers:
   half-open and claw hands, single middle/little/ring fingers, hooked index); tight and loose
   fists (index or index and middle curled loosely) for thumbs up and thumbs down.
 - **Viewing**: left or right hand, palm or back to the camera, tilt out of the image plane up to
-  70 degrees (85 for thumb poses; 10 % of the views, 35 % for thumb poses, uniform over that
+  60 degrees for command poses, 70 for ``none`` poses and 85 for thumb poses
+  (:data:`_MAX_TILT_DEG`; 10 % of the views, 35 % for thumb poses, uniform over that
   cone of directions, so steep side views with the palm plane near the optical axis are common),
   any in-plane roll except for thumb poses (thumbs up: thumb within 65 degrees of image up; thumbs down / sideways: beyond 100 degrees), a pinhole camera with a
   50-80 degree field of view at 0.3-1.2 m, landscape, portrait and square images, and Gaussian
@@ -69,6 +70,11 @@ _CONVERGE_RAD = np.radians([4.0, 9.0, 15.0, 21.0])
 _PALM_IDS = np.array([0, 5, 9, 13, 17])
 _SIDE_VIEW_SHARE = (0.1, 0.35)
 """Share of views drawn uniformly over the cone of directions, for free and for thumb poses."""
+_MAX_TILT_DEG = {"command": 60.0, "none": 70.0, "thumb": 85.0}
+"""Largest tilt out of the image plane: command poses other than thumbs up (an operator shows a
+command towards the camera; beyond 60 degrees "two" with the thumb at the side and "three" with
+the thumb out, or four and five, project to nearly the same 2D landmarks), ``none`` poses (a
+steep view of a random hand must be rejected) and thumb poses (side-view thumbs up)."""
 
 
 class FingerState(StrEnum):
@@ -546,21 +552,26 @@ class SyntheticHand:
         for k, recipe in enumerate(recipes):
             idx = np.flatnonzero(which == k)
             if idx.size:
-                out[idx], size[idx] = self._render(recipe, self.people.take(person[idx]), rng)
+                people = self.people.take(person[idx])
+                out[idx], size[idx] = self._render(
+                    recipe, people, rng, Gesture(gesture) is Gesture.NONE
+                )
         return out, person, size
 
     def _render(
-        self, recipe: PoseRecipe, people: HandPeople, rng: np.random.Generator
+        self, recipe: PoseRecipe, people: HandPeople, rng: np.random.Generator, none: bool
     ) -> tuple[FloatArray, FloatArray]:
         hand = _articulate(people, _sample_joints(recipe, people, rng), recipe.thumb, rng)
         thumb_pose = recipe.orientation is not Orientation.FREE
-        cam = _orient(hand, rng, math.radians(85 if thumb_pose else 70))
+        kind = "thumb" if thumb_pose else "none" if none else "command"
+        max_tilt_rad = math.radians(_MAX_TILT_DEG[kind])
+        cam = _orient(hand, rng, max_tilt_rad)
         if thumb_pose:
             for _ in range(8):
                 bad = np.flatnonzero(~_thumb_visible(cam, people))
                 if not bad.size:
                     break
-                cam[bad] = _orient(hand[bad], rng, math.radians(85))
+                cam[bad] = _orient(hand[bad], rng, max_tilt_rad)
         return _camera(cam, people.palm_length_m, rng, recipe.orientation, self.noise_rel)
 
 

@@ -136,7 +136,7 @@ def _add_train(tools: Any) -> None:
     p.add_argument(
         "--none-factor",
         type=float,
-        default=2.0,
+        default=3.0,
         help="training hands of 'none' relative to each command gesture",
     )
     p.add_argument("--test", type=int, default=1000, metavar="N", help="held-out hands per gesture")

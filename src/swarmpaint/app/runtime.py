@@ -24,7 +24,7 @@ import math
 import queue
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -33,7 +33,7 @@ import numpy.typing as npt
 from swarmpaint.config import Config
 from swarmpaint.experiments.report import MissionRecorder
 from swarmpaint.gestures.classifier import GestureClassifier, classify, load_default
-from swarmpaint.gestures.pose import HandPose, hand_pose
+from swarmpaint.gestures.pose import MIDDLE_MCP, WRIST, HandPose, hand_pose
 from swarmpaint.gestures.stabilizer import GestureStabilizer, StableGesture
 from swarmpaint.gestures.types import GestureEstimate
 from swarmpaint.perception.types import Frame, HandObservation
@@ -93,19 +93,8 @@ class ScheduledFrames:
 
 
 def _restamp(frame: Frame, t_s: float) -> Frame:
-    hands = tuple(
-        HandObservation(
-            h.landmarks_norm,
-            h.handedness,
-            h.image_width_px,
-            h.image_height_px,
-            t_s,
-            h.handedness_score,
-            h.world_landmarks_m,
-        )
-        for h in frame.hands
-    )
-    return Frame(t_s, hands, frame.image_bgr)
+    hands = tuple(replace(h, timestamp_s=t_s) for h in frame.hands)
+    return replace(frame, timestamp_s=t_s, hands=hands)
 
 
 class ThreadedFrames:
@@ -198,10 +187,14 @@ class RunResult:
 
 
 def pick_hand(frame: Frame) -> HandObservation | None:
-    """The operator's hand: the one with the largest palm (nearest the camera)."""
+    """The operator's hand: the one with the largest palm (nearest the camera).
+
+    Palm size as in :func:`~swarmpaint.gestures.pose.hand_pose`: wrist to middle-finger MCP.
+    """
     if not frame.hands:
         return None
-    sizes = [float(np.hypot(*(h.landmarks_px[9, :2] - h.landmarks_px[0, :2]))) for h in frame.hands]
+    px = np.stack([h.landmarks_px[:, :2] for h in frame.hands])
+    sizes = np.linalg.norm(px[:, MIDDLE_MCP] - px[:, WRIST], axis=1)
     return frame.hands[int(np.argmax(sizes))]
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import webbrowser
 from collections.abc import Callable
 from pathlib import Path
@@ -29,7 +30,13 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from swarmpaint.app.runtime import RunResult, Runtime, ScheduledFrames, ThreadedFrames
+from swarmpaint.app.runtime import (
+    Publisher,
+    RunResult,
+    Runtime,
+    ScheduledFrames,
+    ThreadedFrames,
+)
 from swarmpaint.config import Config
 from swarmpaint.experiments.plots import write_plots
 from swarmpaint.experiments.report import summarize, write_report
@@ -49,17 +56,16 @@ SETTLE_S = 1.0
 """Loop time after the recording ends and the swarm is down [s]."""
 
 
-def make_fleet(cfg: Config, clock: Clock | None = None) -> Fleet:
+def make_fleet(cfg: Config) -> Fleet:
     """A fleet of ``cfg.swarm.n_drones`` simulated quadrotors (not opened yet)."""
-    sim = QuadrotorSimulator(cfg.swarm.n_drones, cfg.vehicle, cfg.zone, clock=clock)
-    return Fleet(sim, cfg)
+    return Fleet(QuadrotorSimulator(cfg.swarm.n_drones, cfg.vehicle, cfg.zone), cfg)
 
 
 def run_recording(
     cfg: Config,
     frames: list[Frame],
     clock: Clock,
-    publisher: Any = None,
+    publisher: Publisher | None = None,
     keep_running: bool = False,
 ) -> RunResult:
     """Replay ``frames`` through the pipeline; stop when done (or never, ``keep_running``)."""
@@ -188,18 +194,18 @@ def serve(
     open_browser: bool,
     frames: list[Frame] | None = None,
     camera_index: int | None = None,
-    announce: Callable[[str], None] = print,
+    *,
+    announce: Callable[[str], None],
 ) -> int:
     """Run at wall-clock pace with the operator screen until interrupted (Ctrl-C).
 
     ``frames``: replay a recording (the demo); else ``camera_index``: the live webcam. Without
-    a camera the page still offers mouse drawing and the buttons.
+    a camera the page still offers mouse drawing and the buttons. ``announce`` tells the user
+    the page's address and camera problems (the commands pass ``print``).
     """
     from swarmpaint.ui.server import OperatorServer
 
-    server = OperatorServer(cfg.ui.host, port, cfg.ui.token)
-    server.start()
-    try:
+    with OperatorServer(cfg.ui.host, port, cfg.ui.token) as server:
         announce(f"SwarmPaint operator screen: {server.url}  (Ctrl-C to stop)")
         if open_browser:
             webbrowser.open(server.url)
@@ -208,13 +214,15 @@ def serve(
             run_recording(cfg, frames, clock, publisher=server, keep_running=True)
         else:
             _serve_camera(cfg, camera_index or 0, clock, server, announce)
-    finally:
-        server.stop()
     return 0
 
 
 def _serve_camera(
-    cfg: Config, index: int, clock: WallClock, server: Any, announce: Callable[[str], None]
+    cfg: Config,
+    index: int,
+    clock: WallClock,
+    server: Publisher,
+    announce: Callable[[str], None],
 ) -> None:
     feed = ThreadedFrames(camera_producer(cfg, index, clock))
     feed.open()
@@ -238,10 +246,10 @@ def _serve_camera(
 
 def camera_producer(
     cfg: Config, index: int, clock: Clock
-) -> Callable[[Any, Callable[[Frame], None]], None]:
+) -> Callable[[threading.Event, Callable[[Frame], None]], None]:
     """The live frame producer: webcam -> MediaPipe hand tracker, stamped on ``clock``."""
 
-    def produce(stop: Any, put: Callable[[Frame], None]) -> None:
+    def produce(stop: threading.Event, put: Callable[[Frame], None]) -> None:
         from swarmpaint.perception.landmarker import HandTracker
         from swarmpaint.perception.sources import CameraSource
 

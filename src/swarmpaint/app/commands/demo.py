@@ -56,7 +56,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0 if _ok(report, args.recording is None) else 1
     _, frames = read_recording(recording)
     port = cfg.ui.port if args.port is None else args.port
-    return serve(cfg, port, not args.no_browser, frames=frames)
+    return serve(cfg, port, not args.no_browser, frames=frames, announce=print)
 
 
 _SUMMARY = (

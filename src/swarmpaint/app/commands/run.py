@@ -28,4 +28,4 @@ def register(sub: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     port = cfg.ui.port if args.port is None else args.port
-    return serve(cfg, port, not args.no_browser, camera_index=args.camera)
+    return serve(cfg, port, not args.no_browser, camera_index=args.camera, announce=print)

@@ -242,7 +242,7 @@ class OperatorSession:
         if self._awaiting_formation and phase == "formation" and idle:
             self._awaiting_formation = False
             self.formations_reached += 1
-            self.events.append(f"{self._t_s:.1f} s formation reached")
+            self._note("formation reached")
 
     def _track_hand(self, pose: HandPose | None, fired: list[Command]) -> None:
         if pose is not None:
@@ -258,8 +258,7 @@ class OperatorSession:
             fired.extend(self._hold_in_place())
 
     def _hold_in_place(self) -> list[Command]:
-        self._lift_pen()
-        self.following = False
+        self._stop_hand_input()
         if self.mode == Mode.FLY_PATH:
             self.mode = Mode.DRAW
         if _phase(self.fleet) not in _MOVING_PHASES:
@@ -272,22 +271,29 @@ class OperatorSession:
         """A mode change the fleet caused: a gesture held across it must be shown anew."""
         self.mode = mode
         self._hold_used = True
-        self.events.append(f"{self._t_s:.1f} s {note}")
+        self._note(note)
         log.info("session: %s -> mode %s", note, mode)
 
     def _emit(self, name: str, source: str) -> Command:
         command = Command(self._t_s, name, source, self.mode)
         self.commands.append(command)
-        self.events.append(f"{self._t_s:.1f} s {name} ({source})")
+        self._note(f"{name} ({source})")
         log.info("session command %s from %s, mode %s", name, source, self.mode)
         return command
+
+    def _note(self, text: str) -> None:
+        """An event line for the operator screen, stamped with the session time."""
+        self.events.append(f"{self._t_s:.1f} s {text}")
+
+    def _refused(self, what: str, exc: FlightError) -> None:
+        self._note(f"{what} refused: {exc}")
+        log.warning("%s refused by the fleet: %s", what, exc)
 
     def _try(self, call: Callable[[], None]) -> bool:
         try:
             call()
         except FlightError as exc:
-            self.events.append(f"{self._t_s:.1f} s refused: {exc}")
-            log.warning("fleet refused a command: %s", exc)
+            self._refused("hover", exc)
             return False
         return True
 
@@ -312,8 +318,7 @@ class OperatorSession:
         try:
             mode = action()
         except FlightError as exc:
-            self.events.append(f"{self._t_s:.1f} s {command} refused: {exc}")
-            log.warning("%s refused by the fleet: %s", command, exc)
+            self._refused(command, exc)
             return []
         if mode is None:
             return []
@@ -325,17 +330,20 @@ class OperatorSession:
         return Mode.TAKING_OFF
 
     def _land(self) -> Mode:
-        self._lift_pen()
-        self.following = False
+        self._stop_hand_input()
         self.fleet.land()
         return Mode.LANDING
 
     def _back(self) -> Mode:
-        self._lift_pen()
-        self.following = False
+        self._stop_hand_input()
         if _phase(self.fleet) in _MOVING_PHASES:
             self.fleet.hover()
         return Mode.HOVER
+
+    def _stop_hand_input(self) -> None:
+        """Lift the pen and stop following the hand."""
+        self._lift_pen()
+        self.following = False
 
     def _lift_pen(self) -> None:
         if self.pen_is_down:
@@ -369,7 +377,7 @@ class OperatorSession:
         self._lift_pen()
         t_s, points_px, palm_px = self.path.to_arrays()
         if len(t_s) < 2:
-            self.events.append(f"{self._t_s:.1f} s nothing to fly: draw a path first")
+            self._note("nothing to fly: draw a path first")
             return None
         palm = palm_px if self.cfg.session.draw_depth else None
         try:
@@ -378,7 +386,7 @@ class OperatorSession:
                 t_s, points_px, palm, self.cfg, method, stroke_starts=self.path.stroke_starts
             )
         except InputDataError as exc:
-            self.events.append(f"{self._t_s:.1f} s path not flown: {exc}")
+            self._note(f"path not flown: {exc}")
             log.warning("drawn path rejected: %s", exc)
             return None
         self.fleet.follow_path(
@@ -451,8 +459,7 @@ class OperatorSession:
             else:
                 self._go_to_formation(pose)
         except FlightError as exc:
-            self.events.append(f"{self._t_s:.1f} s formation refused: {exc}")
-            log.warning("formation pose refused by the fleet: %s", exc)
+            self._refused("formation", exc)
 
     # -- operator actions -----------------------------------------------------------------
 
@@ -471,13 +478,12 @@ class OperatorSession:
                 "clear_path or mouse_path"
             )
         if not allowed[action]:
-            self.events.append(f"{self._t_s:.1f} s {action} not possible in {self.mode} mode")
+            self._note(f"{action} not possible in {self.mode} mode")
             return []
         return self._execute(action, "operator")
 
     def _emergency(self) -> list[Command]:
-        self._lift_pen()
-        self.following = False
+        self._stop_hand_input()
         self._hold_used = True
         self.fleet.emergency_land()
         self.mode = Mode.EMERGENCY
@@ -495,12 +501,11 @@ class OperatorSession:
                 f"mouse_path needs finite (m, 3) rows x_px, y_px, t_s; got {p.shape}"
             )
         if self.mode not in AIRBORNE_MODES:
-            self.events.append(f"{self._t_s:.1f} s mouse path ignored: take off first")
+            self._note("mouse path ignored: take off first")
             return []
         keep = np.concatenate([[True], p[1:, 2] > np.maximum.accumulate(p[:, 2])[:-1]])
         p = p[keep]
-        self._lift_pen()
-        self.following = False
+        self._stop_hand_input()
         self.path.clear()
         self.path_from_mouse = True
         self.path.pen_down()
@@ -520,7 +525,7 @@ class OperatorSession:
                 return self.request(kind)
             raise InputDataError(f"operator action without a type: {action!r}")
         except InputDataError as exc:
-            self.events.append(f"{self._t_s:.1f} s bad action: {exc}")
+            self._note(f"bad action: {exc}")
             log.warning("ignored operator action: %s", exc)
             return []
 

@@ -120,7 +120,8 @@ def spline(values: Array, t_s: Array, cutoff_hz: float) -> Array:
     return np.column_stack([make_smoothing_spline(t_s, col, lam=lam)(t_s) for col in values.T])
 
 
-def _arc(points: Array) -> Array:
+def arc_length(points: Array) -> Array:
+    """Cumulative distance along a polyline ``(n, k)``: ``(n,)`` starting at 0."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
 
 
@@ -136,7 +137,7 @@ def turn_angles_rad(points: Array, reach: float) -> Array:
     Distances are arc lengths along ``points`` ``(n, 2)``; points closer than ``reach`` to an end
     get 0.
     """
-    s = _arc(points)
+    s = arc_length(points)
     keep = np.concatenate([[True], np.diff(s) > 0])
     here = points
 
@@ -165,7 +166,7 @@ def find_corners(
     smoothed = spline(points[:, :2], t_s, cutoff_hz)
     reach = corner_reach_px(points)
     turn = turn_angles_rad(smoothed, reach)
-    s = _arc(smoothed)
+    s = arc_length(smoothed)
     corners: list[int] = []
     for i in np.argsort(-turn):
         if turn[i] <= min_turn_rad:
@@ -178,7 +179,7 @@ def find_corners(
 def _end_line(piece: Array, reach: float, at_end: bool) -> tuple[Array, Array]:
     """A point and direction of the line fitted to the stretch of ``piece`` within ``reach`` of one end."""
     xy = piece[::-1, :2] if at_end else piece[:, :2]
-    near = xy[_arc(xy) <= reach]
+    near = xy[arc_length(xy) <= reach]
     if len(near) < 2:
         near = xy[:2]
     centre = near.mean(axis=0)
@@ -238,7 +239,7 @@ def arc(
     """Gaussian smoothing along arc length (module docstring); arc measured on the first 2 columns."""
     x = values.astype(np.float64)
     light = spline(x, t_s, param_cutoff_hz)
-    s = _arc(light[:, :2])
+    s = arc_length(light[:, :2])
     if s[-1] <= 0.0 or sigma_px <= 0.0:
         return light
     keep = np.concatenate([[True], np.diff(s) > 0])

@@ -32,6 +32,7 @@ import numpy.typing as npt
 from swarmpaint.config import SMOOTHERS, Config, ScreenConfig, TrajectoryConfig, ZoneConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.trajectory import filters
+from swarmpaint.trajectory.filters import arc_length as arc_length
 from swarmpaint.trajectory.types import TimedPath
 
 log = logging.getLogger(__name__)
@@ -143,12 +144,6 @@ def _smooth_strokes(
         for a, b in itertools.pairwise(bounds)
     ]
     return np.concatenate(pieces)
-
-
-def arc_length(points: Array) -> Array:
-    """Cumulative distance along a polyline ``(n, k)``: ``(n,)`` starting at 0."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(seg)])
 
 
 def resample_uniform(points: Array, spacing: float) -> Array:

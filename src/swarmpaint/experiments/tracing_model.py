@@ -12,7 +12,7 @@ with its default and source (:class:`HandModel`):
   the path bends: the two-thirds power law, Lacquaniti, Terzuolo & Viviani 1983);
 * slow drift: the hand wanders from the line it means to follow without tangible feedback (the
   paper's own explanation of the hand-vs-mouse gap) as an Ornstein-Uhlenbeck process per axis,
-  time constant 1.5 s, 8 px standard deviation; chosen so the paper's pipeline on this model gives
+  time constant 1.5 s, 14 px standard deviation; chosen so the paper's pipeline on this model gives
   Table I's hand errors (mean 4-6 cm, max 13-19 cm);
 * physiological tremor: 8-12 Hz band-limited noise, 1.5 px RMS per axis (postural tremor of the
   outstretched arm and finger is 8-12 Hz with about 0.5-2 mm amplitude: Elble & Koller, Tremor, 1990;
@@ -37,7 +37,7 @@ import numpy.typing as npt
 from scipy.signal import butter, lfilter, sosfiltfilt
 
 from swarmpaint.config import Config
-from swarmpaint.trajectory.processing import world_to_screen
+from swarmpaint.trajectory.processing import arc_length, world_to_screen
 
 Array = npt.NDArray[np.float64]
 
@@ -134,19 +134,15 @@ def shape_polyline(shape: TraceShape, size_m: float, center_m: Array) -> Array:
     return out + center_m
 
 
-def _arc(poly: Array) -> Array:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
-
-
 def _corner_arcs(shape: TraceShape, poly: Array) -> Array:
-    return np.zeros(0) if shape is TraceShape.CIRCLE else _arc(poly)
+    return np.zeros(0) if shape is TraceShape.CIRCLE else arc_length(poly)
 
 
 def _progress(
     shape: TraceShape, poly: Array, t_s: Array, model: HandModel, rng: np.random.Generator
 ) -> Array:
     """Arc length reached at each time ``t_s``: uneven speed, slower at corners."""
-    s_total = _arc(poly)[-1]
+    s_total = arc_length(poly)[-1]
     s = np.linspace(0.0, s_total, 4001)
     corners = _corner_arcs(shape, poly)
     slow = np.ones_like(s)
@@ -182,8 +178,6 @@ def _kept_frames(n: int, model: HandModel, rng: np.random.Generator) -> npt.NDAr
     for a, k in zip(starts, lengths, strict=True):
         keep[a : a + k] = False
     keep[0] = keep[-1] = True
-    if n_losses == 0:
-        return keep
     return keep
 
 
@@ -196,7 +190,7 @@ def simulate_trace(
     n = round(m.draw_time_s[list(TraceShape).index(shape)] * m.fps_hz) + 1
     t = np.arange(n) / m.fps_hz
     s = _progress(shape, poly, t, m, rng)
-    s_poly = _arc(poly)
+    s_poly = arc_length(poly)
     intended = np.column_stack([np.interp(s, s_poly, poly[:, k]) for k in range(3)])
     px, _ = world_to_screen(intended, cfg.screen, cfg.zone)
     px = px + _ou(n, 1.0 / m.fps_hz, m.drift_tau_s, m.drift_px, rng) + _tremor(n, m, rng)

@@ -117,23 +117,19 @@ class GestureMap:
         land = self.bindings[Mode.HOVER]
         for mode, table in self.bindings.items():
             for gesture, b in table.items():
-                rows.append(
+                shown = [b]
+                then = land.get(gesture)
+                if b.chainable and then is not None and then.command == "land":
+                    shown.append(then)
+                rows += [
                     {
                         "mode": str(mode),
                         "gesture": str(gesture),
-                        "command": b.command,
-                        "hold_s": b.hold_s,
+                        "command": c.command,
+                        "hold_s": c.hold_s,
                     }
-                )
-                if b.chainable and gesture in land and land[gesture].command == "land":
-                    rows.append(
-                        {
-                            "mode": str(mode),
-                            "gesture": str(gesture),
-                            "command": "land",
-                            "hold_s": land[gesture].hold_s,
-                        }
-                    )
+                    for c in shown
+                ]
         return rows
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -77,3 +78,15 @@ def test_describe_lists_every_field_with_unit() -> None:
     assert rows["swarm.r0_m"] == "m"
     assert rows["swarm.control_rate_hz"] == "Hz"
     assert len(rows) == sum(len(vars(getattr(config.Config(), s))) for s in vars(config.Config()))
+
+
+def test_choice_lists_name_exactly_the_enums_they_stand_for() -> None:
+    from swarmpaint.gestures.types import Gesture
+    from swarmpaint.swarm.formations import Shape
+
+    choices = {f.name: f.metadata["choices"] for f in dataclasses.fields(config.SessionConfig)}
+    commands = {g.value for g in Gesture} - {Gesture.NONE.value}
+    gesture_fields = [n for n, c in choices.items() if c is not None and n != "path_shape"]
+    assert len(gesture_fields) == 16
+    assert {n: set(choices[n]) for n in gesture_fields} == dict.fromkeys(gesture_fields, commands)
+    assert set(choices["path_shape"]) == {s.value for s in Shape}

@@ -245,7 +245,8 @@ class Config:
 
     def replace(self, section: str, **changes: Any) -> Config:
         """A copy with fields of one section changed, validated like a loaded file."""
-        return from_dict({**to_dict(self), section: {**to_dict(self)[section], **changes}})
+        tables = to_dict(self)
+        return from_dict({**tables, section: {**tables[section], **changes}})
 
 
 def _check_value(where: str, f: dataclasses.Field[Any], value: Any) -> Any:

@@ -20,7 +20,6 @@ import logging
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from swarmpaint.swarm import potentials
 from swarmpaint.swarm.potentials import Pairs
@@ -71,9 +70,7 @@ class NeighbourList:
         return radius_m + 2.0 * max_move_m <= self._radius_m
 
     def _query(self, positions_m: FloatArray, radius_m: float) -> None:
-        tree = cKDTree(positions_m, balanced_tree=False, compact_nodes=False)
-        ij = tree.query_pairs(radius_m, output_type="ndarray").reshape(-1, 2).astype(np.intp)
-        self._i, self._j = np.ascontiguousarray(ij[:, 0]), np.ascontiguousarray(ij[:, 1])
+        _, self._i, self._j = potentials.tree_pairs(positions_m, radius_m)
         self._anchor, self._radius_m = positions_m.copy(), radius_m
         self.queries += 1
         log.debug("neighbour list: %d candidate pairs within %.2f m", self._i.size, radius_m)

@@ -83,19 +83,26 @@ def pairs_from_offsets(i: IntArray, j: IntArray, offsets_m: FloatArray) -> Pairs
     return Pairs(i.astype(np.intp, copy=False), j.astype(np.intp, copy=False), d, u)
 
 
+def tree_pairs(positions_m: FloatArray, radius_m: float) -> tuple[cKDTree, IntArray, IntArray]:
+    """A k-d tree of ``positions_m`` and its index pairs ``i < j`` within ``radius_m``.
+
+    The tree is built unbalanced and without node compaction: it is used for one query, and
+    building it that way is about 3x faster at 10 000 drones for the same pairs.
+    """
+    tree = cKDTree(positions_m, balanced_tree=False, compact_nodes=False)
+    ij = tree.query_pairs(radius_m, output_type="ndarray").reshape(-1, 2).astype(np.intp)
+    return tree, np.ascontiguousarray(ij[:, 0]), np.ascontiguousarray(ij[:, 1])
+
+
 def neighbour_pairs(
     positions_m: FloatArray, radius_m: float, obstacles_m: FloatArray | None = None
 ) -> Pairs:
-    """Drone-drone pairs and drone-obstacle pairs closer than ``radius_m`` (k-d tree).
+    """Drone-drone pairs and drone-obstacle pairs closer than ``radius_m`` (:func:`tree_pairs`).
 
-    Obstacle points are numbered after the drones: obstacle k has index ``n + k``. The tree is
-    built unbalanced and without node compaction: it is used for one query per tick, and
-    building it that way is about 3x faster at 10 000 drones for the same pairs.
+    Obstacle points are numbered after the drones: obstacle k has index ``n + k``.
     """
     n = positions_m.shape[0]
-    tree = cKDTree(positions_m, balanced_tree=False, compact_nodes=False)
-    ij = tree.query_pairs(radius_m, output_type="ndarray").reshape(-1, 2).astype(np.intp)
-    i, j = np.ascontiguousarray(ij[:, 0]), np.ascontiguousarray(ij[:, 1])
+    tree, i, j = tree_pairs(positions_m, radius_m)
     if obstacles_m is not None and obstacles_m.shape[0] > 0:
         sparse = tree.sparse_distance_matrix(cKDTree(obstacles_m), radius_m, output_type="ndarray")
         i = np.concatenate([i, sparse["i"].astype(np.intp)])

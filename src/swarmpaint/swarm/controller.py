@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -83,6 +84,11 @@ class SwarmController:
         self._velocity: FloatArray | None = None
         self._neighbours = NeighbourList()
 
+    @cached_property
+    def _bounds(self) -> tuple[FloatArray, FloatArray]:
+        """The geofence box of :func:`geofence_bounds`, computed once (the zone is frozen)."""
+        return geofence_bounds(self.zone)
+
     @property
     def references_m(self) -> FloatArray | None:
         """The reference points ``(n, 3)`` [m], or None before the first reset."""
@@ -91,7 +97,7 @@ class SwarmController:
     def reset(self, positions_m: npt.ArrayLike) -> None:
         """Start the reference points on ``positions_m`` ``(n, 3)`` with zero velocity."""
         positions = _as_array(positions_m, "positions_m", None)
-        lo, hi = geofence_bounds(self.zone)
+        lo, hi = self._bounds
         self._ref = np.clip(positions, lo, hi)
         self._velocity = np.zeros_like(positions)
         self._neighbours.clear()
@@ -132,7 +138,7 @@ class SwarmController:
 
     def _follow_drones(self, pos: FloatArray, mobile: BoolArray) -> FloatArray:
         assert self._ref is not None
-        lo, hi = geofence_bounds(self.zone)
+        lo, hi = self._bounds
         ref = pos + _limit_norm(self._ref - pos, self.swarm.leash_m)
         ref[~mobile] = pos[~mobile]
         return np.clip(ref, lo, hi)
@@ -147,7 +153,7 @@ class SwarmController:
         dt_s: float,
     ) -> FloatArray:
         cfg = self.swarm
-        lo, hi = geofence_bounds(self.zone)
+        lo, hi = self._bounds
         intent = _limit_norm(goal_vel + cfg.k_a * (np.clip(goals, lo, hi) - ref), cfg.max_speed_mps)
         safe = cfg.avoidance == "safe"
         n = ref.shape[0]
@@ -255,9 +261,10 @@ class SwarmController:
     def _commit(
         self, ref: FloatArray, pos: FloatArray, velocity: FloatArray, mobile: BoolArray, dt_s: float
     ) -> Setpoints:
-        lo, hi = geofence_bounds(self.zone)
-        new_ref = np.clip(ref + velocity * dt_s, lo, hi)
-        velocity = np.where(new_ref == ref + velocity * dt_s, velocity, 0.0)
+        lo, hi = self._bounds
+        moved = ref + velocity * dt_s
+        new_ref = np.clip(moved, lo, hi)
+        velocity = np.where(new_ref == moved, velocity, 0.0)
         new_ref[~mobile] = pos[~mobile]
         velocity[~mobile] = 0.0
         self._ref, self._velocity = new_ref, velocity

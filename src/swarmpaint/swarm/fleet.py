@@ -536,9 +536,9 @@ def _takeoff_waves(positions_m: FloatArray, r0_m: float) -> npt.NDArray[np.float
     Horizontal cells of size r0, coloured by the parity of their indices (4 colours: same-colour
     cells are a whole cell apart), times the drone's rank among the drones of its own cell.
     """
+    if min_separation_m(positions_m * (1.0, 1.0, 0.0)) >= r0_m:
+        return np.zeros(positions_m.shape[0])
     xy = positions_m[:, :2]
-    if xy.shape[0] < 2 or _min_horizontal_gap(xy) >= r0_m:
-        return np.zeros(xy.shape[0])
     cells = np.floor((xy - xy.min(axis=0)) / r0_m).astype(np.int64)
     colour = (cells[:, 0] % 2) + 2 * (cells[:, 1] % 2)
     _, cell_id = np.unique(cells, axis=0, return_inverse=True)
@@ -550,11 +550,6 @@ def _takeoff_waves(positions_m: FloatArray, r0_m: float) -> npt.NDArray[np.float
     rank[order] = np.arange(sorted_ids.size) - first
     waves: npt.NDArray[np.float64] = (4 * rank + colour).astype(np.float64)
     return waves
-
-
-def _min_horizontal_gap(xy: FloatArray) -> float:
-    distances, _ = cKDTree(xy).query(xy, k=2)
-    return float(distances[:, 1].min())
 
 
 def _waiting_above(positions_m: FloatArray, flying: BoolArray, r0_m: float) -> BoolArray:

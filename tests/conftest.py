@@ -7,6 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from swarmpaint.errors import ModelError
+from swarmpaint.perception.hand_model import ensure_model
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -35,3 +38,17 @@ def artifacts_dir() -> Path:
     path = ROOT / "artifacts"
     path.mkdir(exist_ok=True)
     return path
+
+
+@pytest.fixture(scope="session")
+def hand_model_path() -> Path:
+    """The built hand model; built into the user cache when missing (needs the package index).
+
+    Skips when it cannot be had; fails in CI, where SWARMPAINT_REQUIRE_FIXTURES=1.
+    """
+    try:
+        return ensure_model()
+    except ModelError as exc:
+        if os.environ.get("SWARMPAINT_REQUIRE_FIXTURES") == "1":
+            pytest.fail(f"hand model required but unavailable: {exc}")
+        pytest.skip(f"hand model unavailable: {exc}")

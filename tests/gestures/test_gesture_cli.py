@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from swarmpaint.app.cli import main
-from swarmpaint.errors import ModelError
 from swarmpaint.gestures import training
 from swarmpaint.gestures.csvio import write_csv
-from swarmpaint.perception.hand_model import ensure_model
 
 
 def test_train_then_eval_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -34,7 +31,7 @@ def test_train_then_eval_round_trip(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert result["n"] == 9 * 30
     assert 0.0 <= result["accuracy"] <= 1.0
     assert set(result["precision"]) == set(result["classes"])
-    assert result["none_accepted_rate"] is not None
+    assert 0.0 <= result["none_accepted_rate"] <= 1.0
 
 
 def test_eval_rejects_a_bad_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -44,16 +41,6 @@ def test_eval_rejects_a_bad_model(tmp_path: Path, capsys: pytest.CaptureFixture[
     (tmp_path / "bad.npz").write_bytes(b"junk")
     assert main(["gestures", "eval", "--data", str(csv), "--model", str(tmp_path / "bad.npz")]) == 2
     assert "not a SwarmPaint gesture model" in capsys.readouterr().err
-
-
-@pytest.fixture(scope="module")
-def hand_model() -> Path:
-    try:
-        return ensure_model()
-    except ModelError as exc:
-        if os.environ.get("SWARMPAINT_REQUIRE_FIXTURES") == "1":
-            pytest.fail(f"hand model required but unavailable: {exc}")
-        pytest.skip(f"hand model unavailable: {exc}")
 
 
 @pytest.mark.fixtures
@@ -68,14 +55,14 @@ def hand_model() -> Path:
 )
 def test_classify_real_photos(
     fixtures_dir: Path,
-    hand_model: Path,
+    hand_model_path: Path,
     photo: str,
     expected: tuple[str, int],
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     """Every hand MediaPipe finds gets the photo's gesture (thumbs-up photos: at least one)."""
     argv = ["gestures", "classify", "--image", str(fixtures_dir / "photos" / photo)]
-    assert main([*argv, "--hand-model", str(hand_model), "--json"]) == 0
+    assert main([*argv, "--hand-model", str(hand_model_path), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     gesture, min_hands = expected
     assert len(result["hands"]) >= min_hands

@@ -13,17 +13,20 @@ from scipy.spatial import cKDTree
 
 from swarmpaint.config import ZoneConfig
 from swarmpaint.errors import InputDataError
+from swarmpaint.trajectory.processing import geofence_box
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
 
 def geofence_bounds(zone: ZoneConfig) -> tuple[FloatArray, FloatArray]:
-    """Lower and upper corners ``(3,)`` [m] of the box no setpoint may leave."""
-    half_x = zone.size_x_m / 2.0 - zone.margin_m
-    half_y = zone.size_y_m / 2.0 - zone.margin_m
-    lo = np.array([-half_x, -half_y, 0.0])
-    hi = np.array([half_x, half_y, zone.size_z_m - zone.margin_m])
+    """Lower and upper corners ``(3,)`` [m] of the box no setpoint may leave.
+
+    The drawn paths' box (:func:`~swarmpaint.trajectory.processing.geofence_box`) with its floor
+    lowered to the ground.
+    """
+    lo, hi = geofence_box(zone)
+    lo[2] = 0.0
     return lo, hi
 
 

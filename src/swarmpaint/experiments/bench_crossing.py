@@ -26,7 +26,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import Config, ZoneConfig
 from swarmpaint.swarm.controller import SwarmController
-from swarmpaint.swarm.safety import count_close_pairs, min_separation_m
+from swarmpaint.swarm.safety import min_separation_m
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 DESCRIPTION = (
@@ -87,8 +87,9 @@ class _Meter:
     errors_m: list[FloatArray] = dataclasses.field(default_factory=list)
 
     def add(self, positions_m: FloatArray, goals_m: FloatArray) -> None:
-        self.closest_m = min(self.closest_m, min_separation_m(positions_m))
-        self.violation_ticks += count_close_pairs(positions_m, self.safety_distance_m) > 0
+        separation_m = min_separation_m(positions_m)
+        self.closest_m = min(self.closest_m, separation_m)
+        self.violation_ticks += separation_m < self.safety_distance_m
         self.errors_m.append(np.linalg.norm(positions_m - goals_m, axis=1))
 
     def figures(self, path_s: float, done_s: float | None) -> dict[str, Any]:

@@ -85,9 +85,14 @@ class MissionRecorder:
     _completed: list[str] = field(default_factory=list)
 
     def record(self, state: FleetState) -> None:
-        """Store one tick's state (with its separation and geofence counts)."""
+        """Store one tick's state (with its separation and geofence counts).
+
+        Pairs are counted only when the state's ``min_separation_m`` is below the safety distance.
+        """
         self._states.append(state)
-        close = count_close_pairs(state.positions_m, self.safety_distance_m)
+        close = 0
+        if state.min_separation_m < self.safety_distance_m:
+            close = count_close_pairs(state.positions_m, self.safety_distance_m)
         outside = int(np.count_nonzero(outside_geofence(state.positions_m, self.zone, 1e-6)))
         self._counts.append((close, outside))
         if state.path is not None and not any(p is state.path.points_m for p in self._paths):

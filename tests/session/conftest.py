@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from session_poses import hand
 
 from swarmpaint.config import Config
 from swarmpaint.gestures.pose import HandPose
@@ -25,19 +26,6 @@ class Stable:
     confidence: float
     held_s: float
     hand_present: bool
-
-
-def hand(
-    x_px: float = 320.0,
-    y_px: float = 240.0,
-    palm_px: float = 100.0,
-    roll_rad: float = 0.0,
-    ratio: float = 1.0,
-    tip: tuple[float, float] | None = None,
-) -> HandPose:
-    """A hand pose with its palm at ``(x_px, y_px)`` and the index tip at ``tip``."""
-    tip_px = np.array(tip if tip is not None else (x_px, y_px - palm_px), dtype=float)
-    return HandPose(np.array([x_px, y_px]), palm_px, roll_rad, ratio * palm_px, tip_px)
 
 
 PoseFn = Callable[[float], HandPose]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from session_poses import hand
 
-from conftest import hand
 from swarmpaint.config import Config
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.session import Mode

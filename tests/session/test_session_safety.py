@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
+from session_poses import hand
 
-from conftest import hand
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.session import Mode
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.errors import SwarmPaintError
+from swarmpaint.experiments.fixtures import default_fixtures_dir
 from swarmpaint.gestures import training
 from swarmpaint.gestures.classifier import GestureClassifier, load_default
 from swarmpaint.gestures.features import features
@@ -47,12 +47,6 @@ PHOTO_LABELS: dict[str, Gesture] = {
     "thumbs-up_960px.jpg": Gesture.THUMBS_UP,
     "hands.jpg": Gesture.FIVE,
 }
-
-
-def default_fixtures_dir() -> Path:
-    """``SWARMPAINT_FIXTURES`` or ``shared/fixtures`` beside the checkout."""
-    env = os.environ.get("SWARMPAINT_FIXTURES")
-    return Path(env) if env else Path(__file__).resolve().parents[3].parent / "shared" / "fixtures"
 
 
 def fixture_hands(fixtures: Path) -> list[tuple[str, npt.NDArray[np.float64], Gesture]]:

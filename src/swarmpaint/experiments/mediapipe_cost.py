@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.experiments.fixtures import default_fixtures_dir
 from swarmpaint.perception.landmarker import HandTracker, RunningMode
 from swarmpaint.perception.sources import VideoSource
 
@@ -33,9 +33,7 @@ GOLDEN_TOLERANCE_PX = 10.0
 
 def default_video_path() -> Path | None:
     """The real hand video of the test fixtures (``SWARMPAINT_FIXTURES`` or ``../shared/fixtures``)."""
-    env = os.environ.get("SWARMPAINT_FIXTURES")
-    root = Path(env) if env else Path(__file__).resolve().parents[3].parent / "shared" / "fixtures"
-    path = root / FIXTURE_VIDEO
+    path = default_fixtures_dir() / FIXTURE_VIDEO
     return path if path.is_file() else None
 
 

@@ -12,9 +12,9 @@ Only landmarks are stored: at replay the shipped classifier decides what each fr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -37,7 +37,7 @@ SQUARE_PX = np.array([[160, 120], [480, 120], [480, 360], [160, 360], [160, 120]
 """The drawn square: 320 x 240 px, i.e. 1 m x 1 m in the default 2 m zone (Eq. 1)."""
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class HandAt:
     """A pose of the scripted hand: palm centre (px), palm size (px), roll (rad), pinch (0..1).
 
@@ -51,7 +51,7 @@ class HandAt:
     tip_px: tuple[float, float] | None = None
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Segment:
     """``duration_s`` of ``gesture`` (None: no hand), posed by ``at(fraction 0..1)``."""
 
@@ -122,7 +122,7 @@ def demo_script() -> list[Segment]:
 
 
 def _with_pinch(at: HandAt, pinch: float) -> HandAt:
-    return HandAt(at.palm_px, at.palm_size_px, at.roll_rad, pinch, at.tip_px)
+    return dataclasses.replace(at, pinch=pinch)
 
 
 def _landmarks(gesture: Gesture, at: HandAt) -> FloatArray:
@@ -142,12 +142,16 @@ def _landmarks(gesture: Gesture, at: HandAt) -> FloatArray:
     return lm
 
 
+def _frame_count(seg: Segment, fps: float) -> int:
+    return max(1, round(seg.duration_s * fps))
+
+
 def render(segments: list[Segment], fps: float = FPS) -> list[Frame]:
     """The frames of ``segments`` at ``fps``; a hand-less segment gives empty frames."""
     frames: list[Frame] = []
     t0 = 0.0
     for seg in segments:
-        n = max(1, round(seg.duration_s * fps))
+        n = _frame_count(seg, fps)
         for i in range(n):
             t = t0 + i / fps
             hands: tuple[HandObservation, ...] = ()
@@ -163,7 +167,7 @@ def segment_times(segments: list[Segment], fps: float = FPS) -> list[tuple[str, 
     """``(name, start_s, end_s)`` of each segment as rendered."""
     out, t0 = [], 0.0
     for seg in segments:
-        n = max(1, round(seg.duration_s * fps))
+        n = _frame_count(seg, fps)
         out.append((seg.name, t0, t0 + n / fps))
         t0 += n / fps
     return out

@@ -20,6 +20,7 @@ from swarmpaint.trajectory.processing import process_path, screen_to_world
 CFG = Config()
 DEFAULTS = sorted({CFG.trajectory.method, CFG.trajectory.mouse_method})
 FPS_HZ = 30.0
+M_PER_PX_Z = CFG.zone.size_z_m / CFG.screen.height_px
 
 SHAPES_PX = {
     "square": [[200, 120], [440, 120], [440, 360], [200, 360], [200, 120]],
@@ -62,8 +63,11 @@ def test_default_keeps_the_drawn_ends_at_any_speed(
     t, pts = _drawn(SHAPES_PX[name], duration_s, jitter_px, seed)
     path = process_path(t, pts, None, CFG, method=method)
     ends = _world(np.asarray(SHAPES_PX[name], dtype=np.float64)[[0, -1]])
-    assert np.linalg.norm(path.points_m[0] - ends[0]) < 0.015
-    assert np.linalg.norm(path.points_m[-1] - ends[1]) < 0.015
+    # An end is one noisy sample: allow 1 cm plus 3.5 standard deviations of its jitter in metres
+    # (the coarser axis, z); a lagging smoother misses by the distance drawn during its lag.
+    tolerance_m = 0.01 + 3.5 * jitter_px * M_PER_PX_Z
+    assert np.linalg.norm(path.points_m[0] - ends[0]) < tolerance_m
+    assert np.linalg.norm(path.points_m[-1] - ends[1]) < tolerance_m
 
 
 @pytest.mark.parametrize("method", DEFAULTS)

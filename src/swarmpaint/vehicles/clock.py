@@ -1,7 +1,7 @@
 """Clocks injected into backends: simulated time (as fast as the CPU allows) or wall-clock time.
 
 Tests and benchmarks use :class:`SimClock`, so nothing ever sleeps; live runs use :class:`WallClock`,
-which paces the simulator to real time (DESIGN.md section 2: an injected clock).
+which paces the simulator to real time (the clock is injected, so one session runs unchanged in tests and live).
 """
 
 from __future__ import annotations

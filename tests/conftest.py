@@ -6,11 +6,18 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from swarmpaint.errors import ModelError
 from swarmpaint.perception.hand_model import ensure_model
 
 ROOT = Path(__file__).resolve().parents[1]
+
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI") == "true":
+    # CI explores the same examples on every run, so its verdict depends on the code alone;
+    # local runs keep exploring new ones.
+    settings.load_profile("ci")
 
 
 def _fixtures_dir() -> Path:

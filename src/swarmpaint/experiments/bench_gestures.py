@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from swarmpaint.errors import SwarmPaintError
 from swarmpaint.experiments.fixtures import default_fixtures_dir
+from swarmpaint.experiments.mediapipe_cost import format_mediapipe, measure_mediapipe
 from swarmpaint.gestures import training
 from swarmpaint.gestures.classifier import GestureClassifier, load_default
 from swarmpaint.gestures.features import features
@@ -130,10 +131,6 @@ def _mediapipe(fixtures: Path, skip: bool) -> dict[str, Any]:
     if skip:
         return {"available": False, "reason": "skipped (--no-mediapipe)"}
     try:
-        from swarmpaint.experiments.mediapipe_cost import measure_mediapipe
-    except ImportError as exc:
-        return {"available": False, "reason": f"mediapipe_cost not importable: {exc}"}
-    try:
         result: dict[str, Any] = measure_mediapipe(fixtures / "video" / "asl_hand.25fps.mp4")
     except SwarmPaintError as exc:
         return {"available": False, "reason": str(exc)}
@@ -198,11 +195,5 @@ def format_text(result: dict[str, Any]) -> str:
             lines.append(
                 f"  photo {name:32} {p['expected']:10} -> {p['predicted']} {p['confidence']}"
             )
-    mp = result["mediapipe"]
-    if mp.get("available") is False:
-        lines.append(f"MediaPipe cost: not measured ({mp['reason']})")
-    else:
-        lines.append(
-            "MediaPipe cost: " + json.dumps({k: v for k, v in mp.items() if k != "available"})
-        )
+    lines.append(format_mediapipe(result["mediapipe"]))
     return "\n".join(lines)

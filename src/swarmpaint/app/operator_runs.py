@@ -23,6 +23,7 @@ import math
 import threading
 import webbrowser
 from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +41,7 @@ from swarmpaint.app.runtime import (
 from swarmpaint.config import Config
 from swarmpaint.experiments.plots import write_plots
 from swarmpaint.experiments.report import summarize, write_report
-from swarmpaint.perception.recording import read_recording
+from swarmpaint.perception.recording import RecordingWriter, read_recording
 from swarmpaint.perception.types import Frame
 from swarmpaint.session import Mode
 from swarmpaint.swarm.fleet import Fleet
@@ -196,12 +197,14 @@ def serve(
     camera_index: int | None = None,
     *,
     announce: Callable[[str], None],
+    record: str | Path | None = None,
 ) -> int:
     """Run at wall-clock pace with the operator screen until interrupted (Ctrl-C).
 
     ``frames``: replay a recording (the demo); else ``camera_index``: the live webcam. Without
     a camera the page still offers mouse drawing and the buttons. ``announce`` tells the user
-    the page's address and camera problems (the commands pass ``print``).
+    the page's address and camera problems (the commands pass ``print``). ``record``: save the
+    live session's landmark stream (every tracked frame, no images) to this recording file.
     """
     from swarmpaint.ui.server import OperatorServer
 
@@ -213,7 +216,7 @@ def serve(
         if frames is not None:
             run_recording(cfg, frames, clock, publisher=server, keep_running=True)
         else:
-            _serve_camera(cfg, camera_index or 0, clock, server, announce)
+            _serve_camera(cfg, camera_index or 0, clock, server, announce, record)
     return 0
 
 
@@ -223,8 +226,14 @@ def _serve_camera(
     clock: WallClock,
     server: Publisher,
     announce: Callable[[str], None],
+    record: str | Path | None = None,
 ) -> None:
-    feed = ThreadedFrames(camera_producer(cfg, index, clock))
+    writer = None
+    if record is not None:
+        writer = RecordingWriter(record, live_recording_meta(cfg, index)).open()
+    feed = ThreadedFrames(
+        camera_producer(cfg, index, clock, record=None if writer is None else writer.write)
+    )
     feed.open()
     reported: list[str] = []
 
@@ -242,22 +251,52 @@ def _serve_camera(
             Runtime(cfg, fleet, feed, clock, publisher=server, camera_warning=warning).run()
     finally:
         feed.close()
+        if writer is not None:
+            writer.close()
+            announce(f"recorded {writer.count} frames to {writer.path}")
+
+
+def live_recording_meta(cfg: Config, index: int) -> dict[str, Any]:
+    """The ``meta`` of a live session's recording (the frame count is not known up front)."""
+    return {
+        "source": "camera",
+        "description": f"live session from camera {index}",
+        "camera_index": index,
+        "mirror": cfg.gestures.mirror,
+        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
 
 
 def camera_producer(
-    cfg: Config, index: int, clock: Clock
+    cfg: Config,
+    index: int,
+    clock: Clock,
+    *,
+    record: Callable[[Frame], None] | None = None,
+    capture_factory: Callable[[int], Any] | None = None,
+    model_path: str | Path | None = None,
 ) -> Callable[[threading.Event, Callable[[Frame], None]], None]:
-    """The live frame producer: webcam -> MediaPipe hand tracker, stamped on ``clock``."""
+    """The live frame producer: webcam -> MediaPipe hand tracker, stamped on ``clock``.
+
+    ``record`` receives every tracked frame before the loop does (the ``--record`` writer);
+    ``capture_factory`` (an OpenCV capture by default) and ``model_path`` are for tests.
+    """
 
     def produce(stop: threading.Event, put: Callable[[Frame], None]) -> None:
+        import cv2
+
         from swarmpaint.perception.landmarker import HandTracker
         from swarmpaint.perception.sources import CameraSource
 
-        camera = CameraSource(index, cfg.screen.width_px, cfg.screen.height_px, clock.now_s)
-        with camera, HandTracker(mirror=cfg.gestures.mirror) as tracker:
+        size_px = (cfg.screen.width_px, cfg.screen.height_px)
+        camera = CameraSource(index, *size_px, clock.now_s, capture_factory or cv2.VideoCapture)
+        with camera, HandTracker(model_path, mirror=cfg.gestures.mirror) as tracker:
             for _, image in camera:
                 if stop.is_set():
                     return
-                put(tracker.detect(image, clock.now_s()))
+                frame = tracker.detect(image, clock.now_s())
+                if record is not None:
+                    record(frame)
+                put(frame)
 
     return produce

@@ -21,9 +21,11 @@ import io
 import json
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from types import TracebackType
 from typing import IO, Any
 
 import numpy as np
@@ -45,21 +47,83 @@ def write_recording(path: str | Path, frames: Iterable[Frame], meta: dict[str, A
     gzip-compressed when ``path`` ends in ``.gz``. Raises :class:`InputDataError` for non-finite
     landmarks or decreasing timestamps (the file is then incomplete and should be discarded).
     """
-    target = Path(path)
-    header = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": meta}
-    count, last_t_s = 0, -math.inf
-    with _open_text(target, "w") as out:
-        out.write(_dumps(header, "the header (meta)") + "\n")
+    with RecordingWriter(path, meta, flush_every_frame=False) as writer:
         for frame in frames:
-            if not frame.timestamp_s >= last_t_s:
+            writer.write(frame)
+    return writer.count
+
+
+class RecordingWriter:
+    """Writes a recording frame by frame as the frames come (a live session's landmark stream).
+
+    :meth:`open` writes the header; :meth:`write` appends one line per frame; :meth:`close`
+    finishes the file. With ``flush_every_frame`` each line is handed to the operating system as
+    it is written (gzip: a sync flush), so a crash loses at most the frame being written: a plain
+    ``.jsonl`` file then ends at the last whole line, a ``.gz`` one lacks only the gzip trailer
+    (``gzip -dc`` still recovers every flushed line). Safe to call from a producer thread while
+    another thread closes it; :meth:`write` after :meth:`close` raises :class:`InputDataError`.
+    """
+
+    def __init__(
+        self, path: str | Path, meta: dict[str, Any], flush_every_frame: bool = True
+    ) -> None:
+        self.path = Path(path)
+        self.meta = meta
+        self.flush_every_frame = flush_every_frame
+        self.count = 0
+        self._out: IO[str] | None = None
+        self._last_t_s = -math.inf
+        self._lock = threading.Lock()
+
+    def open(self) -> RecordingWriter:
+        """Create the file and write the header; :class:`InputDataError` if it cannot be written."""
+        header = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": self.meta}
+        line = _dumps(header, "the header (meta)") + "\n"
+        with self._lock:
+            self._out = _open_text(self.path, "w")
+            self._out.write(line)
+            self._flush()
+        return self
+
+    def write(self, frame: Frame) -> None:
+        """Append one frame (hands only; its image is not stored)."""
+        line = _dumps(frame_to_dict(frame), f"frame {self.count}") + "\n"
+        with self._lock:
+            if self._out is None:
+                raise InputDataError(f"recording {self.path} is not open for writing")
+            if not frame.timestamp_s >= self._last_t_s:
                 raise InputDataError(
-                    f"frame {count}: timestamp {frame.timestamp_s} s is before {last_t_s} s"
+                    f"frame {self.count}: timestamp {frame.timestamp_s} s is before "
+                    f"{self._last_t_s} s"
                 )
-            last_t_s = frame.timestamp_s
-            out.write(_dumps(frame_to_dict(frame), f"frame {count}") + "\n")
-            count += 1
-    log.info("wrote %d frames to %s", count, target)
-    return count
+            self._out.write(line)
+            self._last_t_s = frame.timestamp_s
+            self.count += 1
+            self._flush()
+
+    def _flush(self) -> None:
+        if self.flush_every_frame and self._out is not None:
+            self._out.flush()
+
+    def close(self) -> None:
+        """Finish the file; later calls do nothing."""
+        with self._lock:
+            if self._out is None:
+                return
+            self._out.close()
+            self._out = None
+        log.info("wrote %d frames to %s", self.count, self.path)
+
+    def __enter__(self) -> RecordingWriter:
+        return self.open()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
 
 
 def _dumps(value: dict[str, Any], what: str) -> str:

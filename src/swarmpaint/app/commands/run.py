@@ -2,7 +2,9 @@
 
 Webcam -> MediaPipe hand tracker -> gesture classifier -> stabilizer -> operator session ->
 simulated swarm, with the operator screen in the browser. Without a camera the page says so and
-still offers mouse drawing and the take-off / land / emergency buttons.
+still offers mouse drawing and the take-off / land / emergency buttons. ``--record FILE`` saves
+the session's landmark stream (every tracked frame, no images), line by line as it comes, for
+``swarmpaint demo --recording FILE`` to replay.
 """
 
 from __future__ import annotations
@@ -22,10 +24,22 @@ def register(sub: Any) -> None:
     p.add_argument("--no-browser", action="store_true", help="serve without opening a browser")
     p.add_argument("--config", metavar="FILE", help="TOML configuration file")
     p.add_argument("--drones", type=int, metavar="N", help="number of drones (swarm.n_drones)")
+    p.add_argument(
+        "--record",
+        metavar="FILE",
+        help="save the session's hand landmarks to this recording (.jsonl or .jsonl.gz)",
+    )
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     port = cfg.ui.port if args.port is None else args.port
-    return serve(cfg, port, not args.no_browser, camera_index=args.camera, announce=print)
+    return serve(
+        cfg,
+        port,
+        not args.no_browser,
+        camera_index=args.camera,
+        announce=print,
+        record=args.record,
+    )

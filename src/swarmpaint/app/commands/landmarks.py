@@ -1,0 +1,86 @@
+"""``swarmpaint landmarks``: turn a video of a hand into a landmark recording (paper III.B).
+
+Every frame of the video goes through the MediaPipe hand tracker, as a live run's camera images
+do (same mirror setting, ``gestures.mirror`` of the configuration unless ``--mirror`` /
+``--no-mirror`` says otherwise); the hands found are saved as a landmark recording
+(:mod:`swarmpaint.perception.recording`) that ``swarmpaint demo --recording FILE`` replays
+deterministically. Frames are timed by the video (frame index / frame rate).
+
+The frames (hands only, no images) are kept in memory until the video ends so that the header
+can state the frame count; a minute of video is a few MB of landmarks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from pathlib import Path
+from typing import Any
+
+from swarmpaint import config
+from swarmpaint.errors import InputDataError
+from swarmpaint.perception.landmarker import HandTracker, track
+from swarmpaint.perception.recording import write_recording
+from swarmpaint.perception.sources import VideoSource
+from swarmpaint.perception.types import Frame
+
+
+def register(sub: Any) -> None:
+    """Add the ``landmarks`` sub-command."""
+    p = sub.add_parser("landmarks", help="record the hand landmarks of a video file")
+    p.add_argument("--video", metavar="FILE", required=True, help="video file to track")
+    p.add_argument("--out", metavar="REC", required=True, help="recording (.jsonl or .jsonl.gz)")
+    p.add_argument(
+        "--mirror",
+        action=argparse.BooleanOptionalAction,
+        help="flip images left-right first, as the selfie view does (default: gestures.mirror)",
+    )
+    p.add_argument("--hand-model", metavar="PATH", help="MediaPipe hand model file")
+    p.add_argument("--max-frames", type=int, metavar="N", help="only the first N frames")
+    p.add_argument("--max-hands", type=int, default=2, metavar="N", help="hands per frame (2)")
+    p.add_argument("--config", metavar="FILE", help="TOML configuration file")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    cfg = config.load(args.config)
+    mirror = cfg.gestures.mirror if args.mirror is None else bool(args.mirror)
+    if args.max_frames is not None and args.max_frames < 1:
+        raise InputDataError(f"--max-frames {args.max_frames}: give at least 1 frame")
+    out = Path(args.out)
+    _check_writable(out)
+    video = VideoSource(args.video)
+    tracker = HandTracker(args.hand_model, "video", max_hands=args.max_hands, mirror=mirror)
+    with video, tracker:
+        images = itertools.islice(video, args.max_frames)
+        frames = [Frame(f.timestamp_s, f.hands) for f in track(tracker, images)]
+        fps_hz = video.fps_hz
+    meta = {
+        "source": "video",
+        "description": f"hand landmarks of the video {video.path.name}",
+        "video": video.path.name,
+        "frames": len(frames),
+        "fps_hz": fps_hz,
+        "mirror": mirror,
+    }
+    write_recording(out, frames, meta)
+    with_hand = sum(1 for f in frames if f.hands)
+    hands = sum(len(f.hands) for f in frames)
+    print(
+        f"{len(frames)} frames of {video.path.name} ({fps_hz:g} fps): a hand in {with_hand}, "
+        f"{hands} hands in all; wrote {out}"
+    )
+    return 0
+
+
+def _check_writable(path: Path) -> None:
+    """Fail before the (slow) tracking when ``path`` cannot be written."""
+    existed = path.exists()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("ab"):
+            pass
+    except OSError as exc:
+        raise InputDataError(f"cannot write the recording {path}: {exc}") from exc
+    if not existed:
+        path.unlink()

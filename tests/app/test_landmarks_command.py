@@ -75,12 +75,12 @@ def test_demo_replays_the_recording_without_commands(recording: Path, tmp_path: 
     status = main(["demo", "--recording", str(recording), "--headless", "--out", str(out)])
     report = json.loads((out / "report.json").read_text())
     # Sign-language hand shapes held for 4 s give the (landed) session no command, so no mission
-    # phase is completed and the demo's verdict is "not every phase done": exit status 1.
+    # phase is completed; a user's recording is judged on safety alone: exit status 0.
     assert report["frames"] == N_FRAMES
     assert report["recording"]["source"] == "video"
     assert report["command_names"] == []
     assert report["phases_completed"] == []
-    assert status == 1
+    assert status == 0
 
 
 def test_mirror_flag_and_config_default(

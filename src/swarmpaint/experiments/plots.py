@@ -56,7 +56,10 @@ def plot_top_view(record: MissionRecord) -> Figure:
         ax.set_xlabel("x [m] (right)")
         ax.set_ylabel("y [m] (depth, away from the operator)")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8, frameon=False)
+        if ax.get_legend_handles_labels()[1]:  # a session that never flew a path has none
+            ax.legend(
+                loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8, frameon=False
+            )
     fig.suptitle(f"Top view, {record.n_drones} drones (one colour per drone)")
     return fig
 

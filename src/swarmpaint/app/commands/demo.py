@@ -70,9 +70,14 @@ _SUMMARY = (
 
 
 def _ok(report: dict[str, Any], scripted: bool) -> bool:
-    """Every phase done, no violation, and (for the bundled demo) the scripted commands."""
+    """No violation; for the bundled demo also every phase done with the scripted commands.
+
+    A recording of someone's own session may do anything the operator did, so only safety
+    decides its exit status.
+    """
+    if report["separation_violations"] or report["geofence_violations"]:
+        return False
     phases = {"take_off", "draw", "fly_path", "formation", "hand_control", "land"}
-    fine = set(report["phases_completed"]) >= phases and not (
-        report["separation_violations"] or report["geofence_violations"]
+    return not scripted or (
+        set(report["phases_completed"]) >= phases and report["command_names"] == list(DEMO_COMMANDS)
     )
-    return fine and (not scripted or report["command_names"] == list(DEMO_COMMANDS))

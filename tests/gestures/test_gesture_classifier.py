@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import pickle
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -124,17 +126,101 @@ def test_wrong_shapes_and_missing_arrays_are_refused(
     good = small_model.save(tmp_path / "good.npz")
     with np.load(good) as npz:
         arrays = {k: npz[k] for k in npz.files}
-    bad = dict(arrays, w0=arrays["w0"][:-1])
+    bad = dict(arrays, k0_w0=arrays["k0_w0"][:-1])
     np.savez(tmp_path / "shape.npz", **bad)
     with pytest.raises(ModelError, match="layer 0"):
         GestureClassifier.load(tmp_path / "shape.npz")
-    del arrays["b1"]
+    del arrays["k0_b1"]
     np.savez(tmp_path / "missing.npz", **arrays)
     with pytest.raises(ModelError, match="do not match"):
         GestureClassifier.load(tmp_path / "missing.npz")
     (tmp_path / "junk.npz").write_bytes(b"not a zip file at all")
     with pytest.raises(ModelError):
         GestureClassifier.load(tmp_path / "junk.npz")
+
+
+def _legacy_file(model: GestureClassifier, path: Path) -> Path:
+    """``model`` (one network) written in format 1: arrays mean, scale, w<i>, b<i>."""
+    net = model.networks_[0]
+    meta = {
+        "format": "swarmpaint-gesture-mlp",
+        "format_version": 1,
+        "feature_version": 1,
+        "classes": list(model.classes_),
+        "n_layers": len(net.coefs),
+        "min_confidence": 0.7,
+    }
+    arrays: dict[str, Any] = {"mean": net.mean, "scale": net.scale}
+    for i, (w, b) in enumerate(zip(net.coefs, net.intercepts, strict=True)):
+        arrays[f"w{i}"], arrays[f"b{i}"] = w.astype(np.float32), b.astype(np.float32)
+    raw = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    np.savez(path, meta=raw, **arrays)
+    return path
+
+
+def test_single_network_files_of_format_1_still_load(
+    small_model: GestureClassifier, tmp_path: Path
+) -> None:
+    X = features(training.synthetic_hands(10, seed=5, n_people=3).landmarks)
+    loaded = GestureClassifier.load(_legacy_file(small_model, tmp_path / "v1.npz"))
+    assert len(loaded.networks_) == 1
+    assert_allclose(loaded.predict_proba(X), small_model.predict_proba(X), atol=1e-5)
+
+
+@pytest.fixture(scope="module")
+def other_model() -> GestureClassifier:
+    data = training.synthetic_hands(120, seed=12, n_people=12)
+    model = GestureClassifier(hidden_layer_sizes=(24, 16), max_iter=20, random_state=1)
+    return training.train(data, model)
+
+
+def test_ensemble_averages_member_probabilities_and_round_trips(
+    small_model: GestureClassifier, other_model: GestureClassifier, tmp_path: Path
+) -> None:
+    X = features(training.synthetic_hands(30, seed=training.TEST_SEED, n_people=5).landmarks)
+    both = GestureClassifier.ensemble([small_model, other_model])
+    p1, p2 = small_model.predict_proba(X), other_model.predict_proba(X)
+    assert not np.allclose(p1, p2, atol=1e-3)
+    assert_allclose(both.predict_proba(X), (p1 + p2) / 2)
+    assert len(both.metadata_["members"]) == 2
+    loaded = GestureClassifier.load(both.save(tmp_path / "ens.npz"))
+    assert [len(n.coefs) for n in loaded.networks_] == [2, 3]
+    assert_allclose(loaded.predict_proba(X), both.predict_proba(X), atol=1e-5)
+    half = GestureClassifier.load(both.save(tmp_path / "half.npz", weights_dtype="float16"))
+    assert_allclose(half.predict_proba(X), both.predict_proba(X), atol=0.02)
+    with np.load(tmp_path / "half.npz") as npz:
+        assert npz["k1_w2"].dtype == np.float16
+    assert (tmp_path / "half.npz").stat().st_size < (tmp_path / "ens.npz").stat().st_size
+
+
+def test_ensemble_members_must_share_their_classes(small_model: GestureClassifier) -> None:
+    data = training.synthetic_hands(10, seed=2, n_people=3)
+    keep = data.labels != "rock"
+    fewer = GestureClassifier(hidden_layer_sizes=(8,), max_iter=2).fit(
+        features(data.landmarks[keep]), data.labels[keep]
+    )
+    with pytest.raises(ModelError, match="disagree on classes"):
+        GestureClassifier.ensemble([small_model, fewer])
+    with pytest.raises(ModelError, match="at least one"):
+        GestureClassifier.ensemble([])
+
+
+def test_network_counts_and_layer_lists_are_validated(
+    small_model: GestureClassifier, tmp_path: Path
+) -> None:
+    good = small_model.save(tmp_path / "good.npz")
+    with np.load(good) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    meta = json.loads(arrays["meta"].tobytes())
+    for bad_layers in (2, [], [2, "3"], [9]):
+        raw = json.dumps(dict(meta, n_layers=bad_layers)).encode()
+        np.savez(tmp_path / "bad.npz", **dict(arrays, meta=np.frombuffer(raw, np.uint8)))
+        with pytest.raises(ModelError, match="n_layers"):
+            GestureClassifier.load(tmp_path / "bad.npz")
+    raw = json.dumps(dict(meta, format_version=3)).encode()
+    np.savez(tmp_path / "v3.npz", **dict(arrays, meta=np.frombuffer(raw, np.uint8)))
+    with pytest.raises(ModelError, match="reads 1 or 2"):
+        GestureClassifier.load(tmp_path / "v3.npz")
 
 
 def test_untrained_model_says_so() -> None:

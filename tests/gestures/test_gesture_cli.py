@@ -68,3 +68,26 @@ def test_classify_real_photos(
     assert len(result["hands"]) >= min_hands
     assert [h["gesture"] for h in result["hands"]] == [gesture] * len(result["hands"])
     assert all(len(h["landmarks_px"]) == 21 for h in result["hands"])
+
+
+def test_train_an_ensemble_and_combine_model_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from swarmpaint.gestures.classifier import GestureClassifier
+
+    argv = ["gestures", "train", "--synthetic", "30", "--people", "6", "--test", "10"]
+    argv += ["--epochs", "4", "--hidden", "16", "--rounds", "2"]
+    ens = tmp_path / "ens.npz"
+    assert main([*argv, "--members", "2", "--weights-dtype", "float16", "--out", str(ens)]) == 0
+    model = GestureClassifier.load(ens)
+    assert len(model.networks_) == 2
+    assert model.networks_[0].coefs[0].shape == (296, 16)
+    assert model.metadata_["synthetic_seeds"] == [1, 2]
+    assert not np.allclose(model.networks_[0].coefs[0], model.networks_[1].coefs[0])
+    single = tmp_path / "one.npz"
+    assert main([*argv, "--seed", "7", "--out", str(single)]) == 0
+    combined = tmp_path / "combined.npz"
+    argv = ["gestures", "combine", "--models", str(ens), str(single), "--test", "10"]
+    assert main([*argv, "--out", str(combined)]) == 0
+    assert "ensemble of 3 networks" in capsys.readouterr().out
+    assert len(GestureClassifier.load(combined).networks_) == 3

@@ -143,6 +143,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     held_out = training.evaluate(model, training.synthetic_hands(args.n, training.TEST_SEED))
     result: dict[str, Any] = {
         "model": args.model or "shipped",
+        "networks": len(model.networks_),
         "heldout_synthetic": {
             "n": held_out["n"],
             "accuracy": held_out["accuracy"],
@@ -168,7 +169,7 @@ def format_text(result: dict[str, Any]) -> str:
     """The figures as a short report."""
     h = result["heldout_synthetic"]
     lines = [
-        f"model: {result['model']}",
+        f"model: {result['model']} ({result['networks']} network(s), probabilities averaged)",
         f"held-out synthetic people: {100 * h['accuracy']:.2f} % of {h['n']} hands; "
         f"none accepted as a command {100 * h['none_accepted_rate']:.2f} %",
         f"features + classifier: {result['cost']['per_hand_us_median']:.0f} us per hand "

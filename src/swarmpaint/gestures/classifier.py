@@ -1,9 +1,15 @@
-"""The gesture classifier: an MLP over hand features with a rejection threshold (paper III.B).
+"""The gesture classifier: an MLP (or an ensemble of MLPs) over hand features with a rejection
+threshold (paper III.B).
 
 Training uses scikit-learn's ``MLPClassifier``; inference is a few numpy matrix products, so flying
-needs no training library. Models are saved as an ``.npz`` of plain float arrays plus UTF-8 JSON
-metadata and are loaded with ``allow_pickle=False``; any file that is not exactly such a model
-(a pickle, missing or extra arrays, wrong shapes, NaN weights) is rejected with :class:`ModelError`.
+needs no training library. An ensemble (:meth:`GestureClassifier.ensemble`) averages the class
+probabilities of K networks trained on different synthetic populations, which is better calibrated
+than one network on hands unlike its training data. Models are saved as an ``.npz`` of plain float
+arrays plus UTF-8 JSON metadata and are loaded with ``allow_pickle=False``; any file that is not
+exactly such a model (a pickle, missing or extra arrays, wrong shapes, NaN weights) is rejected
+with :class:`ModelError`. Format 2 holds K networks (arrays ``k<j>_mean``, ``k<j>_scale``,
+``k<j>_w<i>``, ``k<j>_b<i>``); single-network files of format 1 (``mean``, ``scale``, ``w<i>``,
+``b<i>``) still load.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ import json
 import logging
 import zipfile
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -30,15 +37,40 @@ log = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
 FORMAT = "swarmpaint-gesture-mlp"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
+MAX_NETWORKS = 16
+WEIGHT_DTYPES = {"float32": np.float32, "float16": np.float16}
+"""Storage types of the weights in model files (inference always computes in float64)."""
 DEFAULT_MODEL = "gesture_model.npz"
+
+
+@dataclass(frozen=True)
+class Network:
+    """One trained MLP: feature standardization, weights and biases (ReLU hidden layers)."""
+
+    mean: FloatArray
+    scale: FloatArray
+    coefs: list[FloatArray]
+    intercepts: list[FloatArray]
+
+    def proba(self, X: FloatArray) -> FloatArray:
+        """Softmax class probabilities (m, classes) of feature rows ``X`` (m, F)."""
+        a = (X - self.mean) / self.scale
+        for w, b in zip(self.coefs[:-1], self.intercepts[:-1], strict=True):
+            a = np.maximum(a @ w + b, 0.0)
+        logits = a @ self.coefs[-1] + self.intercepts[-1]
+        logits -= logits.max(axis=1, keepdims=True)
+        e = np.exp(logits)
+        return np.asarray(e / e.sum(axis=1, keepdims=True))
 
 
 class GestureClassifier:
     """MLP gesture classifier with the scikit-learn estimator API.
 
     ``fit(X, y)`` takes feature rows (see :func:`~swarmpaint.gestures.features.features`) and
-    gesture names; learned attributes end in ``_``. :meth:`predict` returns ``"none"`` where the
+    gesture names; learned attributes end in ``_`` (``networks_``: the trained networks, one
+    after :meth:`fit`, K for an :meth:`ensemble`). :meth:`predict` returns ``"none"`` where the
     top probability is below ``min_confidence``.
     """
 
@@ -96,9 +128,9 @@ class GestureClassifier:
 
         X_arr, labels = self._check_xy(X, y)
         present = [g.value for g in GESTURES if g.value in set(labels)]
-        self.mean_ = X_arr.mean(axis=0)
-        self.scale_ = np.maximum(X_arr.std(axis=0), 1e-6)
-        Z = (X_arr - self.mean_) / self.scale_
+        mean = X_arr.mean(axis=0)
+        scale = np.maximum(X_arr.std(axis=0), 1e-6)
+        Z = (X_arr - mean) / scale
         mlp = MLPClassifier(
             hidden_layer_sizes=self.hidden_layer_sizes,
             alpha=self.alpha,
@@ -114,19 +146,50 @@ class GestureClassifier:
                     raise InputDataError(
                         f"refreshed data has classes {sorted(set(labels))}, expected {present}"
                     )
-                Z = (X_new - self.mean_) / self.scale_
+                Z = (X_new - mean) / scale
             mlp.partial_fit(Z, labels, classes=present)
             if progress is not None:
                 progress(epoch + 1, float(mlp.loss_))
         order = [list(mlp.classes_).index(c) for c in present]
-        self.coefs_ = [np.asarray(w, float) for w in mlp.coefs_]
-        self.intercepts_ = [np.asarray(b, float) for b in mlp.intercepts_]
-        self.coefs_[-1] = self.coefs_[-1][:, order]
-        self.intercepts_[-1] = self.intercepts_[-1][order]
+        coefs = [np.asarray(w, float) for w in mlp.coefs_]
+        intercepts = [np.asarray(b, float) for b in mlp.intercepts_]
+        coefs[-1], intercepts[-1] = coefs[-1][:, order], intercepts[-1][order]
+        self.networks_ = [Network(mean, scale, coefs, intercepts)]
         self.classes_ = np.array(present)
         self.n_features_in_ = X_arr.shape[1]
         self.metadata_: dict[str, Any] = {"n_train": len(labels)}
         return self
+
+    @classmethod
+    def ensemble(
+        cls, models: Sequence[GestureClassifier], min_confidence: float | None = None
+    ) -> GestureClassifier:
+        """One classifier averaging the probabilities of every network of ``models``.
+
+        All must have the same classes and features; the threshold is the first model's unless
+        ``min_confidence`` is given. ``metadata_["members"]`` keeps each model's metadata.
+        """
+        if not models:
+            raise ModelError("an ensemble needs at least one trained model")
+        for m in models:
+            m._check_fitted()
+            if list(m.classes_) != list(models[0].classes_):
+                raise ModelError(
+                    f"ensemble members disagree on classes: {list(m.classes_)} vs "
+                    f"{list(models[0].classes_)}; train them on the same gestures"
+                )
+        networks = [net for m in models for net in m.networks_]
+        if len(networks) > MAX_NETWORKS:
+            raise ModelError(f"{len(networks)} networks: an ensemble holds at most {MAX_NETWORKS}")
+        first = models[0]
+        out = cls(**first.get_params())
+        if min_confidence is not None:
+            out.min_confidence = min_confidence
+        out.networks_ = networks
+        out.classes_ = first.classes_.copy()
+        out.n_features_in_ = first.n_features_in_
+        out.metadata_ = {"members": [dict(getattr(m, "metadata_", {})) for m in models]}
+        return out
 
     @staticmethod
     def _check_xy(
@@ -141,22 +204,19 @@ class GestureClassifier:
         return X_arr, labels
 
     def _check_fitted(self) -> None:
-        if not hasattr(self, "coefs_"):
+        if not hasattr(self, "networks_"):
             raise ModelError("the gesture classifier is not trained: call fit() or load()")
 
     def predict_proba(self, X: npt.ArrayLike) -> FloatArray:
-        """Class probabilities (m, len(classes_)), numpy only."""
+        """Class probabilities (m, len(classes_)), averaged over the networks; numpy only."""
         self._check_fitted()
         a = np.atleast_2d(np.asarray(X, float))
         if a.shape[1] != self.n_features_in_:
             raise InputDataError(f"X has {a.shape[1]} features, the model {self.n_features_in_}")
-        a = (a - self.mean_) / self.scale_
-        for w, b in zip(self.coefs_[:-1], self.intercepts_[:-1], strict=True):
-            a = np.maximum(a @ w + b, 0.0)
-        logits = a @ self.coefs_[-1] + self.intercepts_[-1]
-        logits -= logits.max(axis=1, keepdims=True)
-        e = np.exp(logits)
-        return np.asarray(e / e.sum(axis=1, keepdims=True))
+        total = self.networks_[0].proba(a)
+        for net in self.networks_[1:]:
+            total += net.proba(a)
+        return np.asarray(total / len(self.networks_))
 
     def predict(self, X: npt.ArrayLike) -> npt.NDArray[np.str_]:
         """Gesture names (m,): the most probable class, ``"none"`` below ``min_confidence``."""
@@ -190,22 +250,40 @@ class GestureClassifier:
         gesture = GESTURES[best] if probs[best] >= threshold else Gesture.NONE
         return GestureEstimate(gesture=gesture, confidence=float(probs[best]), probabilities=probs)
 
-    def save(self, path: str | Path, metadata: dict[str, Any] | None = None) -> Path:
-        """Write the model as ``.npz`` (float arrays and JSON metadata); returns the path."""
+    def save(
+        self,
+        path: str | Path,
+        metadata: dict[str, Any] | None = None,
+        weights_dtype: str = "float32",
+    ) -> Path:
+        """Write the model as ``.npz`` (float arrays and JSON metadata, format 2); returns the path.
+
+        ``weights_dtype`` ("float32" or "float16", see :data:`WEIGHT_DTYPES`) is how weights and
+        biases are stored; float16 halves the file of an ensemble at a cost of about 1e-3 in
+        the probabilities.
+        """
         self._check_fitted()
+        if weights_dtype not in WEIGHT_DTYPES:
+            raise ModelError(
+                f"weights_dtype {weights_dtype!r}: expected one of {list(WEIGHT_DTYPES)}"
+            )
+        dtype = WEIGHT_DTYPES[weights_dtype]
         meta = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "feature_version": FEATURE_VERSION,
             "classes": [str(c) for c in self.classes_],
-            "n_layers": len(self.coefs_),
+            "n_layers": [len(net.coefs) for net in self.networks_],
+            "weights_dtype": weights_dtype,
             "min_confidence": self.min_confidence,
             "params": {k: v for k, v in self.get_params().items()},
             "info": {**getattr(self, "metadata_", {}), **(metadata or {})},
         }
-        arrays = {"mean": self.mean_, "scale": self.scale_}
-        for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_, strict=True)):
-            arrays[f"w{i}"], arrays[f"b{i}"] = w.astype(np.float32), b.astype(np.float32)
+        arrays: dict[str, Any] = {}
+        for j, net in enumerate(self.networks_):
+            arrays[f"k{j}_mean"], arrays[f"k{j}_scale"] = net.mean, net.scale
+            for i, (w, b) in enumerate(zip(net.coefs, net.intercepts, strict=True)):
+                arrays[f"k{j}_w{i}"], arrays[f"k{j}_b{i}"] = w.astype(dtype), b.astype(dtype)
         meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -229,21 +307,30 @@ class GestureClassifier:
     @classmethod
     def _from_arrays(cls, arrays: dict[str, npt.NDArray[Any]], where: str) -> GestureClassifier:
         meta = _read_meta(arrays, where)
-        n_layers = meta["n_layers"]
-        expected = {"meta", "mean", "scale"} | {f"{p}{i}" for p in "wb" for i in range(n_layers)}
+        legacy = meta["format_version"] == 1
+        layers = [meta["n_layers"]] if legacy else meta["n_layers"]
+        prefixes = [""] if legacy else [f"k{j}_" for j in range(len(layers))]
+        expected = {"meta"}
+        for pre, n_layers in zip(prefixes, layers, strict=True):
+            expected |= {f"{pre}mean", f"{pre}scale"}
+            expected |= {f"{pre}{p}{i}" for p in "wb" for i in range(n_layers)}
         if set(arrays) != expected:
             raise ModelError(f"{where}: arrays {sorted(arrays)} do not match {sorted(expected)}")
         model = cls(min_confidence=float(meta["min_confidence"]))
-        model.coefs_ = [_float(arrays, f"w{i}", 2, where) for i in range(n_layers)]
-        model.intercepts_ = [_float(arrays, f"b{i}", 1, where) for i in range(n_layers)]
-        model.mean_, model.scale_ = (
-            _float(arrays, "mean", 1, where),
-            _float(arrays, "scale", 1, where),
-        )
+        model.networks_ = [
+            Network(
+                _float(arrays, f"{pre}mean", 1, where),
+                _float(arrays, f"{pre}scale", 1, where),
+                [_float(arrays, f"{pre}w{i}", 2, where) for i in range(n_layers)],
+                [_float(arrays, f"{pre}b{i}", 1, where) for i in range(n_layers)],
+            )
+            for pre, n_layers in zip(prefixes, layers, strict=True)
+        ]
         model.classes_ = np.array([str(Gesture(c)) for c in meta["classes"]])
         model.n_features_in_ = N_FEATURES
         model.metadata_ = dict(meta.get("info", {}))
-        _check_shapes(model, where)
+        for j, net in enumerate(model.networks_):
+            _check_shapes(net, len(model.classes_), f"{where} network {j}")
         return model
 
 
@@ -257,22 +344,28 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
         raise ModelError(f"{where}: metadata is not JSON: {exc}") from exc
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ModelError(f"{where}: metadata does not name format {FORMAT!r}")
-    if (
-        meta.get("format_version") != FORMAT_VERSION
-        or meta.get("feature_version") != FEATURE_VERSION
-    ):
+    version = meta.get("format_version")
+    if version not in READABLE_VERSIONS or meta.get("feature_version") != FEATURE_VERSION:
         raise ModelError(
-            f"{where}: model format {meta.get('format_version')} / features "
-            f"{meta.get('feature_version')}, this SwarmPaint reads {FORMAT_VERSION} / "
-            f"{FEATURE_VERSION}; retrain with `swarmpaint gestures train`"
+            f"{where}: model format {version} / features {meta.get('feature_version')}, this "
+            f"SwarmPaint reads {' or '.join(map(str, READABLE_VERSIONS))} / {FEATURE_VERSION}; "
+            "retrain with `swarmpaint gestures train`"
         )
     try:
         [Gesture(c) for c in meta["classes"]]
-        ok = isinstance(meta["n_layers"], int) and 1 <= meta["n_layers"] <= 8
+        layers = [meta["n_layers"]] if version == 1 else meta["n_layers"]
+        ok = (
+            isinstance(layers, list)
+            and 1 <= len(layers) <= MAX_NETWORKS
+            and all(type(n) is int and 1 <= n <= 8 for n in layers)
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelError(f"{where}: bad classes or layers in metadata: {exc}") from exc
     if not ok:
-        raise ModelError(f"{where}: n_layers must be an integer from 1 to 8")
+        raise ModelError(
+            f"{where}: n_layers must be an integer from 1 to 8 (format 1) or a list of 1 to "
+            f"{MAX_NETWORKS} such integers, one per network (format 2)"
+        )
     return meta
 
 
@@ -283,20 +376,20 @@ def _float(arrays: dict[str, npt.NDArray[Any]], key: str, ndim: int, where: str)
     return a.astype(np.float64)
 
 
-def _check_shapes(model: GestureClassifier, where: str) -> None:
+def _check_shapes(net: Network, n_classes: int, where: str) -> None:
     width = N_FEATURES
-    if model.mean_.shape != (width,) or model.scale_.shape != (width,):
+    if net.mean.shape != (width,) or net.scale.shape != (width,):
         raise ModelError(f"{where}: mean/scale must have {width} entries")
-    if np.any(model.scale_ <= 0):
+    if np.any(net.scale <= 0):
         raise ModelError(f"{where}: scale entries must be positive")
-    for i, (w, b) in enumerate(zip(model.coefs_, model.intercepts_, strict=True)):
+    for i, (w, b) in enumerate(zip(net.coefs, net.intercepts, strict=True)):
         if w.shape[0] != width or b.shape != (w.shape[1],):
             raise ModelError(
                 f"{where}: layer {i} has shape {w.shape}, bias {b.shape}, input {width}"
             )
         width = w.shape[1]
-    if width != len(model.classes_):
-        raise ModelError(f"{where}: {width} outputs for {len(model.classes_)} classes")
+    if width != n_classes:
+        raise ModelError(f"{where}: {width} outputs for {n_classes} classes")
 
 
 def default_model_path() -> Path:

@@ -1,7 +1,9 @@
 """``swarmpaint gestures record|train|eval|classify``: gesture data tools (paper III.B, issue 3).
 
 - ``record``: webcam capture of labelled hands into a landmark CSV (keys pick the label);
-- ``train``: train the MLP on synthetic hands plus CSVs, write the model and a report;
+- ``train``: train the MLP (or an ensemble of MLPs) on synthetic hands plus CSVs, write the
+  model and a report;
+- ``combine``: one ensemble model of several trained model files;
 - ``eval``: score a model on labelled CSVs;
 - ``classify``: hands, landmarks and gestures in one image.
 """
@@ -18,7 +20,7 @@ import numpy as np
 from swarmpaint.config import GestureConfig
 from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.gestures import csvio, training
-from swarmpaint.gestures.classifier import GestureClassifier, load_default
+from swarmpaint.gestures.classifier import WEIGHT_DTYPES, GestureClassifier, load_default
 from swarmpaint.gestures.images import classify_image
 from swarmpaint.gestures.types import GESTURES, Gesture
 
@@ -37,11 +39,12 @@ KEYS: dict[str, Gesture] = {
 
 
 def register(sub: Any) -> None:
-    """Add ``gestures`` and its four sub-commands."""
+    """Add ``gestures`` and its five sub-commands."""
     parser = sub.add_parser("gestures", help="record, train, evaluate and try the gesture model")
     tools = parser.add_subparsers(dest="tool", metavar="TOOL", required=True)
     _add_record(tools)
     _add_train(tools)
+    _add_combine(tools)
     _add_eval(tools)
     _add_classify(tools)
 
@@ -144,10 +147,26 @@ def _add_train(tools: Any) -> None:
     p.add_argument("--hidden", default="256,128", help="hidden layer sizes, comma separated")
     p.add_argument("--seed", type=int, default=training.TRAIN_SEED, help="synthetic people seed")
     p.add_argument(
+        "--members",
+        type=int,
+        default=1,
+        help="networks of the ensemble; member k trains on the people of seed SEED+k",
+    )
+    _dtype_arg(p)
+    p.add_argument(
         "--out", default="gesture_model.npz", metavar="MODEL", help="model file to write"
     )
     p.add_argument("--report", metavar="DIR", help="write report.txt/json and confusion.png here")
     p.set_defaults(func=_train)
+
+
+def _dtype_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--weights-dtype",
+        choices=sorted(WEIGHT_DTYPES),
+        default="float32",
+        help="storage type of the weights in the model file (float16: half the size)",
+    )
 
 
 def _user_data(
@@ -179,38 +198,44 @@ def _train(args: argparse.Namespace) -> int:
         raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 256,128") from None
     rng = np.random.default_rng(args.seed)
     user_train, user_test = _user_data(args.data, rng)
-    if args.rounds < 1 or args.none_factor <= 0:
-        raise InputDataError("--rounds must be at least 1 and --none-factor positive")
-
-    def draw(k: int) -> training.LabelledHands:
-        synthetic = training.synthetic_hands(
-            args.synthetic, args.seed, args.people, none_factor=args.none_factor, draw=k
-        )
-        return training.merge(synthetic, *user_train)
-
+    if args.rounds < 1 or args.none_factor <= 0 or args.members < 1:
+        raise InputDataError("--rounds and --members must be at least 1 and --none-factor positive")
     if not args.synthetic and not user_train:
         raise InputDataError("nothing to train on: give --data CSV files or --synthetic N > 0")
-    data = draw(0) if args.synthetic else training.merge(*user_train)
-    refresh = (
-        training.fresh_synthetic(args.epochs, args.rounds, draw)
-        if args.synthetic and args.rounds > 1
-        else None
-    )
-    model = GestureClassifier(
-        hidden_layer_sizes=hidden, max_iter=args.epochs, random_state=args.seed
-    )
-    with tqdm(total=args.epochs, desc="training", unit="epoch") as bar:
+    members = []
+    for k in range(args.members):
+        seed = args.seed + k
 
-        def progress(epoch: int, loss: float) -> None:
-            bar.set_postfix(loss=f"{loss:.4f}")
-            bar.update(1)
+        def draw(d: int, seed: int = seed) -> training.LabelledHands:
+            synthetic = training.synthetic_hands(
+                args.synthetic, seed, args.people, none_factor=args.none_factor, draw=d
+            )
+            return training.merge(synthetic, *user_train)
 
-        training.train(data, model, progress, refresh)
+        data = draw(0) if args.synthetic else training.merge(*user_train)
+        refresh = (
+            training.fresh_synthetic(args.epochs, args.rounds, draw)
+            if args.synthetic and args.rounds > 1
+            else None
+        )
+        member = GestureClassifier(
+            hidden_layer_sizes=hidden, max_iter=args.epochs, random_state=seed
+        )
+        desc = "training" if args.members == 1 else f"training {k + 1}/{args.members}"
+        with tqdm(total=args.epochs, desc=desc, unit="epoch") as bar:
+
+            def progress(epoch: int, loss: float) -> None:
+                bar.set_postfix(loss=f"{loss:.4f}")
+                bar.update(1)
+
+            members.append(training.train(data, member, progress, refresh))
+    model = members[0] if len(members) == 1 else GestureClassifier.ensemble(members)
     held_out = training.synthetic_hands(args.test, training.TEST_SEED, args.people)
     result = training.evaluate(model, held_out)
     info = {
         "synthetic_per_class": args.synthetic,
         "synthetic_people": args.people,
+        "synthetic_seeds": [args.seed + k for k in range(args.members)],
         "synthetic_rounds": args.rounds,
         "none_factor": args.none_factor,
         "user_csv": [Path(p).name for p in args.data],
@@ -222,10 +247,33 @@ def _train(args: argparse.Namespace) -> int:
         user_result = training.evaluate(model, training.merge(*user_test))
         info["heldout_user_accuracy"] = user_result["accuracy"]
         text += "\n\n" + training.report_text(user_result, "held-out 20 % of the CSV hands")
-    path = model.save(args.out, info)
+    path = model.save(args.out, info, args.weights_dtype)
     if args.report:
         training.write_report(args.report, result, "held-out synthetic people")
     print(text)
+    print(f"\nmodel written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
+    return 0
+
+
+def _add_combine(tools: Any) -> None:
+    p = tools.add_parser(
+        "combine",
+        help="one ensemble model averaging the probabilities of several model files",
+    )
+    p.add_argument("--models", nargs="+", required=True, metavar="MODEL", help="trained models")
+    p.add_argument("--out", required=True, metavar="MODEL", help="ensemble model file to write")
+    p.add_argument("--test", type=int, default=1000, metavar="N", help="held-out hands per gesture")
+    _dtype_arg(p)
+    p.set_defaults(func=_combine)
+
+
+def _combine(args: argparse.Namespace) -> int:
+    model = GestureClassifier.ensemble([GestureClassifier.load(m) for m in args.models])
+    result = training.evaluate(model, training.synthetic_hands(args.test, training.TEST_SEED))
+    info = {"combined": [Path(m).name for m in args.models]}
+    info["heldout_synthetic_accuracy"] = result["accuracy"]
+    path = model.save(args.out, info, args.weights_dtype)
+    print(training.report_text(result, f"ensemble of {len(model.networks_)} networks"))
     print(f"\nmodel written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
     return 0
 

@@ -33,9 +33,8 @@ import numpy.typing as npt
 from swarmpaint.config import Config
 from swarmpaint.experiments.report import MissionRecorder
 from swarmpaint.gestures.classifier import GestureClassifier, classify, load_default
-from swarmpaint.gestures.pose import MIDDLE_MCP, WRIST, HandPose, hand_pose
-from swarmpaint.gestures.stabilizer import GestureStabilizer, StableGesture
-from swarmpaint.gestures.types import GestureEstimate
+from swarmpaint.gestures.pose import MIDDLE_MCP, WRIST, hand_pose
+from swarmpaint.gestures.stabilizer import GestureStabilizer
 from swarmpaint.perception.types import Frame, HandObservation
 from swarmpaint.session import Command, Mode, OperatorSession
 from swarmpaint.swarm.fleet import Fleet
@@ -160,18 +159,6 @@ class Publisher(Protocol):
 
 
 @dataclass
-class HandReading:
-    """What the pipeline made of the latest frame."""
-
-    t_s: float
-    observation: HandObservation | None
-    estimate: GestureEstimate | None
-    stable: StableGesture
-    pose: HandPose | None
-    frame: Frame
-
-
-@dataclass
 class RunResult:
     """What a run did: commands in order, the fleet history, and the final session."""
 
@@ -225,7 +212,8 @@ class Runtime:
         self.publish_hz = publish_hz
         self.camera_warning = camera_warning
         self.session: OperatorSession | None = None
-        self.last: HandReading | None = None
+        self.last_frame: Frame | None = None
+        """The latest camera frame, drawn on the operator screen."""
         self.t_s = 0.0
         """Loop time of the latest tick [s] (the clock's time axis)."""
 
@@ -297,7 +285,7 @@ class Runtime:
         stable = self.stabilizer.update(estimate, t_s)
         screen = self.cfg.screen
         pose = None if obs is None else hand_pose(obs, screen.width_px, screen.height_px)
-        self.last = HandReading(t_s, obs, estimate, stable, pose, frame)
+        self.last_frame = frame
         self._last_frame_s = t_s
         return self.session.update(stable, pose, t_s, raw=estimate)
 
@@ -323,19 +311,19 @@ class Runtime:
 
     def _camera(self) -> dict[str, Any]:
         screen = self.cfg.screen
-        reading = self.last
+        frame = self.last_frame
         hands: list[dict[str, Any]] = []
         image: str | None = None
-        if reading is not None:
+        if frame is not None:
             scale = np.array([screen.width_px, screen.height_px], dtype=float)
             hands = [
                 {
                     "landmarks_px": (np.asarray(h.landmarks_norm)[:, :2] * scale).round(1).tolist(),
                     "handedness": str(h.handedness),
                 }
-                for h in reading.frame.hands
+                for h in frame.hands
             ]
-            image = encode_jpeg(reading.frame.image_bgr)
+            image = encode_jpeg(frame.image_bgr)
         return {
             "width_px": screen.width_px,
             "height_px": screen.height_px,

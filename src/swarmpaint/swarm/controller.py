@@ -114,7 +114,11 @@ class SwarmController:
     ) -> Setpoints:
         """One control tick of ``dt_s`` [s]; returns the new setpoints.
 
-        ``positions_m``, ``velocities_mps`` are measured ``(n, 3)``; ``goals_m`` ``(n, 3)`` and
+        ``positions_m``, ``velocities_mps`` are measured ``(n, 3)`` (the velocities are checked but
+        not used: the controller rate-limits its own commanded velocity, which does not jump with
+        measurement noise; they stay in the signature so that a controller with velocity feedback
+        can take this one's place without changing its callers);
+        ``goals_m`` ``(n, 3)`` and
         ``goal_velocities_mps`` ``(n, 3)`` the goals and their velocities; ``obstacles_m`` ``(m, 3)``
         points to keep away from; ``active`` ``(n,)`` bool, False for drones that must stay put
         (their setpoint is their position; they still repel the others).

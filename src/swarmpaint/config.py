@@ -15,15 +15,21 @@ A TOML file only needs the fields it changes::
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import ipaddress
 import math
+import re
 import tomllib
 import typing
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from swarmpaint.errors import ConfigError
+from swarmpaint.errors import ConfigError, SwarmPaintError
+from swarmpaint.files import read_text
+from swarmpaint.parsing import parse_number
 
 T = TypeVar("T")
 
@@ -130,6 +136,12 @@ class SwarmConfig:
     leash_m: float = param(
         0.3, unit="m", lo=0.01, hi=100.0, doc="farthest a setpoint leads its drone"
     )
+    goal_margin_m: float = param(
+        0.05, unit="m", lo=0.0, hi=10.0, doc="goals stay this far inside the geofence"
+    )
+    land_settle_s: float = param(
+        3.0, unit="s", lo=0.0, hi=60.0, doc="landing: longest wait for a drone to settle"
+    )
 
 
 @dataclass(frozen=True)
@@ -227,7 +239,54 @@ class UiConfig:
 
     host: str = param("127.0.0.1", doc="bind address; any other than loopback needs a token")
     port: int = param(8765, lo=1, hi=65535, doc="HTTP port")
-    token: str = param("", doc="access token, required when host is not loopback")
+    token: str = param(
+        "", doc="access token (16+ of A-Z a-z 0-9 - _ . ~, or auto); needed off loopback"
+    )
+
+
+MIN_TOKEN_CHARS = 16
+"""Shortest access token accepted for the operator screen."""
+AUTO_TOKEN = "auto"
+"""``ui.token`` value that makes the server generate a strong token and print it."""
+_TOKEN_CHARS = re.compile(r"[A-Za-z0-9._~-]+")
+
+
+def is_loopback_host(name: str) -> bool:
+    """True when ``name`` is a loopback IP address (``127.x.y.z``, ``::1``) or exactly ``localhost``.
+
+    Names are parsed, not matched by prefix: ``127.evil.example`` or ``localhost.evil.example``
+    are names a DNS-rebinding attacker controls and are not loopback. Brackets of an IPv6
+    address (``[::1]``) are allowed.
+    """
+    bare = name.strip().lower()
+    if bare.startswith("[") and bare.endswith("]"):
+        bare = bare[1:-1]
+    if bare == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(bare).is_loopback
+    except ValueError:
+        return False
+
+
+def check_ui_access(host: str, token: str) -> None:
+    """Raise ConfigError unless ``ui.token`` is usable and a non-loopback ``ui.host`` has one."""
+    if token and token != AUTO_TOKEN:
+        if not _TOKEN_CHARS.fullmatch(token):
+            raise ConfigError(
+                "ui.token may only hold the letters A-Z a-z, digits and - _ . ~ (it travels "
+                'in URLs and cookies); use ui.token = "auto" to have one generated'
+            )
+        if len(token) < MIN_TOKEN_CHARS:
+            raise ConfigError(
+                f"ui.token has {len(token)} characters: use at least {MIN_TOKEN_CHARS}, "
+                'or ui.token = "auto" (--token auto) to have a strong one generated'
+            )
+    if not token and not is_loopback_host(host):
+        raise ConfigError(
+            f"ui.host = {host!r} needs an access token: pass --token auto (or --token TOKEN, "
+            "or set ui.token in the config file), or keep the default host 127.0.0.1"
+        )
 
 
 @dataclass(frozen=True)
@@ -263,17 +322,66 @@ def _check_value(where: str, f: dataclasses.Field[Any], value: Any) -> Any:
         if choices and value not in choices:
             raise ConfigError(f"{where} = {value!r}: allowed values are {', '.join(choices)}")
         return value
+    return check_number(where, value, kind, meta.get("lo"), meta.get("hi"), meta.get("unit", ""))
+
+
+def check_number(
+    where: str, value: Any, kind: type, lo: float | None, hi: float | None, unit: str = ""
+) -> Any:
+    """``value`` as ``kind`` (int or float) when it is a finite number in ``[lo, hi]``.
+
+    The one range check of every numeric setting, from a file or a command-line flag; the
+    :class:`ConfigError` names ``where``, the value and the allowed range.
+    """
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{where} = {value!r}: expected a number")
-    if kind is int and not float(value).is_integer():
-        raise ConfigError(f"{where} = {value!r}: expected a whole number")
-    if not math.isfinite(value):
+        raise ConfigError(f"{where} = {_short(value)}: expected a number")
+    if isinstance(value, float) and not math.isfinite(value):
         raise ConfigError(f"{where} = {value!r}: expected a finite number")
-    lo, hi, unit = meta.get("lo"), meta.get("hi"), meta.get("unit", "")
+    if kind is int and isinstance(value, float) and not value.is_integer():
+        raise ConfigError(f"{where} = {value!r}: expected a whole number")
+    u = f" {unit}" if unit else ""
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        u = f" {unit}" if unit else ""
-        raise ConfigError(f"{where} = {value!r}{u}: allowed range is [{lo}, {hi}]{u}")
+        raise ConfigError(f"{where} = {_short(value)}{u}: allowed range is [{lo}, {hi}]{u}")
+    if isinstance(value, int) and abs(value) > _LARGEST_INT:
+        raise ConfigError(f"{where} = {_short(value)}: out of range")
     return int(value) if kind is int else float(value)
+
+
+_LARGEST_INT = 2**53
+
+
+def _short(value: Any) -> str:
+    text = repr(value) if not isinstance(value, int) or abs(value) < 10**20 else "a huge integer"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def cli_type(name: str) -> Callable[[str], Any]:
+    """An ``argparse`` type for a flag that sets the field ``name`` (``"section.field"``).
+
+    The text is parsed strictly (:func:`swarmpaint.parsing.parse_number`) and checked against
+    the field's range, so a flag accepts exactly what the configuration file accepts.
+    """
+    section, _, key = name.partition(".")
+    fields = {f.name: f for f in dataclasses.fields(typing.get_type_hints(Config)[section])}
+    f = fields[key]
+    meta = f.metadata
+    return number_type(_field_type(f), meta.get("lo"), meta.get("hi"), meta.get("unit", ""), name)
+
+
+def number_type(
+    kind: type, lo: float | None = None, hi: float | None = None, unit: str = "", name: str = ""
+) -> Callable[[str], Any]:
+    """An ``argparse`` type for a numeric flag: strict parsing and the range ``[lo, hi]``."""
+
+    def parse(text: str) -> Any:
+        where = name or "value"
+        try:
+            return check_number(where, parse_number(text), kind, lo, hi, unit)
+        except SwarmPaintError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = kind.__name__
+    return parse
 
 
 def _field_type(f: dataclasses.Field[Any]) -> Any:
@@ -303,25 +411,105 @@ def _build(cls: type[T], data: Any, where: str) -> T:
     return cls(**values)
 
 
-def _check_consistency(cfg: Config) -> Config:
+TAKEOFF_CLEARANCE_M = 0.1
+"""Least room between the hover height and the geofence ceiling [m] (the climb's overshoot)."""
+
+
+def _geometry_problems(cfg: Config) -> Iterator[str]:
+    zone, swarm = cfg.zone, cfg.swarm
     if cfg.screen.palm_min_px >= cfg.screen.palm_max_px:
-        raise ConfigError(
+        yield (
             f"screen.palm_min_px = {cfg.screen.palm_min_px} must be below "
             f"screen.palm_max_px = {cfg.screen.palm_max_px}"
         )
-    if cfg.swarm.safety_distance_m > cfg.swarm.r0_m:
-        raise ConfigError(
-            f"swarm.safety_distance_m = {cfg.swarm.safety_distance_m} must not exceed "
-            f"swarm.r0_m = {cfg.swarm.r0_m}: repulsion must act before the safety distance"
-        )
-    zone = cfg.zone
     if 2 * zone.margin_m >= min(zone.size_x_m, zone.size_y_m, zone.size_z_m):
-        raise ConfigError(f"zone.margin_m = {zone.margin_m} leaves no room inside the zone")
-    if cfg.swarm.takeoff_height_m > zone.size_z_m - zone.margin_m:
-        raise ConfigError(
-            f"swarm.takeoff_height_m = {cfg.swarm.takeoff_height_m} is above the geofence "
-            f"ceiling {zone.size_z_m - zone.margin_m} m"
+        yield f"zone.margin_m = {zone.margin_m} leaves no room inside the zone"
+        return
+    ceiling_m = zone.size_z_m - zone.margin_m
+    if swarm.takeoff_height_m > ceiling_m - TAKEOFF_CLEARANCE_M:
+        yield (
+            f"swarm.takeoff_height_m = {swarm.takeoff_height_m} must stay "
+            f"{TAKEOFF_CLEARANCE_M} m below the geofence ceiling (zone.size_z_m - zone.margin_m "
+            f"= {ceiling_m:g} m): lower it to at most {ceiling_m - TAKEOFF_CLEARANCE_M:g} m "
+            "or raise zone.size_z_m"
         )
+
+
+def _swarm_problems(cfg: Config) -> Iterator[str]:
+    swarm, vehicle, session = cfg.swarm, cfg.vehicle, cfg.session
+    if swarm.safety_distance_m > swarm.r0_m:
+        yield (
+            f"swarm.safety_distance_m = {swarm.safety_distance_m} must not exceed "
+            f"swarm.r0_m = {swarm.r0_m}: repulsion must act before the safety distance"
+        )
+    if vehicle.floor_spacing_m < swarm.safety_distance_m:
+        yield (
+            f"vehicle.floor_spacing_m = {vehicle.floor_spacing_m} is below "
+            f"swarm.safety_distance_m = {swarm.safety_distance_m}: drones would start too close "
+            "to take off safely; raise vehicle.floor_spacing_m or enlarge the zone"
+        )
+    if session.min_spacing_m < swarm.safety_distance_m:
+        yield (
+            f"session.min_spacing_m = {session.min_spacing_m} is below "
+            f"swarm.safety_distance_m = {swarm.safety_distance_m}: a hand-set formation would "
+            "put drones too close"
+        )
+    if session.max_spacing_m < session.min_spacing_m:
+        yield (
+            f"session.max_spacing_m = {session.max_spacing_m} is below "
+            f"session.min_spacing_m = {session.min_spacing_m}"
+        )
+
+
+def _rate_problems(cfg: Config) -> Iterator[str]:
+    control_hz, physics_hz = cfg.swarm.control_rate_hz, cfg.vehicle.physics_rate_hz
+    if physics_hz < control_hz:
+        yield (
+            f"vehicle.physics_rate_hz = {physics_hz} is below swarm.control_rate_hz = "
+            f"{control_hz}: the simulator must take at least one physics step per control tick"
+        )
+        return
+    steps = physics_hz / control_hz
+    if abs(steps - round(steps)) > 1e-6 * steps:
+        yield (
+            f"swarm.control_rate_hz = {control_hz} does not divide vehicle.physics_rate_hz = "
+            f"{physics_hz}: the simulator steps whole physics steps, so its control ticks would "
+            f"alternate between {math.floor(steps)} and {math.ceil(steps)} steps; choose rates "
+            "whose ratio is a whole number"
+        )
+
+
+def _gesture_problems(cfg: Config) -> Iterator[str]:
+    g = cfg.gestures
+    if g.leave_confidence > g.min_confidence:
+        yield (
+            f"gestures.leave_confidence = {g.leave_confidence} must not exceed "
+            f"gestures.min_confidence = {g.min_confidence}: a gesture must be kept at least as "
+            "easily as it is entered"
+        )
+
+
+def _ui_problems(cfg: Config) -> Iterator[str]:
+    try:
+        check_ui_access(cfg.ui.host, cfg.ui.token)
+    except ConfigError as exc:
+        yield str(exc)
+
+
+_CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (
+    _geometry_problems,
+    _swarm_problems,
+    _rate_problems,
+    _gesture_problems,
+    _ui_problems,
+)
+"""The cross-field rules; each yields one line per broken rule, naming the fields."""
+
+
+def _check_consistency(cfg: Config) -> Config:
+    for check in _CHECKS:
+        for problem in check(cfg):
+            raise ConfigError(problem)
     return cfg
 
 
@@ -340,14 +528,15 @@ def load(path: str | Path | None = None) -> Config:
     if path is None:
         return Config()
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read config file {p}: {exc.strerror}") from exc
+    text = read_text(p, "config file", ConfigError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {p} is not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise ConfigError(f"config file {p} is nested too deeply to be a configuration") from None
+    except ValueError as exc:
+        raise ConfigError(f"config file {p} holds a value out of range: {exc}") from None
     try:
         return from_dict(data)
     except ConfigError as exc:

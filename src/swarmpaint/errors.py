@@ -17,6 +17,10 @@ class InputDataError(SwarmPaintError, ValueError):
     """Input data (a path, a recording, a CSV, landmarks) is malformed."""
 
 
+class OutputError(SwarmPaintError):
+    """An output file or folder cannot be written (full disk, no permission, a file in the way)."""
+
+
 class ModelError(SwarmPaintError):
     """A model file (hand landmarker, gesture classifier) is missing or unreadable."""
 

@@ -15,7 +15,9 @@ from swarmpaint.app.commands.config import to_toml
     "cfg",
     [
         config.Config(),
-        config.Config().replace("swarm", n_drones=7, r0_m=0.5).replace("ui", token='a"b\\c'),
+        config.Config()
+        .replace("swarm", n_drones=7, r0_m=0.5)
+        .replace("ui", token="Tok.en-0123456789_~"),
     ],
 )
 def test_toml_output_loads_back_to_the_same_config(tmp_path: Path, cfg: config.Config) -> None:

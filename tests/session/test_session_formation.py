@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from session_poses import hand
@@ -108,9 +110,13 @@ def test_unsafe_spacing_range_is_refused():
     from swarmpaint.errors import ConfigError
     from swarmpaint.session import HandFormationMapper
 
-    cfg = Config().replace("session", min_spacing_m=0.1)
     with pytest.raises(ConfigError, match="safety_distance_m"):
-        HandFormationMapper(cfg, 3).check()
+        Config().replace("session", min_spacing_m=0.1)
+    unchecked = dataclasses.replace(
+        Config(), session=dataclasses.replace(Config().session, min_spacing_m=0.1)
+    )
+    with pytest.raises(ConfigError, match="safety_distance_m"):
+        HandFormationMapper(unchecked, 3).check()
 
 
 def test_back_from_formation_hovers_in_place(rig):

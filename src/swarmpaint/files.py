@@ -1,0 +1,247 @@
+"""Reading input files and writing output files safely, for every stage.
+
+Input: :func:`check_input_file` is the one check of a path given as a file to read (missing,
+a folder, unreadable), and :func:`read_text` reads a text file as UTF-8 (a leading byte-order
+mark is accepted) with one clear error for binary or non-UTF-8 content.
+
+Output: every file SwarmPaint writes goes through :func:`atomic_write` (or its shorthands
+:func:`write_text` and :func:`write_bytes`): the content goes to a temporary file in the same
+folder, is flushed to the disk (``fsync``) and only then renamed over the target. A full disk,
+a crash or an error part-way therefore leaves the previous file (or no file) and no temporary
+file, never a truncated file that looks valid. Files written over a long time (a live
+recording) use :class:`PartialFile`: they grow as ``NAME.partial`` and get their real name only
+when closed. :func:`check_output_dir` and :func:`check_output_file` check a destination before
+a long run, so that a bad ``--out`` fails at once instead of after the work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import secrets
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any, Literal, overload
+
+from swarmpaint.errors import InputDataError, OutputError, SwarmPaintError
+
+PARTIAL_SUFFIX = ".partial"
+"""Suffix of a file still being written by :class:`PartialFile`."""
+
+
+def check_input_file(
+    path: str | Path, what: str = "input file", error: type[SwarmPaintError] = InputDataError
+) -> Path:
+    """``path`` as a :class:`Path` when it is a readable regular file; else ``error`` saying why.
+
+    The message tells a missing file from a folder or an unreadable file, since each has a
+    different remedy.
+    """
+    p = Path(path)
+    try:
+        if p.is_dir():
+            raise error(f"{what} {p} is a directory, not a file")
+        if not p.exists():
+            raise error(f"{what} {p} does not exist")
+        if not p.is_file():
+            raise error(f"{what} {p} is not a regular file")
+    except OSError as exc:
+        raise error(f"cannot read {what} {p}: {_reason(exc)}") from exc
+    if not os.access(p, os.R_OK):
+        raise error(f"cannot read {what} {p}: permission denied")
+    return p
+
+
+def read_bytes(
+    path: str | Path, what: str = "input file", error: type[SwarmPaintError] = InputDataError
+) -> bytes:
+    """The content of a file checked by :func:`check_input_file`."""
+    p = check_input_file(path, what, error)
+    try:
+        return p.read_bytes()
+    except OSError as exc:
+        raise error(f"cannot read {what} {p}: {_reason(exc)}") from exc
+
+
+def read_text(
+    path: str | Path, what: str = "input file", error: type[SwarmPaintError] = InputDataError
+) -> str:
+    """A UTF-8 text file (a leading byte-order mark is dropped); ``error`` if binary or not UTF-8."""
+    data = read_bytes(path, what, error)
+    return decode_text(data, f"{what} {path}", error)
+
+
+def decode_text(data: bytes, what: str, error: type[SwarmPaintError] = InputDataError) -> str:
+    """``data`` decoded as UTF-8 without a byte-order mark; ``error`` naming ``what`` if it is not."""
+    if b"\x00" in data:
+        raise error(f"{what} is a binary file, not UTF-8 text")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(
+            f"{what} is not UTF-8 text (byte {exc.start} is {data[exc.start : exc.start + 1]!r}); "
+            "save it as UTF-8"
+        ) from None
+
+
+def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
+    """Create the folder ``path`` if needed and prove that files can be created in it."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"{what} {p} is a file, expected a folder: give another path")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=p):
+            pass
+    except OSError as exc:
+        raise OutputError(f"cannot write to {what} {p}: {_reason(exc)}") from exc
+    return p
+
+
+def check_output_file(path: str | Path, what: str = "output file") -> Path:
+    """Check that the file ``path`` can be (re)written: not a folder, its folder writable."""
+    p = Path(path)
+    if p.is_dir():
+        raise OutputError(f"{what} {p} is a directory, expected a file name")
+    check_output_dir(p.parent, f"the folder of {what} {p}")
+    return p
+
+
+@overload
+def atomic_write(
+    path: str | Path, mode: Literal["w"] = "w", what: str = ...
+) -> contextlib.AbstractContextManager[IO[str]]: ...
+
+
+@overload
+def atomic_write(
+    path: str | Path, mode: Literal["wb"], what: str = ...
+) -> contextlib.AbstractContextManager[IO[bytes]]: ...
+
+
+def atomic_write(
+    path: str | Path, mode: Literal["w", "wb"] = "w", what: str = "output file"
+) -> contextlib.AbstractContextManager[Any]:
+    """A context manager giving a file object whose content replaces ``path`` on success only.
+
+    Text mode writes UTF-8 with ``\\n`` line ends. Any exception inside the block, or a failure
+    to write, flush or rename, removes the temporary file and leaves ``path`` as it was;
+    :class:`OSError` is raised again as :class:`OutputError` naming the file.
+    """
+    return _atomic(Path(path), mode, what)
+
+
+@contextlib.contextmanager
+def _atomic(path: Path, mode: str, what: str) -> Iterator[Any]:
+    if path.is_dir():
+        raise OutputError(f"cannot write {what} {path}: it is a directory")
+    tmp, fh = _open_beside(path, mode, what)
+    try:
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException as exc:
+        _remove(tmp)
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {what} {path}: {_reason(exc)}") from exc
+        raise
+    _sync_dir(path.parent)
+
+
+def write_text(path: str | Path, text: str, what: str = "output file") -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
+    with atomic_write(path, "w", what) as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def write_bytes(path: str | Path, data: bytes, what: str = "output file") -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_write(path, "wb", what) as fh:
+        fh.write(data)
+    return Path(path)
+
+
+class PartialFile:
+    """A binary file written over a long time: ``NAME.partial`` until :meth:`commit` names it.
+
+    A crash while writing leaves ``NAME.partial`` (recoverable, but never mistaken for a
+    finished file); :meth:`commit` flushes it to the disk and renames it to ``NAME``;
+    :meth:`discard` removes it.
+    """
+
+    def __init__(self, path: str | Path, what: str = "output file") -> None:
+        self.path = Path(path)
+        self.partial_path = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
+        self.what = what
+        check_output_file(self.path, what)
+        try:
+            self.file: IO[bytes] = open(self.partial_path, "wb")  # noqa: SIM115
+        except OSError as exc:
+            raise OutputError(f"cannot write {what} {self.partial_path}: {_reason(exc)}") from exc
+
+    def commit(self) -> Path:
+        """Flush, close and rename to the final name; returns it."""
+        try:
+            if not self.file.closed:
+                self.file.flush()
+                os.fsync(self.file.fileno())
+                self.file.close()
+            os.replace(self.partial_path, self.path)
+        except OSError as exc:
+            raise OutputError(f"cannot finish {self.what} {self.path}: {_reason(exc)}") from exc
+        _sync_dir(self.path.parent)
+        return self.path
+
+    def discard(self) -> None:
+        """Close and remove the partial file."""
+        with contextlib.suppress(OSError):
+            self.file.close()
+        _remove(self.partial_path)
+
+
+def _open_beside(path: Path, mode: str, what: str) -> tuple[Path, IO[Any]]:
+    """A new temporary file in the folder of ``path`` (hidden name, permissions as for ``open``)."""
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise OutputError(f"cannot write {what} {path}: {_reason(exc)}") from exc
+        if mode == "wb":
+            return tmp, os.fdopen(fd, "wb")
+        return tmp, os.fdopen(fd, "w", encoding="utf-8", newline="")
+    raise OutputError(f"cannot write {what} {path}: no free temporary name in its folder")
+
+
+def _remove(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        path.unlink()
+
+
+def _sync_dir(folder: Path) -> None:
+    """Make a rename durable (best effort: not every platform can open a folder)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno == errno.ENOSPC:
+        return "no space left on the device"
+    if exc.errno == errno.EFBIG:
+        return "file too large"
+    return exc.strerror or str(exc)

@@ -40,7 +40,7 @@ from swarmpaint.app.runtime import (
 )
 from swarmpaint.config import Config
 from swarmpaint.experiments.plots import write_plots
-from swarmpaint.experiments.report import summarize, write_report
+from swarmpaint.experiments.report import MissionStats, summarize, write_report
 from swarmpaint.perception.recording import RecordingWriter, read_recording
 from swarmpaint.perception.types import Frame
 from swarmpaint.session import Mode
@@ -120,7 +120,7 @@ def demo_report(result: RunResult, cfg: Config, meta: dict[str, Any]) -> dict[st
             for c in result.commands
         ],
         "command_names": [c.name for c in result.commands],
-        "phases_completed": _phases(result, record.phase),
+        "phases_completed": _phases(result, record.stats),
         "min_separation_m": base["min_separation_m"],
         "safety_distance_m": base["safety_distance_m"],
         "separation_violations": base["separation_violations"],
@@ -172,19 +172,19 @@ def _formation_motion(result: RunResult) -> dict[str, float | None]:
     }
 
 
-def _phases(result: RunResult, phases: tuple[str, ...]) -> list[str]:
+def _phases(result: RunResult, stats: MissionStats) -> list[str]:
     names = [c.name for c in result.commands]
     session = result.session
     motion = _formation_motion(result)
     checks = {
-        "take_off": "take_off" in names and "hovering" in phases,
+        "take_off": "take_off" in names and "hovering" in stats.phases_seen,
         "draw": "pen_down" in names and session.processed_path is not None,
         "fly_path": session.paths_flown >= 1,
         "formation": session.formations_reached >= 1,
         "hand_control": (motion["center_travel_m"] or 0.0) >= 0.2
         and (motion["rotation_range_rad"] or 0.0) >= 0.2
         and (motion["spacing_range_m"] or 0.0) >= 0.1,
-        "land": "land" in names and phases[-1] == "landed",
+        "land": "land" in names and stats.last_phase == "landed",
     }
     return [name for name, ok in checks.items() if ok]
 

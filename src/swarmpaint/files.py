@@ -136,7 +136,7 @@ def atomic_write(
 @contextlib.contextmanager
 def _atomic(path: Path, mode: str, what: str) -> Iterator[Any]:
     if path.is_dir():
-        raise OutputError(f"cannot write {what} {path}: it is a directory")
+        raise OutputError(f"{what} {path} is a directory, expected a file name")
     tmp, fh = _open_beside(path, mode, what)
     try:
         with fh:

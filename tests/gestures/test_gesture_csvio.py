@@ -47,6 +47,9 @@ ROW = ",".join(["0.5"] * 63)
         ),
         ([",".join(header()), "five," + ROW.replace("0.5", "x", 1)], r"bad.csv:2: a coordinate"),
         ([",".join(header()), "five," + ROW.replace("0.5", "nan", 1)], r"bad.csv:2: .*finite"),
+        ([",".join(header()), "five," + ROW.replace("0.5", "1_0", 1)], r"bad.csv:2: .*'1_0'"),
+        ([",".join(header()), "five," + ROW.replace("0.5", "1e400", 1)], r"bad.csv:2: .*range"),
+        ([",".join(header()), "five," + ROW.replace("0.5", "9" * 5000, 1)], r"bad.csv:2: .*long"),
         ([",".join(header(False)), "five," + ROW], r"bad.csv:2: expected a label and 42"),
     ],
 )
@@ -56,8 +59,10 @@ def test_bad_rows_name_the_line(tmp_path: Path, lines: list[str], message: str) 
 
 
 def test_missing_empty_and_mismatched_files(tmp_path: Path) -> None:
-    with pytest.raises(InputDataError, match="cannot read"):
+    with pytest.raises(InputDataError, match=r"nope\.csv does not exist"):
         read_csv(tmp_path / "nope.csv")
+    with pytest.raises(InputDataError, match="is a directory"):
+        read_csv(tmp_path)
     (tmp_path / "empty.csv").write_text("")
     with pytest.raises(InputDataError, match="empty"):
         read_csv(tmp_path / "empty.csv")
@@ -66,3 +71,22 @@ def test_missing_empty_and_mismatched_files(tmp_path: Path) -> None:
         write_csv(path, np.zeros((1, 21, 3)), ["one"], append=True)
     with pytest.raises(ValueError, match="wave"):
         write_csv(tmp_path / "l.csv", np.zeros((1, 21, 3)), ["wave"])
+
+
+def test_a_byte_order_mark_before_the_header_is_accepted(tmp_path: Path) -> None:
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + (",".join(header()) + "\r\none," + ROW + "\r\n").encode())
+    hands, labels = read_csv(path)
+    assert labels == [Gesture.ONE]
+    assert_allclose(hands, np.full((1, 21, 3), 0.5))
+    write_csv(path, np.zeros((1, 21, 3)), ["two"], append=True)
+    assert read_csv(path)[1] == [Gesture.ONE, Gesture.TWO]
+
+
+def test_binary_and_non_utf8_files_are_named(tmp_path: Path) -> None:
+    (tmp_path / "bin.csv").write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
+    with pytest.raises(InputDataError, match=r"bin\.csv is a binary file"):
+        read_csv(tmp_path / "bin.csv")
+    (tmp_path / "latin.csv").write_bytes(b"label,caf\xe9\n")
+    with pytest.raises(InputDataError, match=r"latin\.csv is not UTF-8 text"):
+        read_csv(tmp_path / "latin.csv")

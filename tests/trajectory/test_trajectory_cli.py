@@ -69,7 +69,10 @@ def test_method_and_config_options(tmp_path: Path) -> None:
 BAD = [
     ("t_s,x_px,y_px\n", "at least 2 points, got 0"),
     ("t_s,x_px,y_px\n0,1,1\n", "at least 2 points, got 1"),
-    ("t_s,x_px,y_px\n0,1,1\n0.1,nan,2\n", "line 3: x_px = 'nan' is not a finite number"),
+    ("t_s,x_px,y_px\n0,1,1\n0.1,nan,2\n", "line 3: x_px = 'nan' is not a number"),
+    ("t_s,x_px,y_px\n0,1,1\n0.1,1_0,2\n", "line 3: x_px = '1_0' is not a number"),
+    ("t_s,x_px,y_px\n0,1,1\n0.1,1e400,2\n", "line 3: x_px = '1e400' is out of the floating"),
+    ("t_s,x_px,y_px\n0,1,1\n0.1," + "9" * 5000 + ",2\n", "line 3: x_px = '99999"),
     ("t_s,x_px,y_px\n0,1,1\n0.1,abc,2\n", "line 3: x_px = 'abc' is not a number"),
     ("t_s,x_px,y_px\n0,1,1\n0.2,2,2\n\n0.2,3,3\n", "line 5: t_s = 0.2 does not increase"),
     ("t_s,x_px,y_px\n0,1,1\n0.1,2,2\n0.2,641,3\n", r"line 4: point \(641.0, 3.0\) px is off"),
@@ -109,12 +112,24 @@ def test_unknown_method_and_unreadable_files(
     assert main(["trajectory", "process", good, "--out", out, "--method", "kalman"]) == 2
     assert "unknown smoothing method 'kalman'" in capsys.readouterr().err
     assert main(["trajectory", "process", str(tmp_path / "missing.csv"), "--out", out]) == 2
-    assert "cannot read drawn path" in capsys.readouterr().err
+    assert "missing.csv does not exist" in capsys.readouterr().err
     assert main(["trajectory", "process", str(tmp_path), "--out", out]) == 2
-    assert "cannot read drawn path" in capsys.readouterr().err
+    assert "is a directory, not a file" in capsys.readouterr().err
     _write(tmp_path / "bin.csv", "")
     (tmp_path / "bin.csv").write_bytes(b"\xff\xfe\x00t_s")
     assert main(["trajectory", "process", str(tmp_path / "bin.csv"), "--out", out]) == 2
-    assert "cannot read drawn path" in capsys.readouterr().err
-    assert main(["trajectory", "process", good, "--out", str(tmp_path / "no" / "o.csv")]) == 2
-    assert "cannot write processed path" in capsys.readouterr().err
+    assert "bin.csv is a binary file" in capsys.readouterr().err
+    (tmp_path / "latin1.csv").write_bytes(b"t_s,x_px,y_px # caf\xe9\n0,1,1\n")
+    assert main(["trajectory", "process", str(tmp_path / "latin1.csv"), "--out", out]) == 2
+    assert "latin1.csv is not UTF-8 text" in capsys.readouterr().err
+    assert main(["trajectory", "process", good, "--out", str(tmp_path)]) == 2
+    assert "is a directory, expected a file name" in capsys.readouterr().err
+
+
+def test_a_byte_order_mark_before_the_header_is_accepted(tmp_path: Path) -> None:
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbft_s,x_px,y_px\r\n0,10,10\r\n1,100,100\r\n")
+    t_s, points_px, palm_px = read_drawn_csv(path, ScreenConfig())
+    assert_allclose(t_s, [0.0, 1.0])
+    assert_allclose(points_px, [[10.0, 10.0], [100.0, 100.0]])
+    assert palm_px is None

@@ -10,6 +10,7 @@ raises :class:`InputDataError` naming the file and the line.
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -17,7 +18,9 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.errors import InputDataError
+from swarmpaint.files import atomic_write, read_bytes, read_text
 from swarmpaint.gestures.types import Gesture
+from swarmpaint.parsing import parse_number
 from swarmpaint.perception.types import N_LANDMARKS
 
 FloatArray = npt.NDArray[np.float64]
@@ -45,24 +48,38 @@ def write_csv(
         raise InputDataError(f"{len(names)} labels for {arr.shape[0]} hands")
     out = Path(path)
     with_z = arr.shape[2] == 3
-    exists = append and out.is_file() and out.stat().st_size > 0
-    if exists:
-        width = _read_header(out, _first_line(out), 1)
+    old = _existing(out) if append else []
+    if old:
+        width = _read_header(out, old[0], 1)
         if width != arr.shape[2]:
             raise InputDataError(f"{out} holds {width}-D landmarks; cannot append {arr.shape[2]}-D")
     out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("a" if exists else "w", newline="", encoding="utf-8") as fh:
+    kept = read_bytes(out, "landmark CSV") if old else b""
+    with atomic_write(out, "w", "landmark CSV") as fh:
+        fh.write(kept.decode("utf-8-sig"))
+        if kept and not kept.endswith(b"\n"):
+            fh.write("\r\n")
         writer = csv.writer(fh)
-        if not exists:
+        if not old:
             writer.writerow(header(with_z))
         for name, hand in zip(names, arr, strict=True):
             writer.writerow([name, *(f"{v:.6g}" for v in hand.ravel())])
     return out
 
 
-def _first_line(path: Path) -> list[str]:
-    with path.open(newline="", encoding="utf-8") as fh:
-        return next(csv.reader(fh), [])
+def _existing(path: Path) -> list[list[str]]:
+    """The rows of an existing non-empty CSV to append to, else none."""
+    if not path.exists() or (path.is_file() and path.stat().st_size == 0):
+        return []
+    return _rows(path)
+
+
+def _rows(path: Path) -> list[list[str]]:
+    text = read_text(path, "landmark CSV")
+    try:
+        return list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise InputDataError(f"{path} is not a text CSV file: {exc}") from exc
 
 
 def _read_header(path: Path, row: list[str], line: int) -> int:
@@ -89,24 +106,16 @@ def _parse_row(path: Path, row: list[str], line: int, k: int) -> tuple[Gesture, 
             f"{path}:{line}: unknown label {row[0]!r}; use one of {_LABELS}"
         ) from None
     try:
-        values = np.array([float(c) for c in row[1:]])
-    except ValueError as exc:
-        raise InputDataError(f"{path}:{line}: a coordinate is not a number ({exc})") from None
-    if not np.isfinite(values).all():
-        raise InputDataError(f"{path}:{line}: coordinates must be finite (no NaN or inf)")
+        values = np.array([parse_number(c) for c in row[1:]])
+    except InputDataError as exc:
+        raise InputDataError(f"{path}:{line}: a coordinate is not a finite number: {exc}") from None
     return label, values.reshape(N_LANDMARKS, k)
 
 
 def read_csv(path: str | Path) -> tuple[FloatArray, list[Gesture]]:
     """Hands (m, 21, 3) or (m, 21, 2) and their labels (m,); blank lines are skipped."""
     p = Path(path)
-    try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise InputDataError(f"cannot read landmark CSV {p}: {exc.strerror}") from exc
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise InputDataError(f"{p} is not a text CSV file: {exc}") from exc
+    rows = _rows(p)
     if not rows:
         raise InputDataError(f"{p} is empty; expected a header row and one hand per row")
     k = _read_header(p, rows[0], 1)

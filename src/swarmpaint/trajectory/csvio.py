@@ -9,7 +9,7 @@ Every problem is an :class:`~swarmpaint.errors.InputDataError` that names the fi
 from __future__ import annotations
 
 import csv
-import math
+import io
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +17,8 @@ import numpy.typing as npt
 
 from swarmpaint.config import ScreenConfig
 from swarmpaint.errors import InputDataError
+from swarmpaint.files import atomic_write, read_text
+from swarmpaint.parsing import parse_number
 from swarmpaint.trajectory.processing import validate_drawn
 from swarmpaint.trajectory.types import TimedPath
 
@@ -27,21 +29,18 @@ OUTPUT_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m")
 
 
 def _read_rows(path: Path) -> list[list[str]]:
+    text = read_text(path, "drawn path")
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            return list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        return list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
         raise InputDataError(f"cannot read drawn path {path}: {exc}") from exc
 
 
 def _number(text: str, path: Path, line: int, column: str) -> float:
     try:
-        value = float(text)
-    except ValueError:
-        raise InputDataError(f"{path}, line {line}: {column} = {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise InputDataError(f"{path}, line {line}: {column} = {text!r} is not a finite number")
-    return value
+        return parse_number(text)
+    except InputDataError as exc:
+        raise InputDataError(f"{path}, line {line}: {column} = {exc}") from None
 
 
 def _columns(header: list[str], path: Path) -> dict[str, int]:
@@ -84,12 +83,8 @@ def read_drawn_csv(path: str | Path, screen: ScreenConfig) -> tuple[Array, Array
 
 def write_path_csv(path: str | Path, path_m: TimedPath) -> None:
     """Write a timed path as ``t_s,x_m,y_m,z_m`` rows (six decimals: microseconds, micrometres)."""
-    p = Path(path)
     table = np.column_stack([path_m.t_s, path_m.points_m])
-    try:
-        with p.open("w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(OUTPUT_COLUMNS)
-            writer.writerows([[f"{v:.6f}" for v in row] for row in table])
-    except OSError as exc:
-        raise InputDataError(f"cannot write processed path {p}: {exc.strerror}") from exc
+    with atomic_write(path, "w", "processed path") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(OUTPUT_COLUMNS)
+        writer.writerows([[f"{v:.6f}" for v in row] for row in table])

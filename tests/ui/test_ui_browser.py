@@ -277,7 +277,8 @@ def test_page_reconnects_after_the_server_restarts(page: Any) -> None:
 
 
 def test_token_is_required_off_loopback(page: Any) -> None:
-    with OperatorServer(host="0.0.0.0", port=0, token="s3cret") as server:
+    token = "s3cret-but-long-enough"
+    with OperatorServer(host="0.0.0.0", port=0, token=token) as server:
         port = server.port
         response = page.goto(f"http://127.0.0.1:{port}/")
         assert response is not None
@@ -286,7 +287,8 @@ def test_token_is_required_off_loopback(page: Any) -> None:
         assert response is not None
         assert response.status == 401
         server.publish({"t_s": 3.0, "mode": "landed", "phase": "landed"})
-        response = page.goto(f"http://127.0.0.1:{port}/?token=s3cret")
+        response = page.goto(f"http://127.0.0.1:{port}/?token={token}")
         assert response is not None
         assert response.status == 200
+        assert page.url == f"http://127.0.0.1:{port}/"
         page.wait_for_function("window.swarmpaint.connected && window.swarmpaint.snapshots >= 1")

@@ -163,26 +163,29 @@ def test_off_loopback_needs_a_token() -> None:
 
 
 def test_token_is_checked_on_http_and_websocket(http: httpx.Client) -> None:
-    with OperatorServer(host="0.0.0.0", port=0, token="s3cret") as server:
+    token = "s3cret-but-long-enough"
+    with OperatorServer(host="0.0.0.0", port=0, token=token, addresses=list) as server:
         base = f"http://127.0.0.1:{server.port}"
-        assert server.url == f"http://0.0.0.0:{server.port}/?token=s3cret"
+        assert server.url == f"http://127.0.0.1:{server.port}/?token={token}"
         assert http.get(f"{base}/").status_code == 401
         assert http.get(f"{base}/static/app.js").status_code == 401
         assert http.get(f"{base}/?token=nope").status_code == 401
-        page = http.get(f"{base}/?token=s3cret")
+        page = http.get(f"{base}/?token={token}", follow_redirects=True)
         assert page.status_code == 200
-        assert http.cookies.get("swarmpaint_token") == "s3cret"
+        assert page.url == f"{base}/"
+        assert http.cookies.get("swarmpaint_token") == token
         assert http.get(f"{base}/static/app.js").status_code == 200
         bearer = httpx.get(
-            f"{base}/api/snapshot", headers={"Authorization": "Bearer s3cret"}, trust_env=False
+            f"{base}/api/snapshot", headers={"Authorization": f"Bearer {token}"}, trust_env=False
         )
         assert bearer.status_code == 204
         with pytest.raises(InvalidStatus):
             _connect(_ws_url(server))
         with pytest.raises(InvalidStatus):
-            _connect(_ws_url(server, "?token=nope"))
+            _connect(_ws_url(server), additional_headers={"Cookie": "swarmpaint_token=nope"})
         server.publish({"t_s": 7.0})
-        with _connect(_ws_url(server, "?token=s3cret")) as ws:
+        cookie = {"Cookie": f"swarmpaint_token={token}"}
+        with _connect(_ws_url(server), additional_headers=cookie) as ws:
             assert _next_snapshot(ws)["t_s"] == 7.0
 
 

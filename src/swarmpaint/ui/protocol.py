@@ -1,10 +1,17 @@
 """Messages between the operator server and its pages: snapshot encoding and action validation.
 
 Snapshots (server -> page) are plain dicts that may hold numpy arrays and non-finite floats; they are
-encoded as strict JSON (``NaN`` and infinities become ``null``, which browsers can parse). Actions
-(page -> server) are checked against the closed set of the operator screen (paper III.A: take off,
-land, emergency land, and the mouse-drawn path that the paper uses as the baseline input) and
-normalized, so that the session layer only ever sees well-formed actions.
+encoded as strict JSON (``NaN`` and infinities become ``null``, which browsers can parse). The drawn
+path is sent apart from the snapshots, once per change: a snapshot carries ``path_version`` and the
+page keeps the ``{"type": "path", "version": v, "path": {...}}`` message it got last.
+
+Actions (page -> server) are checked against the closed set of the operator screen (paper III.A:
+take off, land, emergency land, and the mouse-drawn path that the paper uses as the baseline input)
+and normalized, so that the session layer only ever sees well-formed actions. Every incoming
+WebSocket message, whatever its bytes, gets exactly one reply from :func:`reply_to`: an
+``action_result`` with ``ok`` true, or ``ok`` false and a one-line ``reason``. The work per message
+is bounded: at most :data:`MAX_MESSAGE_BYTES`, integers of at most :data:`MAX_INT_DIGITS` digits,
+nesting as deep as the parser allows, :data:`MAX_PATH_POINTS` points.
 """
 
 from __future__ import annotations
@@ -18,7 +25,14 @@ import numpy as np
 from swarmpaint.errors import InputDataError
 
 ACTION_TYPES: tuple[str, ...] = ("take_off", "land", "emergency_land", "mouse_path", "clear_path")
-MAX_PATH_POINTS = 20000
+MAX_MESSAGE_BYTES = 256 * 1024
+"""Largest action message accepted [bytes] (a 5000-point path is about 120 kB)."""
+MAX_PATH_POINTS = 5000
+"""Most points of one mouse-drawn path (the page thins longer strokes before sending)."""
+MAX_INT_DIGITS = 20
+"""Longest integer literal accepted in an action (Python refuses to read 4300+ digits)."""
+MAX_REASON_CHARS = 240
+"""Longest error reason sent back to a page."""
 
 
 def jsonable(value: Any) -> Any:
@@ -49,20 +63,102 @@ def encode_snapshot(snapshot: dict[str, Any]) -> str:
         ) from exc
 
 
+def encode_path(version: int, path: Any) -> str:
+    """The ``path`` message for pages: the drawn path of snapshot ``path_version`` ``version``."""
+    return encode_snapshot({"type": "path", "version": version, "path": path})
+
+
+def same_value(a: Any, b: Any) -> bool:
+    """True when two snapshot values (dicts, lists, numpy arrays, numbers) hold the same data.
+
+    Lists of plain numbers compare in C; arrays through numpy, so a path of thousands of points
+    is compared in well under a millisecond.
+    """
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return bool(np.shape(a) == np.shape(b) and np.array_equal(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same_value(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        if len(a) != len(b):
+            return False
+        try:
+            return bool(a == b)
+        except ValueError:
+            return all(same_value(x, y) for x, y in zip(a, b, strict=True))
+    return bool(type(a) is type(b) and a == b)
+
+
+def _bounded_int(literal: str) -> int:
+    if len(literal.lstrip("-")) > MAX_INT_DIGITS:
+        raise InputDataError(
+            f"action holds an integer of {len(literal)} digits; at most {MAX_INT_DIGITS} allowed"
+        )
+    return int(literal)
+
+
+def decode_message(text: str | None, data: bytes | None) -> Any:
+    """The JSON value of one WebSocket message; InputDataError for anything but bounded JSON text."""
+    if text is None:
+        raise InputDataError(
+            f"binary WebSocket frames ({len(data or b'')} bytes) are not accepted: "
+            "send actions as JSON text"
+        )
+    if len(text.encode("utf-8", "surrogatepass")) > MAX_MESSAGE_BYTES:
+        raise InputDataError(
+            f"action message is larger than {MAX_MESSAGE_BYTES} bytes; "
+            f"send paths of at most {MAX_PATH_POINTS} points"
+        )
+    try:
+        return json.loads(text, parse_int=_bounded_int)
+    except json.JSONDecodeError as exc:
+        raise InputDataError(f"action is not valid JSON: {exc}") from exc
+    except RecursionError as exc:
+        raise InputDataError("action is nested too deeply to be an action") from exc
+
+
 def parse_action(text: str | bytes) -> dict[str, Any]:
     """Decode and validate one action message from a page; raises InputDataError when malformed."""
-    try:
-        message = json.loads(text)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputDataError(f"action is not valid JSON: {exc}") from exc
-    if not isinstance(message, dict) or message.get("type") not in ACTION_TYPES:
-        kind = message.get("type") if isinstance(message, dict) else type(message).__name__
+    if isinstance(text, bytes):
+        try:
+            text = text.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputDataError(f"action is not UTF-8 text: {exc}") from exc
+    return validate_action(decode_message(text, None))
+
+
+def validate_action(message: Any) -> dict[str, Any]:
+    """A decoded message as a normalized action; raises InputDataError when it is not one."""
+    kind = message.get("type") if isinstance(message, dict) else None
+    if not isinstance(kind, str) or kind not in ACTION_TYPES:
+        shown = _short(kind) if isinstance(message, dict) else type(message).__name__
         raise InputDataError(
-            f"unknown action {kind!r}; expected an object with type one of {', '.join(ACTION_TYPES)}"
+            f"unknown action {shown}; expected an object with type one of {', '.join(ACTION_TYPES)}"
         )
-    if message["type"] == "mouse_path":
+    if kind == "mouse_path":
         return {"type": "mouse_path", "points_px": _path_points(message.get("points_px"))}
-    return {"type": message["type"]}
+    return {"type": kind}
+
+
+def reply_to(text: str | None, data: bytes | None) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The reply to one WebSocket message and the action it carries (None when refused).
+
+    Never raises for any message content: every malformed message gets ``ok: false`` and a
+    one-line reason of at most :data:`MAX_REASON_CHARS` characters.
+    """
+    try:
+        action = validate_action(decode_message(text, data))
+    except InputDataError as exc:
+        reason = str(exc)
+        if len(reason) > MAX_REASON_CHARS:
+            reason = reason[: MAX_REASON_CHARS - 1] + "…"
+        return {"type": "action_result", "ok": False, "reason": reason}, None
+    return {"type": "action_result", "ok": True, "action": action["type"]}, action
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, str):
+        return repr(value if len(value) <= 40 else value[:40] + "…")
+    return "missing" if value is None else f"of type {type(value).__name__}"
 
 
 def _path_points(points: Any) -> list[list[float]]:
@@ -71,14 +167,19 @@ def _path_points(points: Any) -> list[list[float]]:
         raise InputDataError(
             f"mouse_path.points_px must be a list of 2 to {MAX_PATH_POINTS} [x_px, y_px, t_s] points"
         )
-    try:
-        arr = np.asarray(points, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputDataError(f"mouse_path.points_px holds a non-numeric point: {exc}") from exc
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise InputDataError(
-            f"mouse_path.points_px must have shape (n, 3) [x_px, y_px, t_s], got {arr.shape}"
-        )
+    for k, point in enumerate(points):
+        if not isinstance(point, list) or len(point) != 3:
+            raise InputDataError(
+                f"mouse_path.points_px[{k}] must be [x_px, y_px, t_s] (shape (n, 3)), "
+                f"got {_short(point) if not isinstance(point, list) else f'{len(point)} values'}"
+            )
+        for v in point:
+            if type(v) is not int and type(v) is not float:
+                raise InputDataError(
+                    f"mouse_path.points_px[{k}] holds a non-numeric value {_short(v)}: "
+                    "use plain numbers (not strings or true/false)"
+                )
+    arr = np.asarray(points, dtype=float)
     if not np.isfinite(arr).all():
         raise InputDataError("mouse_path.points_px holds NaN or infinite values")
     if np.any(np.diff(arr[:, 2]) < 0):

@@ -8,11 +8,15 @@ thread); every connected page receives the newest one (latest wins, a slow page 
 of queueing them). Actions that pages send (buttons, keys, mouse-drawn paths) are validated and
 queued for :meth:`OperatorServer.actions`.
 
-Security: binds 127.0.0.1 by default and then only answers requests whose Host is a loopback name
-(against DNS rebinding); any other bind address needs a non-empty access token, checked on every
-HTTP request and WebSocket (``?token=``, a cookie set by the first page load, or a Bearer header).
-WebSockets whose Origin differs from their Host are refused, so other web sites open in the same
-browser cannot fly the swarm.
+Security (rules in :mod:`swarmpaint.ui.access`): binds 127.0.0.1 by default and then only answers
+requests whose Host is a loopback address or exactly ``localhost`` (against DNS rebinding); any
+other bind address needs an access token of 16+ URL-safe characters (or ``auto``: one is generated
+and printed), checked on every HTTP request and WebSocket. The printed URL carries it once
+(``?token=``); the page swaps it for an HttpOnly cookie and a redirect, so it leaves the address
+bar, and the WebSocket uses the cookie. Wrong tokens lock the client address out for a while.
+WebSockets whose Origin is not their Host are refused, so other web sites open in the same
+browser cannot fly the swarm. Page messages are capped in size, parsed off the event loop and
+each answered (:func:`swarmpaint.ui.protocol.reply_to`); the drawn path is sent once per change.
 """
 
 from __future__ import annotations
@@ -21,47 +25,56 @@ import asyncio
 import collections
 import contextlib
 import errno
-import hmac
 import logging
+import math
+import secrets
 import socket
 import threading
 import time
-from http.cookies import SimpleCookie
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from types import TracebackType
 from typing import Any
-from urllib.parse import parse_qs, urlsplit
 
 import uvicorn
 from starlette.applications import Starlette
 from starlette.requests import Request
-from starlette.responses import FileResponse, PlainTextResponse, Response
+from starlette.responses import FileResponse, PlainTextResponse, RedirectResponse, Response
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Receive, Scope, Send
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from swarmpaint.errors import ConfigError, InputDataError, SwarmPaintError
-from swarmpaint.ui.protocol import encode_snapshot, parse_action
+from swarmpaint.config import AUTO_TOKEN, check_ui_access, is_loopback_host
+from swarmpaint.errors import ConfigError, SwarmPaintError
+from swarmpaint.ui.access import (
+    TOKEN_COOKIE,
+    AttemptLimiter,
+    is_wildcard,
+    lan_addresses,
+    presented_token,
+    same_origin,
+    split_host,
+    token_matches,
+)
+from swarmpaint.ui.protocol import MAX_MESSAGE_BYTES, encode_snapshot, reply_to, same_value
 
 logger = logging.getLogger(__name__)
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 VENDOR_FILES = ("vendor/three/three.module.js", "vendor/three/addons/controls/OrbitControls.js")
-LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
-TOKEN_COOKIE = "swarmpaint_token"
 MAX_QUEUED_ACTIONS = 1000
 START_TIMEOUT_S = 10.0
 STOP_TIMEOUT_S = 5.0
+GENERATED_TOKEN_BYTES = 24
+"""Random bytes of a generated token (32 URL-safe characters)."""
+WS_MAX_FRAME_BYTES = 4 * MAX_MESSAGE_BYTES
+"""Messages up to this size get an error reply; larger ones close the socket (code 1009)."""
 
 
 class UiAssetsMissingError(SwarmPaintError, FileNotFoundError):
     """The operator screen's static files (the vendored three.js) are not installed."""
-
-
-def is_loopback(host: str) -> bool:
-    """True when ``host`` (a bind address or Host header name) only reaches this machine."""
-    return host.strip("[]").lower() in LOOPBACK_HOSTS or host.startswith("127.")
 
 
 def check_assets(static_dir: Path | None = None) -> None:
@@ -75,82 +88,101 @@ def check_assets(static_dir: Path | None = None) -> None:
         )
 
 
-def _host_name(header: str) -> str:
-    """The name part of a Host header value (``[::1]:8765`` -> ``::1``)."""
-    return urlsplit(f"//{header}").hostname or ""
-
-
 class _AccessGuard:
-    """ASGI middleware: loopback Host check, access token, and same-origin WebSockets."""
+    """ASGI middleware: loopback Host check, access token with lock-out, same-origin WebSockets."""
 
-    def __init__(self, app: ASGIApp, token: str, loopback_only: bool) -> None:
+    def __init__(
+        self, app: ASGIApp, token: str, loopback_only: bool, limiter: AttemptLimiter
+    ) -> None:
         self.app = app
         self.token = token
         self.loopback_only = loopback_only
+        self.limiter = limiter
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] not in ("http", "websocket"):
             await self.app(scope, receive, send)
             return
-        headers = {k.decode("latin-1"): v.decode("latin-1") for k, v in scope["headers"]}
-        reason = self._refusal(scope, headers)
-        if reason is None:
+        refusal = self._refusal(scope, dict(scope["headers"]))
+        if refusal is None:
             await self.app(scope, receive, send)
-        elif scope["type"] == "websocket":
+            return
+        status, reason = refusal
+        if scope["type"] == "websocket":
             logger.warning("refused a WebSocket: %s", reason)
             await send({"type": "websocket.close", "code": 1008, "reason": reason[:120]})
         else:
-            status = 421 if reason.startswith("host") else 401
             await PlainTextResponse(reason, status_code=status)(scope, receive, send)
 
-    def _refusal(self, scope: Scope, headers: dict[str, str]) -> str | None:
-        host = headers.get("host", "")
-        if self.loopback_only and not is_loopback(_host_name(host)):
-            return f"host {host!r} refused: this server only answers on 127.0.0.1/localhost"
-        if self.token and not hmac.compare_digest(_given_token(scope, headers), self.token):
-            return (
-                "missing or wrong access token: open the URL that swarmpaint printed "
-                "(it ends in ?token=...)"
+    def _refusal(self, scope: Scope, headers: dict[bytes, bytes]) -> tuple[int, str] | None:
+        host = headers.get(b"host", b"").decode("latin-1")
+        if self.loopback_only and not is_loopback_host(split_host(host)[0]):
+            return 421, (
+                f"host {host[:80]!r} refused: this server only answers on 127.0.0.1/localhost"
             )
-        origin = headers.get("origin")
-        if scope["type"] == "websocket" and origin and urlsplit(origin).netloc != host:
-            return f"cross-origin WebSocket from {origin!r} refused"
+        if self.token:
+            refused = self._token_refusal(scope, headers)
+            if refused is not None:
+                return refused
+        origin = headers.get(b"origin")
+        if scope["type"] == "websocket" and origin is not None:
+            text = origin.decode("latin-1")
+            if not same_origin(text, host):
+                return 403, f"cross-origin WebSocket from {text[:80]!r} refused"
         return None
 
-
-def _given_token(scope: Scope, headers: dict[str, str]) -> str:
-    """The token a request carries: query ``token``, the cookie, or ``Authorization: Bearer``."""
-    raw_query: bytes = scope.get("query_string", b"")
-    query = parse_qs(raw_query.decode("latin-1"))
-    if query.get("token"):
-        return query["token"][0]
-    cookie = SimpleCookie(headers.get("cookie", ""))
-    if TOKEN_COOKIE in cookie:
-        return str(cookie[TOKEN_COOKIE].value)
-    auth = headers.get("authorization", "")
-    return auth[7:] if auth.lower().startswith("bearer ") else ""
+    def _token_refusal(self, scope: Scope, headers: dict[bytes, bytes]) -> tuple[int, str] | None:
+        address = str((scope.get("client") or ("unknown",))[0])
+        wait_s = self.limiter.retry_after_s(address)
+        if wait_s > 0:
+            return 429, (
+                f"too many wrong tokens from {address}: try again in {math.ceil(wait_s)} s"
+            )
+        given = presented_token(scope["path"], scope.get("query_string", b""), headers)
+        if not given:
+            return 401, (
+                "access token missing: open the URL that swarmpaint printed (it ends in ?token=...)"
+            )
+        if not token_matches(given, self.token):
+            self.limiter.failed(address, given)
+            return 401, "wrong access token: open the URL that swarmpaint printed"
+        self.limiter.succeeded(address)
+        return None
 
 
 class OperatorServer:
     """Serves the operator screen on ``http://host:port/`` from a background thread.
 
     ``port=0`` picks a free port (see :attr:`port` and :attr:`url` after :meth:`start`).
-    Use as a context manager or call :meth:`start` and :meth:`stop`.
+    ``token="auto"`` generates a strong token (see :attr:`token`). ``clock`` (monotonic seconds)
+    times the lock-out of wrong tokens; ``addresses`` lists this machine's LAN addresses for
+    :attr:`urls` when bound to every interface. Use as a context manager or call :meth:`start`
+    and :meth:`stop`.
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8765, token: str = "") -> None:
-        if not is_loopback(host) and not token:
-            raise ConfigError(
-                f"serving the operator screen on {host!r} needs an access token: set ui.token "
-                "in the config file (or --token), or keep the default host 127.0.0.1"
-            )
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8765,
+        token: str = "",
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        addresses: Callable[[], list[str]] = lan_addresses,
+    ) -> None:
+        check_ui_access(host, token)
         if not 0 <= port <= 65535:
             raise ConfigError(f"port {port} is out of range 0..65535")
         self.host = host
         self.requested_port = port
-        self.token = token
+        self.token_generated = token == AUTO_TOKEN
+        self.token = secrets.token_urlsafe(GENERATED_TOKEN_BYTES) if self.token_generated else token
+        self._limiter = AttemptLimiter(clock)
+        self._addresses = addresses
         self._lock = threading.Lock()
         self._latest: str | None = None
+        self._path: Any = None
+        self._path_version = 0
+        self._path_json = "null"
         self._published = 0
         self._actions: collections.deque[dict[str, Any]] = collections.deque(
             maxlen=MAX_QUEUED_ACTIONS
@@ -160,6 +192,7 @@ class OperatorServer:
         self._server: uvicorn.Server | None = None
         self._thread: threading.Thread | None = None
         self._socket: socket.socket | None = None
+        self._parser: ThreadPoolExecutor | None = None
         self._failure: BaseException | None = None
 
     @property
@@ -168,11 +201,20 @@ class OperatorServer:
         return int(self._socket.getsockname()[1]) if self._socket else self.requested_port
 
     @property
-    def url(self) -> str:
-        """The address to open in a browser, with the access token when one is set."""
-        host = f"[{self.host}]" if ":" in self.host else self.host
+    def urls(self) -> list[str]:
+        """Addresses to open in a browser, with the access token when one is set.
+
+        Bound to every interface (``0.0.0.0``), these are this machine's LAN addresses, the ones
+        a tablet on the same network can open (127.0.0.1 when it has none).
+        """
+        hosts = (self._addresses() or ["127.0.0.1"]) if is_wildcard(self.host) else [self.host]
         query = f"?token={self.token}" if self.token else ""
-        return f"http://{host}:{self.port}/{query}"
+        return [f"http://{_bracketed(h)}:{self.port}/{query}" for h in hosts]
+
+    @property
+    def url(self) -> str:
+        """The first of :attr:`urls`."""
+        return self.urls[0]
 
     @property
     def running(self) -> bool:
@@ -188,6 +230,11 @@ class OperatorServer:
     def published(self) -> int:
         """Snapshots published so far."""
         return self._published
+
+    @property
+    def path_version(self) -> int:
+        """How many times the published drawn path changed (the ``path_version`` of snapshots)."""
+        return self._path_version
 
     def __enter__(self) -> OperatorServer:
         self.start()
@@ -213,9 +260,11 @@ class OperatorServer:
             access_log=False,
             lifespan="off",
             ws="websockets-sansio",
+            ws_max_size=WS_MAX_FRAME_BYTES,
             timeout_graceful_shutdown=1,
         )
         self._server = uvicorn.Server(config)
+        self._parser = ThreadPoolExecutor(1, thread_name_prefix="swarmpaint-ui-parse")
         self._failure = None
         self._thread = threading.Thread(
             target=self._run, args=(self._server, self._socket), name="swarmpaint-ui", daemon=True
@@ -234,11 +283,26 @@ class OperatorServer:
                 logger.warning("operator server thread did not stop within %s s", STOP_TIMEOUT_S)
         if self._socket is not None:
             self._socket.close()
-        self._server = self._thread = self._socket = self._loop = None
+        if self._parser is not None:
+            self._parser.shutdown(wait=False, cancel_futures=True)
+        self._server = self._thread = self._socket = self._loop = self._parser = None
 
     def publish(self, snapshot: dict[str, Any]) -> None:
-        """Send ``snapshot`` to every page (thread-safe; pages only get the newest one)."""
-        text = encode_snapshot(snapshot)
+        """Send ``snapshot`` to every page (thread-safe; pages only get the newest one).
+
+        Its ``path`` goes to each page only when it differs from the last one published; the
+        snapshot text carries ``path_version`` instead.
+        """
+        path = snapshot.get("path")
+        with self._lock:
+            if not same_value(path, self._path):
+                self._path = path
+                self._path_version += 1
+                self._path_json = encode_snapshot({"path": path})[len('{"path":') : -1]
+            version = self._path_version
+        text = encode_snapshot(
+            {**{k: v for k, v in snapshot.items() if k != "path"}, "path_version": version}
+        )
         with self._lock:
             self._latest = text
             self._published += 1
@@ -248,9 +312,15 @@ class OperatorServer:
                 loop.call_soon_threadsafe(self._wake_clients)
 
     def latest(self) -> str | None:
-        """The JSON text of the newest snapshot, or None before the first."""
+        """The JSON text of the newest snapshot (without its path), or None before the first."""
         with self._lock:
             return self._latest
+
+    def latest_with_path(self) -> str | None:
+        """The JSON text of the newest snapshot with its ``path``, or None before the first."""
+        with self._lock:
+            latest, path_json = self._latest, self._path_json
+        return None if latest is None else f'{{"path":{path_json},{latest[1:]}'
 
     def actions(self) -> list[dict[str, Any]]:
         """Drain the validated operator actions received since the last call, oldest first."""
@@ -311,16 +381,17 @@ class OperatorServer:
             Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
         ]
         app = Starlette(routes=routes)
-        return _AccessGuard(app, self.token, loopback_only=is_loopback(self.host))
+        return _AccessGuard(app, self.token, is_loopback_host(self.host), self._limiter)
 
     async def _index(self, request: Request) -> Response:
-        response = FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-store"})
-        if self.token:
+        if self.token and "token" in request.query_params:
+            response: Response = RedirectResponse("/", status_code=303)
             response.set_cookie(TOKEN_COOKIE, self.token, httponly=True, samesite="strict")
-        return response
+            return response
+        return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-store"})
 
     async def _snapshot(self, request: Request) -> Response:
-        latest = self.latest()
+        latest = self.latest_with_path()
         if latest is None:
             return Response(status_code=204)
         return Response(latest, media_type="application/json")
@@ -338,32 +409,49 @@ class OperatorServer:
         sender = asyncio.create_task(self._send_latest(websocket, wake))
         try:
             while True:
-                text = await websocket.receive_text()
-                await self._receive_action(websocket, text)
-        except (WebSocketDisconnect, RuntimeError):
+                message = await websocket.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                await self._answer(websocket, message.get("text"), message.get("bytes"))
+        except (WebSocketDisconnect, RuntimeError, OSError):
             pass
         finally:
             self._clients.discard(wake)
             sender.cancel()
 
     async def _send_latest(self, websocket: WebSocket, wake: asyncio.Event) -> None:
+        page_path_version = 0
         with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
             while True:
                 await wake.wait()
                 wake.clear()
-                latest = self.latest()
-                if latest is not None:
-                    await websocket.send_text(latest)
+                with self._lock:
+                    latest, version, path_json = self._latest, self._path_version, self._path_json
+                if latest is None:
+                    continue
+                if version != page_path_version:
+                    await websocket.send_text(
+                        f'{{"type":"path","version":{version},"path":{path_json}}}'
+                    )
+                    page_path_version = version
+                await websocket.send_text(latest)
 
-    async def _receive_action(self, websocket: WebSocket, text: str) -> None:
-        try:
-            action = parse_action(text)
-        except InputDataError as exc:
-            logger.warning("ignored an action from the operator screen: %s", exc)
-            await websocket.send_json({"type": "action_result", "ok": False, "reason": str(exc)})
+    async def _answer(self, websocket: WebSocket, text: str | None, data: bytes | None) -> None:
+        """Validate one page message off the event loop, queue its action, send the reply."""
+        parser = self._parser
+        if parser is None:
             return
-        with self._lock:
-            if len(self._actions) == self._actions.maxlen:
-                logger.warning("operator action queue full; dropping the oldest action")
-            self._actions.append(action)
-        await websocket.send_json({"type": "action_result", "ok": True, "action": action["type"]})
+        loop = asyncio.get_running_loop()
+        reply, action = await loop.run_in_executor(parser, reply_to, text, data)
+        if action is None:
+            logger.warning("ignored an action from the operator screen: %s", reply["reason"])
+        else:
+            with self._lock:
+                if len(self._actions) == self._actions.maxlen:
+                    logger.warning("operator action queue full; dropping the oldest action")
+                self._actions.append(action)
+        await websocket.send_json(reply)
+
+
+def _bracketed(host: str) -> str:
+    return f"[{host.strip('[]')}]" if ":" in host else host

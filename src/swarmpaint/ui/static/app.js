@@ -26,11 +26,17 @@ let ws = null;
 let retryMs = 250;
 let toastTimer = 0;
 
+// The drawn path comes apart from the snapshots, once per change ({type: "path", version, path});
+// each snapshot names the path_version it goes with.
+const EMPTY_PATH = { strokes_px: [], processed_m: [] };
+let drawnPath = { version: 0, path: EMPTY_PATH };
+
+// The access cookie (set when the printed URL was opened) goes with the WebSocket handshake;
+// nothing secret is put in the socket's URL.
 function socketUrl() {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
-  const token = new URLSearchParams(location.search).get("token");
   const base = new URL("ws", location.href);
-  return `${proto}//${base.host}${base.pathname}` + (token ? `?token=${encodeURIComponent(token)}` : "");
+  return `${proto}//${base.host}${base.pathname}`;
 }
 
 function setConnection(state, text) {
@@ -46,6 +52,7 @@ function connect() {
   ws = new WebSocket(socketUrl());
   ws.onopen = () => {
     retryMs = 250;
+    drawnPath = { version: 0, path: EMPTY_PATH };
     debug.connected = true;
     debug.connections++;
     setConnection("open", "live");
@@ -53,6 +60,10 @@ function connect() {
   ws.onmessage = (ev) => {
     const msg = JSON.parse(ev.data);
     if (msg.type === "action_result") return onResult(msg);
+    if (msg.type === "path") {
+      drawnPath = { version: msg.version, path: msg.path || EMPTY_PATH };
+      return;
+    }
     onSnapshot(msg);
   };
   ws.onclose = (ev) => {
@@ -100,6 +111,7 @@ try {
 }
 
 function onSnapshot(s) {
+  if (!s.path) s.path = s.path_version === drawnPath.version ? drawnPath.path : EMPTY_PATH;
   debug.snapshots++;
   debug.lastSnapshot = s;
   camera.update(s);

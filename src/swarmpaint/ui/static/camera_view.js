@@ -13,6 +13,14 @@ const BONES = [
 ];
 const FINGER_COLOURS = ["#fbbf24", "#38bdf8", "#a78bfa", "#f472b6", "#4ade80"];
 const PEN_TIP = 8;
+const MAX_PATH_POINTS = 5000; // the server refuses longer paths (swarmpaint.ui.protocol)
+
+// At most `max` of the points, evenly spread, first and last kept.
+function thinned(points, max) {
+  if (points.length <= max) return points;
+  const step = (points.length - 1) / (max - 1);
+  return Array.from({ length: max }, (_, k) => points[Math.round(k * step)]);
+}
 
 function boneColour(a, b) {
   if (a === 0 && (b === 5 || b === 17)) return "#cbd5e1";
@@ -78,7 +86,7 @@ export class CameraView {
     const finish = (ev) => {
       if (!this.mouse) return;
       this.addPoint(ev);
-      const points = this.mouse.points;
+      const points = thinned(this.mouse.points, MAX_PATH_POINTS);
       this.mouse = null;
       this.dirty = true;
       if (points.length >= 2) {

@@ -142,6 +142,12 @@ class SwarmConfig:
     land_settle_s: float = param(
         3.0, unit="s", lo=0.0, hi=60.0, doc="landing: longest wait for a drone to settle"
     )
+    goal_margin_m: float = param(
+        0.05, unit="m", lo=0.0, hi=10.0, doc="goals stay this far inside the geofence"
+    )
+    land_settle_s: float = param(
+        3.0, unit="s", lo=0.0, hi=60.0, doc="landing: longest wait for a drone to settle"
+    )
 
 
 @dataclass(frozen=True)

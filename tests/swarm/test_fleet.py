@@ -14,7 +14,7 @@ from scipy.spatial.distance import pdist
 
 from swarmpaint.config import Config
 from swarmpaint.errors import FlightError
-from swarmpaint.swarm.fleet import Fleet, FleetPhase, _takeoff_waves, _waiting_above
+from swarmpaint.swarm.fleet import Fleet, FleetPhase, _spread_layout, _waiting_above
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.trajectory.types import TimedPath
 from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleState
@@ -36,6 +36,10 @@ class KeepLastState:
     @property
     def n_drones(self) -> int:
         return self.inner.n_drones
+
+    @property
+    def is_simulated(self) -> bool:
+        return self.inner.is_simulated
 
     def open(self) -> None:
         self.inner.open()
@@ -166,7 +170,8 @@ def test_formation_is_kept_inside_the_geofence_or_refused() -> None:
     fleet = _hovering(3)
     fleet.go_to_formation(Shape.LINE, [5.0, 0, 1], 0.6)
     goals = fleet.step(DT_S).goals_m
-    assert goals[:, 0].max() == pytest.approx(CFG.zone.size_x_m / 2 - CFG.zone.margin_m)
+    wall_m = CFG.zone.size_x_m / 2 - CFG.zone.margin_m
+    assert goals[:, 0].max() == pytest.approx(wall_m - CFG.swarm.goal_margin_m)
     with pytest.raises(FlightError, match="smaller spacing"):
         fleet.go_to_formation(Shape.LINE, [0, 0, 1], 3.0)
 
@@ -293,26 +298,31 @@ def test_context_manager_lands_every_drone_on_exception() -> None:
     assert fleet.phase is FleetPhase.LANDED
 
 
-def test_close_pairs_on_the_floor_take_off_in_waves() -> None:
-    start = np.array([[0.0, 0.0, 0.0], [0.35, 0.0, 0.0], [2.0, 2.0, 0.0]])
+def test_close_pairs_on_the_floor_climb_together_and_hover_r0_apart() -> None:
+    start = np.array([[0.0, 0.0, 0.0], [0.35, 0.0, 0.0], [1.5, 1.5, 0.0]])
     fleet = Fleet(QuadrotorSimulator(3, CFG.vehicle, CFG.zone, start_positions_m=start), CFG)
     fleet.open()
     fleet.take_off()
     for _ in range(round(0.8 / DT_S)):
         state = fleet.step(DT_S)
-    assert state.airborne.sum() == 2
-    _run(fleet, lambda: fleet.is_idle, timeout_s=60)
+    assert state.airborne.all()
+    seps = _run(fleet, lambda: fleet.is_idle, timeout_s=60)
     assert fleet.state.airborne.all()
+    assert pdist(fleet.state.goals_m).min() >= CFG.swarm.r0_m - 1e-9
+    assert min(seps) >= CFG.swarm.safety_distance_m
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**31), n=st.integers(2, 60))
-def test_takeoff_waves_keep_same_wave_drones_r0_apart(seed: int, n: int) -> None:
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 60), gap=st.floats(0.1, 1.0))
+def test_take_off_layout_is_the_floor_layout_spread_to_r0(seed: int, n: int, gap: float) -> None:
     xy = np.random.default_rng(seed).uniform(-1.5, 1.5, (n, 2))
+    xy[1] = xy[0] + [gap, 0.0]
     positions = np.column_stack([xy, np.zeros(n)])
     r0 = 0.45
-    waves = _takeoff_waves(positions, r0)
-    for wave in np.unique(waves):
-        members = xy[waves == wave]
-        if len(members) > 1:
-            assert pdist(members).min() >= r0 - 1e-9
+    offsets = _spread_layout(positions, r0)
+    assert_allclose(offsets.mean(axis=0), 0.0, atol=1e-9)
+    assert_allclose(offsets[:, 2], 0.0)
+    nearest = pdist(xy).min()
+    assert pdist(offsets).min() == pytest.approx(max(nearest, r0))
+    scale = max(1.0, r0 / nearest)
+    assert_allclose(offsets[:, :2], (xy - xy.mean(axis=0)) * scale, atol=1e-9)

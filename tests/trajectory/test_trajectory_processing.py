@@ -171,11 +171,12 @@ def test_process_path_maps_a_drawn_line_to_metres_at_the_flight_speed() -> None:
     )
 
 
-def test_process_path_clamps_the_screen_edge_into_the_geofence() -> None:
+def test_process_path_clamps_the_screen_edge_into_the_geofence_less_the_braking_inset() -> None:
     px = np.array([[0.0, 0.0], [640.0, 0.0], [640.0, 480.0]])
     path = process_path([0.0, 1.0, 2.0], px, None, CFG, method="none")
-    assert_allclose(path.points_m[0], [-0.9, 0.0, 1.9])
-    assert_allclose(path.points_m[-1], [0.9, 0.0, 0.1])
+    inset = 0.3**2 / (2 * CFG.swarm.max_accel_mps2) + CFG.swarm.goal_margin_m
+    assert_allclose(path.points_m[0], [-0.9 + inset, 0.0, 1.9 - inset])
+    assert_allclose(path.points_m[-1], [0.9 - inset, 0.0, 0.1 + inset])
 
 
 @pytest.mark.parametrize(

@@ -27,7 +27,7 @@ from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError
 from swarmpaint.gestures.pose import HandPose
 from swarmpaint.swarm.formations import Shape, formation_slots
-from swarmpaint.swarm.safety import geofence_bounds
+from swarmpaint.swarm.safety import goal_bounds
 from swarmpaint.trajectory.processing import screen_to_world
 
 FloatArray = npt.NDArray[np.float64]
@@ -114,7 +114,7 @@ class HandFormationMapper:
     def clamp(self, pose: FormationPose, shape: Shape) -> FormationPose:
         """``pose`` with spacing in range and every slot inside the geofence (see module doc)."""
         s = self.cfg.session
-        lo, hi = geofence_bounds(self.cfg.zone)
+        lo, hi = goal_bounds(self.cfg)
         lo = np.array([lo[0], lo[1], max(lo[2], s.min_height_m)])
         unit = formation_slots(shape, self.n_drones, np.zeros(3), 1.0, pose.rotation_rad)
         reach_lo, reach_hi = unit.min(axis=0), unit.max(axis=0)

@@ -25,7 +25,9 @@ One control tick, vectorized over drones (structure of arrays, no per-drone Pyth
    ``v_cap`` (the fastest drone's last speed plus one tick of acceleration) also caps every speed
    the filter returns, so pairs farther apart cannot break it. Because the distance of two points moving straight is convex in
    time, this gives ``h(t + dt) >= (1 - gamma dt) h(t)``: references that start ``d_s`` apart never
-   come closer than ``d_s``. Violations are projected out along the pair's axis (split between the
+   come closer than ``d_s``. A pair already closer than ``d_s`` (drones that start on the floor
+   between the safety distance and ``d_s`` apart) may not close at all (the bound is clipped at
+   0), so it never comes closer than it is, and may still climb or move sideways in parallel. Violations are projected out along the pair's axis (split between the
    two drones; obstacles and inactive drones do not move) in a few Jacobi sweeps; drones still in a
    violating pair are then stopped, which always satisfies the condition. The filter overrides the
    acceleration limit (safety first); ``gamma <= max_accel / max_speed`` keeps its braking within it.
@@ -226,8 +228,8 @@ class SwarmController:
         Most ticks no pair breaks the condition: one closing-speed check over all pairs returns
         the velocities unchanged; only otherwise are the violations projected out.
         """
-        bound = self.swarm.barrier_rate_per_s * (
-            pairs.d_m - self.swarm.safety_distance_m - self.swarm.safety_margin_m
+        bound = self.swarm.barrier_rate_per_s * np.maximum(
+            pairs.d_m - self.swarm.safety_distance_m - self.swarm.safety_margin_m, 0.0
         )
         full = np.concatenate([velocity, np.zeros((weights.size - velocity.shape[0], 3))])
         if not np.any(_closing_speeds(full, pairs) - bound > 1e-12):

@@ -15,9 +15,27 @@ Phases and the commands each allows::
     LANDING         (land again is a no-op)              -> LANDED when every drone is down
     EMERGENCY       nothing but emergency_land           -> LANDED when every drone is down
 
-``emergency_land`` works in every phase. Landing first brakes to a hover, then descends; both
-landings hold each drone's x, y (repulsion still acts) and let a drone that has another airborne
-drone below it within ``r0`` wait, so no drone descends onto another. Motors stop on touchdown.
+``emergency_land`` works in every phase. A normal landing lets each drone brake to a hover and
+descend as soon as it is still, or after ``swarm.land_settle_s`` whether it is still or not (gusts
+never keep a swarm in the air); both landings hold each drone's x, y (repulsion still acts) and
+let a drone that has another airborne drone below it within ``r0`` wait, so no drone descends onto
+another. Motors stop on touchdown.
+
+Safety rules that hold whatever the command or the configuration:
+
+- every goal passes through one clamp, :func:`~swarmpaint.swarm.safety.goal_bounds`: the geofence
+  inset by ``swarm.goal_margin_m`` plus the braking distance at the goal's speed, so no drone
+  hovers on the fence or overshoots it at the end of a path;
+- drones that start closer than ``swarm.safety_distance_m + swarm.safety_margin_m`` are refused
+  at :meth:`Fleet.open`;
+- take-off is one parallel climb: every drone rises at once (pairs stay level, so repulsion
+  acts sideways only) while a layout closer than ``r0`` spreads about its centre to ``r0``;
+- a path is flown by a compact formation when the requested one does not fit the zone;
+- ``swarm.avoidance = "paper"`` (no safety filter) runs on a simulated backend only.
+
+A drone has *arrived* once it has been within GOAL_TOLERANCE_M of its goal and slower than
+SETTLED_SPEED_MPS since the goals were last set; a command is done when every drone has arrived,
+so gusts that shake one drone after another do not keep a command from finishing.
 """
 
 from __future__ import annotations
@@ -33,11 +51,11 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from swarmpaint.config import Config
-from swarmpaint.errors import FlightError
+from swarmpaint.errors import ConfigError, FlightError
 from swarmpaint.swarm.assignment import assign_slots
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.formations import Shape, formation_slots
-from swarmpaint.swarm.safety import geofence_bounds, min_separation_m
+from swarmpaint.swarm.safety import MIN_FLIGHT_HEIGHT_M, goal_bounds, min_separation_m
 from swarmpaint.trajectory.types import TimedPath
 from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleBackend, VehicleState
 
@@ -47,10 +65,11 @@ GOAL_TOLERANCE_M = 0.1
 """A goal counts as reached within this distance [m] ..."""
 SETTLED_SPEED_MPS = 0.1
 """... and below this speed [m/s]."""
-MIN_FLIGHT_HEIGHT_M = 0.3
-"""Lowest height [m] a hover, formation or path goal may have."""
-TAKEOFF_WAVE_S = 1.0
-"""Delay [s] between take-off waves when drones start closer than r0."""
+PAPER_FIELD_RISK = (
+    "0.007 m between two drones when a 16-drone square turns by pi "
+    "(swarmpaint bench crossing; safety distance 0.30 m)"
+)
+"""What the paper's plain potential field was measured to do without the safety filter."""
 FLOOR_TARGET_M = -0.1
 """Descent setpoints end this far below the floor [m], so the thrust drops below the weight."""
 LANDING_SLOWDOWN_PER_S = 2.0
@@ -112,23 +131,35 @@ class Fleet:
         self._is_open = False
 
     def open(self) -> None:
-        """Open the backend and start LANDED, holding every drone where it is."""
+        """Open the backend and start LANDED, holding every drone where it is.
+
+        Raises ConfigError (and closes the backend again) for ``avoidance = "paper"`` on a backend
+        that is not a simulation, or for drones that start closer than the safety distance.
+        """
+        _check_avoidance(self._cfg, self._backend)
         self._backend.open()
+        try:
+            state = self._backend.state()
+            _check_start_layout(state.positions_m, self._cfg)
+        except BaseException:
+            self._backend.close()
+            raise
         self._controller = SwarmController(self._cfg.swarm, self._cfg.zone)
-        state = self._backend.state()
         self._controller.reset(state.positions_m)
         n = state.n_drones
         self._phase = FleetPhase.LANDED
         self._goals = state.positions_m.copy()
         self._goal_vel = np.zeros((n, 3))
         self._active = np.zeros(n, dtype=bool)
-        self._release_s = np.zeros(n)
+        self._arrived = np.zeros(n, dtype=bool)
         self._shape: Shape | None = None
         self._perm = np.arange(n)
         self._spacing_m = self._cfg.swarm.spacing_m
         self._plan: _PathPlan | None = None
         self._descent_z = np.zeros(n)
-        self._braking = False
+        self._descent_vz = np.zeros(n)
+        self._settling = np.zeros(n, dtype=bool)
+        self._settle_until_s = 0.0
         self._is_open = True
         self._last = self._make_state(state)
 
@@ -179,26 +210,31 @@ class Fleet:
         if self._phase is FleetPhase.LANDED:
             return True
         if self._phase in (FleetPhase.HOVERING, FleetPhase.FORMATION):
-            return self._reached(self._last)
+            return self._reached()
         return False
 
     def take_off(self, height_m: float | None = None) -> None:
-        """Every drone straight up to ``height_m`` (default ``swarm.takeoff_height_m``)."""
+        """Every drone up to ``height_m`` (default ``swarm.takeoff_height_m``), all at once.
+
+        Drones that start closer than ``r0`` climb to their layout spread about its centre until
+        neighbours are ``r0`` apart (closer, the repulsion keeps a swarm from ever settling);
+        FlightError when that layout does not fit inside the goal box.
+        """
         self._require("take off", FleetPhase.LANDED)
         height = self._cfg.swarm.takeoff_height_m if height_m is None else float(height_m)
-        lo, hi = geofence_bounds(self._cfg.zone)
-        if not (MIN_FLIGHT_HEIGHT_M <= height <= hi[2]):
+        ceiling_m = goal_bounds(self._cfg)[1][2]
+        if not (MIN_FLIGHT_HEIGHT_M <= height <= ceiling_m):
             raise FlightError(
-                f"take-off height {height} m is outside [{MIN_FLIGHT_HEIGHT_M}, {hi[2]:.2f}] m "
-                "(minimum flight height to the geofence ceiling); choose a height in that range"
+                f"take-off height {height} m is outside [{MIN_FLIGHT_HEIGHT_M}, {ceiling_m:.2f}] m "
+                "(minimum flight height to the geofence ceiling less swarm.goal_margin_m); "
+                "choose a height in that range"
             )
         state = self._backend.state()
-        self._goals = np.clip(state.positions_m, lo, hi)
-        self._goals[:, 2] = height
-        self._goal_vel = np.zeros_like(self._goals)
-        self._release_s = state.time_s + TAKEOFF_WAVE_S * _takeoff_waves(
-            state.positions_m, self._cfg.swarm.r0_m
-        )
+        offsets = _spread_layout(state.positions_m, self._cfg.swarm.r0_m)
+        centre = np.append(state.positions_m[:, :2].mean(axis=0), height)
+        what = f"the take-off layout of {self.n_drones} drones spread to swarm.r0_m"
+        self._set_goals(self._fit_centre(centre[None, :], offsets, what)[0] + offsets)
+        self._active[:] = True
         self._controller.reset(state.positions_m)
         self._set_phase(FleetPhase.TAKING_OFF)
 
@@ -216,7 +252,11 @@ class Fleet:
         self._set_phase(FleetPhase.HOVERING)
 
     def land(self) -> None:
-        """Brake to a hover, descend at ``vehicle.landing_speed_mps``, stop motors on touchdown."""
+        """Each drone brakes to a hover, then descends at ``vehicle.landing_speed_mps``.
+
+        A drone descends as soon as it is slower than SETTLED_SPEED_MPS, and every drone after
+        ``swarm.land_settle_s`` at the latest; motors stop on touchdown.
+        """
         if self._phase in (FleetPhase.LANDED, FleetPhase.LANDING):
             return
         self._require(
@@ -227,7 +267,8 @@ class Fleet:
             FleetPhase.FORMATION,
         )
         self._hold_here(clamp_height=False)
-        self._braking = True
+        self._settling = self._active.copy()
+        self._settle_until_s = self._backend.state().time_s + self._cfg.swarm.land_settle_s
         self._set_phase(FleetPhase.LANDING)
 
     def emergency_land(self) -> None:
@@ -236,7 +277,7 @@ class Fleet:
         if self._phase in (FleetPhase.LANDED, FleetPhase.EMERGENCY):
             return
         self._hold_here(clamp_height=False)
-        self._braking = False
+        self._settling[:] = False
         self._set_phase(FleetPhase.EMERGENCY)
 
     def go_to_formation(
@@ -256,8 +297,7 @@ class Fleet:
         self._shape = Shape(shape)
         slots = self._fitted_slots(center_m, spacing_m, rotation_rad)
         self._perm = assign_slots(self._backend.state().positions_m, slots)
-        self._goals = slots[self._perm]
-        self._goal_vel = np.zeros_like(self._goals)
+        self._set_goals(slots[self._perm])
         self._set_phase(FleetPhase.FORMATION)
 
     def set_formation_pose(
@@ -273,7 +313,7 @@ class Fleet:
             self.go_to_formation(shape, center_m, spacing_m, rotation_rad)
             return
         slots = self._fitted_slots(center_m, spacing_m, rotation_rad)
-        self._goals = slots[self._perm]
+        self._set_goals(slots[self._perm])
 
     def follow_path(
         self,
@@ -284,26 +324,27 @@ class Fleet:
     ) -> None:
         """The formation's centre flies ``path`` on its timing, after first flying to its start.
 
-        ``shape=None`` keeps the drones' current arrangement around their centroid. The centre is
-        kept inside the geofence shrunk by the formation's extent.
+        ``shape=None`` keeps the drones' current arrangement around their centroid. When the
+        requested formation does not fit the zone, a compact one flies the path instead
+        (:meth:`_path_slots`). The centre is kept inside the goal box at the path's top speed
+        shrunk by the formation's extent, so every drone has room to brake before the fence.
         """
         self._require(
             "follow a path", FleetPhase.HOVERING, FleetPhase.FOLLOWING_PATH, FleetPhase.FORMATION
         )
-        positions = self._backend.state().positions_m
+        speed_mps = _top_speed_mps(path)
         if shape is None:
             offsets = self._goals - self._goals.mean(axis=0)
             offsets[:, 2] = 0.0
         else:
-            self._shape = Shape(shape)
-            spacing = self._spacing(spacing_m)
-            slots = formation_slots(self._shape, self.n_drones, np.zeros(3), spacing, rotation_rad)
+            slots = self._path_slots(Shape(shape), spacing_m, rotation_rad, speed_mps)
             start = slots + path.points_m[0]
-            offsets = slots[assign_slots(positions, start)]
-        centre = self._fit_centre(path.points_m, offsets)
+            offsets = slots[assign_slots(self._backend.state().positions_m, start)]
+        kind = "the current" if shape is None else f"a {self._shape}"
+        what = f"{kind} formation of {self.n_drones} drones on a path at {speed_mps:.2f} m/s"
+        centre = self._fit_centre(path.points_m, offsets, what, speed_mps)
         self._plan = _PathPlan(TimedPath(path.t_s.copy(), centre), offsets)
-        self._goals = centre[0] + offsets
-        self._goal_vel = np.zeros_like(self._goals)
+        self._set_goals(centre[0] + offsets)
         self._set_phase(FleetPhase.FOLLOWING_PATH)
 
     def step(self, dt_s: float) -> FleetState:
@@ -317,6 +358,7 @@ class Fleet:
         self._backend.send_setpoints(positions, velocities, self._active.copy())
         self._backend.advance(dt_s)
         after = self._backend.state()
+        self._update_arrivals(after)
         self._update_phase(after)
         self._last = self._make_state(after)
         return self._last
@@ -336,16 +378,14 @@ class Fleet:
         )
 
     def _update_goals(self, state: VehicleState, dt_s: float) -> None:
-        if self._phase is FleetPhase.TAKING_OFF:
-            self._active |= state.time_s >= self._release_s
-        elif self._phase is FleetPhase.FOLLOWING_PATH and self._plan is not None:
+        if self._phase is FleetPhase.FOLLOWING_PATH and self._plan is not None:
             self._update_path_goals(state, dt_s)
 
     def _update_path_goals(self, state: VehicleState, dt_s: float) -> None:
         plan = self._plan
         assert plan is not None
         if plan.started_s is None:
-            if not self._reached(self._last):
+            if not self._reached():
                 return
             plan.started_s = state.time_s
         tau_s = plan.path.t_s[0] + state.time_s + dt_s - plan.started_s
@@ -357,12 +397,10 @@ class Fleet:
     def _setpoints(self, state: VehicleState, dt_s: float) -> tuple[FloatArray, FloatArray]:
         if self._phase is FleetPhase.LANDED:
             return state.positions_m, np.zeros_like(state.positions_m)
-        descending = self._phase is FleetPhase.EMERGENCY or (
-            self._phase is FleetPhase.LANDING and not self._braking
-        )
-        if descending:
-            self._lower_descent(state, dt_s)
-            self._goals[:, 2] = np.maximum(self._descent_z, 0.0)
+        descending = self._descending()
+        if descending is not None:
+            self._lower_descent(state, dt_s, descending)
+            self._goals[descending, 2] = np.maximum(self._descent_z[descending], 0.0)
         sp = self._controller.step(
             state.positions_m,
             state.velocities_mps,
@@ -371,13 +409,21 @@ class Fleet:
             goal_velocities_mps=self._goal_vel,
             active=self._active,
         )
-        positions, velocities = sp.positions_m.copy(), sp.velocities_mps.copy()
-        if descending:
-            positions[:, 2] = self._descent_z
-            velocities[:, 2] = self._descent_vz
+        positions, velocities = sp.positions_m, sp.velocities_mps
+        if descending is not None:
+            positions[descending, 2] = self._descent_z[descending]
+            velocities[descending, 2] = self._descent_vz[descending]
         return positions, velocities
 
-    def _lower_descent(self, state: VehicleState, dt_s: float) -> None:
+    def _descending(self) -> BoolArray | None:
+        """``(n,)`` the drones whose height follows a descent now, or None when none does."""
+        if self._phase is FleetPhase.EMERGENCY:
+            return np.ones(self.n_drones, dtype=bool)
+        if self._phase is FleetPhase.LANDING:
+            return ~self._settling
+        return None
+
+    def _lower_descent(self, state: VehicleState, dt_s: float, descending: BoolArray) -> None:
         """Move each descending drone's height setpoint down; a drone above another waits."""
         vcfg = self._cfg.vehicle
         top = (
@@ -389,18 +435,22 @@ class Fleet:
         waiting = _waiting_above(
             state.positions_m, state.airborne & self._active, self._cfg.swarm.r0_m
         )
-        speed[waiting | ~self._active] = 0.0
+        speed[waiting | ~self._active | ~descending] = 0.0
         self._descent_z = np.maximum(self._descent_z - speed * dt_s, FLOOR_TARGET_M)
         self._descent_vz = np.where(self._descent_z > FLOOR_TARGET_M, -speed, 0.0)
 
+    def _update_arrivals(self, state: VehicleState) -> None:
+        """Mark the drones within GOAL_TOLERANCE_M of their goals and slower than SETTLED_SPEED_MPS."""
+        error = _norms(state.positions_m - self._goals)
+        speed = _norms(state.velocities_mps)
+        self._arrived |= (error < GOAL_TOLERANCE_M) & (speed < SETTLED_SPEED_MPS)
+
     def _update_phase(self, state: VehicleState) -> None:
         phase = self._phase
-        if phase is FleetPhase.TAKING_OFF and self._active.all() and self._reached(state):
+        if phase is FleetPhase.TAKING_OFF and self._reached():
             self._set_phase(FleetPhase.HOVERING)
-        elif phase is FleetPhase.LANDING and self._braking:
-            if np.all(np.linalg.norm(state.velocities_mps, axis=1) < SETTLED_SPEED_MPS):
-                self._braking = False
-                self._hold_here(clamp_height=False)
+        elif phase is FleetPhase.LANDING and self._settling.any():
+            self._start_descents(state)
         elif phase in (FleetPhase.LANDING, FleetPhase.EMERGENCY):
             down = ~state.airborne & (self._descent_z <= 0.0)
             self._active &= ~down
@@ -414,17 +464,35 @@ class Fleet:
                 self._goal_vel[:] = 0.0
                 self._set_phase(FleetPhase.HOVERING)
 
+    def _start_descents(self, state: VehicleState) -> None:
+        """Landing: each drone still braking starts down once slow, or when the settle time is up."""
+        slow = _norms(state.velocities_mps) < SETTLED_SPEED_MPS
+        go = self._settling & (slow | (state.time_s >= self._settle_until_s))
+        if not go.any():
+            return
+        lo, hi = goal_bounds(self._cfg)
+        lo[2] = 0.0
+        self._goals[go] = np.clip(state.positions_m[go], lo, hi)
+        self._descent_z[go] = state.positions_m[go, 2]
+        self._settling &= ~go
+
     def _hold_here(self, clamp_height: bool = True) -> None:
+        """Goals on the drones' positions, clamped into the goal box (its floor at the ground when
+        ``clamp_height`` is False, for landing)."""
         state = self._backend.state()
-        lo, hi = geofence_bounds(self._cfg.zone)
-        goals = np.clip(state.positions_m, lo, hi)
-        if clamp_height:
-            goals[:, 2] = np.maximum(goals[:, 2], MIN_FLIGHT_HEIGHT_M)
-        self._goals = goals
-        self._goal_vel = np.zeros_like(goals)
+        lo, hi = goal_bounds(self._cfg)
+        if not clamp_height:
+            lo[2] = 0.0
+        self._set_goals(np.clip(state.positions_m, lo, hi))
         self._descent_z = state.positions_m[:, 2].copy()
         self._descent_vz = np.zeros(state.n_drones)
         self._plan = None
+
+    def _set_goals(self, goals_m: FloatArray) -> None:
+        """New fixed goals ``(n, 3)``: no drone has arrived at them yet."""
+        self._goals = goals_m
+        self._goal_vel = np.zeros_like(goals_m)
+        self._arrived[:] = False
 
     def _spacing(self, spacing_m: float | None) -> float:
         spacing = self._spacing_m if spacing_m is None else float(spacing_m)
@@ -445,30 +513,60 @@ class Fleet:
         slots = formation_slots(
             self._shape, self.n_drones, np.zeros(3), self._spacing(spacing_m), rotation_rad
         )
-        fitted: FloatArray = self._fit_centre(centre[None, :], slots)[0] + slots
+        what = f"a {self._shape} formation of {self.n_drones} drones"
+        fitted: FloatArray = self._fit_centre(centre[None, :], slots, what)[0] + slots
         return fitted
 
-    def _fit_centre(self, centres_m: FloatArray, offsets_m: FloatArray) -> FloatArray:
-        """Centres ``(k, 3)`` clamped so that centre + every offset stays inside the geofence."""
-        lo, hi = geofence_bounds(self._cfg.zone)
-        lo = lo.copy()
-        lo[2] = MIN_FLIGHT_HEIGHT_M
+    def _path_slots(
+        self, shape: Shape, spacing_m: float | None, rotation_rad: float, speed_mps: float
+    ) -> FloatArray:
+        """Slot offsets ``(n, 3)`` of the formation that flies a path at ``speed_mps``.
+
+        The requested shape and spacing when they fit the goal box; otherwise the first that fits
+        of the same shape, a grid and a circle, all at the compact spacing ``max(r0, safety
+        distance + margin)`` (the closest spacing at which the repulsion is at rest, so the
+        formation can settle at the path's start). Sets the formation's shape.
+        """
+        swarm = self._cfg.swarm
+        compact_m = max(swarm.r0_m, swarm.safety_distance_m + swarm.safety_margin_m)
+        wanted = (shape, self._spacing(spacing_m))
+        options = [wanted, (shape, compact_m), (Shape.GRID, compact_m), (Shape.CIRCLE, compact_m)]
+        lo, hi = goal_bounds(self._cfg, speed_mps)
+        for kind, spacing in options:
+            slots = formation_slots(kind, self.n_drones, np.zeros(3), spacing, rotation_rad)
+            if np.all(np.ptp(slots, axis=0)[:2] <= (hi - lo)[:2] + 1e-9):
+                break
+        if (kind, spacing) != wanted:
+            log.info(
+                "a %s of %d drones at %.2f m does not fit the zone: the path is flown by a %s "
+                "at %.2f m",
+                shape.value,
+                self.n_drones,
+                wanted[1],
+                kind.value,
+                spacing,
+            )
+        self._shape = kind
+        return slots
+
+    def _fit_centre(
+        self, centres_m: FloatArray, offsets_m: FloatArray, what: str, speed_mps: float = 0.0
+    ) -> FloatArray:
+        """Centres ``(k, 3)`` clamped so that centre + every offset stays inside the goal box."""
+        lo, hi = goal_bounds(self._cfg, speed_mps)
         lo_c, hi_c = lo - offsets_m.min(axis=0), hi - offsets_m.max(axis=0)
         if np.any(lo_c > hi_c + 1e-9):
             extent = np.ptp(offsets_m, axis=0)
             raise FlightError(
-                f"a {self._shape} formation of {self.n_drones} drones spans "
-                f"{extent[0]:.2f} m x {extent[1]:.2f} m, more than the geofence "
-                f"{hi[0] - lo[0]:.2f} m x {hi[1] - lo[1]:.2f} m: use a smaller spacing, "
-                "fewer drones or a larger zone"
+                f"{what} spans {extent[0]:.2f} m x {extent[1]:.2f} m, more than the "
+                f"{hi[0] - lo[0]:.2f} m x {hi[1] - lo[1]:.2f} m the geofence leaves for goals: "
+                "use a smaller spacing, fewer drones or a larger zone"
             )
         return np.clip(centres_m, lo_c, np.maximum(lo_c, hi_c))
 
-    def _reached(self, state: FleetState | VehicleState) -> bool:
-        """Every drone within GOAL_TOLERANCE_M of its goal and slower than SETTLED_SPEED_MPS."""
-        error = np.linalg.norm(state.positions_m - self._goals, axis=1)
-        speed = np.linalg.norm(state.velocities_mps, axis=1)
-        return bool(np.all(error < GOAL_TOLERANCE_M) and np.all(speed < SETTLED_SPEED_MPS))
+    def _reached(self) -> bool:
+        """Every drone has arrived at its goal (module docstring)."""
+        return bool(self._arrived.all())
 
     def _land_all(self) -> None:
         """Bring every drone down before closing; emergency landing if the normal one fails."""
@@ -530,26 +628,65 @@ class Fleet:
             raise FlightError("the fleet is not open: call open() or use it in a with block")
 
 
-def _takeoff_waves(positions_m: FloatArray, r0_m: float) -> npt.NDArray[np.float64]:
-    """Take-off wave of each drone ``(n,)``: drones in one wave start >= r0 apart horizontally.
+def _check_avoidance(cfg: Config, backend: VehicleBackend) -> None:
+    """Refuse the paper's plain field (no safety filter) off simulation; warn loudly in it."""
+    if cfg.swarm.avoidance != "paper":
+        return
+    if not backend.is_simulated:
+        raise ConfigError(
+            f"swarm.avoidance = 'paper' is refused on {type(backend).__name__}: the plain "
+            f"potential field came {PAPER_FIELD_RISK}; it runs on the simulator only, "
+            "use swarm.avoidance = 'safe' for real drones"
+        )
+    log.warning(
+        "swarm.avoidance = 'paper': no safety filter, drones may collide; measured %s",
+        PAPER_FIELD_RISK,
+    )
 
-    Horizontal cells of size r0, coloured by the parity of their indices (4 colours: same-colour
-    cells are a whole cell apart), times the drone's rank among the drones of its own cell.
+
+def _check_start_layout(positions_m: FloatArray, cfg: Config) -> None:
+    """ConfigError when two drones start closer than the safety distance plus its margin.
+
+    The safety filter keeps ``swarm.safety_distance_m + swarm.safety_margin_m`` between the
+    references and the margin absorbs the drones' tracking error; drones that start inside the
+    margin could be pushed below the safety distance by the first gust.
     """
-    if min_separation_m(positions_m * (1.0, 1.0, 0.0)) >= r0_m:
-        return np.zeros(positions_m.shape[0])
-    xy = positions_m[:, :2]
-    cells = np.floor((xy - xy.min(axis=0)) / r0_m).astype(np.int64)
-    colour = (cells[:, 0] % 2) + 2 * (cells[:, 1] % 2)
-    _, cell_id = np.unique(cells, axis=0, return_inverse=True)
-    cell_id = cell_id.reshape(-1)
-    order = np.argsort(cell_id, kind="stable")
-    sorted_ids = cell_id[order]
-    first = np.searchsorted(sorted_ids, sorted_ids, side="left")
-    rank = np.empty_like(cell_id)
-    rank[order] = np.arange(sorted_ids.size) - first
-    waves: npt.NDArray[np.float64] = (4 * rank + colour).astype(np.float64)
-    return waves
+    gap_m = min_separation_m(positions_m)
+    swarm = cfg.swarm
+    least_m = swarm.safety_distance_m + swarm.safety_margin_m
+    if gap_m < least_m - 1e-9:
+        raise ConfigError(
+            f"drones start {gap_m:.3f} m apart, closer than swarm.safety_distance_m = "
+            f"{swarm.safety_distance_m} m + swarm.safety_margin_m = {swarm.safety_margin_m} m: "
+            f"place them at least {least_m:.2f} m apart (the simulator's floor grid: "
+            "vehicle.floor_spacing_m; enlarge the zone or use fewer drones to make room)"
+        )
+
+
+def _spread_layout(positions_m: FloatArray, spacing_m: float) -> FloatArray:
+    """Horizontal offsets ``(n, 3)`` of the drones from their centre, spread to ``spacing_m``.
+
+    The layout is scaled about its centre by ``spacing_m / nearest horizontal gap`` when that
+    gap is smaller (never shrunk); z offsets are 0.
+    """
+    offsets: FloatArray = positions_m - positions_m.mean(axis=0)
+    offsets[:, 2] = 0.0
+    gap_m = min_separation_m(offsets)
+    if 1e-9 < gap_m < spacing_m:
+        offsets *= spacing_m / gap_m
+    return offsets
+
+
+def _top_speed_mps(path: TimedPath) -> float:
+    """Fastest speed along ``path`` [m/s]: its longest step per time step (0 for one point)."""
+    if path.t_s.size < 2:
+        return 0.0
+    return float(np.max(_norms(np.diff(path.points_m, axis=0)) / np.diff(path.t_s)))
+
+
+def _norms(vectors: FloatArray) -> FloatArray:
+    norms: FloatArray = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
+    return norms
 
 
 def _waiting_above(positions_m: FloatArray, flying: BoolArray, r0_m: float) -> BoolArray:

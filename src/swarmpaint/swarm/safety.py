@@ -1,7 +1,10 @@
 """Safety measures of a swarm: geofence box, minimum separation, close pairs (paper III.D).
 
 The geofence is the flight zone inset by ``zone.margin_m`` on the four walls and the ceiling; its
-floor is the ground (z = 0) so that drones can land. Separations use a k-d tree
+floor is the ground (z = 0) so that drones can land. Goals (hover, formation, hand and path goals)
+stay inside a smaller box, :func:`goal_bounds`: the geofence inset again by ``swarm.goal_margin_m``
+plus the braking distance at the goal's speed, so that a drone holding or braking towards its goal
+is never on the fence. Separations use a k-d tree
 (:class:`scipy.spatial.cKDTree`), so they cost O(n log n), never all pairs.
 """
 
@@ -11,12 +14,15 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from swarmpaint.config import ZoneConfig
+from swarmpaint.config import Config, ZoneConfig
 from swarmpaint.errors import InputDataError
-from swarmpaint.trajectory.processing import geofence_box
+from swarmpaint.trajectory.processing import braking_inset_m, geofence_box, inset_box
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+
+MIN_FLIGHT_HEIGHT_M = 0.3
+"""Lowest height [m] a hover, formation or path goal may have."""
 
 
 def geofence_bounds(zone: ZoneConfig) -> tuple[FloatArray, FloatArray]:
@@ -27,6 +33,18 @@ def geofence_bounds(zone: ZoneConfig) -> tuple[FloatArray, FloatArray]:
     """
     lo, hi = geofence_box(zone)
     lo[2] = 0.0
+    return lo, hi
+
+
+def goal_bounds(cfg: Config, speed_mps: float = 0.0) -> tuple[FloatArray, FloatArray]:
+    """Lower and upper corners ``(3,)`` [m] of the box every flight goal is clamped into.
+
+    The geofence inset by :func:`~swarmpaint.trajectory.processing.braking_inset_m` at
+    ``speed_mps`` (the goal margin plus the braking distance), its floor at MIN_FLIGHT_HEIGHT_M
+    (or the box's centre height, in a zone too low for it).
+    """
+    lo, hi = inset_box(*geofence_box(cfg.zone), braking_inset_m(cfg, speed_mps))
+    lo[2] = min(max(lo[2], MIN_FLIGHT_HEIGHT_M), hi[2])
     return lo, hi
 
 

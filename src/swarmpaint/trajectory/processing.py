@@ -12,7 +12,10 @@ The pipeline of :func:`process_path`:
        z_m = L_z (1 - y_px / F_y)                   (the paper prints L_z y / F_y: image y grows
                                                      downwards, so that would put the top at the floor)
 
-4. clamp into the geofence (the zone inset by its margin, :func:`clamp_to_geofence`);
+4. clamp into the geofence (the zone inset by its margin) inset again by the braking distance at the
+   path's speed (:func:`braking_inset_m`: ``v^2 / (2 a)`` with the acceleration limit
+   ``swarm.max_accel_mps2``, plus ``swarm.goal_margin_m``), so that drones flying a stroke into a
+   wall at ``trajectory.speed_mps`` stop before the fence (:func:`clamp_to_geofence`);
 5. resample at equal arc-length spacing ``trajectory.spacing_m`` keeping both ends
    (:func:`resample_uniform`); resampling in metres after clamping keeps the spacing exact in the
    frame the drones fly in (the screen's pixels are not square in metres);
@@ -196,9 +199,25 @@ def geofence_box(zone: ZoneConfig) -> tuple[Array, Array]:
     return lo, hi
 
 
-def clamp_to_geofence(points_m: Array, zone: ZoneConfig) -> Array:
-    """Points ``(n, 3)`` moved to the nearest place inside the geofence."""
-    lo, hi = geofence_box(zone)
+def braking_inset_m(cfg: Config, speed_mps: float) -> float:
+    """How far inside the geofence a goal moving at ``speed_mps`` must stay [m].
+
+    ``v^2 / (2 a)``, the distance a drone flying at ``v`` needs to stop at the acceleration limit
+    ``a = swarm.max_accel_mps2``, plus ``swarm.goal_margin_m`` for the drone's own tracking error
+    and gusts, so that a drone hovering at (or braking towards) its goal is never on the fence.
+    """
+    return float(speed_mps) ** 2 / (2.0 * cfg.swarm.max_accel_mps2) + cfg.swarm.goal_margin_m
+
+
+def inset_box(lo: Array, hi: Array, inset_m: float) -> tuple[Array, Array]:
+    """The box ``lo..hi`` shrunk by ``inset_m`` on every side, never past its own centre."""
+    shrink = np.minimum(inset_m, (hi - lo) / 2.0)
+    return lo + shrink, hi - shrink
+
+
+def clamp_to_geofence(points_m: Array, zone: ZoneConfig, inset_m: float = 0.0) -> Array:
+    """Points ``(n, 3)`` moved to the nearest place inside the geofence shrunk by ``inset_m``."""
+    lo, hi = inset_box(*geofence_box(zone), inset_m)
     return np.clip(points_m, lo, hi)
 
 
@@ -227,7 +246,9 @@ def process_path(
     smoothed = _smooth_strokes(values, t, name, cfg.trajectory, stroke_starts)
     palm_s = None if palm is None else np.maximum(smoothed[:, 2], 0.0)
     world = clamp_to_geofence(
-        screen_to_world(smoothed[:, :2], palm_s, cfg.screen, cfg.zone), cfg.zone
+        screen_to_world(smoothed[:, :2], palm_s, cfg.screen, cfg.zone),
+        cfg.zone,
+        braking_inset_m(cfg, cfg.trajectory.speed_mps),
     )
     points = resample_uniform(world, cfg.trajectory.spacing_m)
     if len(points) < 2:

@@ -47,6 +47,11 @@ class VehicleBackend(Protocol):
         """Number of drones."""
         ...
 
+    @property
+    def is_simulated(self) -> bool:
+        """True for a simulation; settings that are unsafe on real drones are refused otherwise."""
+        ...
+
     def open(self) -> None:
         """Connect (radios) or allocate state (simulator)."""
         ...

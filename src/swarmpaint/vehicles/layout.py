@@ -27,7 +27,8 @@ def floor_grid(n: int, zone: ZoneConfig, spacing_m: float) -> npt.NDArray[np.flo
         raise ConfigError(
             f"{n} drones at {spacing_m} m spacing do not fit on the geofence floor of "
             f"{width_m:.2f} m x {depth_m:.2f} m (room for {cols_max} x {rows_max}): enlarge "
-            "zone.size_x_m / zone.size_y_m, lower vehicle.floor_spacing_m or use fewer drones"
+            "zone.size_x_m / zone.size_y_m or use fewer drones (vehicle.floor_spacing_m may not "
+            "go below swarm.safety_distance_m: drones that start closer are refused)"
         )
     square_cols = math.ceil(math.sqrt(n * width_m / depth_m))
     cols = max(1, min(n, cols_max, max(square_cols, math.ceil(n / rows_max))))

@@ -70,6 +70,11 @@ class QuadrotorSimulator:
         return self._n
 
     @property
+    def is_simulated(self) -> bool:
+        """Always True: nothing real flies."""
+        return True
+
+    @property
     def dt_s(self) -> float:
         """The fixed physics step [s]."""
         return 1.0 / self._vehicle.physics_rate_hz

@@ -1,0 +1,200 @@
+"""Safe flight whatever the configuration: goals inside the fence, dense take-off, landing in gusts,
+paths for any swarm the zone holds, and the paper's plain field kept to simulation."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from swarmpaint.config import Config
+from swarmpaint.errors import ConfigError, FlightError
+from swarmpaint.swarm.fleet import Fleet, FleetPhase
+from swarmpaint.swarm.safety import geofence_bounds, outside_geofence
+from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleState
+from swarmpaint.vehicles.layout import floor_grid
+from swarmpaint.vehicles.simulator import QuadrotorSimulator
+
+DT_S = 0.02
+
+
+def _fly(fleet: Fleet, done: object, timeout_s: float) -> list[float]:
+    """Step until ``done()``; the minimum separation of every tick."""
+    assert callable(done)
+    separations = []
+    for _ in range(round(timeout_s / DT_S)):
+        if done():
+            return separations
+        separations.append(fleet.step(DT_S).min_separation_m)
+    raise AssertionError(f"not done after {timeout_s} s; phase {fleet.phase}")
+
+
+def _hovering(n: int, cfg: Config, seed: int = 0) -> Fleet:
+    fleet = Fleet(QuadrotorSimulator(n, cfg.vehicle, cfg.zone, seed=seed), cfg)
+    fleet.open()
+    fleet.take_off()
+    _fly(fleet, lambda: fleet.is_idle, 60.0)
+    return fleet
+
+
+def test_a_formation_pushed_against_the_walls_hovers_inside_the_fence() -> None:
+    cfg = Config()
+    fleet = _hovering(4, cfg, seed=5)
+    fleet.go_to_formation("square", [5.0, 5.0, 5.0], 0.6)
+    hi = geofence_bounds(cfg.zone)[1]
+    margin_m = cfg.swarm.goal_margin_m
+    goals = fleet.state.goals_m
+    assert np.all(goals[:, :2] <= hi[:2] - margin_m + 1e-9)
+    assert np.all(goals[:, 2] <= hi[2] - margin_m + 1e-9)
+    outside = 0
+    for _ in range(round(10.0 / DT_S)):
+        state = fleet.step(DT_S)
+        outside += int(outside_geofence(state.positions_m, cfg.zone, 1e-6).sum())
+    assert outside == 0
+
+
+def test_hover_under_the_ceiling_is_held_inside_the_margin() -> None:
+    cfg = Config()
+    fleet = _hovering(1, cfg)
+    fleet.go_to_formation("line", [0.0, 0.0, 10.0])
+    _fly(fleet, lambda: fleet.is_idle, 20.0)
+    fleet.hover()
+    ceiling_m = geofence_bounds(cfg.zone)[1][2]
+    goal_z = fleet.step(DT_S).goals_m[0, 2]
+    assert goal_z <= ceiling_m - cfg.swarm.goal_margin_m + 1e-9
+
+
+@pytest.mark.parametrize("height_m", [1.9, 1.87])
+def test_a_take_off_height_outside_the_inset_zone_is_refused(height_m: float) -> None:
+    with pytest.raises(ConfigError, match=r"swarm\.takeoff_height_m"):
+        Config().replace("swarm", takeoff_height_m=height_m)
+    fleet = Fleet(QuadrotorSimulator(1, Config().vehicle, Config().zone), Config())
+    fleet.open()
+    with pytest.raises(FlightError, match="take-off height"):
+        fleet.take_off(height_m)
+
+
+def test_a_layout_closer_than_the_safety_distance_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"vehicle\.floor_spacing_m"):
+        Config().replace("vehicle", floor_spacing_m=0.15)
+    cfg = Config()
+    grid = floor_grid(16, cfg.zone, 0.15)
+    fleet = Fleet(QuadrotorSimulator(16, cfg.vehicle, cfg.zone, start_positions_m=grid), cfg)
+    with pytest.raises(
+        ConfigError, match=r"0\.150 m apart.*swarm\.safety_distance_m = 0\.3.*0\.35"
+    ):
+        fleet.open()
+    start = np.array([[0.0, 0.0, 0.0], [0.34, 0.0, 0.0]])
+    fleet = Fleet(QuadrotorSimulator(2, cfg.vehicle, cfg.zone, start_positions_m=start), cfg)
+    with pytest.raises(ConfigError, match="closer than"):
+        fleet.open()
+
+
+def test_the_floor_grid_advice_does_not_suggest_a_denser_grid() -> None:
+    with pytest.raises(ConfigError) as caught:
+        floor_grid(100, Config().zone, 0.5)
+    message = str(caught.value)
+    assert "lower vehicle.floor_spacing_m" not in message
+    assert "swarm.safety_distance_m" in message
+
+
+def test_a_dense_swarm_of_100_takes_off_in_parallel() -> None:
+    cfg = (
+        Config()
+        .replace("zone", size_x_m=5.0, size_y_m=5.0)
+        .replace("vehicle", floor_spacing_m=0.35)
+    )
+    fleet = Fleet(QuadrotorSimulator(100, cfg.vehicle, cfg.zone, seed=2), cfg)
+    fleet.open()
+    start = fleet.state.positions_m.copy()
+    assert np.isclose(np.min(np.ptp(start[:, :2], axis=0)), 9 * 0.35)
+    fleet.take_off()
+    seps = _fly(fleet, lambda: fleet.is_idle, 40.0)
+    state = fleet.state
+    assert state.phase is FleetPhase.HOVERING
+    assert state.airborne.all()
+    np.testing.assert_allclose(state.positions_m[:, 2], cfg.swarm.takeoff_height_m, atol=0.1)
+    assert min(seps) >= cfg.swarm.safety_distance_m
+
+
+class _Radio:
+    """A backend that is not a simulation (as a radio link to real drones is), flying the simulator."""
+
+    is_simulated = False
+
+    def __init__(self, inner: QuadrotorSimulator) -> None:
+        self.inner = inner
+
+    @property
+    def n_drones(self) -> int:
+        return self.inner.n_drones
+
+    def open(self) -> None:
+        self.inner.open()
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def state(self) -> VehicleState:
+        return self.inner.state()
+
+    def send_setpoints(self, p: FloatArray, v: FloatArray, active: BoolArray) -> None:
+        self.inner.send_setpoints(p, v, active)
+
+    def advance(self, dt_s: float) -> None:
+        self.inner.advance(dt_s)
+
+    def stop_motors(self) -> None:
+        self.inner.stop_motors()
+
+
+def test_landing_of_100_drones_finishes_in_strong_gusts() -> None:
+    cfg = (
+        Config()
+        .replace("zone", size_x_m=5.0, size_y_m=5.0)
+        .replace("vehicle", disturbance_mps2=3.0)
+    )
+    fleet = _hovering(100, cfg, seed=7)
+    fleet.land()
+    seps = _fly(fleet, lambda: fleet.phase is FleetPhase.LANDED, 40.0)
+    assert not fleet.state.airborne.any()
+    assert min(seps) >= cfg.swarm.safety_distance_m
+
+
+@pytest.mark.parametrize("n", [5, 9, 16])
+def test_a_path_is_flown_by_any_swarm_the_default_zone_holds(n: int) -> None:
+    cfg = Config()
+    fleet = _hovering(n, cfg)
+    corners = np.array([[-0.8, 0.0, 0.5], [0.8, 0.0, 0.5], [0.8, 0.0, 1.9], [-0.8, 0.0, 1.9]])
+    points = np.concatenate([corners, corners[:1]])
+    t_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]) / 0.3
+    fleet.follow_path(TimedPath(t_s, points), "line", 0.6)
+    outside = 0
+    seps = []
+    for _ in range(round(120.0 / DT_S)):
+        if fleet.phase is FleetPhase.HOVERING:
+            break
+        state = fleet.step(DT_S)
+        seps.append(state.min_separation_m)
+        outside += int(outside_geofence(state.positions_m, cfg.zone, 1e-6).sum())
+    assert fleet.phase is FleetPhase.HOVERING
+    assert outside == 0
+    assert min(seps) >= cfg.swarm.safety_distance_m
+
+
+def test_the_papers_plain_field_warns_in_simulation_and_is_refused_on_real_drones(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    cfg = Config().replace("swarm", avoidance="paper")
+    with caplog.at_level(logging.WARNING):
+        Fleet(QuadrotorSimulator(2, cfg.vehicle, cfg.zone), cfg).open()
+    assert any("0.007 m" in r.getMessage() for r in caplog.records if r.levelno == logging.WARNING)
+    radio = _Radio(QuadrotorSimulator(2, cfg.vehicle, cfg.zone))
+    with pytest.raises(ConfigError, match=r"swarm\.avoidance = 'paper'.*simulator"):
+        Fleet(radio, cfg).open()
+    safe = Config()
+    fleet = Fleet(_Radio(QuadrotorSimulator(2, safe.vehicle, safe.zone)), safe)
+    fleet.open()
+    assert fleet.phase is FleetPhase.LANDED

@@ -88,7 +88,7 @@ def _finished(feed: ScheduledFrames) -> Callable[[Runtime], bool]:
 
 def run_demo_headless(cfg: Config, recording: str | Path, out_dir: str | Path) -> dict[str, Any]:
     """The demo without a browser: writes ``out_dir/report.json`` and PNG plots; returns the report."""
-    meta, frames = read_recording(recording)
+    meta, frames = read_recording(recording, cfg.recording)
     result = run_recording(cfg, frames, SimClock())
     report = demo_report(result, cfg, meta)
     out = Path(out_dir)
@@ -209,7 +209,8 @@ def serve(
     from swarmpaint.ui.server import OperatorServer
 
     with OperatorServer(cfg.ui.host, port, cfg.ui.token) as server:
-        announce(f"SwarmPaint operator screen: {server.url}  (Ctrl-C to stop)")
+        for line in server.announcement():
+            announce(line)
         if open_browser:
             webbrowser.open(server.url)
         clock = WallClock()

@@ -216,6 +216,17 @@ class OperatorServer:
         """The first of :attr:`urls`."""
         return self.urls[0]
 
+    def announcement(self) -> list[str]:
+        """What to tell the user once serving: the URL to open, other addresses, the token."""
+        lines = [f"SwarmPaint operator screen: {self.url}  (Ctrl-C to stop)"]
+        lines += [f"  also at: {url}" for url in self.urls[1:]]
+        if self.token_generated:
+            lines.append(
+                "  access token generated for this run (in the URL above); the page keeps it "
+                "in a cookie and drops it from the address bar"
+            )
+        return lines
+
     @property
     def running(self) -> bool:
         """True between a successful :meth:`start` and :meth:`stop`."""

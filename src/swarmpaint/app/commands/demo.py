@@ -13,9 +13,7 @@ import json
 from typing import Any
 
 from swarmpaint import config
-from swarmpaint.app.operator_runs import run_demo_headless, serve
-from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS, bundled_demo_path, write_demo
-from swarmpaint.perception.recording import read_recording
+from swarmpaint.files import check_output_dir, check_output_file
 
 
 def register(sub: Any) -> None:
@@ -31,30 +29,55 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--record-script", metavar="OUT", help="re-make the demo recording into OUT and exit"
     )
+    add_screen_arguments(p)
     p.set_defaults(func=_run)
 
 
+def add_screen_arguments(p: argparse.ArgumentParser) -> None:
+    """``--host`` and ``--token`` of the operator screen (``ui.host``, ``ui.token``)."""
+    p.add_argument(
+        "--host",
+        help="address to serve the operator screen on (default: ui.host, 127.0.0.1); "
+        "0.0.0.0 lets a tablet on your network open it and needs --token",
+    )
+    p.add_argument(
+        "--token",
+        help="access token of the operator screen: 16+ of A-Z a-z 0-9 - _ . ~, or 'auto' to "
+        "generate one and print it in the URL (default: ui.token)",
+    )
+
+
 def load_config(args: argparse.Namespace) -> config.Config:
-    """The configuration of ``--config`` with ``--drones`` applied."""
+    """The configuration of ``--config`` with ``--drones``, ``--host`` and ``--token`` applied."""
     cfg = config.load(args.config)
     if args.drones is not None:
         cfg = cfg.replace("swarm", n_drones=args.drones)
+    screen = {k: getattr(args, k) for k in ("host", "token") if getattr(args, k, None) is not None}
+    if screen:
+        cfg = cfg.replace("ui", **screen)
     return cfg
 
 
 def _run(args: argparse.Namespace) -> int:
+    # The pipeline (numpy, scipy, the web server) loads here, not when the parser is built.
+    from swarmpaint.app.operator_runs import run_demo_headless, serve
+    from swarmpaint.experiments.make_demo_recording import bundled_demo_path, write_demo
+    from swarmpaint.perception.recording import read_recording
+
     if args.record_script:
+        check_output_file(args.record_script, "recording")
         n = write_demo(args.record_script)
         print(f"wrote {n} frames to {args.record_script}")
         return 0
     cfg = load_config(args)
     recording = args.recording or bundled_demo_path()
     if args.headless:
+        check_output_dir(args.out, "report folder")
         report = run_demo_headless(cfg, recording, args.out)
         print(json.dumps({k: report[k] for k in _SUMMARY}, indent=2))
         print(f"report: {args.out}/report.json, plots: {', '.join(report['plots'])}")
         return 0 if _ok(report, args.recording is None) else 1
-    _, frames = read_recording(recording)
+    _, frames = read_recording(recording, cfg.recording)
     port = cfg.ui.port if args.port is None else args.port
     return serve(cfg, port, not args.no_browser, frames=frames, announce=print)
 
@@ -75,6 +98,8 @@ def _ok(report: dict[str, Any], scripted: bool) -> bool:
     A recording of someone's own session may do anything the operator did, so only safety
     decides its exit status.
     """
+    from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS
+
     if report["separation_violations"] or report["geofence_violations"]:
         return False
     phases = {"take_off", "draw", "fly_path", "formation", "hand_control", "land"}

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from swarmpaint.app.commands.demo import load_config
-from swarmpaint.app.operator_runs import serve
+from swarmpaint.app.commands.demo import add_screen_arguments, load_config
+from swarmpaint.files import check_output_file
 
 
 def register(sub: Any) -> None:
@@ -29,11 +29,16 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="save the session's hand landmarks to this recording (.jsonl or .jsonl.gz)",
     )
+    add_screen_arguments(p)
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
+    from swarmpaint.app.operator_runs import serve  # the pipeline loads only when it runs
+
     cfg = load_config(args)
+    if args.record is not None:
+        check_output_file(args.record, "recording")
     port = cfg.ui.port if args.port is None else args.port
     return serve(
         cfg,

@@ -12,7 +12,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from swarmpaint.app.cli import main
-from swarmpaint.app.commands.fly import MISSION_PHASES, fit_zone, shape_path
+from swarmpaint.app.mission import MISSION_PHASES, fit_zone, shape_path
 from swarmpaint.config import Config
 from swarmpaint.swarm.formations import Shape
 
@@ -86,11 +86,11 @@ def test_fit_zone_grows_but_never_shrinks_the_zone() -> None:
 def test_live_view_draws_the_drones_from_above() -> None:
     import matplotlib.pyplot as plt
 
-    from swarmpaint.app.commands.fly import _LiveView
+    from swarmpaint.app.mission import LiveView
     from swarmpaint.swarm.fleet import FleetPhase, FleetState
 
     positions = np.array([[0.0, 0.0, 1.0], [0.5, 0.2, 1.0]])
-    view = _LiveView()
+    view = LiveView()
     for t_s, shift in ((0.0, 0.0), (0.05, 0.1), (0.2, 0.3)):
         view.update(
             FleetState(

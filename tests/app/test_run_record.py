@@ -15,7 +15,6 @@ import pytest
 
 from swarmpaint.app import operator_runs
 from swarmpaint.app.cli import main
-from swarmpaint.app.commands import run as run_command
 from swarmpaint.app.operator_runs import camera_producer, live_recording_meta
 from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, InputDataError
@@ -163,7 +162,7 @@ def test_run_passes_record_to_the_live_loop(monkeypatch: pytest.MonkeyPatch) -> 
         calls.append(kwargs)
         return 0
 
-    monkeypatch.setattr(run_command, "serve", fake_serve)
+    monkeypatch.setattr(operator_runs, "serve", fake_serve)  # run imports it when it runs
     assert main(["run", "--no-browser", "--camera", "1", "--record", "s.jsonl.gz"]) == 0
     assert main(["run", "--no-browser"]) == 0
     assert [(c["camera_index"], c["record"]) for c in calls] == [(1, "s.jsonl.gz"), (0, None)]

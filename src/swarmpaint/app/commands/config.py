@@ -2,7 +2,7 @@
 
 Plain output lists every field with value, unit and meaning; ``--toml`` prints a complete
 configuration file to start from (it loads back to the same values); ``--markdown`` prints the
-reference table of the README.
+reference table of the documentation (its configuration page is built from :func:`to_markdown`).
 """
 
 from __future__ import annotations
@@ -38,14 +38,20 @@ def to_toml(cfg: config.Config) -> str:
     return "\n".join(lines) + "\n"
 
 
+def to_markdown(cfg: config.Config) -> str:
+    """A Markdown table of every field of ``cfg``: name, value, unit and meaning."""
+    rows = ["| field | default | unit | meaning |", "|---|---|---|---|"]
+    for name, value, unit, doc in config.describe(cfg):
+        rows.append(f"| `{name}` | `{json.dumps(value)}` | {unit} | {doc} |")
+    return "\n".join(rows) + "\n"
+
+
 def _run(args: argparse.Namespace) -> int:
     cfg = config.load(args.config)
     if args.toml:
         print(to_toml(cfg), end="")
     elif args.markdown:
-        print("| field | default | unit | meaning |\n|---|---|---|---|")
-        for name, value, unit, doc in config.describe(cfg):
-            print(f"| `{name}` | `{json.dumps(value)}` | {unit} | {doc} |")
+        print(to_markdown(cfg), end="")
     else:
         for name, value, unit, doc in config.describe(cfg):
             print(f"{name:32} {value!s:>12} {unit:6} {doc}")

@@ -2,42 +2,24 @@
 
 Take off, fly a 1 m square, circle or triangle as a grid formation (its centre on the shape), change
 to a formation of that shape, land (paper III.A-III.E end to end without a hand). The flight zone
-grows automatically to hold the drones; ``DIR/report.json`` and PNG plots record the flight.
+grows automatically to hold the drones; ``DIR/report.json`` and PNG plots record the flight. The
+mission itself is :mod:`swarmpaint.app.mission`.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
-import math
 import os
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-
 from swarmpaint import config
-from swarmpaint.config import Config
-from swarmpaint.errors import ConfigError, FlightError
-from swarmpaint.experiments.plots import write_plots
-from swarmpaint.experiments.report import MissionRecord, MissionRecorder, summarize, write_report
-from swarmpaint.swarm.fleet import Fleet, FleetPhase, FleetState
-from swarmpaint.swarm.formations import Shape, formation_slots
-from swarmpaint.trajectory.types import TimedPath
-from swarmpaint.vehicles.layout import floor_grid
-from swarmpaint.vehicles.simulator import QuadrotorSimulator
-
-FloatArray = npt.NDArray[np.float64]
+from swarmpaint.errors import ConfigError
+from swarmpaint.files import check_output_dir
 
 SHAPES = ("square", "circle", "triangle")
-PATH_FORMATION = Shape.GRID
-SHAPE_SIZE_M = 1.0
-ZONE_SLACK_M = 0.4
-MAX_ZONE_M = 1000.0
-HOLD_FORMATION_S = 1.0
+"""Choices of ``--shape``: :data:`swarmpaint.app.mission.PATH_SHAPES` by name."""
 
 
 def register(sub: Any) -> None:
@@ -61,11 +43,17 @@ def register(sub: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    # The simulator, the swarm stack and matplotlib load here, not when the parser is built.
+    from swarmpaint.app.mission import MISSION_PHASES, LiveView, fly_mission
+    from swarmpaint.experiments.plots import write_plots
+    from swarmpaint.experiments.report import summarize, write_report
+
     cfg = config.load(args.config)
+    check_output_dir(args.out, "report folder")
     n = cfg.swarm.n_drones if args.drones is None else args.drones
     if n < 1:
         raise ConfigError(f"--drones {n}: need at least one drone")
-    live = None if args.headless or not os.environ.get("DISPLAY") else _LiveView()
+    live = None if args.headless or not os.environ.get("DISPLAY") else LiveView()
     started = time.perf_counter()
     record, cfg = fly_mission(cfg, n, args.shape, args.seed, on_tick=live.update if live else None)
     wall_s = time.perf_counter() - started
@@ -87,121 +75,6 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
-MISSION_PHASES = ("take_off", "follow_path", "formation", "land")
-
-
-def fly_mission(
-    cfg: Config,
-    n: int,
-    shape: str,
-    seed: int = 0,
-    on_tick: Callable[[FleetState], None] | None = None,
-) -> tuple[MissionRecord, Config]:
-    """Fly the scripted mission for ``n`` drones; returns its record and the (zone-fitted) config."""
-    cfg = fit_zone(cfg, n, Shape(shape))
-    dt_s = 1.0 / cfg.swarm.control_rate_hz
-    height_m = cfg.swarm.takeoff_height_m
-    recorder = MissionRecorder(cfg.swarm.safety_distance_m, cfg.zone)
-    sim = QuadrotorSimulator(n, cfg.vehicle, cfg.zone, seed=seed)
-
-    def tick(fleet: Fleet) -> None:
-        state = fleet.step(dt_s)
-        recorder.record(state)
-        if on_tick is not None:
-            on_tick(state)
-
-    def until(fleet: Fleet, done: Callable[[], bool], what: str, timeout_s: float) -> None:
-        for _ in range(math.ceil(timeout_s / dt_s)):
-            if done():
-                recorder.completed(what)
-                return
-            tick(fleet)
-        raise FlightError(f"mission phase {what} did not finish within {timeout_s} s")
-
-    with Fleet(sim, cfg) as fleet:
-        recorder.record(fleet.state)
-        fleet.take_off(height_m)
-        until(fleet, lambda: fleet.is_idle, "take_off", 60.0)
-        path = shape_path(Shape(shape), height_m, cfg.trajectory.speed_mps)
-        fleet.follow_path(path, PATH_FORMATION, cfg.swarm.spacing_m)
-        until(
-            fleet,
-            lambda: fleet.phase is not FleetPhase.FOLLOWING_PATH,
-            "follow_path",
-            120.0 + 2 * path.duration_s,
-        )
-        fleet.go_to_formation(shape, np.array([0.0, 0.0, height_m]), cfg.swarm.spacing_m)
-        hold_until = [math.inf]
-
-        def formed() -> bool:
-            if fleet.is_idle and math.isinf(hold_until[0]):
-                hold_until[0] = fleet.state.time_s + HOLD_FORMATION_S
-            return fleet.state.time_s >= hold_until[0]
-
-        until(fleet, formed, "formation", 180.0)
-        fleet.land()
-        until(fleet, lambda: fleet.phase is FleetPhase.LANDED, "land", 60.0)
-    return recorder.finish(), cfg
-
-
-def shape_path(shape: Shape, height_m: float, speed_mps: float, step_m: float = 0.02) -> TimedPath:
-    """A closed 1 m square, circle (diameter) or equilateral triangle (side) at ``height_m``,
-    centred on the zone's vertical axis, points ``step_m`` apart, timed at ``speed_mps``."""
-    corners: FloatArray
-    if shape is Shape.CIRCLE:
-        perimeter_m = math.pi * SHAPE_SIZE_M
-        angle = np.linspace(0.0, 2 * math.pi, math.ceil(perimeter_m / step_m) + 1)
-        xy = 0.5 * SHAPE_SIZE_M * np.column_stack([np.cos(angle), np.sin(angle)])
-    else:
-        if shape is Shape.SQUARE:
-            corners = (
-                0.5 * SHAPE_SIZE_M * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1.0]])
-            )
-        elif shape is Shape.TRIANGLE:
-            half, h = SHAPE_SIZE_M / 2, SHAPE_SIZE_M * math.sqrt(3) / 2
-            corners = np.array([[-half, -h / 3], [half, -h / 3], [0.0, 2 * h / 3], [-half, -h / 3]])
-        else:
-            raise ConfigError(f"no 1 m path for shape {shape}; choose one of {', '.join(SHAPES)}")
-        xy = _densify(corners, step_m)
-    points = np.column_stack([xy, np.full(len(xy), height_m)])
-    distance_m = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-    return TimedPath(distance_m / speed_mps, points)
-
-
-def fit_zone(cfg: Config, n: int, shape: Shape) -> Config:
-    """``cfg`` with its zone enlarged (never shrunk) so the start grid, the path formation and the
-    final formation fit inside the geofence; ConfigError when that needs more than 1000 m."""
-    spacing = cfg.swarm.spacing_m
-    path_slots = formation_slots(PATH_FORMATION, n, np.zeros(3), spacing)
-    final_slots = formation_slots(shape, n, np.zeros(3), spacing)
-    big = config.ZoneConfig(size_x_m=MAX_ZONE_M, size_y_m=MAX_ZONE_M)
-    floor = floor_grid(n, big, cfg.vehicle.floor_spacing_m)
-    half_m = max(
-        float(np.abs(floor[:, :2]).max()),
-        float(np.abs(path_slots[:, :2]).max()) + SHAPE_SIZE_M / 2,
-        float(np.abs(final_slots[:, :2]).max()),
-    )
-    size_m = math.ceil(2 * (half_m + cfg.zone.margin_m + ZONE_SLACK_M) * 10) / 10
-    if size_m > MAX_ZONE_M:
-        raise ConfigError(
-            f"{n} drones in a {shape} formation at {spacing} m spacing need a {size_m:.0f} m wide "
-            f"zone, more than {MAX_ZONE_M:.0f} m: use fewer drones or a smaller swarm.spacing_m"
-        )
-    zone = cfg.zone
-    return cfg.replace(
-        "zone", size_x_m=max(zone.size_x_m, size_m), size_y_m=max(zone.size_y_m, size_m)
-    )
-
-
-def _densify(corners: FloatArray, step_m: float) -> FloatArray:
-    pieces = []
-    for a, b in itertools.pairwise(corners):
-        count = max(1, math.ceil(float(np.linalg.norm(b - a)) / step_m))
-        pieces.append(a + (b - a) * np.linspace(0.0, 1.0, count, endpoint=False)[:, None])
-    pieces.append(corners[-1:])
-    return np.concatenate(pieces)
-
-
 def _print_summary(report: dict[str, Any], files: list[Path]) -> None:
     sep = report["min_separation_m"]
     print(
@@ -221,32 +94,3 @@ def _print_summary(report: dict[str, Any], files: list[Path]) -> None:
     )
     for path in files:
         print(f"  wrote {path}")
-
-
-class _LiveView:
-    """A matplotlib window with the drones seen from above, refreshed about 10 times a second."""
-
-    def __init__(self) -> None:
-        self._next_s = 0.0
-        self._artist: Any = None
-
-    def update(self, state: FleetState) -> None:
-        import matplotlib.pyplot as plt
-
-        if state.time_s < self._next_s:
-            return
-        self._next_s = state.time_s + 0.1
-        if self._artist is None:
-            plt.ion()
-            _, ax = plt.subplots(figsize=(6, 6))
-            ax.set_aspect("equal")
-            ax.set_xlabel("x [m]")
-            ax.set_ylabel("y [m]")
-            span = float(np.abs(state.positions_m[:, :2]).max()) + 1.5
-            ax.set_xlim(-span, span)
-            ax.set_ylim(-span, span)
-            self._artist = ax.scatter(state.positions_m[:, 0], state.positions_m[:, 1], s=20)
-            self._title = ax.set_title("")
-        self._artist.set_offsets(state.positions_m[:, :2])
-        self._title.set_text(f"t = {state.time_s:.1f} s  {state.phase.value}")
-        plt.pause(0.001)

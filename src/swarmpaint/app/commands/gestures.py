@@ -6,6 +6,9 @@
 - ``combine``: one ensemble model of several trained model files;
 - ``eval``: score a model on labelled CSVs;
 - ``classify``: hands, landmarks and gestures in one image.
+
+numpy, the classifier, OpenCV and MediaPipe are imported by the function that runs each tool, so
+building the parser (``swarmpaint --help``) loads none of them.
 """
 
 from __future__ import annotations
@@ -13,16 +16,24 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from swarmpaint.config import GestureConfig
 from swarmpaint.errors import DeviceError, InputDataError
-from swarmpaint.gestures import csvio, training
-from swarmpaint.gestures.classifier import WEIGHT_DTYPES, GestureClassifier, load_default
-from swarmpaint.gestures.images import classify_image
 from swarmpaint.gestures.types import GESTURES, Gesture
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from swarmpaint.gestures import training
+    from swarmpaint.gestures.classifier import GestureClassifier
+
+WEIGHT_DTYPE_NAMES = ("float16", "float32")
+"""Choices of ``--weights-dtype``: the keys of :data:`swarmpaint.gestures.classifier.WEIGHT_DTYPES`
+(named here so that the parser needs no numpy)."""
+
+TRAIN_SEED_DEFAULT = 1
+"""Default ``--seed`` of ``train``: :data:`swarmpaint.gestures.training.TRAIN_SEED`."""
 
 KEYS: dict[str, Gesture] = {
     "1": Gesture.ONE,
@@ -54,6 +65,8 @@ def _model_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _load_model(path: str | None) -> GestureClassifier:
+    from swarmpaint.gestures.classifier import GestureClassifier, load_default
+
     return load_default() if path is None else GestureClassifier.load(path)
 
 
@@ -74,6 +87,7 @@ def _add_record(tools: Any) -> None:
 def _record(args: argparse.Namespace) -> int:
     import cv2
 
+    from swarmpaint.gestures import csvio
     from swarmpaint.perception.landmarker import HandTracker
     from swarmpaint.perception.sources import CameraSource
 
@@ -105,6 +119,8 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _existing_counts(path: Path) -> dict[Gesture, int]:
+    from swarmpaint.gestures import csvio
+
     counts = dict.fromkeys(GESTURES, 0)
     if path.is_file() and path.stat().st_size > 0:
         for label in csvio.read_csv(path)[1]:
@@ -145,7 +161,7 @@ def _add_train(tools: Any) -> None:
     p.add_argument("--test", type=int, default=1000, metavar="N", help="held-out hands per gesture")
     p.add_argument("--epochs", type=int, default=50)
     p.add_argument("--hidden", default="256,128", help="hidden layer sizes, comma separated")
-    p.add_argument("--seed", type=int, default=training.TRAIN_SEED, help="synthetic people seed")
+    p.add_argument("--seed", type=int, default=TRAIN_SEED_DEFAULT, help="synthetic people seed")
     p.add_argument(
         "--members",
         type=int,
@@ -163,7 +179,7 @@ def _add_train(tools: Any) -> None:
 def _dtype_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--weights-dtype",
-        choices=sorted(WEIGHT_DTYPES),
+        choices=WEIGHT_DTYPE_NAMES,
         default="float32",
         help="storage type of the weights in the model file (float16: half the size)",
     )
@@ -173,6 +189,10 @@ def _user_data(
     paths: list[str], rng: np.random.Generator
 ) -> tuple[list[training.LabelledHands], list[training.LabelledHands]]:
     """Each CSV split 80 / 20 into training and held-out hands."""
+    import numpy as np
+
+    from swarmpaint.gestures import csvio, training
+
     train_sets: list[training.LabelledHands] = []
     test_sets: list[training.LabelledHands] = []
     for path in paths:
@@ -190,7 +210,11 @@ def _user_data(
 
 
 def _train(args: argparse.Namespace) -> int:
+    import numpy as np
     from tqdm import tqdm
+
+    from swarmpaint.gestures import training
+    from swarmpaint.gestures.classifier import GestureClassifier
 
     try:
         hidden = tuple(int(v) for v in args.hidden.split(",") if v.strip())
@@ -268,6 +292,9 @@ def _add_combine(tools: Any) -> None:
 
 
 def _combine(args: argparse.Namespace) -> int:
+    from swarmpaint.gestures import training
+    from swarmpaint.gestures.classifier import GestureClassifier
+
     model = GestureClassifier.ensemble([GestureClassifier.load(m) for m in args.models])
     result = training.evaluate(model, training.synthetic_hands(args.test, training.TEST_SEED))
     info = {"combined": [Path(m).name for m in args.models]}
@@ -288,6 +315,10 @@ def _add_eval(tools: Any) -> None:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from swarmpaint.gestures import csvio, training
+
     model = _load_model(args.model)
     model.min_confidence = (
         GestureConfig().min_confidence if args.min_confidence is None else args.min_confidence
@@ -315,6 +346,8 @@ def _add_classify(tools: Any) -> None:
 
 
 def _classify(args: argparse.Namespace) -> int:
+    from swarmpaint.gestures.images import classify_image
+
     result = classify_image(args.image, _load_model(args.model), args.hand_model)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -325,4 +358,4 @@ def _classify(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["KEYS", "classify_image", "register"]
+__all__ = ["KEYS", "register"]

@@ -19,10 +19,6 @@ from typing import Any
 
 from swarmpaint import config
 from swarmpaint.errors import InputDataError
-from swarmpaint.perception.landmarker import HandTracker, track
-from swarmpaint.perception.recording import write_recording
-from swarmpaint.perception.sources import VideoSource
-from swarmpaint.perception.types import Frame
 
 
 def register(sub: Any) -> None:
@@ -43,6 +39,12 @@ def register(sub: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    # MediaPipe, OpenCV and numpy load here, not when the parser is built.
+    from swarmpaint.perception.landmarker import HandTracker, track
+    from swarmpaint.perception.recording import write_recording
+    from swarmpaint.perception.sources import VideoSource
+    from swarmpaint.perception.types import Frame
+
     cfg = config.load(args.config)
     mirror = cfg.gestures.mirror if args.mirror is None else bool(args.mirror)
     if args.max_frames is not None and args.max_frames < 1:

@@ -11,8 +11,6 @@ import argparse
 from typing import Any
 
 from swarmpaint import config
-from swarmpaint.trajectory.csvio import read_drawn_csv, write_path_csv
-from swarmpaint.trajectory.processing import METHODS, RECOMMENDED_METHOD, process_path
 
 
 def register(sub: Any) -> None:
@@ -30,14 +28,18 @@ def register(sub: Any) -> None:
     process.add_argument(
         "--method",
         metavar="NAME",
-        help=f"smoother, one of {', '.join(METHODS)} (default: trajectory.method of the "
-        f"configuration; recommended: {RECOMMENDED_METHOD})",
+        help=f"smoother, one of {', '.join(config.SMOOTHERS)} (default: trajectory.method of "
+        f"the configuration, {config.TrajectoryConfig().method})",
     )
     process.add_argument("--config", metavar="FILE", help="TOML configuration file")
     process.set_defaults(func=_process)
 
 
 def _process(args: argparse.Namespace) -> int:
+    # numpy and scipy load here, not when the parser is built.
+    from swarmpaint.trajectory.csvio import read_drawn_csv, write_path_csv
+    from swarmpaint.trajectory.processing import process_path
+
     cfg = config.load(args.config)
     t_s, points_px, palm_px = read_drawn_csv(args.input, cfg.screen)
     path = process_path(t_s, points_px, palm_px, cfg, method=args.method)

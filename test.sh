@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Quick start, command 2: set everything up (Chromium included), lint, type-check, run every test.
+# Quick start, command 2: set everything up (Chromium included), lint, type-check, build the
+# documentation (mkdocs --strict, into site/), run every test.
 # Extra arguments go to pytest, e.g. `./test.sh -k trajectory`.
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -7,4 +8,5 @@ bash scripts/setup.sh --with-browser
 .venv/bin/ruff check src tests
 .venv/bin/ruff format --check src tests
 .venv/bin/mypy
+NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet   # the documentation site: a broken link fails
 exec .venv/bin/pytest "$@"

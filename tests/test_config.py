@@ -58,7 +58,7 @@ def test_bad_values_name_field_value_and_range(tmp_path: Path, toml: str, needle
 
 
 def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="config file .*absent.toml does not exist"):
+    with pytest.raises(ConfigError, match=r"config file .*absent\.toml does not exist"):
         config.load(tmp_path / "absent.toml")
 
 
@@ -84,7 +84,7 @@ def test_unreadable_configs_are_one_config_error(
 ) -> None:
     path = tmp_path / "bad.toml"
     path.write_bytes(content)
-    with pytest.raises(ConfigError, match="bad.toml") as info:
+    with pytest.raises(ConfigError, match=r"bad\.toml") as info:
         config.load(path)
     assert needle in str(info.value)
     assert "\n" not in str(info.value)
@@ -148,7 +148,7 @@ def test_the_highest_allowed_takeoff_height_flies_inside_the_geofence() -> None:
     from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
     zone = config.ZoneConfig()
-    top_m = zone.size_z_m - zone.margin_m - config.TAKEOFF_CLEARANCE_M
+    top_m = zone.size_z_m - zone.margin_m - config.SwarmConfig().goal_margin_m
     cfg = config.Config().replace("swarm", takeoff_height_m=top_m, n_drones=4)
     with pytest.raises(ConfigError, match="takeoff_height_m"):
         cfg.replace("swarm", takeoff_height_m=top_m + 0.01)

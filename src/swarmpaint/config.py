@@ -142,12 +142,6 @@ class SwarmConfig:
     land_settle_s: float = param(
         3.0, unit="s", lo=0.0, hi=60.0, doc="landing: longest wait for a drone to settle"
     )
-    goal_margin_m: float = param(
-        0.05, unit="m", lo=0.0, hi=10.0, doc="goals stay this far inside the geofence"
-    )
-    land_settle_s: float = param(
-        3.0, unit="s", lo=0.0, hi=60.0, doc="landing: longest wait for a drone to settle"
-    )
 
 
 @dataclass(frozen=True)
@@ -237,6 +231,9 @@ class SessionConfig:
         1.5708, unit="rad", lo=-3.15, hi=3.15, doc="path formation turn (pi/2: line in depth)"
     )
     min_height_m: float = param(0.3, unit="m", lo=0.0, hi=500.0, doc="lowest hand-set formation")
+    hand_lost_land_s: float = param(
+        30.0, unit="s", lo=5.0, hi=3600.0, doc="failsafe: land when no hand (or camera) this long"
+    )
 
 
 @dataclass(frozen=True)
@@ -296,6 +293,18 @@ def check_ui_access(host: str, token: str) -> None:
 
 
 @dataclass(frozen=True)
+class RecordingConfig:
+    """Limits on landmark recordings read for replay (``demo --recording``)."""
+
+    max_gap_s: float = param(
+        300.0, unit="s", lo=0.01, hi=86400.0, doc="longest time between two recorded frames"
+    )
+    max_duration_s: float = param(
+        86400.0, unit="s", lo=1.0, hi=604800.0, doc="longest recording (first to last frame)"
+    )
+
+
+@dataclass(frozen=True)
 class Config:
     """Every section; ``Config()`` is the paper's setup."""
 
@@ -307,6 +316,7 @@ class Config:
     gestures: GestureConfig = field(default_factory=GestureConfig)
     ui: UiConfig = field(default_factory=UiConfig)
     session: SessionConfig = field(default_factory=SessionConfig)
+    recording: RecordingConfig = field(default_factory=RecordingConfig)
 
     def replace(self, section: str, **changes: Any) -> Config:
         """A copy with fields of one section changed, validated like a loaded file."""
@@ -417,10 +427,6 @@ def _build(cls: type[T], data: Any, where: str) -> T:
     return cls(**values)
 
 
-TAKEOFF_CLEARANCE_M = 0.1
-"""Least room between the hover height and the geofence ceiling [m] (the climb's overshoot)."""
-
-
 def _geometry_problems(cfg: Config) -> Iterator[str]:
     zone, swarm = cfg.zone, cfg.swarm
     if cfg.screen.palm_min_px >= cfg.screen.palm_max_px:
@@ -432,12 +438,13 @@ def _geometry_problems(cfg: Config) -> Iterator[str]:
         yield f"zone.margin_m = {zone.margin_m} leaves no room inside the zone"
         return
     ceiling_m = zone.size_z_m - zone.margin_m
-    if swarm.takeoff_height_m > ceiling_m - TAKEOFF_CLEARANCE_M:
+    highest_m = ceiling_m - swarm.goal_margin_m
+    if swarm.takeoff_height_m > highest_m:
         yield (
-            f"swarm.takeoff_height_m = {swarm.takeoff_height_m} must stay "
-            f"{TAKEOFF_CLEARANCE_M} m below the geofence ceiling (zone.size_z_m - zone.margin_m "
-            f"= {ceiling_m:g} m): lower it to at most {ceiling_m - TAKEOFF_CLEARANCE_M:g} m "
-            "or raise zone.size_z_m"
+            f"swarm.takeoff_height_m = {swarm.takeoff_height_m} is above the highest goal, "
+            f"{highest_m:g} m (the geofence ceiling zone.size_z_m - zone.margin_m = {ceiling_m:g} m "
+            f"less swarm.goal_margin_m = {swarm.goal_margin_m:g} m): lower it or raise "
+            "zone.size_z_m"
         )
 
 

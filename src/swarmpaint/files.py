@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import io
 import os
 import secrets
 import tempfile
@@ -86,6 +87,39 @@ def decode_text(data: bytes, what: str, error: type[SwarmPaintError] = InputData
         ) from None
 
 
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+
+
+def read_npz(
+    path: str | Path, what: str = "array file", error: type[SwarmPaintError] = InputDataError
+) -> dict[str, Any]:
+    """Every array of a NumPy ``.npz`` archive, never unpickling anything.
+
+    A file that is not a zip archive, a damaged archive or one holding Python objects raises
+    ``error`` naming ``what`` and the file (numpy's own advice to allow pickles is not shown:
+    SwarmPaint never loads pickles).
+    """
+    import zipfile
+    import zlib
+
+    import numpy as np
+
+    data = read_bytes(path, what, error)
+    if not data.startswith(_ZIP_MAGIC):
+        raise error(f"{what} {path} is not an .npz file (not a zip archive)")
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            return {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        reason = "it holds Python objects" if "pickle" in str(exc) else _first_line(exc)
+        raise error(f"{what} {path} is a damaged or foreign .npz file: {reason}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0][:200] if text else type(exc).__name__
+
+
 def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
     """Create the folder ``path`` if needed and prove that files can be created in it."""
     p = Path(path)
@@ -105,6 +139,8 @@ def check_output_file(path: str | Path, what: str = "output file") -> Path:
     p = Path(path)
     if p.is_dir():
         raise OutputError(f"{what} {p} is a directory, expected a file name")
+    if p.parent.exists() and not p.parent.is_dir():
+        raise OutputError(f"cannot write {what} {p}: {p.parent} is a file, expected a folder")
     check_output_dir(p.parent, f"the folder of {what} {p}")
     return p
 

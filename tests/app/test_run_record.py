@@ -17,7 +17,7 @@ from swarmpaint.app import operator_runs
 from swarmpaint.app.cli import main
 from swarmpaint.app.operator_runs import camera_producer, live_recording_meta
 from swarmpaint.config import Config
-from swarmpaint.errors import DeviceError, InputDataError
+from swarmpaint.errors import DeviceError, InputDataError, OutputError
 from swarmpaint.perception.recording import RecordingWriter, read_recording
 from swarmpaint.perception.types import Frame, Handedness, HandObservation
 from swarmpaint.vehicles.clock import WallClock
@@ -121,7 +121,8 @@ def test_every_written_frame_is_on_disk_before_close(tmp_path: Path, name: str) 
     writer = RecordingWriter(path, {"source": "camera"}).open()
     for k in range(5):
         writer.write(_frame(0.1 * k))
-    data = path.read_bytes()  # as a crash would leave it: the writer was never closed
+    assert not path.exists()  # it gets its name only when complete
+    data = path.with_name(name + ".partial").read_bytes()  # as a crash would leave it
     if name.endswith(".gz"):
         data = zlib.decompressobj(wbits=31).decompress(data)  # no gzip trailer yet
     lines = data.decode().splitlines()
@@ -133,6 +134,7 @@ def test_every_written_frame_is_on_disk_before_close(tmp_path: Path, name: str) 
     np.testing.assert_array_equal(
         frames[4].hands[0].landmarks_norm, _frame(0).hands[0].landmarks_norm
     )
+    assert not path.with_name(name + ".partial").exists()
     if name.endswith(".gz"):
         assert gzip.decompress(path.read_bytes()).decode().splitlines() == lines
 
@@ -140,7 +142,7 @@ def test_every_written_frame_is_on_disk_before_close(tmp_path: Path, name: str) 
 def test_writer_refuses_bad_use(tmp_path: Path) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(InputDataError, match="cannot open recording"):
+    with pytest.raises(OutputError, match="is a file, expected a folder"):
         RecordingWriter(blocker / "r.jsonl", {}).open()
     writer = RecordingWriter(tmp_path / "r.jsonl", {})
     with pytest.raises(InputDataError, match="not open for writing"):

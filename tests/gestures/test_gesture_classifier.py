@@ -109,15 +109,25 @@ def test_metrics_count_none_accepted_as_a_command() -> None:
 def test_a_pickle_is_never_loaded(tmp_path: Path) -> None:
     path = tmp_path / "evil.npz"
     path.write_bytes(pickle.dumps({"w0": np.zeros(3)}))
-    with pytest.raises(ModelError, match="not a SwarmPaint gesture model"):
+    with pytest.raises(ModelError, match="not a SwarmPaint gesture model") as info:
         GestureClassifier.load(path)
+    assert "not an .npz file" in str(info.value)
+    assert "allow_pickle" not in str(info.value)
+
+
+def test_a_folder_or_a_missing_file_is_named_as_such(tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="is a directory, not a file"):
+        GestureClassifier.load(tmp_path)
+    with pytest.raises(ModelError, match="does not exist"):
+        GestureClassifier.load(tmp_path / "absent.npz")
 
 
 def test_object_arrays_are_refused(tmp_path: Path) -> None:
     path = tmp_path / "objects.npz"
     np.savez(path, meta=np.array([{"format": "x"}], dtype=object))
-    with pytest.raises(ModelError):
+    with pytest.raises(ModelError, match="holds Python objects") as info:
         GestureClassifier.load(path)
+    assert "allow_pickle" not in str(info.value)
 
 
 def test_wrong_shapes_and_missing_arrays_are_refused(

@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from swarmpaint.config import RecordingConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.perception.recording import (
     RecordingSource,
@@ -149,8 +150,16 @@ def _frame_line(t_s: float = 0.0, **hand_changes: object) -> str:
         ([HEADER, _frame_line(), "{not json"], "line 3: not valid JSON"),
         ([HEADER, "[1, 2]"], "line 2: expected a JSON object"),
         ([HEADER, '{"hands": []}'], "line 2: 't_s' must be a finite number"),
-        ([HEADER, '{"t_s": NaN, "hands": []}'], "line 2: 't_s' must be a finite number"),
-        ([HEADER, _frame_line(landmarks=[[0.5, 0.5, 0.0]] * 20)], r"line 2: .*shape \(21, 3\)"),
+        ([HEADER, '{"t_s": NaN, "hands": []}'], "line 2: NaN is not allowed"),
+        ([HEADER, '{"t_s": 1e400, "hands": []}'], "line 2: '1e400' is out of the floating"),
+        ([HEADER, '{"t_s": 1' + "0" * 5000 + ', "hands": []}'], "line 2: an integer of 5001"),
+        ([HEADER, '{"t_s": 0, "hands": ' + "[" * 5000 + "]" * 5000 + "}"], "line 2: JSON nested"),
+        ([HEADER, _frame_line(landmarks=[[0.5, 0.5, 0.0]] * 20)], r"line 2: .*expected 21 \["),
+        ([HEADER, _frame_line(landmarks=[["0.5", 0.5, 0.0]] * 21)], r"line 2: .*expected 21 \["),
+        ([HEADER, _frame_line(landmarks=[[True, 0.5, 0.0]] * 21)], r"line 2: .*expected 21 \["),
+        ([HEADER, _frame_line(width_px=10**9)], "line 2: hand 0: image size 1000000000x480"),
+        ([HEADER, _frame_line(0.0), _frame_line(1e7)], "line 3: t_s 1e\\+07 comes 1e\\+07 s after"),
+        ([HEADER, _frame_line(0.0), _frame_line(301.0)], "line 3: .*recording.max_gap_s = 300 s"),
         (
             [
                 HEADER,
@@ -159,7 +168,7 @@ def _frame_line(t_s: float = 0.0, **hand_changes: object) -> str:
                     landmarks=[[0.5, 0.5, 0.0]] * 4 + [[0.1, "NaN", 0]] + [[0.5, 0.5, 0.0]] * 16
                 ),
             ],
-            "line 3: hand 0 landmarks: landmark 4 is NaN",
+            "line 3: hand 0 landmarks: expected 21",
         ),
         ([HEADER, _frame_line(handedness="middle")], "line 2: hand 0: needs 'handedness'"),
         ([HEADER, _frame_line(width_px=0)], "line 2: hand 0: image size 0x480"),
@@ -177,8 +186,25 @@ def test_malformed_recordings_name_the_line(tmp_path: Path, lines: list[str], me
 def test_nan_literal_in_landmarks_is_refused(tmp_path: Path) -> None:
     line = _frame_line().replace("0.5, 0.5, 0.0]]", "0.5, NaN, 0.0]]", 1)
     path = _write_lines(tmp_path / "nan.jsonl", [HEADER, line])
-    with pytest.raises(InputDataError, match="line 2: hand 0 landmarks: landmark 20 is NaN"):
+    with pytest.raises(InputDataError, match="line 2: NaN is not allowed"):
         read_recording(path)
+
+
+def test_long_recordings_are_refused_unless_the_limit_allows_them(tmp_path: Path) -> None:
+    frames = [_frame_line(200.0 * k) for k in range(6)]
+    path = _write_lines(tmp_path / "long.jsonl", [HEADER, *frames])
+    limits = RecordingConfig(max_duration_s=900.0)
+    with pytest.raises(InputDataError, match=r"line 7: .*1000 s after the first frame"):
+        read_recording(path, limits)
+    assert len(read_recording(path, RecordingConfig(max_duration_s=1000.0))[1]) == 6
+
+
+def test_a_folder_and_a_byte_order_mark(tmp_path: Path) -> None:
+    with pytest.raises(InputDataError, match="is a directory, not a file"):
+        read_recording(tmp_path)
+    path = tmp_path / "bom.jsonl"
+    path.write_bytes(b"\xef\xbb\xbf" + (HEADER + "\n" + _frame_line(0.5) + "\n").encode())
+    assert [f.timestamp_s for f in read_recording(path)[1]] == [0.5]
 
 
 def test_missing_and_truncated_files(tmp_path: Path) -> None:

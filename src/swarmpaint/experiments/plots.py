@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from swarmpaint.experiments.report import MissionRecord
+from swarmpaint.files import atomic_write
 from swarmpaint.swarm.safety import geofence_bounds
 
 PHASE_COLOURS = {
@@ -207,5 +208,6 @@ def _drone_colours(n: int) -> npt.NDArray[np.float64]:
 
 def _save(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
-    fig.savefig(path)
+    with atomic_write(path, "wb", "plot") as fh:
+        fig.savefig(fh, format="png")
     return path

@@ -34,6 +34,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import ZoneConfig
 from swarmpaint.errors import InputDataError
+from swarmpaint.files import write_text
 from swarmpaint.swarm.fleet import FleetPhase, FleetState
 from swarmpaint.swarm.safety import count_close_pairs, outside_geofence
 
@@ -347,8 +348,7 @@ def write_report(path: str | Path, report: dict[str, Any]) -> Path:
     """Write ``report`` as indented JSON (creating the folder); returns the path."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-    return out
+    return write_text(out, json.dumps(report, indent=2) + "\n", "report")
 
 
 def _finite_or_none(value: float) -> float | None:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import logging
-import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -29,8 +28,10 @@ import numpy.typing as npt
 
 from swarmpaint.config import GestureConfig
 from swarmpaint.errors import InputDataError, ModelError
+from swarmpaint.files import atomic_write, read_npz
 from swarmpaint.gestures.features import FEATURE_VERSION, N_FEATURES, features
 from swarmpaint.gestures.types import GESTURES, Gesture, GestureEstimate
+from swarmpaint.parsing import loads_json
 from swarmpaint.perception.types import HandObservation
 
 log = logging.getLogger(__name__)
@@ -287,7 +288,7 @@ class GestureClassifier:
         meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)
-        with out.open("wb") as fh:
+        with atomic_write(out, "wb", "gesture model") as fh:
             np.savez_compressed(fh, meta=meta_bytes, **arrays)
         return out
 
@@ -295,13 +296,11 @@ class GestureClassifier:
     def load(cls, path: str | Path | Any) -> GestureClassifier:
         """Read a model written by :meth:`save`; anything else raises :class:`ModelError`."""
         try:
-            with np.load(path, allow_pickle=False) as npz:
-                arrays = {k: npz[k] for k in npz.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            arrays = read_npz(path, "gesture model", ModelError)
+        except ModelError as exc:
             raise ModelError(
-                f"{path} is not a SwarmPaint gesture model (.npz without pickles): {exc}; "
-                "train one with `swarmpaint gestures train`"
-            ) from exc
+                f"{exc}; not a SwarmPaint gesture model: train one with `swarmpaint gestures train`"
+            ) from None
         return cls._from_arrays(arrays, str(path))
 
     @classmethod
@@ -339,8 +338,8 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
     if raw is None or raw.dtype != np.uint8 or raw.ndim != 1:
         raise ModelError(f"{where}: no metadata; not a SwarmPaint gesture model")
     try:
-        meta = json.loads(raw.tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        meta = loads_json(raw.tobytes())
+    except InputDataError as exc:
         raise ModelError(f"{where}: metadata is not JSON: {exc}") from exc
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ModelError(f"{where}: metadata does not name format {FORMAT!r}")

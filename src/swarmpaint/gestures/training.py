@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.files import atomic_write, write_text
 from swarmpaint.gestures.classifier import GestureClassifier
 from swarmpaint.gestures.features import features
 from swarmpaint.gestures.synthetic import SyntheticHand
@@ -195,8 +196,8 @@ def write_report(out_dir: str | Path, result: dict[str, Any], title: str) -> lis
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "report.txt", out / "report.json", out / "confusion.png"]
-    paths[0].write_text(report_text(result, title) + "\n", encoding="utf-8")
-    paths[1].write_text(json.dumps(result, indent=2), encoding="utf-8")
+    write_text(paths[0], report_text(result, title) + "\n", "training report")
+    write_text(paths[1], json.dumps(result, indent=2), "training report")
     cm = np.array(result["confusion"], float)
     norm = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
     fig, ax = plt.subplots(figsize=(7, 6))
@@ -217,6 +218,7 @@ def write_report(out_dir: str | Path, result: dict[str, Any], title: str) -> lis
     ax.set_ylabel("true")
     ax.set_title(f"{title}: accuracy {100 * result['accuracy']:.2f} %")
     fig.tight_layout()
-    fig.savefig(paths[2], dpi=120)
+    with atomic_write(paths[2], "wb", "confusion plot") as fh:
+        fig.savefig(fh, dpi=120, format="png")
     plt.close(fig)
     return paths

@@ -30,7 +30,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarmpaint.errors import ModelError
+from swarmpaint.errors import ModelError, OutputError
+from swarmpaint.files import write_bytes
 
 log = logging.getLogger(__name__)
 
@@ -248,10 +249,8 @@ def build_model(
 def _write_atomically(target: Path, data: bytes) -> None:
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=target.parent, delete=False, suffix=".part") as f:
-            f.write(data)
-        os.replace(f.name, target)
-    except OSError as exc:
+        write_bytes(target, data, "hand model")
+    except (OSError, OutputError) as exc:
         raise ModelError(f"could not write the hand model to {target} ({exc})") from exc
 
 

@@ -11,7 +11,14 @@ content on reading). Line 1 is a header, every further line one frame::
 the image, y down; z relative depth in the scale of x), ``handedness`` the person's actual hand.
 Timestamps must not decrease. Images are not stored. Reading a malformed file raises
 :class:`~swarmpaint.errors.InputDataError` naming the line; NaN or infinite values are refused
-on reading and on writing.
+on reading and on writing. A replay follows the recorded timing, so reading also refuses gaps
+between frames longer than ``recording.max_gap_s`` and recordings longer than
+``recording.max_duration_s`` (:class:`~swarmpaint.config.RecordingConfig`): a time stamp of
+1e7 s would otherwise keep a replay waiting for months.
+
+A file being written gets its name only when it is complete: frames go to ``NAME.partial``,
+renamed to ``NAME`` when the writer closes (a crash leaves the ``.partial`` file, whose whole
+lines are still readable).
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import logging
 import math
 import threading
 import time
+import zlib
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from types import TracebackType
@@ -31,7 +39,10 @@ from typing import IO, Any
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.config import RecordingConfig
 from swarmpaint.errors import InputDataError
+from swarmpaint.files import PartialFile, check_input_file
+from swarmpaint.parsing import loads_json
 from swarmpaint.perception.types import N_LANDMARKS, Frame, Handedness, HandObservation
 
 log = logging.getLogger(__name__)
@@ -39,6 +50,8 @@ log = logging.getLogger(__name__)
 FORMAT_NAME = "swarmpaint-landmarks"
 FORMAT_VERSION = 1
 _GZIP_MAGIC = b"\x1f\x8b"
+MAX_IMAGE_PX = 100_000
+"""Largest image width or height accepted in a recording [px]."""
 
 
 def write_recording(path: str | Path, frames: Iterable[Frame], meta: dict[str, Any]) -> int:
@@ -58,9 +71,10 @@ class RecordingWriter:
 
     :meth:`open` writes the header; :meth:`write` appends one line per frame; :meth:`close`
     finishes the file. With ``flush_every_frame`` each line is handed to the operating system as
-    it is written (gzip: a sync flush), so a crash loses at most the frame being written: a plain
-    ``.jsonl`` file then ends at the last whole line, a ``.gz`` one lacks only the gzip trailer
-    (``gzip -dc`` still recovers every flushed line). Safe to call from a producer thread while
+    it is written (gzip: a sync flush), so a crash loses at most the frame being written. Until
+    :meth:`close` the file is ``NAME.partial`` (module docstring); after a crash a plain one
+    ends at the last whole line, a ``.gz`` one lacks only the gzip trailer (``gzip -dc`` still
+    recovers every flushed line). Safe to call from a producer thread while
     another thread closes it; :meth:`write` after :meth:`close` raises :class:`InputDataError`.
     """
 
@@ -71,7 +85,8 @@ class RecordingWriter:
         self.meta = meta
         self.flush_every_frame = flush_every_frame
         self.count = 0
-        self._out: IO[str] | None = None
+        self._out: io.TextIOWrapper | None = None
+        self._file: PartialFile | None = None
         self._last_t_s = -math.inf
         self._lock = threading.Lock()
 
@@ -80,7 +95,11 @@ class RecordingWriter:
         header = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "meta": self.meta}
         line = _dumps(header, "the header (meta)") + "\n"
         with self._lock:
-            self._out = _open_text(self.path, "w")
+            self._file = PartialFile(self.path, "recording")
+            raw: Any = self._file.file
+            if self.path.suffix == ".gz":
+                raw = gzip.GzipFile(filename=self.path.name, mode="wb", fileobj=raw)
+            self._out = io.TextIOWrapper(raw, encoding="utf-8", newline="\n")
             self._out.write(line)
             self._flush()
         return self
@@ -108,10 +127,14 @@ class RecordingWriter:
     def close(self) -> None:
         """Finish the file; later calls do nothing."""
         with self._lock:
-            if self._out is None:
+            if self._out is None or self._file is None:
                 return
-            self._out.close()
+            self._out.flush()
+            inner = self._out.detach()
             self._out = None
+            if isinstance(inner, gzip.GzipFile):
+                inner.close()
+            self._file.commit()
         log.info("wrote %d frames to %s", self.count, self.path)
 
     def __enter__(self) -> RecordingWriter:
@@ -154,42 +177,37 @@ def _hand_to_dict(hand: HandObservation) -> dict[str, Any]:
     }
 
 
-def read_recording(path: str | Path) -> tuple[dict[str, Any], list[Frame]]:
-    """The header's ``meta`` and every frame of a recording."""
-    with _open_text(Path(path), "r") as lines:
+def read_recording(
+    path: str | Path, limits: RecordingConfig | None = None
+) -> tuple[dict[str, Any], list[Frame]]:
+    """The header's ``meta`` and every frame of a recording (checked against ``limits``)."""
+    with _open_text(Path(path)) as lines:
         meta = _read_header(lines, path)
-        return meta, list(_read_frames(lines, path))
+        return meta, list(_read_frames(lines, path, limits or RecordingConfig()))
 
 
-def iter_recording(path: str | Path) -> Iterator[Frame]:
+def iter_recording(path: str | Path, limits: RecordingConfig | None = None) -> Iterator[Frame]:
     """The frames of a recording, read one line at a time."""
-    with _open_text(Path(path), "r") as lines:
+    with _open_text(Path(path)) as lines:
         _read_header(lines, path)
-        yield from _read_frames(lines, path)
+        yield from _read_frames(lines, path, limits or RecordingConfig())
 
 
 def read_meta(path: str | Path) -> dict[str, Any]:
     """Only the header's ``meta`` of a recording."""
-    with _open_text(Path(path), "r") as lines:
+    with _open_text(Path(path)) as lines:
         return _read_header(lines, path)
 
 
-def _open_text(path: Path, mode: str) -> IO[str]:
+def _open_text(path: Path) -> IO[str]:
+    check_input_file(path, "recording")
     try:
-        if mode == "w":
-            path.parent.mkdir(parents=True, exist_ok=True)
-            if path.suffix == ".gz":
-                return gzip.open(path, "wt", encoding="utf-8")
-            return path.open("w", encoding="utf-8")
         with path.open("rb") as probe:
             gzipped = probe.read(2) == _GZIP_MAGIC
-        if gzipped:
-            return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8")
-        return path.open("r", encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise InputDataError(f"recording {path} does not exist") from exc
+        raw: Any = gzip.open(path, "rb") if gzipped else path.open("rb")  # noqa: SIM115
     except OSError as exc:
         raise InputDataError(f"cannot open recording {path}: {exc}") from exc
+    return io.TextIOWrapper(raw, encoding="utf-8-sig")
 
 
 def _read_header(lines: IO[str], path: str | Path) -> dict[str, Any]:
@@ -213,13 +231,13 @@ def _read_header(lines: IO[str], path: str | Path) -> dict[str, Any]:
 def _next_line(lines: IO[str], path: str | Path) -> str | None:
     try:
         line = lines.readline()
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
+    except (OSError, EOFError, UnicodeDecodeError, zlib.error) as exc:
         raise InputDataError(f"{path}: unreadable ({exc}); is it truncated?") from exc
     return line or None
 
 
-def _read_frames(lines: IO[str], path: str | Path) -> Iterator[Frame]:
-    number, last_t_s = 1, -math.inf
+def _read_frames(lines: IO[str], path: str | Path, limits: RecordingConfig) -> Iterator[Frame]:
+    number, last_t_s, first_t_s = 1, -math.inf, math.nan
     while (line := _next_line(lines, path)) is not None:
         number += 1
         if not line.strip():
@@ -233,15 +251,34 @@ def _read_frames(lines: IO[str], path: str | Path) -> Iterator[Frame]:
                 f"{path} line {number}: t_s {frame.timestamp_s} is before the previous "
                 f"frame's {last_t_s}; timestamps must not decrease"
             )
+        if math.isnan(first_t_s):
+            first_t_s = frame.timestamp_s
+        _check_timing(frame.timestamp_s, last_t_s, first_t_s, limits, f"{path} line {number}")
         last_t_s = frame.timestamp_s
         yield frame
 
 
+def _check_timing(
+    t_s: float, last_t_s: float, first_t_s: float, limits: RecordingConfig, where: str
+) -> None:
+    """Refuse gaps and durations a replay could not sit through (module docstring)."""
+    if math.isfinite(last_t_s) and t_s - last_t_s > limits.max_gap_s:
+        raise InputDataError(
+            f"{where}: t_s {t_s:g} comes {t_s - last_t_s:g} s after the previous frame, more "
+            f"than recording.max_gap_s = {limits.max_gap_s:g} s; is the time stamp wrong?"
+        )
+    if t_s - first_t_s > limits.max_duration_s:
+        raise InputDataError(
+            f"{where}: t_s {t_s:g} is {t_s - first_t_s:g} s after the first frame, more than "
+            f"recording.max_duration_s = {limits.max_duration_s:g} s"
+        )
+
+
 def _parse_json(line: str, path: str | Path, number: int) -> dict[str, Any]:
     try:
-        value = json.loads(line)
-    except json.JSONDecodeError as exc:
-        raise InputDataError(f"{path} line {number}: not valid JSON ({exc.msg})") from exc
+        value = loads_json(line)
+    except InputDataError as exc:
+        raise InputDataError(f"{path} line {number}: {exc}") from None
     if not isinstance(value, dict):
         raise InputDataError(f"{path} line {number}: expected a JSON object")
     return value
@@ -271,8 +308,11 @@ def _hand_from_dict(value: Any, t_s: float, index: int) -> HandObservation:
             f"hand {index}: needs 'handedness' (left/right), integer 'width_px' and "
             f"'height_px' and a numeric 'score' ({exc})"
         ) from exc
-    if width_px <= 0 or height_px <= 0:
-        raise InputDataError(f"hand {index}: image size {width_px}x{height_px} px must be positive")
+    if not (0 < width_px <= MAX_IMAGE_PX and 0 < height_px <= MAX_IMAGE_PX):
+        raise InputDataError(
+            f"hand {index}: image size {width_px}x{height_px} px must be positive and at most "
+            f"{MAX_IMAGE_PX} px"
+        )
     world = value.get("world_m")
     return HandObservation(
         landmarks_norm=_landmarks(value.get("landmarks"), f"hand {index} landmarks"),
@@ -286,6 +326,8 @@ def _hand_from_dict(value: Any, t_s: float, index: int) -> HandObservation:
 
 
 def _landmarks(value: Any, what: str) -> npt.NDArray[np.float64]:
+    if not _is_point_list(value):
+        raise InputDataError(f"{what}: expected 21 [x, y, z] lists of numbers")
     try:
         points = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -296,6 +338,18 @@ def _landmarks(value: Any, what: str) -> npt.NDArray[np.float64]:
         bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
         raise InputDataError(f"{what}: landmark {bad} is NaN or infinite")
     return points
+
+
+def _is_point_list(value: Any) -> bool:
+    """True for a list of N_LANDMARKS lists of three JSON numbers (not strings or booleans)."""
+    return (
+        isinstance(value, list)
+        and len(value) == N_LANDMARKS
+        and all(
+            isinstance(p, list) and len(p) == 3 and all(type(c) in (int, float) for c in p)
+            for p in value
+        )
+    )
 
 
 class RecordingSource:

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from swarmpaint.config import GestureConfig
 from swarmpaint.errors import DeviceError, InputDataError
+from swarmpaint.files import check_output_dir, check_output_file
 from swarmpaint.gestures.types import GESTURES, Gesture
 
 if TYPE_CHECKING:
@@ -91,7 +92,7 @@ def _record(args: argparse.Namespace) -> int:
     from swarmpaint.perception.landmarker import HandTracker
     from swarmpaint.perception.sources import CameraSource
 
-    out = Path(args.out)
+    out = check_output_file(args.out, "landmark CSV")
     counts = _existing_counts(out)
     try:
         with (
@@ -220,6 +221,9 @@ def _train(args: argparse.Namespace) -> int:
         hidden = tuple(int(v) for v in args.hidden.split(",") if v.strip())
     except ValueError:
         raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 256,128") from None
+    check_output_file(args.out, "gesture model")
+    if args.report:
+        check_output_dir(args.report, "report folder")
     rng = np.random.default_rng(args.seed)
     user_train, user_test = _user_data(args.data, rng)
     if args.rounds < 1 or args.none_factor <= 0 or args.members < 1:
@@ -295,6 +299,7 @@ def _combine(args: argparse.Namespace) -> int:
     from swarmpaint.gestures import training
     from swarmpaint.gestures.classifier import GestureClassifier
 
+    check_output_file(args.out, "gesture model")
     model = GestureClassifier.ensemble([GestureClassifier.load(m) for m in args.models])
     result = training.evaluate(model, training.synthetic_hands(args.test, training.TEST_SEED))
     info = {"combined": [Path(m).name for m in args.models]}

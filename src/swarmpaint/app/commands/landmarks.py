@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import argparse
 import itertools
-from pathlib import Path
 from typing import Any
 
 from swarmpaint import config
 from swarmpaint.errors import InputDataError
+from swarmpaint.files import check_output_file
 
 
 def register(sub: Any) -> None:
@@ -49,8 +49,7 @@ def _run(args: argparse.Namespace) -> int:
     mirror = cfg.gestures.mirror if args.mirror is None else bool(args.mirror)
     if args.max_frames is not None and args.max_frames < 1:
         raise InputDataError(f"--max-frames {args.max_frames}: give at least 1 frame")
-    out = Path(args.out)
-    _check_writable(out)
+    out = check_output_file(args.out, "recording")
     video = VideoSource(args.video)
     tracker = HandTracker(args.hand_model, "video", max_hands=args.max_hands, mirror=mirror)
     with video, tracker:
@@ -74,15 +73,3 @@ def _run(args: argparse.Namespace) -> int:
     )
     return 0
 
-
-def _check_writable(path: Path) -> None:
-    """Fail before the (slow) tracking when ``path`` cannot be written."""
-    existed = path.exists()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("ab"):
-            pass
-    except OSError as exc:
-        raise InputDataError(f"cannot write the recording {path}: {exc}") from exc
-    if not existed:
-        path.unlink()

@@ -11,6 +11,7 @@ import argparse
 from typing import Any
 
 from swarmpaint import config
+from swarmpaint.files import check_output_file
 
 
 def register(sub: Any) -> None:
@@ -41,6 +42,7 @@ def _process(args: argparse.Namespace) -> int:
     from swarmpaint.trajectory.processing import process_path
 
     cfg = config.load(args.config)
+    check_output_file(args.out, "processed path")
     t_s, points_px, palm_px = read_drawn_csv(args.input, cfg.screen)
     path = process_path(t_s, points_px, palm_px, cfg, method=args.method)
     write_path_csv(args.out, path)

@@ -33,7 +33,7 @@ def test_shape_gestures_choose_the_formation(rig, gesture, shape):
     assert r.names() == ["take_off", "formation_mode", shape]
     assert r.session.shape == shape
     pos = r.fleet.state.positions_m
-    assert min_separation_m(pos) == pytest.approx(r.cfg.swarm.spacing_m, abs=0.1)
+    assert min_separation_m(pos) == pytest.approx(r.session.formation.spacing_m, abs=0.1)
 
 
 def test_follow_moves_turns_and_spreads_the_formation(rig):

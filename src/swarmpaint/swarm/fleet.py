@@ -33,9 +33,10 @@ Safety rules that hold whatever the command or the configuration:
 - a path is flown by a compact formation when the requested one does not fit the zone;
 - ``swarm.avoidance = "paper"`` (no safety filter) runs on a simulated backend only.
 
-A drone has *arrived* once it has been within GOAL_TOLERANCE_M of its goal and slower than
-SETTLED_SPEED_MPS since the goals were last set; a command is done when every drone has arrived,
-so gusts that shake one drone after another do not keep a command from finishing.
+A command is done when every drone is within GOAL_TOLERANCE_M of its goal and every commanded
+velocity (the controller's smooth reference velocity, which gusts do not shake) is below
+SETTLED_SPEED_MPS: with strong gusts the measured speeds of a hundred drones are never all low in
+the same tick, and a take-off or a formation would never finish.
 """
 
 from __future__ import annotations
@@ -151,7 +152,7 @@ class Fleet:
         self._goals = state.positions_m.copy()
         self._goal_vel = np.zeros((n, 3))
         self._active = np.zeros(n, dtype=bool)
-        self._arrived = np.zeros(n, dtype=bool)
+        self._command_vel = np.zeros((n, 3))
         self._shape: Shape | None = None
         self._perm = np.arange(n)
         self._spacing_m = self._cfg.swarm.spacing_m
@@ -210,7 +211,7 @@ class Fleet:
         if self._phase is FleetPhase.LANDED:
             return True
         if self._phase in (FleetPhase.HOVERING, FleetPhase.FORMATION):
-            return self._reached()
+            return self._reached(self._last.positions_m)
         return False
 
     def take_off(self, height_m: float | None = None) -> None:
@@ -358,7 +359,6 @@ class Fleet:
         self._backend.send_setpoints(positions, velocities, self._active.copy())
         self._backend.advance(dt_s)
         after = self._backend.state()
-        self._update_arrivals(after)
         self._update_phase(after)
         self._last = self._make_state(after)
         return self._last
@@ -385,7 +385,7 @@ class Fleet:
         plan = self._plan
         assert plan is not None
         if plan.started_s is None:
-            if not self._reached():
+            if not self._reached(self._last.positions_m):
                 return
             plan.started_s = state.time_s
         tau_s = plan.path.t_s[0] + state.time_s + dt_s - plan.started_s
@@ -396,7 +396,8 @@ class Fleet:
 
     def _setpoints(self, state: VehicleState, dt_s: float) -> tuple[FloatArray, FloatArray]:
         if self._phase is FleetPhase.LANDED:
-            return state.positions_m, np.zeros_like(state.positions_m)
+            self._command_vel = np.zeros_like(state.positions_m)
+            return state.positions_m, self._command_vel.copy()
         descending = self._descending()
         if descending is not None:
             self._lower_descent(state, dt_s, descending)
@@ -410,6 +411,7 @@ class Fleet:
             active=self._active,
         )
         positions, velocities = sp.positions_m, sp.velocities_mps
+        self._command_vel = sp.velocities_mps.copy()
         if descending is not None:
             positions[descending, 2] = self._descent_z[descending]
             velocities[descending, 2] = self._descent_vz[descending]
@@ -439,15 +441,9 @@ class Fleet:
         self._descent_z = np.maximum(self._descent_z - speed * dt_s, FLOOR_TARGET_M)
         self._descent_vz = np.where(self._descent_z > FLOOR_TARGET_M, -speed, 0.0)
 
-    def _update_arrivals(self, state: VehicleState) -> None:
-        """Mark the drones within GOAL_TOLERANCE_M of their goals and slower than SETTLED_SPEED_MPS."""
-        error = _norms(state.positions_m - self._goals)
-        speed = _norms(state.velocities_mps)
-        self._arrived |= (error < GOAL_TOLERANCE_M) & (speed < SETTLED_SPEED_MPS)
-
     def _update_phase(self, state: VehicleState) -> None:
         phase = self._phase
-        if phase is FleetPhase.TAKING_OFF and self._reached():
+        if phase is FleetPhase.TAKING_OFF and self._reached(state.positions_m):
             self._set_phase(FleetPhase.HOVERING)
         elif phase is FleetPhase.LANDING and self._settling.any():
             self._start_descents(state)
@@ -489,10 +485,9 @@ class Fleet:
         self._plan = None
 
     def _set_goals(self, goals_m: FloatArray) -> None:
-        """New fixed goals ``(n, 3)``: no drone has arrived at them yet."""
+        """New fixed goals ``(n, 3)`` (goal velocities zero)."""
         self._goals = goals_m
         self._goal_vel = np.zeros_like(goals_m)
-        self._arrived[:] = False
 
     def _spacing(self, spacing_m: float | None) -> float:
         spacing = self._spacing_m if spacing_m is None else float(spacing_m)
@@ -564,9 +559,11 @@ class Fleet:
             )
         return np.clip(centres_m, lo_c, np.maximum(lo_c, hi_c))
 
-    def _reached(self) -> bool:
-        """Every drone has arrived at its goal (module docstring)."""
-        return bool(self._arrived.all())
+    def _reached(self, positions_m: FloatArray) -> bool:
+        """Every drone near its goal, every commanded velocity settled (module docstring)."""
+        error = _norms(positions_m - self._goals)
+        speed = _norms(self._command_vel)
+        return bool(np.all(error < GOAL_TOLERANCE_M) and np.all(speed < SETTLED_SPEED_MPS))
 
     def _land_all(self) -> None:
         """Bring every drone down before closing; emergency landing if the normal one fails."""

@@ -2,7 +2,7 @@
 # Sets up everything SwarmPaint needs on a fresh machine, and does nothing when it is already done:
 # a virtual environment in .venv with the pinned packages of pyproject.toml, Debian's Chromium for
 # the browser tests (when run as root or with sudo), three.js for the operator screen (from npm),
-# and the MediaPipe hand model file (built from a pinned PyPI wheel, see README "Hand model").
+# and the MediaPipe hand model file (built from a pinned PyPI wheel, see docs/hand-tracking.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

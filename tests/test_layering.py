@@ -1,4 +1,4 @@
-"""The stages depend one way only (README, "Development"): a lower stage never imports a higher one."""
+"""The stages depend one way only (docs/development.md): a lower stage never imports a higher one."""
 
 from __future__ import annotations
 

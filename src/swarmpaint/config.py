@@ -166,7 +166,7 @@ class VehicleConfig:
 
 @dataclass(frozen=True)
 class GestureConfig:
-    """Gesture recognition and the hold-to-confirm rules (README, "Gesture recognition")."""
+    """Gesture recognition and the hold-to-confirm rules (docs/gestures.md)."""
 
     min_confidence: float = param(0.7, lo=0.0, hi=1.0, doc="rejection threshold")
     smoothing_s: float = param(0.15, unit="s", lo=0.0, hi=5.0, doc="probability smoothing")
@@ -189,7 +189,7 @@ _COMMAND_GESTURES = ("one", "two", "three", "four", "five", "okay", "rock", "thu
 
 @dataclass(frozen=True)
 class SessionConfig:
-    """Operator session (paper III.A, README "Gesture recognition"): the gesture map per mode, and how the
+    """Operator session (paper III.A, docs/gestures.md): the gesture map per mode, and how the
     hand pose drives a formation. Map fields are named ``<mode>_<command>`` and hold a gesture."""
 
     landed_take_off: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="landed: take off")

@@ -1,4 +1,4 @@
-"""Temporal gesture stabilizer: per-frame estimates in, one steady gesture out (README, "Gesture recognition").
+"""Temporal gesture stabilizer: per-frame estimates in, one steady gesture out (docs/gestures.md).
 
 Class probabilities are smoothed with a time-based exponential moving average (time constant
 ``cfg.smoothing_s``, so the result does not depend on the frame rate). The stable gesture changes

@@ -16,7 +16,7 @@ What the model covers:
   placed by two-link inverse kinematics, so that okay/pinch tips touch and a folded thumb lies over
   the folded fingers or across the palm; half of the stretched-out thumbs bend backwards at the
   interphalangeal joint ("hitchhiker's thumb").
-- **Gestures** of the README gesture table as finger states (:data:`RECIPES`): both ways of "three",
+- **Gestures** of the docs' gesture table as finger states (:data:`RECIPES`): both ways of "three",
   spread and together "two" and "five", and many ``none`` poses (fist with the thumb across or at
   the side, thumbs down, thumb sideways, pinch, "call", L-shape, horns with the thumb out, relaxed,
   half-open and claw hands, single middle/little/ring fingers, hooked index); tight and loose

@@ -1,4 +1,4 @@
-"""The closed set of gestures (README, "Gesture recognition") and a classified hand."""
+"""The closed set of gestures (docs/gestures.md) and a classified hand."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Operator modes, command records and the gesture map per mode (paper III.A, README "Gesture recognition").
+"""Operator modes, command records and the gesture map per mode (paper III.A, docs/gestures.md).
 
 The map comes from the ``[session]`` section of the configuration: each field
 ``<mode>_<command>`` names the gesture that triggers ``command`` in ``mode``. Every binding has a

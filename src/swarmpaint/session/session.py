@@ -1,6 +1,6 @@
 """The operator session: a state machine from (stable gesture, hand pose) to fleet commands.
 
-Paper III.A (swarm guidance procedure) with the default gesture map (README, "Flying by hand"), kept in the
+Paper III.A (swarm guidance procedure) with the default gesture map (docs/gestures.md), kept in the
 ``[session]`` configuration (see :mod:`swarmpaint.session.modes`). Modes::
 
     LANDED --take_off--> TAKING_OFF --(fleet hovering)--> HOVER

@@ -133,6 +133,8 @@ def test_snapshot_follows_the_contract_and_is_json(rig):
         "gesture_map",
         "zone",
         "events",
+        "notice",
+        "failsafe",
     }
     assert snap["mode"] == "landed"
     assert snap["pending"]["command"] == "take_off"

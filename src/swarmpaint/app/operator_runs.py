@@ -32,13 +32,17 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from swarmpaint.app.runtime import (
+    FrameDrops,
     Publisher,
     RunResult,
     Runtime,
     ScheduledFrames,
     ThreadedFrames,
+    stop_on_signals,
+    summary_line,
 )
 from swarmpaint.config import Config
+from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.experiments.plots import write_plots
 from swarmpaint.experiments.report import MissionStats, summarize, write_report
 from swarmpaint.perception.recording import RecordingWriter, read_recording
@@ -89,7 +93,8 @@ def _finished(feed: ScheduledFrames) -> Callable[[Runtime], bool]:
 def run_demo_headless(cfg: Config, recording: str | Path, out_dir: str | Path) -> dict[str, Any]:
     """The demo without a browser: writes ``out_dir/report.json`` and PNG plots; returns the report."""
     meta, frames = read_recording(recording, cfg.recording)
-    result = run_recording(cfg, frames, SimClock())
+    with stop_on_signals():
+        result = run_recording(cfg, frames, SimClock())
     report = demo_report(result, cfg, meta)
     out = Path(out_dir)
     record = result.recorder.finish()
@@ -132,6 +137,8 @@ def demo_report(result: RunResult, cfg: Config, meta: dict[str, Any]) -> dict[st
         "mean_slot_error_m": base["mean_tracking_error_m"],
         "formation_motion": _formation_motion(result),
         "zone_size_m": base["zone_size_m"],
+        "dropped_frames": result.dropped_frames,
+        "stopped_by": result.stopped_by,
     }
 
 
@@ -159,16 +166,13 @@ def _distance_to_path(
 
 
 def _formation_motion(result: RunResult) -> dict[str, float | None]:
-    poses = result.formation_poses
-    if not poses:
+    motion = result.formation_motion
+    if not motion.ticks:
         return {"center_travel_m": None, "rotation_range_rad": None, "spacing_range_m": None}
-    centers = np.array([p[1] for p in poses])
-    spacing = np.array([p[2] for p in poses])
-    rotation = np.array([p[3] for p in poses])
     return {
-        "center_travel_m": round(float(np.linalg.norm(np.ptp(centers, axis=0))), 3),
-        "rotation_range_rad": round(float(np.ptp(rotation)), 3),
-        "spacing_range_m": round(float(np.ptp(spacing)), 3),
+        "center_travel_m": round(motion.center_travel_m, 3),
+        "rotation_range_rad": round(motion.rotation_rad.span, 3),
+        "spacing_range_m": round(motion.spacing_m.span, 3),
     }
 
 
@@ -194,46 +198,60 @@ def serve(
     port: int,
     open_browser: bool,
     frames: list[Frame] | None = None,
-    camera_index: int | None = None,
+    camera_index: int | str | None = None,
     *,
     announce: Callable[[str], None],
     record: str | Path | None = None,
 ) -> int:
-    """Run at wall-clock pace with the operator screen until interrupted (Ctrl-C).
+    """Run at wall-clock pace with the operator screen until interrupted (Ctrl-C, SIGTERM, SIGHUP).
 
     ``frames``: replay a recording (the demo); else ``camera_index``: the live webcam. Without
     a camera the page still offers mouse drawing and the buttons. ``announce`` tells the user
-    the page's address and camera problems (the commands pass ``print``). ``record``: save the
-    live session's landmark stream (every tracked frame, no images) to this recording file.
+    the page's address, camera problems and, once the fleet has landed, how the run went (the
+    commands pass ``print``). ``record``: save the live session's landmark stream (every tracked
+    frame, no images) to this recording file. ``camera_index`` may also be a video file's path.
     """
     from swarmpaint.ui.server import OperatorServer
 
-    with OperatorServer(cfg.ui.host, port, cfg.ui.token) as server:
+    preflight(cfg)
+    with stop_on_signals(), OperatorServer(cfg.ui.host, port, cfg.ui.token) as server:
         for line in server.announcement():
             announce(line)
         if open_browser:
             webbrowser.open(server.url)
         clock = WallClock()
         if frames is not None:
-            run_recording(cfg, frames, clock, publisher=server, keep_running=True)
+            result = run_recording(cfg, frames, clock, publisher=server, keep_running=True)
         else:
-            _serve_camera(cfg, camera_index or 0, clock, server, announce, record)
+            result = _serve_camera(cfg, camera_index or 0, clock, server, announce, record)
+        announce(summary_line(result))
     return 0
+
+
+def preflight(cfg: Config) -> None:
+    """Open and close the simulated fleet once, so that a swarm it refuses (drones that do not
+    fit on the floor, a start layout closer than the safety distance) fails with its reason
+    before the operator screen is served, not after its address was printed."""
+    with make_fleet(cfg):
+        pass
 
 
 def _serve_camera(
     cfg: Config,
-    index: int,
+    index: int | str,
     clock: WallClock,
     server: Publisher,
     announce: Callable[[str], None],
     record: str | Path | None = None,
-) -> None:
+) -> RunResult:
     writer = None
     if record is not None:
         writer = RecordingWriter(record, live_recording_meta(cfg, index)).open()
+    drops = FrameDrops()
     feed = ThreadedFrames(
-        camera_producer(cfg, index, clock, record=None if writer is None else writer.write)
+        camera_producer(
+            cfg, index, clock, record=None if writer is None else writer.write, drops=drops
+        )
     )
     feed.open()
     reported: list[str] = []
@@ -249,15 +267,19 @@ def _serve_camera(
 
     try:
         with make_fleet(cfg) as fleet:
-            Runtime(cfg, fleet, feed, clock, publisher=server, camera_warning=warning).run()
+            runtime = Runtime(
+                cfg, fleet, feed, clock, publisher=server, camera_warning=warning, drops=drops
+            )
+            result = runtime.run()
     finally:
         feed.close()
         if writer is not None:
             writer.close()
             announce(f"recorded {writer.count} frames to {writer.path}")
+    return result
 
 
-def live_recording_meta(cfg: Config, index: int) -> dict[str, Any]:
+def live_recording_meta(cfg: Config, index: int | str) -> dict[str, Any]:
     """The ``meta`` of a live session's recording (the frame count is not known up front)."""
     return {
         "source": "camera",
@@ -270,34 +292,60 @@ def live_recording_meta(cfg: Config, index: int) -> dict[str, Any]:
 
 def camera_producer(
     cfg: Config,
-    index: int,
+    index: int | str,
     clock: Clock,
     *,
     record: Callable[[Frame], None] | None = None,
     capture_factory: Callable[[int], Any] | None = None,
     model_path: str | Path | None = None,
+    drops: FrameDrops | None = None,
 ) -> Callable[[threading.Event, Callable[[Frame], None]], None]:
     """The live frame producer: webcam -> MediaPipe hand tracker, stamped on ``clock``.
 
-    ``record`` receives every tracked frame before the loop does (the ``--record`` writer);
-    ``capture_factory`` (an OpenCV capture by default) and ``model_path`` are for tests.
+    ``index`` is a webcam index, or a video file's path played as the camera (its end is a lost
+    camera). ``record`` receives every tracked frame before the loop does (the ``--record``
+    writer); an image the tracker refuses (:class:`InputDataError`) is dropped into ``drops``
+    and the stream goes on. ``capture_factory`` (an OpenCV capture by default) and
+    ``model_path`` are for tests.
     """
+    drops = drops or FrameDrops()
 
     def produce(stop: threading.Event, put: Callable[[Frame], None]) -> None:
-        import cv2
-
         from swarmpaint.perception.landmarker import HandTracker
-        from swarmpaint.perception.sources import CameraSource
 
-        size_px = (cfg.screen.width_px, cfg.screen.height_px)
-        camera = CameraSource(index, *size_px, clock.now_s, capture_factory or cv2.VideoCapture)
-        with camera, HandTracker(model_path, mirror=cfg.gestures.mirror) as tracker:
+        count = 0
+        with (
+            _camera(cfg, index, clock, capture_factory) as camera,
+            HandTracker(model_path, mirror=cfg.gestures.mirror) as tracker,
+        ):
             for _, image in camera:
                 if stop.is_set():
                     return
-                frame = tracker.detect(image, clock.now_s())
+                t_s = clock.now_s()
+                try:
+                    frame = tracker.detect(image, t_s)
+                except InputDataError as exc:
+                    drops.drop(t_s, exc)
+                    continue
                 if record is not None:
                     record(frame)
                 put(frame)
+                count += 1
+        if isinstance(index, str):
+            raise DeviceError(f"video {index} ended after {count} frames")
 
     return produce
+
+
+def _camera(
+    cfg: Config, index: int | str, clock: Clock, capture_factory: Callable[[int], Any] | None
+) -> Any:
+    """The image source of ``index``: a webcam (by number) or a video file (by path)."""
+    import cv2
+
+    from swarmpaint.perception.sources import CameraSource, VideoSource
+
+    if isinstance(index, str):
+        return VideoSource(index)
+    size_px = (cfg.screen.width_px, cfg.screen.height_px)
+    return CameraSource(index, *size_px, clock.now_s, capture_factory or cv2.VideoCapture)

@@ -14,6 +14,19 @@ and simulation), here one loop ticking at ``swarm.control_rate_hz``. Each tick:
 
 Time comes from an injected clock (:mod:`swarmpaint.vehicles.clock`): ``SimClock`` runs as fast
 as the CPU allows (tests, ``--headless``), ``WallClock`` follows real time (live runs).
+
+Robustness (a live run goes on for hours and must end cleanly):
+
+- a frame whose processing raises :class:`~swarmpaint.errors.InputDataError` (a degenerate or
+  non-finite hand, a sample the drawn path refuses) is dropped and counted in
+  :class:`FrameDrops`, which warns at most once per :data:`DROP_LOG_S` of loop time; the run goes
+  on, and :attr:`RunResult.dropped_frames` and the snapshot's ``status.dropped_frames`` show
+  the count;
+- everything kept for the report is of bounded size: the mission recorder's running figures and
+  plot trace, the session's latest commands, the formation's running ranges;
+- SIGINT, SIGTERM and SIGHUP (under :func:`stop_on_signals`) end :meth:`Runtime.run` at once
+  with :attr:`RunResult.stopped_by` set; the caller then lands the fleet and closes its files as
+  after any run.
 """
 
 from __future__ import annotations
@@ -22,16 +35,20 @@ import base64
 import logging
 import math
 import queue
+import signal
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from types import FrameType
 from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.config import Config
-from swarmpaint.experiments.report import MissionRecorder
+from swarmpaint.errors import InputDataError
+from swarmpaint.experiments.report import MissionRecorder, Running
 from swarmpaint.gestures.classifier import GestureClassifier, classify, load_default
 from swarmpaint.gestures.pose import MIDDLE_MCP, WRIST, hand_pose
 from swarmpaint.gestures.stabilizer import GestureStabilizer
@@ -41,6 +58,13 @@ from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.vehicles.clock import Clock
 
 log = logging.getLogger(__name__)
+
+DROP_LOG_S = 5.0
+"""Dropped frames are logged at most once per this much loop time [s], with the count since."""
+CAMERA_LOST_S = 1.0
+"""No frame for this long counts as a lost camera (the failsafe's reason) [s]."""
+LANDMARK_LIMIT = 10.0
+"""Largest magnitude of a normalized landmark coordinate accepted (ten image sizes away)."""
 
 
 class FrameFeed(Protocol):
@@ -151,6 +175,124 @@ class ThreadedFrames:
         return self._done.is_set() and self._queue.empty()
 
 
+class FrameDrops:
+    """Counts frames dropped for bad data and warns about them, rate-limited (thread-safe).
+
+    The first drop is logged at once; later ones at most once per ``every_s`` seconds of the
+    caller's clock, with the number dropped since the last line and the latest reason.
+    """
+
+    def __init__(self, every_s: float = DROP_LOG_S) -> None:
+        self.every_s = every_s
+        self.count = 0
+        self._since = 0
+        self._next_log_s = -math.inf
+        self._lock = threading.Lock()
+
+    def drop(self, t_s: float, error: InputDataError) -> None:
+        """Count one dropped frame at time ``t_s`` [s] because of ``error``."""
+        with self._lock:
+            self.count += 1
+            self._since += 1
+            if t_s < self._next_log_s:
+                return
+            since, self._since, self._next_log_s = self._since, 0, t_s + self.every_s
+        log.warning(
+            "dropped %d frame(s) with bad hand data (latest: %s); the session goes on", since, error
+        )
+
+
+def check_hands(frame: Frame) -> None:
+    """:class:`InputDataError` when a hand's landmarks are not finite or absurdly far off the image.
+
+    Everything downstream (hand choice, features, pose, the formation it drives) then works on
+    finite numbers of a sane size.
+    """
+    for hand in frame.hands:
+        lm = np.asarray(hand.landmarks_norm, dtype=np.float64)
+        if not np.all(np.isfinite(lm)):
+            raise InputDataError(f"frame at {frame.timestamp_s} s: hand landmarks are not finite")
+        if np.max(np.abs(lm), initial=0.0) > LANDMARK_LIMIT:
+            raise InputDataError(
+                f"frame at {frame.timestamp_s} s: hand landmarks lie more than {LANDMARK_LIMIT:g} "
+                "image sizes off the image"
+            )
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (or SIGINT) under :func:`stop_on_signals`: stop as Ctrl-C does."""
+
+    def __init__(self, signal_name: str) -> None:
+        super().__init__(signal_name)
+        self.signal_name = signal_name
+
+
+STOP_SIGNALS = tuple(
+    s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s is not None
+)
+"""The signals that stop a run: Ctrl-C, a service manager's stop, a closed terminal."""
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """While inside, :data:`STOP_SIGNALS` raise :class:`Interrupted` in the main thread, once.
+
+    So a ``kill`` stops a run exactly as Ctrl-C does: the loop ends, the fleet lands, the
+    recording is closed and the run is reported. A second signal while that happens is only
+    logged, so the landing and the files are finished. Outside the main thread it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[str] = []
+
+    def handler(signum: int, _frame: FrameType | None) -> None:
+        name = signal.Signals(signum).name
+        if received:
+            log.warning("%s: already stopping (landing, closing files)", name)
+            return
+        received.append(name)
+        raise Interrupted(name)
+
+    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+
+
+@dataclass
+class FormationMotion:
+    """How far the hand moved, turned and spread the formation: running ranges, O(1) memory."""
+
+    center_low_m: npt.NDArray[np.float64] = field(default_factory=lambda: np.full(3, np.inf))
+    center_high_m: npt.NDArray[np.float64] = field(default_factory=lambda: np.full(3, -np.inf))
+    spacing_m: Running = field(default_factory=Running)
+    rotation_rad: Running = field(default_factory=Running)
+
+    def add(self, center_m: npt.NDArray[np.float64], spacing_m: float, rotation_rad: float) -> None:
+        """Take in one tick's formation pose."""
+        self.center_low_m = np.minimum(self.center_low_m, center_m)
+        self.center_high_m = np.maximum(self.center_high_m, center_m)
+        self.spacing_m.add(spacing_m)
+        self.rotation_rad.add(rotation_rad)
+
+    @property
+    def ticks(self) -> int:
+        """Ticks in which the hand drove the formation."""
+        return self.spacing_m.count
+
+    @property
+    def center_travel_m(self) -> float:
+        """Diagonal of the box the centre moved in [m]; NaN if the hand never drove it."""
+        return (
+            float(np.linalg.norm(self.center_high_m - self.center_low_m))
+            if self.ticks
+            else math.nan
+        )
+
+
 class Publisher(Protocol):
     """The operator screen's side of the loop (:class:`swarmpaint.ui.server.OperatorServer`)."""
 
@@ -160,17 +302,34 @@ class Publisher(Protocol):
 
 @dataclass
 class RunResult:
-    """What a run did: commands in order, the fleet history, and the final session."""
+    """What a run did: the latest commands in order, the fleet's figures, the final session."""
 
     commands: list[Command]
+    """The latest commands (at most the session's ``COMMAND_HISTORY``), oldest first."""
     recorder: MissionRecorder
     session: OperatorSession
     duration_s: float
     frames: int
-    formation_poses: list[tuple[float, npt.NDArray[np.float64], float, float]] = field(
-        default_factory=list
+    formation_motion: FormationMotion = field(default_factory=FormationMotion)
+    """Ranges of the formation pose while the hand drove it."""
+    dropped_frames: int = 0
+    """Frames dropped for bad hand data."""
+    stopped_by: str | None = None
+    """The signal that ended the run (``SIGINT``, ``SIGTERM``, ``SIGHUP``), if one did."""
+
+
+def summary_line(result: RunResult) -> str:
+    """One line on how a run went, for the end of a live run (its report)."""
+    stats = result.recorder.stats
+    how = f"stopped by {result.stopped_by}" if result.stopped_by else "finished"
+    sep = stats.min_separation_m
+    sep_text = f"min separation {sep:.2f} m, " if math.isfinite(sep) else ""
+    return (
+        f"{how} after {result.duration_s:.1f} s: {result.session.commands_total} commands, "
+        f"{result.frames} frames ({result.dropped_frames} dropped for bad hand data), {sep_text}"
+        f"{stats.separation_violations} separation and {stats.geofence_violations} geofence "
+        "violations"
     )
-    """``(t_s, centre (3,), spacing_m, rotation_rad)`` while the hand drove the formation."""
 
 
 def pick_hand(frame: Frame) -> HandObservation | None:
@@ -202,6 +361,7 @@ class Runtime:
         publisher: Publisher | None = None,
         publish_hz: float = 20.0,
         camera_warning: Callable[[], str | None] = lambda: None,
+        drops: FrameDrops | None = None,
     ) -> None:
         self.cfg = cfg
         self.fleet = fleet
@@ -211,6 +371,8 @@ class Runtime:
         self.publisher = publisher
         self.publish_hz = publish_hz
         self.camera_warning = camera_warning
+        self.drops = drops or FrameDrops()
+        """Frames dropped for bad data (shared with a frame producer that drops its own)."""
         self.session: OperatorSession | None = None
         self.last_frame: Frame | None = None
         """The latest camera frame, drawn on the operator screen."""
@@ -222,23 +384,34 @@ class Runtime:
         until: Callable[[Runtime], bool] | None = None,
         max_duration_s: float | None = None,
     ) -> RunResult:
-        """Tick until ``until(self)`` is True or ``max_duration_s`` passes (None: forever)."""
+        """Tick until ``until(self)`` is True or ``max_duration_s`` passes (None: forever).
+
+        A KeyboardInterrupt (Ctrl-C, or a signal under :func:`stop_on_signals`) ends the loop
+        too; the result then names the signal in ``stopped_by``.
+        """
         self._start()
         assert self.session is not None
         k = 0
-        while max_duration_s is None or k * self._dt_s < max_duration_s:
-            self.tick(self._t0_s + k * self._dt_s)
-            k += 1
-            self.clock.wait_until(self._t0_s + k * self._dt_s)
-            if until is not None and until(self):
-                break
+        stopped_by = None
+        try:
+            while max_duration_s is None or k * self._dt_s < max_duration_s:
+                self.tick(self._t0_s + k * self._dt_s)
+                k += 1
+                self.clock.wait_until(self._t0_s + k * self._dt_s)
+                if until is not None and until(self):
+                    break
+        except KeyboardInterrupt as exc:
+            stopped_by = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
+            log.warning("%s: stopping the run loop", stopped_by)
         return RunResult(
             list(self.session.commands),
             self.recorder,
             self.session,
             k * self._dt_s,
             self._frames,
-            self._formation_poses,
+            self._formation_motion,
+            self.drops.count,
+            stopped_by,
         )
 
     def _start(self) -> None:
@@ -251,7 +424,7 @@ class Runtime:
         self._last_frame_s = -math.inf
         self._next_publish_s = self._t0_s
         self._frames = 0
-        self._formation_poses: list[tuple[float, npt.NDArray[np.float64], float, float]] = []
+        self._formation_motion = FormationMotion()
 
     def tick(self, t_s: float) -> list[Command]:
         """One control period at loop time ``t_s`` (steps 1-5 of the module docstring)."""
@@ -261,7 +434,8 @@ class Runtime:
         self.t_s = t_s
         frames = self.feed.poll(t_s)
         for frame in frames:
-            fired += self._on_frame(frame)
+            fired += self._take_frame(frame)
+        session.camera_ok = t_s - self._last_frame_s < CAMERA_LOST_S
         if not frames:
             fired += self._between_frames(t_s)
         if self.publisher is not None:
@@ -269,16 +443,25 @@ class Runtime:
                 fired += session.apply_action(action)
         state = self.fleet.step(self._dt_s)
         self.recorder.record(state)
-        self._note_formation(t_s)
+        self._note_formation()
         if self.publisher is not None and t_s + 1e-9 >= self._next_publish_s:
             period = 1.0 / self.publish_hz
             self._next_publish_s = max(self._next_publish_s + period, t_s)
             self.publisher.publish(self.snapshot())
         return fired
 
+    def _take_frame(self, frame: Frame) -> list[Command]:
+        """One frame through the pipeline; dropped (and counted) when its data is bad."""
+        self._frames += 1
+        try:
+            return self._on_frame(frame)
+        except InputDataError as exc:
+            self.drops.drop(frame.timestamp_s, exc)
+            return []
+
     def _on_frame(self, frame: Frame) -> list[Command]:
         assert self.session is not None
-        self._frames += 1
+        check_hands(frame)
         t_s = frame.timestamp_s
         obs = pick_hand(frame)
         estimate = None if obs is None else classify(obs, self.cfg.gestures, self.model)
@@ -296,18 +479,20 @@ class Runtime:
         stable = self.stabilizer.update(None, max(t_s, self._last_frame_s))
         return self.session.update(stable, None, t_s)
 
-    def _note_formation(self, t_s: float) -> None:
+    def _note_formation(self) -> None:
         session = self.session
         assert session is not None
         if session.following and session.formation is not None and session.mode == Mode.FORMATION:
             p = session.formation
-            self._formation_poses.append((t_s, p.center_m.copy(), p.spacing_m, p.rotation_rad))
+            self._formation_motion.add(p.center_m, p.spacing_m, p.rotation_rad)
 
     def snapshot(self) -> dict[str, Any]:
         """The operator-screen snapshot with the camera part filled in."""
         assert self.session is not None
         warnings = [w for w in (self.camera_warning(),) if w]
-        return self.session.snapshot(camera=self._camera(), warnings=tuple(warnings))
+        snap = self.session.snapshot(camera=self._camera(), warnings=tuple(warnings))
+        snap["status"]["dropped_frames"] = self.drops.count
+        return snap
 
     def _camera(self) -> dict[str, Any]:
         screen = self.cfg.screen

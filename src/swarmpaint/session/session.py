@@ -17,6 +17,13 @@ Safety rules:
 - a ``none`` hand (or an unmapped gesture) does nothing;
 - losing the hand for ``gestures.hand_lost_s`` holds the swarm in place (``fleet.hover()``),
   lifts the pen and stops following; take-off and landing are not interrupted;
+- failsafe: with no sign of the operator (no hand seen, no action from the operator screen) for
+  ``session.hand_lost_land_s`` the swarm lands (a ``land`` command from ``safety``); the snapshot's
+  ``failsafe`` counts down to it;
+- a command that the fleet or the path processing refuses leaves the session in the safe mode of
+  the fleet's phase (hover when airborne, the motion stopped; landed on the ground), never in the
+  mode the command was given in, where the next gestures would mean something else; the
+  snapshot's ``notice`` says what was refused, why, and where the session went;
 - the operator's emergency land always works and overrides everything;
 - the hand only sets goals; the fleet and its controller keep drones in the geofence and apart,
   and the formation pose is clamped so that every slot lies in the geofence.
@@ -27,6 +34,7 @@ from __future__ import annotations
 import logging
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -49,6 +57,51 @@ log = logging.getLogger(__name__)
 FloatArray = npt.NDArray[np.float64]
 _EPS_S = 1e-9
 _MOVING_PHASES = frozenset({"following_path", "formation"})
+_SAFE_MODES = {
+    "landed": Mode.LANDED,
+    "taking_off": Mode.TAKING_OFF,
+    "landing": Mode.LANDING,
+    "emergency": Mode.EMERGENCY,
+}
+"""The safe mode of each fleet phase after a refusal; every other phase (airborne): hover."""
+_FAILSAFE_MODES = AIRBORNE_MODES | {Mode.TAKING_OFF}
+"""Modes in which losing the operator for ``session.hand_lost_land_s`` lands the swarm."""
+_DOING = {
+    "hovering": "swarm holding position",
+    "following_path": "swarm flying the path",
+    "formation": "swarm flying to its formation",
+    "taking_off": "swarm taking off",
+}
+
+COMMAND_HISTORY = 1000
+"""Most executed commands the session keeps (the latest ones); ``commands_total`` counts all."""
+NOTICE_S = 10.0
+"""How long a notice stays in the operator-screen snapshot [s]."""
+
+
+@dataclass(frozen=True)
+class Notice:
+    """Something the operator must see at once: a refused or ignored command, or the failsafe."""
+
+    t_s: float
+    """Session time when it happened [s]."""
+    kind: str
+    """``refused`` (the fleet or the path processing refused it; the session went to a safe
+    mode), ``ignored`` (not possible in this mode; nothing changed) or ``failsafe``."""
+    command: str
+    """The command concerned, e.g. ``fly_path``, ``take_off``, ``land``."""
+    text: str
+    """One line for the screen: what happened, why, and the mode the session is in now."""
+
+    def as_dict(self, now_s: float) -> dict[str, Any]:
+        """The snapshot's ``notice`` field, with its age [s]."""
+        return {
+            "kind": self.kind,
+            "command": self.command,
+            "text": self.text,
+            "t_s": self.t_s,
+            "age_s": round(now_s - self.t_s, 3),
+        }
 
 
 class StableView(Protocol):
@@ -125,8 +178,17 @@ class OperatorSession:
         self.path = DrawnPath()
         self.path_from_mouse = False
         self.processed_path: TimedPath | None = None
-        self.commands: list[Command] = []
+        self.commands: deque[Command] = deque(maxlen=COMMAND_HISTORY)
+        """The latest executed commands, oldest first (at most :data:`COMMAND_HISTORY`)."""
+        self.commands_total = 0
+        """Every command executed in this session."""
         self.events: deque[str] = deque(maxlen=12)
+        self.notice: Notice | None = None
+        """The latest notice (shown for :data:`NOTICE_S`)."""
+        self.refusals = 0
+        """Commands refused by the fleet or the path processing."""
+        self.camera_ok = True
+        """Set by the run loop: False while no camera frames arrive (the failsafe names it)."""
         self.shape: Shape | None = None
         self.formation: FormationPose | None = None
         self.following = False
@@ -137,6 +199,7 @@ class OperatorSession:
         self._mapper: HandFormationMapper | None = None
         self._t_s = 0.0
         self._last_hand_s = -np.inf
+        self._last_operator_s = -np.inf
         self._hand_lost = True
         self._hold = Gesture.NONE
         self._hold_start_s = 0.0
@@ -164,6 +227,7 @@ class OperatorSession:
         fired: list[Command] = []
         self._track_fleet()
         self._track_hand(pose, fired)
+        self._failsafe(fired)
         present = pose is not None and stable.hand_present
         gesture = stable.gesture if present else Gesture.NONE
         self._track_hold(gesture, stable.held_s if present else 0.0)
@@ -179,6 +243,7 @@ class OperatorSession:
         self._track_fleet()
         if self._t_s - self._last_hand_s + _EPS_S >= self.cfg.gestures.hand_lost_s:
             self._track_hand(None, fired)
+        self._failsafe(fired)
         return fired
 
     def _track_hold(self, gesture: Gesture, held_s: float) -> None:
@@ -257,13 +322,38 @@ class OperatorSession:
         if self.mode in AIRBORNE_MODES:
             fired.extend(self._hold_in_place())
 
+    def _failsafe_left_s(self) -> float | None:
+        """Seconds until the failsafe lands the swarm; None while the operator is there."""
+        if not self._hand_lost or self.mode not in _FAILSAFE_MODES:
+            return None
+        seen_s = max(self._last_hand_s, self._last_operator_s)
+        return self.cfg.session.hand_lost_land_s - (self._t_s - seen_s)
+
+    def _lost_what(self) -> str:
+        return "hand lost" if self.camera_ok else "camera lost"
+
+    def _failsafe(self, fired: list[Command]) -> None:
+        """Land once the operator has been gone for ``session.hand_lost_land_s``."""
+        left_s = self._failsafe_left_s()
+        if left_s is None or left_s > _EPS_S:
+            return
+        after_s = self.cfg.session.hand_lost_land_s
+        text = f"{self._lost_what()} for {after_s:g} s: failsafe landing"
+        self.notice = Notice(self._t_s, "failsafe", "land", text)
+        log.warning("session: %s", text)
+        fired.extend(self._execute("land", "safety"))
+
     def _hold_in_place(self) -> list[Command]:
         self._stop_hand_input()
         if self.mode == Mode.FLY_PATH:
-            self.mode = Mode.DRAW
+            self.mode = Mode.HOVER  # the fewest bindings; DRAW would read "five" as clear
         if _phase(self.fleet) not in _MOVING_PHASES:
             return []
-        if not self._try(self.fleet.hover):
+        try:
+            self.fleet.hover()
+        except FlightError as exc:
+            self._note(f"hover refused: {exc}")
+            log.warning("hover refused by the fleet: %s", exc)
             return []
         return [self._emit("hover", "safety")]
 
@@ -277,6 +367,7 @@ class OperatorSession:
     def _emit(self, name: str, source: str) -> Command:
         command = Command(self._t_s, name, source, self.mode)
         self.commands.append(command)
+        self.commands_total += 1
         self._note(f"{name} ({source})")
         log.info("session command %s from %s, mode %s", name, source, self.mode)
         return command
@@ -285,17 +376,36 @@ class OperatorSession:
         """An event line for the operator screen, stamped with the session time."""
         self.events.append(f"{self._t_s:.1f} s {text}")
 
-    def _refused(self, what: str, exc: FlightError) -> None:
-        self._note(f"{what} refused: {exc}")
-        log.warning("%s refused by the fleet: %s", what, exc)
+    def _refuse(self, command: str, reason: str) -> None:
+        """``command`` was refused: go to the safe mode and tell the operator why, and where."""
+        self._to_safe_mode()
+        text = f"{command} refused: {reason}; now in {self.mode} mode"
+        self.refusals += 1
+        self.notice = Notice(self._t_s, "refused", command, text)
+        self._note(text)
+        log.warning("session: %s", text)
 
-    def _try(self, call: Callable[[], None]) -> bool:
-        try:
-            call()
-        except FlightError as exc:
-            self._refused("hover", exc)
-            return False
-        return True
+    def _to_safe_mode(self) -> None:
+        """Stop hand input and any motion; take the safe mode of the fleet's phase.
+
+        The gesture being held is spent, so it cannot fire again in the new mode.
+        """
+        self._stop_hand_input()
+        self._hold_used = True
+        self._awaiting_formation = False
+        phase = _phase(self.fleet)
+        if phase in _MOVING_PHASES:
+            try:
+                self.fleet.hover()
+            except FlightError as exc:
+                log.warning("hover refused by the fleet: %s", exc)
+            phase = _phase(self.fleet)
+        self.mode = _SAFE_MODES.get(phase, Mode.HOVER)
+
+    def _ignore(self, command: str, text: str) -> None:
+        """``command`` cannot be done now; nothing changed."""
+        self.notice = Notice(self._t_s, "ignored", command, text)
+        self._note(text)
 
     # -- commands -------------------------------------------------------------------------
 
@@ -317,8 +427,8 @@ class OperatorSession:
         action = actions.get(command) or (lambda: self._choose_shape(Shape(command)))
         try:
             mode = action()
-        except FlightError as exc:
-            self._refused(command, exc)
+        except (FlightError, InputDataError) as exc:
+            self._refuse(command, str(exc))
             return []
         if mode is None:
             return []
@@ -377,18 +487,13 @@ class OperatorSession:
         self._lift_pen()
         t_s, points_px, palm_px = self.path.to_arrays()
         if len(t_s) < 2:
-            self._note("nothing to fly: draw a path first")
+            self._ignore("fly_path", "nothing to fly: draw a path first")
             return None
         palm = palm_px if self.cfg.session.draw_depth else None
-        try:
-            method = self.cfg.trajectory.mouse_method if self.path_from_mouse else None
-            path = process_path(
-                t_s, points_px, palm, self.cfg, method, stroke_starts=self.path.stroke_starts
-            )
-        except InputDataError as exc:
-            self._note(f"path not flown: {exc}")
-            log.warning("drawn path rejected: %s", exc)
-            return None
+        method = self.cfg.trajectory.mouse_method if self.path_from_mouse else None
+        path = process_path(
+            t_s, points_px, palm, self.cfg, method, stroke_starts=self.path.stroke_starts
+        )
         self.fleet.follow_path(
             path,
             shape=Shape(self.cfg.session.path_shape),
@@ -458,13 +563,14 @@ class OperatorSession:
                 self.fleet.set_formation_pose(pose.center_m, pose.spacing_m, pose.rotation_rad)
             else:
                 self._go_to_formation(pose)
-        except FlightError as exc:
-            self._refused("formation", exc)
+        except (FlightError, InputDataError) as exc:
+            self._refuse("follow", str(exc))
 
     # -- operator actions -----------------------------------------------------------------
 
     def request(self, action: str) -> list[Command]:
         """A button or key: ``take_off``, ``land``, ``emergency_land`` or ``clear_path``."""
+        self._last_operator_s = self._t_s
         if action == "emergency_land":
             return self._emergency()
         allowed = {
@@ -478,7 +584,7 @@ class OperatorSession:
                 "clear_path or mouse_path"
             )
         if not allowed[action]:
-            self._note(f"{action} not possible in {self.mode} mode")
+            self._ignore(action, f"{action} not possible in {self.mode} mode")
             return []
         return self._execute(action, "operator")
 
@@ -500,8 +606,9 @@ class OperatorSession:
             raise InputDataError(
                 f"mouse_path needs finite (m, 3) rows x_px, y_px, t_s; got {p.shape}"
             )
+        self._last_operator_s = self._t_s
         if self.mode not in AIRBORNE_MODES:
-            self._note("mouse path ignored: take off first")
+            self._ignore("fly_path", "mouse path ignored: take off first")
             return []
         keep = np.concatenate([[True], p[1:, 2] > np.maximum.accumulate(p[:, 2])[:-1]])
         p = p[keep]
@@ -574,6 +681,24 @@ class OperatorSession:
             "gesture_map": self.gesture_map.rows(),
             "zone": {"size_m": [zone.size_x_m, zone.size_y_m, zone.size_z_m]},
             "events": list(self.events),
+            "notice": self._notice_snapshot(),
+            "failsafe": self._failsafe_snapshot(),
+        }
+
+    def _notice_snapshot(self) -> dict[str, Any] | None:
+        notice = self.notice
+        if notice is None or self._t_s - notice.t_s > NOTICE_S:
+            return None
+        return notice.as_dict(self._t_s)
+
+    def _failsafe_snapshot(self) -> dict[str, Any] | None:
+        left_s = self._failsafe_left_s()
+        if left_s is None:
+            return None
+        return {
+            "reason": self._lost_what(),
+            "land_in_s": round(max(left_s, 0.0), 1),
+            "land_after_s": self.cfg.session.hand_lost_land_s,
         }
 
     def _gesture_snapshot(self) -> dict[str, Any]:
@@ -592,7 +717,7 @@ class OperatorSession:
     ) -> list[str]:
         found = []
         if self._hand_lost and self.mode in AIRBORNE_MODES:
-            found.append("hand lost: swarm holding position")
+            found.append(self._lost_warning())
         outside = (
             int(outside_geofence(positions[airborne], self.cfg.zone).sum()) if airborne.any() else 0
         )
@@ -601,6 +726,13 @@ class OperatorSession:
         if airborne.sum() >= 2 and sep < self.cfg.swarm.safety_distance_m:
             found.append(f"separation {sep:.2f} m below {self.cfg.swarm.safety_distance_m:.2f} m")
         return found
+
+    def _lost_warning(self) -> str:
+        """What is true with no hand: what the swarm does now, and when the failsafe lands it."""
+        doing = _DOING.get(_phase(self.fleet), "swarm holding position")
+        left_s = self._failsafe_left_s()
+        countdown = "" if left_s is None else f"; landing in {max(left_s, 0.0):.0f} s"
+        return f"{self._lost_what()}: {doing}{countdown}"
 
 
 def _origin(cfg: Config) -> FormationPose:

@@ -240,7 +240,7 @@ def arc(
     x = values.astype(np.float64)
     light = spline(x, t_s, param_cutoff_hz)
     s = arc_length(light[:, :2])
-    if s[-1] <= 0.0 or sigma_px <= 0.0:
+    if s[-1] < ARC_GRID_PX or sigma_px <= 0.0:  # shorter than one grid step: nothing to smooth
         return light
     keep = np.concatenate([[True], np.diff(s) > 0])
     n = int(np.ceil(s[-1] / ARC_GRID_PX)) + 1

@@ -10,6 +10,7 @@ the session's landmark stream (every tracked frame, no images), line by line as 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 from swarmpaint.app.commands.demo import add_screen_arguments, load_config
@@ -19,7 +20,13 @@ from swarmpaint.files import check_output_file
 def register(sub: Any) -> None:
     """Add the ``run`` sub-command."""
     p = sub.add_parser("run", help="fly the simulated swarm live with your hand (webcam)")
-    p.add_argument("--camera", type=int, default=0, metavar="N", help="webcam index (default 0)")
+    p.add_argument(
+        "--camera",
+        type=camera_arg,
+        default=0,
+        metavar="N|VIDEO",
+        help="webcam index (default 0), or a video file played as the camera",
+    )
     p.add_argument("--port", type=int, help="HTTP port (default: ui.port of the config)")
     p.add_argument("--no-browser", action="store_true", help="serve without opening a browser")
     p.add_argument("--config", metavar="FILE", help="TOML configuration file")
@@ -31,6 +38,17 @@ def register(sub: Any) -> None:
     )
     add_screen_arguments(p)
     p.set_defaults(func=_run)
+
+
+def camera_arg(text: str) -> int | str:
+    """``--camera``: a webcam index, or the path of a video file that exists."""
+    if text.isdigit():
+        return int(text)
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is neither a webcam index nor a video file: give a number or a file"
+        )
+    return text
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -40,11 +40,16 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
 
-validation:
-  omitted_files: warn
-  absolute_links: warn
-  unrecognized_links: warn
-  anchors: warn
+validation: # every problem is a warning, and --strict turns warnings into a failed build
+  nav:
+    omitted_files: warn # a page in docs/ that the nav below does not list
+    not_found: warn
+    absolute_links: warn
+  links:
+    not_found: warn
+    absolute_links: warn
+    unrecognized_links: warn
+    anchors: warn
 
 nav:
   - Home: index.md

@@ -8,5 +8,5 @@ bash scripts/setup.sh --with-browser
 .venv/bin/ruff check src tests
 .venv/bin/ruff format --check src tests
 .venv/bin/mypy
-NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet   # the documentation site: a broken link fails
+NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict   # the documentation site: a broken link fails (no --quiet: it hides the warnings)
 exec .venv/bin/pytest "$@"

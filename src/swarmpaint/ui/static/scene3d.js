@@ -89,6 +89,9 @@ export class SceneView {
     const h = Math.max(1, this.container.clientHeight);
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
+    // A view taller than wide widens the vertical field so the zone still fits side to side.
+    const half = Math.PI / 8;
+    this.camera.fov = w >= h ? 45 : (2 * Math.atan(Math.tan(half) * (h / w)) * 180) / Math.PI;
     this.camera.updateProjectionMatrix();
   }
 

@@ -357,7 +357,14 @@ def check_number(
         raise ConfigError(f"{where} = {value!r}: expected a whole number")
     u = f" {unit}" if unit else ""
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise ConfigError(f"{where} = {_short(value)}{u}: allowed range is [{lo}, {hi}]{u}")
+        allowed = (
+            f"allowed range is [{lo}, {hi}]{u}"
+            if lo is not None and hi is not None
+            else f"must be at least {lo}{u}"
+            if lo is not None
+            else f"must be at most {hi}{u}"
+        )
+        raise ConfigError(f"{where} = {_short(value)}{u}: {allowed}")
     if isinstance(value, int) and abs(value) > _LARGEST_INT:
         raise ConfigError(f"{where} = {_short(value)}: out of range")
     return int(value) if kind is int else float(value)
@@ -392,7 +399,10 @@ def number_type(
     def parse(text: str) -> Any:
         where = name or "value"
         try:
-            return check_number(where, parse_number(text), kind, lo, hi, unit)
+            value: float | int = parse_number(text)
+            if kind is int and float(value).is_integer():
+                value = int(value)
+            return check_number(where, value, kind, lo, hi, unit)
         except SwarmPaintError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
 

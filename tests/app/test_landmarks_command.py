@@ -120,7 +120,8 @@ def test_bad_video_and_output_are_clear_errors(
     blocker.write_text("x")
     bad_out = blocker / "r.jsonl.gz"
     assert main(["landmarks", "--video", str(_video(fixtures_dir)), "--out", str(bad_out)]) == 2
-    assert "cannot write the recording" in capsys.readouterr().err
+    assert "cannot write recording" in capsys.readouterr().err
     video = str(_video(fixtures_dir))
-    assert main(["landmarks", "--video", video, "--out", str(out), "--max-frames", "0"]) == 2
-    assert "--max-frames 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="2"):
+        main(["landmarks", "--video", video, "--out", str(out), "--max-frames", "0"])
+    assert "argument --max-frames: value = 0: must be at least 1" in capsys.readouterr().err

@@ -13,19 +13,30 @@ import logging
 import pkgutil
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from swarmpaint import __version__
 from swarmpaint.app import commands
+from swarmpaint.app.quiet import quiet_native_logs
 from swarmpaint.errors import SwarmPaintError
 
 log = logging.getLogger("swarmpaint")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (and exit status 2), not a usage block.
+
+    Sub-command parsers inherit it (``add_subparsers`` makes parsers of the parent's class).
+    """
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: MESSAGE (see PROG --help)`` and exit with status 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command found in :mod:`swarmpaint.app.commands`."""
-    parser = argparse.ArgumentParser(
-        prog="swarmpaint", description="Fly a drone swarm with hand gestures."
-    )
+    parser = OneLineParser(prog="swarmpaint", description="Fly a drone swarm with hand gestures.")
     parser.add_argument("--version", action="version", version=f"swarmpaint {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -36,8 +47,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the console script; returns the process exit status."""
+    """Entry point of the console script; returns the process exit status.
+
+    Run as the console script (``argv`` None) and without ``-vv``, the native libraries'
+    diagnostics are silenced (:mod:`swarmpaint.app.quiet`).
+    """
     args = build_parser().parse_args(argv)
+    if argv is None and args.verbose < 2:
+        quiet_native_logs()
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:

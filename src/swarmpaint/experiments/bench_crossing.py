@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from swarmpaint.config import Config, ZoneConfig
+from swarmpaint.config import Config, ZoneConfig, cli_type, number_type
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.safety import min_separation_m
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
@@ -46,10 +46,16 @@ METHODS = ("paper", "safe")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the benchmark."""
-    parser.add_argument("--drones-per-group", type=int, default=3, metavar="N", help="default 3")
+    parser.add_argument(
+        "--drones-per-group",
+        type=number_type(int, 1, 10_000),
+        default=3,
+        metavar="N",
+        help="default 3",
+    )
     parser.add_argument(
         "--speed",
-        type=float,
+        type=cli_type("trajectory.speed_mps"),
         default=None,
         metavar="MPS",
         help="goal speed [m/s] (trajectory.speed_mps)",

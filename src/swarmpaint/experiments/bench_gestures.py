@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.config import number_type
 from swarmpaint.errors import SwarmPaintError
 from swarmpaint.experiments.fixtures import default_fixtures_dir
 from swarmpaint.experiments.mediapipe_cost import format_mediapipe, measure_mediapipe
@@ -74,7 +75,12 @@ def video_hands(fixtures: Path) -> npt.NDArray[np.float64]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``bench gestures``."""
     parser.add_argument("--model", metavar="FILE", help="gesture model; default: the shipped one")
-    parser.add_argument("--n", type=int, default=1000, help="held-out synthetic hands per gesture")
+    parser.add_argument(
+        "--n",
+        type=number_type(int, 1, 1_000_000),
+        default=1000,
+        help="held-out synthetic hands per gesture",
+    )
     parser.add_argument("--fixtures", metavar="DIR", help="real hand data folder")
     parser.add_argument("--no-mediapipe", action="store_true", help="skip MediaPipe timing")
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from swarmpaint.config import Config, ZoneConfig
+from swarmpaint.config import Config, ZoneConfig, number_type
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
@@ -50,7 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--sizes", default="10,100,1000,10000", metavar="N,N,...", help="swarm sizes to time"
     )
     parser.add_argument(
-        "--dense-max", type=int, default=2000, metavar="N", help="largest n for all-pairs timing"
+        "--dense-max",
+        type=number_type(int, 1, 1_000_000),
+        default=2000,
+        metavar="N",
+        help="largest n for all-pairs timing",
     )
 
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from swarmpaint.config import Config
+from swarmpaint.config import Config, number_type
 from swarmpaint.experiments.tracing_model import (
     INPUT_MODELS,
     HandModel,
@@ -49,10 +49,23 @@ FLIGHT_SPACING_M = 0.01
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``--seed``, ``--trials``, ``--fly``, ``--method``."""
-    parser.add_argument("--seed", type=int, default=0, help="seed of the hand model (default 0)")
-    parser.add_argument("--trials", type=int, default=10, help="attempts per shape (default 10)")
     parser.add_argument(
-        "--fly", type=int, default=1, help="attempts per shape flown by the simulator (default 1)"
+        "--seed",
+        type=number_type(int, 0, 2**32 - 1),
+        default=0,
+        help="seed of the hand model (default 0)",
+    )
+    parser.add_argument(
+        "--trials",
+        type=number_type(int, 1, 10_000),
+        default=10,
+        help="attempts per shape (default 10)",
+    )
+    parser.add_argument(
+        "--fly",
+        type=number_type(int, 0, 10_000),
+        default=1,
+        help="attempts per shape flown by the simulator (default 1)",
     )
     parser.add_argument(
         "--input",

@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.errors import DeviceError, InputDataError
+from swarmpaint.files import check_input_file, read_bytes
 
 log = logging.getLogger(__name__)
 
@@ -149,8 +150,7 @@ class VideoSource(_OpenCloseIter):
         """Open the file; :class:`InputDataError` when it is missing or not a video."""
         if self._is_open:
             return self
-        if not self.path.is_file():
-            raise InputDataError(f"video file {self.path} does not exist")
+        check_input_file(self.path, "video file")
         capture = cv2.VideoCapture(str(self.path))
         if not capture.isOpened():
             capture.release()
@@ -184,6 +184,23 @@ class VideoSource(_OpenCloseIter):
             index += 1
 
 
+_JPEG_START, _JPEG_END = b"\xff\xd8", b"\xff\xd9"
+_PNG_START, _PNG_END = b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82"
+
+
+def check_image_complete(data: bytes, path: Path) -> None:
+    """InputDataError when a JPEG or PNG file ends before its end marker (a cut-off download
+    or copy): OpenCV would decode the part it has and grey out the rest without an error."""
+    tail = data.rstrip(b"\x00\r\n\t ")
+    cut = (data.startswith(_JPEG_START) and not tail.endswith(_JPEG_END)) or (
+        data.startswith(_PNG_START) and not tail.endswith(_PNG_END)
+    )
+    if cut:
+        raise InputDataError(
+            f"image file {path} is truncated (it ends before its end marker); copy it again"
+        )
+
+
 class ImageSource(_OpenCloseIter):
     """One still image, yielded once at ``timestamp_s = 0``."""
 
@@ -195,9 +212,9 @@ class ImageSource(_OpenCloseIter):
         """Read the image; :class:`InputDataError` when it is missing or not an image."""
         if self._is_open:
             return self
-        if not self.path.is_file():
-            raise InputDataError(f"image file {self.path} does not exist")
-        image = cv2.imread(str(self.path), cv2.IMREAD_COLOR)
+        data = read_bytes(self.path, "image file")
+        check_image_complete(data, self.path)
+        image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
         if image is None:
             raise InputDataError(f"{self.path} is not an image OpenCV can read")
         self._image, self._is_open = np.asarray(image, dtype=np.uint8), True

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from websockets.sync.client import connect
 
+from swarmpaint.config import number_type
 from swarmpaint.ui.protocol import encode_snapshot
 from swarmpaint.ui.server import OperatorServer
 
@@ -128,12 +129,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the measurement."""
     parser.add_argument(
         "--drones",
-        type=int,
+        type=number_type(int, 1, 1_000_000),
         nargs="+",
         default=[3, 100, 1000],
         help="swarm sizes of the encoded snapshots",
     )
-    parser.add_argument("--frames", type=int, default=150, help="snapshots per measurement")
+    parser.add_argument(
+        "--frames",
+        type=number_type(int, 1, 1_000_000),
+        default=150,
+        help="snapshots per measurement",
+    )
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from types import ModuleType
 from typing import Any
 
 from swarmpaint import experiments, ui
+from swarmpaint.app.cli import OneLineParser
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,7 @@ def _assigned(node: ast.stmt, name: str) -> ast.expr | None:
     return None
 
 
-class _BenchParser(argparse.ArgumentParser):
+class _BenchParser(OneLineParser):
     """The parser of one benchmark: its module is imported, and its own arguments added, when it
     first parses (that is, when this benchmark is the one named on the command line)."""
 
@@ -100,6 +101,15 @@ def register(sub: Any) -> None:
             name, help=bench.description, description=bench.description, bench=bench
         )
         p.add_argument("--json", action="store_true", help="print the figures as JSON")
+        p.set_defaults(pipeline=_pipeline)
+
+
+def _pipeline(*args: Any, **kwargs: Any) -> Any:
+    """The app's run loop (:class:`~swarmpaint.app.runtime.Runtime`) for a benchmark that drives
+    the whole pipeline (``bench soak``): the lower stages, where benchmarks live, cannot import it."""
+    from swarmpaint.app.runtime import Runtime
+
+    return Runtime(*args, **kwargs)
 
 
 def _runner(module: ModuleType) -> Any:

@@ -13,6 +13,7 @@ import json
 from typing import Any
 
 from swarmpaint import config
+from swarmpaint.config import cli_type, number_type
 from swarmpaint.files import check_output_dir, check_output_file
 
 
@@ -21,10 +22,17 @@ def register(sub: Any) -> None:
     p = sub.add_parser("demo", help="fly the simulated swarm from a recorded hand session")
     p.add_argument("--headless", action="store_true", help="no browser: write a report")
     p.add_argument("--out", metavar="DIR", default="demo_out", help="report folder (headless)")
-    p.add_argument("--port", type=int, help="HTTP port (default: ui.port of the config)")
+    p.add_argument(
+        "--port", type=number_type(int, 0, 65535), help="HTTP port (default: ui.port of the config)"
+    )
     p.add_argument("--no-browser", action="store_true", help="serve without opening a browser")
     p.add_argument("--config", metavar="FILE", help="TOML configuration file")
-    p.add_argument("--drones", type=int, metavar="N", help="number of drones (swarm.n_drones)")
+    p.add_argument(
+        "--drones",
+        type=cli_type("swarm.n_drones"),
+        metavar="N",
+        help="number of drones (swarm.n_drones)",
+    )
     p.add_argument("--recording", metavar="FILE", help="another landmark recording to replay")
     p.add_argument(
         "--record-script", metavar="OUT", help="re-make the demo recording into OUT and exit"

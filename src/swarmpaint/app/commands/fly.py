@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmpaint import config
+from swarmpaint.config import cli_type, number_type
 from swarmpaint.errors import ConfigError
 from swarmpaint.files import check_output_dir
 
@@ -31,14 +32,19 @@ def register(sub: Any) -> None:
     )
     parser.add_argument("--shape", choices=SHAPES, default="square", help="path and formation")
     parser.add_argument(
-        "--drones", type=int, default=None, help="number of drones (config: swarm.n_drones)"
+        "--drones",
+        type=cli_type("swarm.n_drones"),
+        default=None,
+        help="number of drones (config: swarm.n_drones)",
     )
     parser.add_argument("--out", metavar="DIR", default="out/fly", help="report folder (out/fly)")
     parser.add_argument(
         "--headless", action="store_true", help="no live window (default without a display)"
     )
     parser.add_argument("--config", metavar="FILE", help="TOML configuration file")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated gusts")
+    parser.add_argument(
+        "--seed", type=number_type(int, 0, 2**32 - 1), default=0, help="seed of the simulated gusts"
+    )
     parser.set_defaults(func=_run)
 
 

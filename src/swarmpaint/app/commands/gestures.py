@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from swarmpaint.config import GestureConfig
+from swarmpaint.config import GestureConfig, cli_type, number_type
 from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.files import check_output_dir, check_output_file
 from swarmpaint.gestures.types import GESTURES, Gesture
@@ -79,7 +79,7 @@ def _add_record(tools: Any) -> None:
         description=f"Webcam capture; keys pick the label ({keys}); q or Esc quits.",
     )
     p.add_argument("--out", required=True, metavar="CSV", help="CSV to append to")
-    p.add_argument("--camera", type=int, default=0, help="OpenCV camera index")
+    p.add_argument("--camera", type=number_type(int, 0, 255), default=0, help="OpenCV camera index")
     p.add_argument("--hand-model", metavar="FILE", help="MediaPipe hand model (.task)")
     p.add_argument("--no-mirror", action="store_true", help="do not flip the view (selfie)")
     p.set_defaults(func=_record)
@@ -144,28 +144,48 @@ def _add_train(tools: Any) -> None:
     p = tools.add_parser("train", help="train the gesture model on synthetic hands and CSVs")
     p.add_argument("--data", nargs="*", default=[], metavar="CSV", help="labelled landmark CSVs")
     p.add_argument(
-        "--synthetic", type=int, default=8000, metavar="N", help="synthetic hands per gesture"
+        "--synthetic",
+        type=number_type(int, 0, 1_000_000),
+        default=8000,
+        metavar="N",
+        help="synthetic hands per gesture",
     )
-    p.add_argument("--people", type=int, default=64, help="synthetic people to train on")
+    p.add_argument(
+        "--people",
+        type=number_type(int, 1, 100_000),
+        default=64,
+        help="synthetic people to train on",
+    )
     p.add_argument(
         "--rounds",
-        type=int,
+        type=number_type(int, 1, 10_000),
         default=10,
         help="fresh synthetic samples drawn over the epochs (1: one sample for every epoch)",
     )
     p.add_argument(
         "--none-factor",
-        type=float,
+        type=number_type(float, 0.01, 100.0),
         default=3.0,
         help="training hands of 'none' relative to each command gesture",
     )
-    p.add_argument("--test", type=int, default=1000, metavar="N", help="held-out hands per gesture")
-    p.add_argument("--epochs", type=int, default=50)
+    p.add_argument(
+        "--test",
+        type=number_type(int, 1, 1_000_000),
+        default=1000,
+        metavar="N",
+        help="held-out hands per gesture",
+    )
+    p.add_argument("--epochs", type=number_type(int, 1, 100_000), default=50)
     p.add_argument("--hidden", default="256,128", help="hidden layer sizes, comma separated")
-    p.add_argument("--seed", type=int, default=TRAIN_SEED_DEFAULT, help="synthetic people seed")
+    p.add_argument(
+        "--seed",
+        type=number_type(int, 0, 2**32 - 1),
+        default=TRAIN_SEED_DEFAULT,
+        help="synthetic people seed",
+    )
     p.add_argument(
         "--members",
-        type=int,
+        type=number_type(int, 1, 100),
         default=1,
         help="networks of the ensemble; member k trains on the people of seed SEED+k",
     )
@@ -290,7 +310,13 @@ def _add_combine(tools: Any) -> None:
     )
     p.add_argument("--models", nargs="+", required=True, metavar="MODEL", help="trained models")
     p.add_argument("--out", required=True, metavar="MODEL", help="ensemble model file to write")
-    p.add_argument("--test", type=int, default=1000, metavar="N", help="held-out hands per gesture")
+    p.add_argument(
+        "--test",
+        type=number_type(int, 1, 1_000_000),
+        default=1000,
+        metavar="N",
+        help="held-out hands per gesture",
+    )
     _dtype_arg(p)
     p.set_defaults(func=_combine)
 
@@ -314,7 +340,11 @@ def _add_eval(tools: Any) -> None:
     p = tools.add_parser("eval", help="score a gesture model on labelled CSVs")
     p.add_argument("--data", nargs="+", required=True, metavar="CSV")
     _model_arg(p)
-    p.add_argument("--min-confidence", type=float, help="rejection threshold (default: config)")
+    p.add_argument(
+        "--min-confidence",
+        type=cli_type("gestures.min_confidence"),
+        help="rejection threshold (default: config)",
+    )
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.set_defaults(func=_eval)
 

@@ -17,7 +17,7 @@ import itertools
 from typing import Any
 
 from swarmpaint import config
-from swarmpaint.errors import InputDataError
+from swarmpaint.config import number_type
 from swarmpaint.files import check_output_file
 
 
@@ -32,8 +32,16 @@ def register(sub: Any) -> None:
         help="flip images left-right first, as the selfie view does (default: gestures.mirror)",
     )
     p.add_argument("--hand-model", metavar="PATH", help="MediaPipe hand model file")
-    p.add_argument("--max-frames", type=int, metavar="N", help="only the first N frames")
-    p.add_argument("--max-hands", type=int, default=2, metavar="N", help="hands per frame (2)")
+    p.add_argument(
+        "--max-frames", type=number_type(int, 1), metavar="N", help="only the first N frames"
+    )
+    p.add_argument(
+        "--max-hands",
+        type=number_type(int, 1, 10),
+        default=2,
+        metavar="N",
+        help="hands per frame (2)",
+    )
     p.add_argument("--config", metavar="FILE", help="TOML configuration file")
     p.set_defaults(func=_run)
 
@@ -47,8 +55,6 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = config.load(args.config)
     mirror = cfg.gestures.mirror if args.mirror is None else bool(args.mirror)
-    if args.max_frames is not None and args.max_frames < 1:
-        raise InputDataError(f"--max-frames {args.max_frames}: give at least 1 frame")
     out = check_output_file(args.out, "recording")
     video = VideoSource(args.video)
     tracker = HandTracker(args.hand_model, "video", max_hands=args.max_hands, mirror=mirror)
@@ -72,4 +78,3 @@ def _run(args: argparse.Namespace) -> int:
         f"{hands} hands in all; wrote {out}"
     )
     return 0
-

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmpaint.app.commands.demo import add_screen_arguments, load_config
+from swarmpaint.config import cli_type, number_type
 from swarmpaint.files import check_output_file
 
 
@@ -27,10 +28,17 @@ def register(sub: Any) -> None:
         metavar="N|VIDEO",
         help="webcam index (default 0), or a video file played as the camera",
     )
-    p.add_argument("--port", type=int, help="HTTP port (default: ui.port of the config)")
+    p.add_argument(
+        "--port", type=number_type(int, 0, 65535), help="HTTP port (default: ui.port of the config)"
+    )
     p.add_argument("--no-browser", action="store_true", help="serve without opening a browser")
     p.add_argument("--config", metavar="FILE", help="TOML configuration file")
-    p.add_argument("--drones", type=int, metavar="N", help="number of drones (swarm.n_drones)")
+    p.add_argument(
+        "--drones",
+        type=cli_type("swarm.n_drones"),
+        metavar="N",
+        help="number of drones (swarm.n_drones)",
+    )
     p.add_argument(
         "--record",
         metavar="FILE",

@@ -66,7 +66,9 @@ def _fast_clock() -> Any:
 @contextmanager
 def live_pipeline(n_drones: int = 3) -> Iterator[tuple[OperatorServer, RecordingPublisher]]:
     """Server + runtime (no camera frames: mouse drawing and buttons only) in a thread."""
-    cfg = Config()
+    # Mouse and buttons only, no camera: the failsafe (land when no hand or camera is seen for
+    # session.hand_lost_land_s) must not land the swarm while the test takes its time.
+    cfg = Config().replace("session", hand_lost_land_s=3600.0)
     backend = simulator.QuadrotorSimulator(n_drones, cfg.vehicle, cfg.zone)
     stop = threading.Event()
     failures: list[BaseException] = []
@@ -138,6 +140,11 @@ def test_a_mouse_drawn_square_is_flown(page: Any, artifacts_dir: Path) -> None:
         _take_off(page)
         _draw_square(page)
         page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
+        # No hand (here no camera either) while the mouse path is flown: the status says what
+        # the swarm really does.
+        warnings = page.locator("#warnings li").all_inner_texts()
+        assert any(" lost: swarm flying the path" in w for w in warnings), warnings
+        assert not any("holding position" in w for w in warnings), warnings
         page.wait_for_function("window.swarmpaint.lastSnapshot.path.processed_m.length > 10")
         page.wait_for_function(
             "(() => { const p = window.swarmpaint.dronePositions();"

@@ -109,10 +109,14 @@ def read_npz(
         raise error(f"{what} {path} is not an .npz file (not a zip archive)")
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-            return {k: npz[k] for k in npz.files}
+            arrays = {k: npz[k] for k in npz.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         reason = "it holds Python objects" if "pickle" in str(exc) else _first_line(exc)
         raise error(f"{what} {path} is a damaged or foreign .npz file: {reason}") from None
+    foreign = sorted(k for k, v in arrays.items() if not isinstance(v, np.ndarray))
+    if foreign:
+        raise error(f"{what} {path} holds members that are not arrays: {', '.join(foreign)}")
+    return arrays
 
 
 def _first_line(exc: BaseException) -> str:

@@ -73,7 +73,7 @@ def test_a_folder_given_as_config_is_named_a_directory(tmp_path: Path) -> None:
         (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "is a binary file"),
         (b"[zone]\nsize_x_m = 3.0 # \xe9t\xe9\n", "is not UTF-8 text"),
         (b"a = " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply"),
-        (b"[zone]\nsize_x_m = 1" + b"0" * 5000 + b"\n", "out of range"),
+        (b"[zone]\nsize_x_m = 1" + b"0" * 5000 + b"\n", "holds a number out of range"),
         (b"[zone]\nsize_x_m = 1" + b"0" * 400 + b"\n", "zone.size_x_m = a huge integer m"),
         (b"[swarm]\nn_drones = 1" + b"0" * 400 + b"\n", "swarm.n_drones = a huge integer"),
         (b"[zone]\nsize_x_m = 1e400\n", "zone.size_x_m = inf: expected a finite number"),

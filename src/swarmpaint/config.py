@@ -558,8 +558,10 @@ def load(path: str | Path | None = None) -> Config:
         raise ConfigError(f"config file {p} is not valid TOML: {exc}") from exc
     except RecursionError:
         raise ConfigError(f"config file {p} is nested too deeply to be a configuration") from None
-    except ValueError as exc:
-        raise ConfigError(f"config file {p} holds a value out of range: {exc}") from None
+    except ValueError:
+        raise ConfigError(
+            f"config file {p} holds a number out of range (an integer of thousands of digits)"
+        ) from None
     try:
         return from_dict(data)
     except ConfigError as exc:

@@ -48,7 +48,10 @@ def test_a_file_given_as_report_folder_fails_before_the_run(
     [
         (["landmarks", "--video", "{missing}", "--out", "{out}"], "recording"),
         (["demo", "--record-script", "{out}"], "recording"),
-        (["gestures", "train", "--synthetic", "10", "--epochs", "1", "--out", "{out}"], "gesture model"),
+        (
+            ["gestures", "train", "--synthetic", "10", "--epochs", "1", "--out", "{out}"],
+            "gesture model",
+        ),
         (["gestures", "combine", "--models", "{missing}", "--out", "{out}"], "gesture model"),
         (["trajectory", "process", "{missing}", "--out", "{out}"], "processed path"),
         (["run", "--no-browser", "--port", "0", "--record", "{out}"], "recording"),

@@ -75,6 +75,8 @@ _DOING = {
 
 COMMAND_HISTORY = 1000
 """Most executed commands the session keeps (the latest ones); ``commands_total`` counts all."""
+EVENTS_KEPT = 12
+"""Event lines kept for the operator screen (the latest ones)."""
 NOTICE_S = 10.0
 """How long a notice stays in the operator-screen snapshot [s]."""
 
@@ -182,7 +184,7 @@ class OperatorSession:
         """The latest executed commands, oldest first (at most :data:`COMMAND_HISTORY`)."""
         self.commands_total = 0
         """Every command executed in this session."""
-        self.events: deque[str] = deque(maxlen=12)
+        self.events: deque[str] = deque(maxlen=EVENTS_KEPT)
         self.notice: Notice | None = None
         """The latest notice (shown for :data:`NOTICE_S`)."""
         self.refusals = 0

@@ -55,6 +55,7 @@ def test_a_file_given_as_report_folder_fails_before_the_run(
         (["gestures", "combine", "--models", "{missing}", "--out", "{out}"], "gesture model"),
         (["trajectory", "process", "{missing}", "--out", "{out}"], "processed path"),
         (["run", "--no-browser", "--port", "0", "--record", "{out}"], "recording"),
+        (["hand-model", "build", "--from-wheel", "{missing}", "--out", "{out}"], "hand model"),
     ],
 )
 def test_an_output_file_inside_a_file_fails_before_the_run(

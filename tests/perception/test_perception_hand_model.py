@@ -65,7 +65,7 @@ def test_resolution_order_explicit_env_cache(
     assert resolve_model_path() == env_copy
     assert resolve_model_path(hand_model_path) == hand_model_path
     monkeypatch.setenv(ENV_VAR, str(empty_env / "missing.task"))
-    with pytest.raises(ModelError, match=r"SWARMPAINT_HAND_MODEL .*missing.task is not a file"):
+    with pytest.raises(ModelError, match=r"SWARMPAINT_HAND_MODEL .*missing.task does not exist"):
         resolve_model_path()
 
 
@@ -79,8 +79,10 @@ def test_bad_files_are_refused(empty_env: Path) -> None:
         z.writestr("hand_detector.tflite", b"x")
     with pytest.raises(ModelError, match=r"lacks hand_landmarks_detector.tflite"):
         resolve_model_path(partial)
-    with pytest.raises(ModelError, match=r"given hand model path .* is not a file"):
+    with pytest.raises(ModelError, match=r"given hand model path .* does not exist"):
         resolve_model_path(empty_env / "absent.task")
+    with pytest.raises(ModelError, match=r"given hand model path .* is a directory, not a file"):
+        resolve_model_path(empty_env)
 
 
 def test_other_bundles_accepted_explicitly_but_cache_is_digest_checked(empty_env: Path) -> None:
@@ -131,7 +133,7 @@ def test_wheel_with_wrong_or_missing_networks(empty_env: Path) -> None:
         z.writestr("mediapipe/__init__.py", "")
     with pytest.raises(ModelError, match="has no mediapipe/modules/palm_detection"):
         bundle_from_wheel(empty)
-    with pytest.raises(ModelError, match=r"wheel .* is not a file"):
+    with pytest.raises(ModelError, match=r"wheel .* does not exist"):
         build_model(from_wheel=empty_env / "absent.whl")
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from swarmpaint.files import check_output_file
 from swarmpaint.perception import hand_model
 
 
@@ -36,11 +37,15 @@ def register(sub: Any) -> None:
 
 
 def _run_ensure(args: argparse.Namespace) -> int:
+    if args.out:
+        check_output_file(args.out, "hand model")
     print(hand_model.ensure_model(args.out, args.from_wheel))
     return 0
 
 
 def _run_build(args: argparse.Namespace) -> int:
+    if args.out:
+        check_output_file(args.out, "hand model")
     print(hand_model.build_model(args.out, args.from_wheel))
     return 0
 

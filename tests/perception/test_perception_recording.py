@@ -275,3 +275,15 @@ def test_gzip_written_by_other_tools_is_read(tmp_path: Path) -> None:
     (tmp_path / "ext.jsonl.gz").write_bytes(gzip.compress(text.encode()))
     (frame,) = read_recording(tmp_path / "ext.jsonl.gz")[1]
     assert frame.hands[0].handedness is Handedness.LEFT
+
+
+def test_a_failed_write_leaves_the_previous_recording(tmp_path: Path) -> None:
+    path = tmp_path / "r.jsonl.gz"
+    write_recording(path, _frames(3), {"take": 1})
+    bad = [*_frames(2), Frame(-1.0, ())]
+    with pytest.raises(InputDataError, match="before"):
+        write_recording(path, bad, {"take": 2})
+    meta, frames = read_recording(path)
+    assert meta == {"take": 1}
+    assert len(frames) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.jsonl.gz"]

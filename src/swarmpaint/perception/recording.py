@@ -58,11 +58,17 @@ def write_recording(path: str | Path, frames: Iterable[Frame], meta: dict[str, A
     """Write ``frames`` (their hands, not images) to ``path``; the number of frames written.
 
     gzip-compressed when ``path`` ends in ``.gz``. Raises :class:`InputDataError` for non-finite
-    landmarks or decreasing timestamps (the file is then incomplete and should be discarded).
+    landmarks or decreasing timestamps; the file is then not written at all (an existing one is
+    kept as it was).
     """
-    with RecordingWriter(path, meta, flush_every_frame=False) as writer:
+    writer = RecordingWriter(path, meta, flush_every_frame=False).open()
+    try:
         for frame in frames:
             writer.write(frame)
+    except BaseException:
+        writer.discard()
+        raise
+    writer.close()
     return writer.count
 
 
@@ -129,13 +135,25 @@ class RecordingWriter:
         with self._lock:
             if self._out is None or self._file is None:
                 return
-            self._out.flush()
+            self._end_stream()
+            self._file.commit()
+        log.info("wrote %d frames to %s", self.count, self.path)
+
+    def _end_stream(self) -> None:
+        """Flush the text layer and finish the gzip stream, leaving the file itself open."""
+        if self._out is not None:
             inner = self._out.detach()
             self._out = None
             if isinstance(inner, gzip.GzipFile):
                 inner.close()
-            self._file.commit()
-        log.info("wrote %d frames to %s", self.count, self.path)
+
+    def discard(self) -> None:
+        """Stop writing and remove the unfinished file; later calls do nothing."""
+        with self._lock:
+            if self._out is None or self._file is None:
+                return
+            self._end_stream()
+            self._file.discard()
 
     def __enter__(self) -> RecordingWriter:
         return self.open()

@@ -44,3 +44,12 @@ def test_scale_benchmark_splits_the_largest_tick_into_controller_and_simulator()
     )
     assert split["controller_share"] + split["simulator_share"] == pytest.approx(1.0)
     assert "where the time goes at n = 100" in bench_scale.format_text(result)
+    loops = {r["n"]: r for r in result["full_loop"]}
+    assert sorted(loops) == [10, 100]
+    for row in loops.values():
+        assert row["total_ms"] == pytest.approx(
+            row["fleet_step_ms"] + row["recording_ms"], abs=2e-3
+        )
+        assert row["tick_share"] == pytest.approx(row["total_ms"] / 20.0, abs=1e-3)
+        assert row["cpu_ms"] > 0
+    assert "full loop: fleet step" in bench_scale.format_text(result)

@@ -13,6 +13,7 @@ from scipy.spatial.distance import pdist
 from swarmpaint.config import ZoneConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.swarm.safety import (
+    SeparationMonitor,
     count_close_pairs,
     geofence_bounds,
     min_separation_m,
@@ -56,3 +57,23 @@ def test_pairs_exactly_at_the_distance_are_not_close() -> None:
 def test_bad_shape_is_rejected() -> None:
     with pytest.raises(InputDataError, match=r"\(n, 3\)"):
         min_separation_m(np.zeros((4, 2)))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 80), spread=st.floats(0.5, 20.0))
+def test_separation_monitor_is_exact_tick_after_tick(seed: int, n: int, spread: float) -> None:
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(0.0, spread, (n, 3))
+    monitor = SeparationMonitor(radius_m=0.9)
+    for _ in range(12):
+        assert monitor(positions) == pytest.approx(pdist(positions).min(), rel=1e-12)
+        positions = positions + rng.normal(0.0, 0.05, positions.shape)
+
+
+def test_separation_monitor_grows_its_radius_for_a_sparse_swarm() -> None:
+    positions = np.array([[0.0, 0.0, 1.0], [3.0, 0.0, 1.0], [0.0, 4.0, 1.0]])
+    monitor = SeparationMonitor(radius_m=0.9)
+    assert monitor(positions) == pytest.approx(3.0)
+    assert monitor.radius_m > 3.0
+    assert monitor(positions) == pytest.approx(3.0)
+    assert monitor(positions[:1]) == float("inf")

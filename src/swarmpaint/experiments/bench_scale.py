@@ -12,7 +12,13 @@ The paper's method evaluates the repulsion over all pairs. It is timed too, as t
 neighbours (kept between ticks as a Verlet list; the drones sit on their turning slots), at the sizes where its ``n^2`` distance matrix fits (``n <= --dense-max``, default
 2 000: 96 MB); the ratios dense / k-d tree and the growth of each from n to 10 n are reported.
 The largest size's tick is split into controller and simulator shares ("where the time goes").
-All times come from this run on this machine.
+
+The full loop of a live run is timed too, at every size: the same turning grid flown through the
+fleet API (:meth:`~swarmpaint.swarm.fleet.Fleet.step`: goals, controller, simulator, the fleet
+state with its minimum separation) and recorded by the mission recorder, as the share of the
+control tick it takes; what is left of the tick is the session's and the operator screen's.
+All times come from this run on this machine; the full loop also gives its processor time,
+which a busy machine does not inflate.
 """
 
 from __future__ import annotations
@@ -28,7 +34,9 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.config import Config, ZoneConfig, number_type
+from swarmpaint.experiments.report import MissionRecorder
 from swarmpaint.swarm.controller import SwarmController
+from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
@@ -128,6 +136,43 @@ def time_closed_loop(scene: Scene) -> dict[str, Any]:
     }
 
 
+def time_full_loop(scene: Scene) -> dict[str, Any]:
+    """Fleet step and recording time per tick, flying the scene through the fleet API."""
+    cfg, n = scene.cfg, scene.n
+    dt_s = 1.0 / cfg.swarm.control_rate_hz
+    start, _ = scene.goals(0.0)
+    centre = np.array([0.0, 0.0, HEIGHT_M])
+    recorder = MissionRecorder(cfg.swarm.safety_distance_m, cfg.zone)
+    fleet = Fleet(QuadrotorSimulator(n, cfg.vehicle, cfg.zone, start_positions_m=start), cfg)
+    fleet.open()
+    fleet.take_off(HEIGHT_M)
+    fleet.hover()
+    fleet.go_to_formation(Shape.GRID, centre, SPACING_M)
+
+    def tick(k: int) -> tuple[float, float, float]:
+        fleet.set_formation_pose(centre, SPACING_M, scene.omega_rad_s * k * dt_s)
+        cpu_s = time.process_time()
+        t0 = time.perf_counter()
+        state = fleet.step(dt_s)
+        t1 = time.perf_counter()
+        recorder.record(state)
+        return t1 - t0, time.perf_counter() - t1, time.process_time() - cpu_s
+
+    (step_ms, record_ms, cpu_ms), ticks = _median_ms(tick)
+    fleet.emergency_land()
+    fleet.close()
+    total_ms = step_ms + record_ms
+    return {
+        "n": n,
+        "ticks": ticks,
+        "fleet_step_ms": round(step_ms, 3),
+        "recording_ms": round(record_ms, 3),
+        "total_ms": round(total_ms, 3),
+        "cpu_ms": round(cpu_ms, 3),
+        "tick_share": round(total_ms / (1e3 * dt_s), 3),
+    }
+
+
 def time_paper_field(scene: Scene, neighbours: str) -> float:
     """Controller time per tick [ms] of the plain potential field with the given neighbour search."""
     cfg = scene.cfg
@@ -149,10 +194,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Time every size; figures measured in this run."""
     sizes = [int(s) for s in str(getattr(args, "sizes", "10,100,1000,10000")).split(",") if s]
     dense_max = int(getattr(args, "dense_max", 2000))
-    rows, paper = [], []
+    rows, loops, paper = [], [], []
     for n in sizes:
         scene = Scene.make(n)
         rows.append(time_closed_loop(scene))
+        loops.append(time_full_loop(scene))
         kdtree_ms = time_paper_field(scene, "kdtree")
         dense_ms = time_paper_field(scene, "dense") if n <= dense_max else None
         paper.append(
@@ -167,6 +213,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "control_rate_hz": Config().swarm.control_rate_hz,
         "closed_loop": rows,
         "time_split": _time_split(rows),
+        "full_loop": loops,
         "paper_field": paper,
         "growth_10x": _growth(paper),
     }
@@ -222,6 +269,18 @@ def format_text(result: dict[str, Any]) -> str:
             f"where the time goes at n = {split['n']}: controller "
             f"{100 * split['controller_share']:.0f} % ({big['controller_ms']:.1f} ms), simulator "
             f"{100 * split['simulator_share']:.0f} % ({big['simulator_ms']:.1f} ms)"
+        )
+    lines += [
+        "",
+        "full loop: fleet step (goals, controller, simulator, state) + mission recording "
+        "(cpu: processor time, the same as the total on an idle machine)",
+        f"{'n':>6} {'fleet step ms':>13} {'recording ms':>12} {'total ms':>9} {'cpu ms':>7} "
+        f"{'of tick':>8}",
+    ]
+    for r in result.get("full_loop", []):
+        lines.append(
+            f"{r['n']:6d} {r['fleet_step_ms']:13.3f} {r['recording_ms']:12.3f} "
+            f"{r['total_ms']:9.3f} {r['cpu_ms']:7.3f} {100 * r['tick_share']:7.0f}%"
         )
     lines += ["", "paper's potential field: all pairs (dense) vs k-d tree neighbours, ms per tick"]
     lines.append(f"{'n':>6} {'k-d tree':>9} {'dense':>9} {'dense/kd':>9}")

@@ -13,7 +13,8 @@ One control tick, vectorized over drones (structure of arrays, no per-drone Pyth
    (drones, and obstacle points), found with a k-d tree. ``v_goal`` is the goal's own velocity
    (feed-forward when the goal moves along a timed path).
 3. **Right-hand rule** (``avoidance = "safe"``): a pair whose goal-seeking velocities close on each
-   other sidesteps to its right, ``pass_speed_mps`` along ``u x z`` (each drone to its own right),
+   other (faster than PASS_DEADBAND_MPS) sidesteps to its right, up to ``pass_speed_mps`` along
+   ``u x z`` (each drone to its own right),
    fading out between ``r0`` and ``2 r0``; a drone heading for an obstacle point sidesteps the
    same way. This breaks the symmetry of exact head-on swaps, where a pure potential field stalls
    face to face (a local minimum of the total potential).
@@ -59,6 +60,10 @@ BoolArray = npt.NDArray[np.bool_]
 log = logging.getLogger(__name__)
 
 FILTER_SWEEPS = 8
+PASS_DEADBAND_MPS = 0.005
+"""Closing speeds up to this [m/s] get no sidestep (and larger ones this much less): pairs of a
+moving formation close at numerically tiny speeds, whose sidesteps would be below a millimetre
+per second but would cost a sidestep computation for every pair."""
 _FORWARD = np.array([1.0, 0.0, 0.0])
 
 
@@ -212,27 +217,37 @@ class SwarmController:
         Only those pairs get a sidestep; the geometry is computed for them alone.
         """
         cfg = self.swarm
-        closing = _closing_speeds(_padded(intent, pairs), pairs)
+        closing = _closing_speeds(_padded(intent, pairs), pairs) - PASS_DEADBAND_MPS
         fade = np.clip((2.0 * cfg.r0_m - pairs.d_m) / cfg.r0_m, 0.0, 1.0)
         size = cfg.pass_speed_mps * fade * np.clip(closing / cfg.max_speed_mps, 0.0, 1.0)
-        passing = size > 0
-        if not np.any(passing):
+        passing = np.flatnonzero(size > 0)
+        if passing.size == 0:
             return np.zeros((n, 3))
-        near = pairs.select(passing)
-        side = _right_of(near.u, np.compress(passing, size))
+        near = pairs.take(passing)
+        side = _right_of(near.u, np.take(size, passing))
         return potentials.scatter_pairs(n, near, side)
 
     def _safety_filter(self, pairs: Pairs, velocity: FloatArray, weights: FloatArray) -> FloatArray:
         """Velocities ``(n, 3)`` that meet the barrier condition on every pair (module step 5).
 
-        Most ticks no pair breaks the condition: one closing-speed check over all pairs returns
-        the velocities unchanged; only otherwise are the violations projected out.
+        Most ticks no pair breaks the condition. A pair can close no faster than its two speeds
+        added, so the check first compares those sums (one number per drone, gathered per pair)
+        with each pair's bound and measures the closing speed only of the pairs that could break
+        it; when none does, the velocities are returned unchanged (exactly as a check of every
+        pair would). Only otherwise are the violations projected out, over every pair.
         """
         bound = self.swarm.barrier_rate_per_s * np.maximum(
             pairs.d_m - self.swarm.safety_distance_m - self.swarm.safety_margin_m, 0.0
         )
-        full = np.concatenate([velocity, np.zeros((weights.size - velocity.shape[0], 3))])
-        if not np.any(_closing_speeds(full, pairs) - bound > 1e-12):
+        extra = weights.size - velocity.shape[0]
+        full = velocity if extra == 0 else np.concatenate([velocity, np.zeros((extra, 3))])
+        speed = _norms(full)
+        reach = np.take(speed, pairs.i)
+        reach += np.take(speed, pairs.j)
+        could = np.flatnonzero(reach - bound > 1e-12)
+        if could.size == 0:
+            return velocity
+        if not np.any(_closing_speeds(full, pairs.take(could)) - bound[could] > 1e-12):
             return velocity
         return self._project_violations(pairs, full, bound, weights)[: velocity.shape[0]]
 

@@ -56,7 +56,12 @@ from swarmpaint.errors import ConfigError, FlightError
 from swarmpaint.swarm.assignment import assign_slots
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.formations import Shape, formation_slots
-from swarmpaint.swarm.safety import MIN_FLIGHT_HEIGHT_M, goal_bounds, min_separation_m
+from swarmpaint.swarm.safety import (
+    MIN_FLIGHT_HEIGHT_M,
+    SeparationMonitor,
+    goal_bounds,
+    min_separation_m,
+)
 from swarmpaint.trajectory.types import TimedPath
 from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleBackend, VehicleState
 
@@ -147,6 +152,7 @@ class Fleet:
             raise
         self._controller = SwarmController(self._cfg.swarm, self._cfg.zone)
         self._controller.reset(state.positions_m)
+        self._separation = SeparationMonitor(2.0 * self._cfg.swarm.r0_m)
         n = state.n_drones
         self._phase = FleetPhase.LANDED
         self._goals = state.positions_m.copy()
@@ -614,7 +620,7 @@ class Fleet:
             velocities_mps=state.velocities_mps,
             goals_m=self._goals.copy(),
             airborne=state.airborne,
-            min_separation_m=min_separation_m(state.positions_m),
+            min_separation_m=self._separation(state.positions_m),
             path=plan.path if plan is not None else None,
             path_progress=progress,
             approaching=plan is not None and plan.started_s is None,

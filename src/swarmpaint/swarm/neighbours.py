@@ -77,8 +77,32 @@ class NeighbourList:
 
     def _measure(self, positions_m: FloatArray, radius_m: float) -> Pairs:
         """The candidates closer than ``radius_m`` now (``<=``, like ``query_pairs``)."""
+        diff, squared = self._offsets(positions_m)
+        keep = squared <= radius_m * radius_m
+        if keep.all():
+            return potentials.pairs_from_offsets(self._i, self._j, diff, squared)
+        index = np.flatnonzero(keep)
+        return potentials.pairs_from_offsets(
+            np.take(self._i, index),
+            np.take(self._j, index),
+            np.take(diff, index, axis=0),
+            np.take(squared, index),
+        )
+
+    def min_distance_m(self, positions_m: FloatArray, radius_m: float) -> float:
+        """The smallest distance of a pair closer than ``radius_m``; ``inf`` when there is none.
+
+        Only squared lengths of the candidates are computed (no unit vectors, no copies).
+        """
+        if not self._still_valid(positions_m, radius_m):
+            self._query(positions_m, radius_m + self.skin_m)
+        if self._i.size == 0:
+            return float("inf")
+        least = float(np.sqrt(np.min(self._offsets(positions_m)[1])))
+        return least if least <= radius_m else float("inf")
+
+    def _offsets(self, positions_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Candidate offsets ``points[j] - points[i]`` ``(p, 3)`` and their squared lengths."""
         diff = potentials.gather(positions_m, self._j)
         diff -= potentials.gather(positions_m, self._i)
-        keep = np.einsum("ij,ij->i", diff, diff) <= radius_m * radius_m
-        i, j = np.compress(keep, self._i), np.compress(keep, self._j)
-        return potentials.pairs_from_offsets(i, j, np.compress(keep, diff, axis=0))
+        return diff, np.einsum("ij,ij->i", diff, diff)

@@ -49,13 +49,18 @@ class Pairs:
     def select(self, keep: npt.NDArray[np.bool_]) -> Pairs:
         """The pairs where ``keep`` ``(p,)`` is True.
 
-        ``np.compress`` copies rows several times faster than boolean fancy indexing.
+        The kept indices are taken with ``np.take``, several times faster than boolean fancy
+        indexing or ``np.compress`` on rows of ``u``.
         """
+        return self.take(np.flatnonzero(keep))
+
+    def take(self, index: IntArray) -> Pairs:
+        """The pairs at positions ``index`` ``(k,)``."""
         return Pairs(
-            np.compress(keep, self.i),
-            np.compress(keep, self.j),
-            np.compress(keep, self.d_m),
-            np.compress(keep, self.u, axis=0),
+            np.take(self.i, index),
+            np.take(self.j, index),
+            np.take(self.d_m, index),
+            np.take(self.u, index, axis=0),
         )
 
 
@@ -72,10 +77,15 @@ def make_pairs(points_m: FloatArray, i: IntArray, j: IntArray) -> Pairs:
     return pairs_from_offsets(i, j, offsets)
 
 
-def pairs_from_offsets(i: IntArray, j: IntArray, offsets_m: FloatArray) -> Pairs:
-    """Pairs from their offsets ``points[j] - points[i]`` ``(p, 3)`` (overwritten by ``u``)."""
+def pairs_from_offsets(
+    i: IntArray, j: IntArray, offsets_m: FloatArray, squared_m2: FloatArray | None = None
+) -> Pairs:
+    """Pairs from their offsets ``points[j] - points[i]`` ``(p, 3)`` (overwritten by ``u``).
+
+    ``squared_m2`` ``(p,)``: the offsets' squared lengths, when the caller has them already.
+    """
     u = offsets_m
-    d = np.sqrt(np.einsum("ij,ij->i", u, u))
+    d = np.sqrt(np.einsum("ij,ij->i", u, u) if squared_m2 is None else squared_m2)
     u /= np.maximum(d, 1e-12)[:, None]
     coincident = d <= 1e-12
     if np.any(coincident):

@@ -16,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from swarmpaint.config import Config, ZoneConfig
 from swarmpaint.errors import InputDataError
+from swarmpaint.swarm.neighbours import NeighbourList
 from swarmpaint.trajectory.processing import braking_inset_m, geofence_box, inset_box
 
 FloatArray = npt.NDArray[np.float64]
@@ -65,6 +66,38 @@ def min_separation_m(positions_m: npt.ArrayLike) -> float:
         return float("inf")
     distances, _ = cKDTree(positions).query(positions, k=2)
     return float(np.min(distances[:, 1]))
+
+
+class SeparationMonitor:
+    """The exact minimum separation of a swarm, tick after tick, without a k-d tree per tick.
+
+    A :class:`~swarmpaint.swarm.neighbours.NeighbourList` keeps the pairs closer than
+    ``radius_m`` between calls and only re-measures them (the tree is queried again when drones
+    have moved too far); their smallest distance is the swarm's when it is below ``radius_m``.
+    A swarm with no two drones that close is measured with :func:`min_separation_m`, and the
+    radius grows past what was found, so a sparse swarm does not pay for a tree every tick.
+    """
+
+    def __init__(self, radius_m: float = 1.0) -> None:
+        self.radius_m = radius_m
+        self._pairs = NeighbourList(skin_m=0.25 * radius_m)
+
+    def __call__(self, positions_m: FloatArray) -> float:
+        """Smallest distance [m] between any two of ``positions_m`` ``(n, 3)``; ``inf`` for one."""
+        if positions_m.shape[0] < 2:
+            return float("inf")
+        least_m = self._pairs.min_distance_m(positions_m, self.radius_m)
+        if np.isfinite(least_m):
+            return least_m
+        least_m = min_separation_m(positions_m)
+        if np.isfinite(least_m) and least_m > 0:
+            self.radius_m = GROWTH * least_m
+            self._pairs = NeighbourList(skin_m=0.25 * self.radius_m)
+        return least_m
+
+
+GROWTH = 1.25
+"""A :class:`SeparationMonitor` whose radius held no pair takes this times the distance found."""
 
 
 def count_close_pairs(positions_m: npt.ArrayLike, distance_m: float) -> int:

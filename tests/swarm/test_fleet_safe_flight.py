@@ -4,6 +4,7 @@ paths for any swarm the zone holds, and the paper's plain field kept to simulati
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 import pytest
@@ -190,7 +191,8 @@ def test_the_papers_plain_field_warns_in_simulation_and_is_refused_on_real_drone
     cfg = Config().replace("swarm", avoidance="paper")
     with caplog.at_level(logging.WARNING):
         Fleet(QuadrotorSimulator(2, cfg.vehicle, cfg.zone), cfg).open()
-    assert any("0.007 m" in r.getMessage() for r in caplog.records if r.levelno == logging.WARNING)
+    warned = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert any("0.001 m" in message and "turns by pi" in message for message in warned)
     radio = _Radio(QuadrotorSimulator(2, cfg.vehicle, cfg.zone))
     with pytest.raises(ConfigError, match=r"swarm\.avoidance = 'paper'.*simulator"):
         Fleet(radio, cfg).open()
@@ -198,3 +200,18 @@ def test_the_papers_plain_field_warns_in_simulation_and_is_refused_on_real_drone
     fleet = Fleet(_Radio(QuadrotorSimulator(2, safe.vehicle, safe.zone)), safe)
     fleet.open()
     assert fleet.phase is FleetPhase.LANDED
+
+
+def _turn_square_by_pi(avoidance: str) -> float:
+    """Smallest separation [m] while a 16-drone square turns by pi, each drone keeping its slot."""
+    cfg = Config().replace("zone", size_x_m=4.0, size_y_m=4.0).replace("swarm", avoidance=avoidance)
+    fleet = _hovering(16, cfg, seed=1)
+    fleet.go_to_formation("square", [0.0, 0.0, 1.0], 0.6)
+    _fly(fleet, lambda: fleet.is_idle, 60.0)
+    fleet.set_formation_pose([0.0, 0.0, 1.0], 0.6, math.pi)
+    return min(_fly(fleet, lambda: fleet.is_idle, 60.0))
+
+
+def test_the_risk_the_paper_field_warning_names_is_measured() -> None:
+    assert _turn_square_by_pi("paper") < 0.01
+    assert _turn_square_by_pi("safe") >= Config().swarm.safety_distance_m

@@ -72,8 +72,8 @@ GOAL_TOLERANCE_M = 0.1
 SETTLED_SPEED_MPS = 0.1
 """... and below this speed [m/s]."""
 PAPER_FIELD_RISK = (
-    "0.007 m between two drones when a 16-drone square turns by pi "
-    "(swarmpaint bench crossing; safety distance 0.30 m)"
+    "0.001 m between two drones when a 16-drone square formation turns by pi in simulation "
+    "(0.40 m with the safety filter; safety distance 0.30 m)"
 )
 """What the paper's plain potential field was measured to do without the safety filter."""
 FLOOR_TARGET_M = -0.1

@@ -13,12 +13,18 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from swarmpaint.ui.protocol import MAX_MESSAGE_BYTES, MAX_PATH_POINTS, MAX_REASON_CHARS, reply_to
+from swarmpaint.ui.protocol import (
+    ACK,
+    MAX_MESSAGE_BYTES,
+    MAX_PATH_POINTS,
+    MAX_REASON_CHARS,
+    reply_to,
+)
 from swarmpaint.ui.server import WS_MAX_FRAME_BYTES, OperatorServer
 
 
@@ -123,7 +129,11 @@ def test_longest_allowed_path_is_accepted_and_one_more_point_is_not(
     assert f"2 to {MAX_PATH_POINTS}" in reply["reason"]
 
 
-def _check_reply(reply: dict[str, Any], action: dict[str, Any] | None) -> None:
+def _check_reply(reply: dict[str, Any] | None, action: dict[str, Any] | None) -> None:
+    if action == ACK:
+        assert reply is None, "an acknowledgement is answered by the next snapshot"
+        return
+    assert reply is not None
     assert reply["type"] == "action_result"
     if action is None:
         assert reply["ok"] is False
@@ -181,6 +191,8 @@ def test_fuzz_random_json(value: Any) -> None:
 def test_fuzz_a_live_socket_answers_every_message(
     ws: ClientConnection, server: OperatorServer, message: bytes | str
 ) -> None:
+    text = message if isinstance(message, str) else None
+    assume(reply_to(text, None if text is not None else message)[1] != ACK)
     ws.send(message)
     reply = _reply(ws)
     assert reply["type"] == "action_result"

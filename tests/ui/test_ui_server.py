@@ -23,6 +23,7 @@ from websockets.sync.client import ClientConnection, connect
 
 import swarmpaint.ui.server as server_module
 from swarmpaint.errors import ConfigError
+from swarmpaint.ui.protocol import ACK, MAX_UNACKED
 from swarmpaint.ui.server import OperatorServer, UiAssetsMissingError, check_assets
 
 
@@ -224,3 +225,23 @@ def test_restart_on_the_same_port_and_stop_twice(http: httpx.Client) -> None:
     assert not first.running
     with OperatorServer(port=port) as second:
         assert http.get(second.url).status_code == 200
+
+
+def test_an_acknowledging_page_gets_the_newest_snapshot_not_a_backlog(
+    server: OperatorServer,
+) -> None:
+    with _connect(_ws_url(server)) as ws:
+        server.publish({"seq": 0})
+        assert _next_snapshot(ws)["seq"] == 0
+        ws.send(json.dumps(ACK))
+        for seq in range(1, MAX_UNACKED + 1):
+            server.publish({"seq": seq})
+            assert _next_snapshot(ws)["seq"] == seq
+        for seq in range(MAX_UNACKED + 1, 101):
+            server.publish({"seq": seq})
+        ws.send(json.dumps(ACK))
+        assert _next_snapshot(ws)["seq"] == 100
+        ws.send(json.dumps({"type": "land"}))
+        reply = json.loads(ws.recv(timeout=5))
+    assert reply == {"type": "action_result", "ok": True, "action": "land"}
+    assert server.actions() == [{"type": "land"}]

@@ -1,14 +1,25 @@
-"""Measures the operator server: snapshot encoding cost and publish-to-page latency.
+"""Measures the operator server: snapshot encoding cost, publish-to-page latency, slow pages.
 
-Run with ``swarmpaint ui-bench [--drones 3 100 1000] [--frames 150] [--json]``. It starts an
-:class:`~swarmpaint.ui.server.OperatorServer` on a free loopback port, connects one WebSocket client
-in the same process, and reports (all in one run, on this machine):
+Run with ``swarmpaint bench ui [--drones 3 100 1000] [--frames 150] [--json]``. It starts an
+:class:`~swarmpaint.ui.server.OperatorServer` on a free loopback port and reads it from a page
+that runs in a separate process, as a browser would (a page thread inside this process would
+share the interpreter lock with the publisher and the server, and the figure would measure that
+contention instead of the server). It reports, all in one run on this machine:
 
-- the time to encode one SNAPSHOT-shaped dict with ``n`` drones to strict JSON, and its size;
-- the latency from :meth:`OperatorServer.publish` to the client receiving the text, at a 30 Hz
+- the time to encode one SNAPSHOT-shaped dict with ``n`` drones to strict JSON, and its size
+  (the drawn path, sent once per change, is not part of it);
+- the latency from :meth:`OperatorServer.publish` to the page receiving the text, at a 30 Hz
   publish rate (the operator screen's rate), median and 95th percentile;
-- under a burst (publishing as fast as possible), the share of snapshots a page receives: latest
-  wins, so a slow page skips frames instead of falling behind.
+- a slow page: snapshots of the largest swarm published at 30 Hz to a page that takes
+  ``--page-ms`` (plus its own parsing) to handle each one, once acknowledging each snapshot as
+  the operator screen does, once not. With acknowledgements latest wins: the page receives
+  what it can take at its own pace and is never more than ``MAX_UNACKED`` frames behind; without,
+  it works through a queue of old snapshots and falls ever further behind (the socket buffers
+  hold seconds of them);
+- a burst: the same snapshots published back to back as fast as they can be encoded; the page
+  gets the newest one and as many before it as it can take in the meantime.
+
+Times are taken with ``time.monotonic`` (CLOCK_MONOTONIC on Linux, one clock for both processes).
 """
 
 from __future__ import annotations
@@ -16,20 +27,28 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import threading
+import multiprocessing
 import time
+from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from swarmpaint.config import number_type
-from swarmpaint.ui.protocol import encode_snapshot
+from swarmpaint.ui.protocol import ACK, encode_snapshot
 from swarmpaint.ui.server import OperatorServer
 
 logger = logging.getLogger(__name__)
 
-DESCRIPTION = "operator server: snapshot encoding cost, publish-to-page latency, burst delivery"
+DESCRIPTION = "operator server: snapshot encoding, publish-to-page latency, slow page, burst"
+PAGE_TIMEOUT_S = 10.0
+"""Longest wait for a message at the page before it gives up [s]."""
+ACK_TEXT = json.dumps(ACK)
+"""What the page sends once it has handled a snapshot, as the operator screen does."""
+RATE_HZ = 30.0
+"""Publish rate of the latency and slow-page measurements (the operator screen's rate) [Hz]."""
 
 
 def snapshot_for(n_drones: int, t_s: float = 0.0) -> dict[str, Any]:
@@ -58,8 +77,8 @@ def snapshot_for(n_drones: int, t_s: float = 0.0) -> dict[str, Any]:
 
 
 def encode_cost(n_drones: int, repeats: int = 50) -> dict[str, float]:
-    """Median encode time [ms] and size [kB] of one snapshot with ``n_drones`` drones."""
-    snap = snapshot_for(n_drones)
+    """Median encode time [ms] and size [kB] of one snapshot (without its path)."""
+    snap = {k: v for k, v in snapshot_for(n_drones).items() if k != "path"}
     times_s = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -72,56 +91,134 @@ def encode_cost(n_drones: int, repeats: int = 50) -> dict[str, float]:
     }
 
 
-def latency(server: OperatorServer, frames: int, rate_hz: float = 30.0) -> dict[str, float]:
-    """Publish-to-receive latency [ms] over a loopback WebSocket at ``rate_hz``."""
+def page(url: str, results: Connection, page_s: float, last_seq: int, acks: bool = True) -> None:
+    """A page in its own process: receive snapshots, take ``page_s`` over each, acknowledge it.
+
+    Sends ``"ready"`` once connected, then a list of ``(seq, monotonic receive time)`` after the
+    snapshot ``last_seq`` (or after :data:`PAGE_TIMEOUT_S` without a message). Snapshots without
+    a ``seq`` of 0 or more (the path, the one left from the measurement before) are skipped.
+    """
+    arrivals: list[tuple[int, float]] = []
+    with connect(url, proxy=None, open_timeout=5, max_size=None) as ws:
+        results.send("ready")
+        try:
+            while True:
+                message = json.loads(ws.recv(timeout=PAGE_TIMEOUT_S))
+                if message.get("type") == "path":
+                    continue
+                seq = int(message.get("seq", -1))
+                if seq >= 0:
+                    arrivals.append((seq, time.monotonic()))
+                    if seq == last_seq:
+                        break
+                    time.sleep(page_s)
+                if acks:
+                    ws.send(ACK_TEXT)
+        except (TimeoutError, ConnectionClosed):
+            pass
+    results.send(arrivals)
+
+
+def _with_page(
+    server: OperatorServer, page_s: float, frames: int, publish_all: Any, acks: bool = True
+) -> tuple[list[float], list[tuple[int, float]]]:
+    """Run a page process, call ``publish_all()`` (returns publish times), collect arrivals."""
+    server.publish({"seq": -1})
+    context = multiprocessing.get_context("spawn")
+    ours, theirs = context.Pipe()
     url = f"ws://127.0.0.1:{server.port}/ws"
-    sent: dict[int, float] = {}
-    delays_ms: list[float] = []
-    with connect(url, proxy=None, open_timeout=5) as ws:
+    process = context.Process(
+        target=page, args=(url, theirs, page_s, frames - 1, acks), daemon=True
+    )
+    process.start()
+    try:
+        if not ours.poll(30.0) or ours.recv() != "ready":
+            raise TimeoutError("the benchmark page process did not connect")
+        published: list[float] = publish_all()
+        arrivals: list[tuple[int, float]] = ours.recv() if ours.poll(60.0) else []
+    finally:
+        process.join(10)
+        if process.is_alive():
+            process.terminate()
+    return published, arrivals
+
+
+def _paced(server: OperatorServer, snap: dict[str, Any], frames: int) -> Any:
+    def publish_all() -> list[float]:
+        times: list[float] = []
+        start = time.monotonic()
         for i in range(frames):
-            sent[i] = time.perf_counter()
-            server.publish({"t_s": float(i), "seq": i})
-            message = json.loads(ws.recv(timeout=5))
-            delays_ms.append(1e3 * (time.perf_counter() - sent[message["seq"]]))
-            time.sleep(max(0.0, 1.0 / rate_hz - (time.perf_counter() - sent[i])))
-    arr = np.asarray(delays_ms)
+            time.sleep(max(0.0, start + i / RATE_HZ - time.monotonic()))
+            times.append(time.monotonic())
+            server.publish({**snap, "seq": i})
+        return times
+
+    return publish_all
+
+
+def latency(server: OperatorServer, frames: int) -> dict[str, float]:
+    """Publish-to-receive latency [ms] of small snapshots published at :data:`RATE_HZ`."""
+    published, arrivals = _with_page(server, 0.0, frames, _paced(server, {"t_s": 0.0}, frames))
+    delays_ms = np.array([1e3 * (t - published[seq]) for seq, t in arrivals])
     return {
-        "rate_hz": rate_hz,
-        "median_ms": float(np.median(arr)),
-        "p95_ms": float(np.percentile(arr, 95)),
+        "rate_hz": RATE_HZ,
+        "received": len(arrivals),
+        "published": frames,
+        "median_ms": float(np.median(delays_ms)) if delays_ms.size else float("nan"),
+        "p95_ms": float(np.percentile(delays_ms, 95)) if delays_ms.size else float("nan"),
     }
 
 
-def burst(server: OperatorServer, frames: int, n_drones: int) -> dict[str, float]:
-    """Share of snapshots one page receives when ``frames`` are published back to back."""
-    received: list[int] = []
-    done = threading.Event()
-    with connect(f"ws://127.0.0.1:{server.port}/ws", proxy=None, open_timeout=5) as ws:
-        server.publish({"seq": -1})
-        json.loads(ws.recv(timeout=5))
+def _staleness(published: list[float], arrivals: list[tuple[int, float]]) -> int:
+    """Most frames by which a received snapshot was behind the newest one published by then."""
+    times = np.asarray(published)
+    behind = [int(np.searchsorted(times, t, side="right")) - 1 - seq for seq, t in arrivals]
+    return max(behind, default=0)
 
-        def reader() -> None:
-            while not done.is_set():
-                seq = json.loads(ws.recv(timeout=5))["seq"]
-                received.append(seq)
-                if seq == frames - 1:
-                    done.set()
 
-        thread = threading.Thread(target=reader, daemon=True)
-        thread.start()
-        start = time.perf_counter()
-        snap = snapshot_for(n_drones)
+def slow_page(
+    server: OperatorServer, frames: int, n_drones: int, page_ms: float, acks: bool
+) -> dict[str, Any]:
+    """A page that takes ``page_ms`` per snapshot, fed at :data:`RATE_HZ`."""
+    snap = snapshot_for(n_drones)
+    publish_all = _paced(server, snap, frames)
+    published, arrivals = _with_page(server, page_ms / 1e3, frames, publish_all, acks)
+    span_s = arrivals[-1][1] - arrivals[0][1] if len(arrivals) > 1 else float("nan")
+    behind = _staleness(published, arrivals)
+    return {
+        "n_drones": n_drones,
+        "page_ms": page_ms,
+        "acks": acks,
+        "rate_hz": RATE_HZ,
+        "published": frames,
+        "received": len(arrivals),
+        "page_rate_hz": (len(arrivals) - 1) / span_s if span_s > 0 else float("nan"),
+        "max_frames_behind": behind,
+        "max_behind_ms": 1e3 * behind / RATE_HZ,
+        "last_received": bool(arrivals) and arrivals[-1][0] == frames - 1,
+    }
+
+
+def burst(server: OperatorServer, frames: int, n_drones: int) -> dict[str, Any]:
+    """``frames`` snapshots published back to back to a page that takes no time per snapshot."""
+    snap = snapshot_for(n_drones)
+
+    def publish_all() -> list[float]:
+        times = []
         for i in range(frames):
+            times.append(time.monotonic())
             server.publish({**snap, "seq": i})
-        elapsed_s = time.perf_counter() - start
-        done.wait(10)
-        thread.join(5)
+        return times
+
+    published, arrivals = _with_page(server, 0.0, frames, publish_all)
+    elapsed_s = max(published[-1] - published[0], 1e-9)
     return {
         "n_drones": n_drones,
         "published": frames,
-        "received": len(received),
-        "publish_rate_hz": frames / elapsed_s,
-        "last_received": received[-1] == frames - 1,
+        "received": len(arrivals),
+        "publish_rate_hz": (frames - 1) / elapsed_s,
+        "max_frames_behind": _staleness(published, arrivals),
+        "last_received": bool(arrivals) and arrivals[-1][0] == frames - 1,
     }
 
 
@@ -140,6 +237,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=150,
         help="snapshots per measurement",
     )
+    parser.add_argument(
+        "--page-ms",
+        type=number_type(float, 0.0, 60_000.0),
+        default=50.0,
+        help="time the slow page takes per snapshot [ms]",
+    )
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -150,26 +253,39 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         return {
             "encode": [encode_cost(n) for n in drones],
             "latency": latency(server, args.frames),
+            "slow_page": slow_page(server, args.frames, drones[-1], args.page_ms, acks=True),
+            "slow_page_no_acks": slow_page(
+                server, args.frames, drones[-1], args.page_ms, acks=False
+            ),
             "burst": burst(server, args.frames, drones[-1]),
         }
 
 
 def format_text(result: dict[str, Any]) -> str:
     """The measurements as a short table."""
-    lines = ["snapshot encoding (strict JSON):"]
+    lines = ["snapshot encoding (strict JSON, path sent apart):"]
     lines += [
         f"  {e['n_drones']:>6} drones: {e['encode_ms']:7.3f} ms, {e['size_kb']:8.1f} kB"
         for e in result["encode"]
     ]
     lat = result["latency"]
     lines.append(
-        f"publish -> page over loopback WebSocket at {lat['rate_hz']:.0f} Hz: "
-        f"median {lat['median_ms']:.2f} ms, p95 {lat['p95_ms']:.2f} ms"
+        f"publish -> page (another process) over loopback WebSocket at {lat['rate_hz']:.0f} Hz: "
+        f"median {lat['median_ms']:.2f} ms, p95 {lat['p95_ms']:.2f} ms "
+        f"({lat['received']} of {lat['published']} received)"
     )
+    for key, how in (("slow_page", "acknowledging"), ("slow_page_no_acks", "not acknowledging")):
+        s = result[key]
+        lines.append(
+            f"slow page, {how} ({s['page_ms']:.0f} ms a snapshot, {s['n_drones']} drones, "
+            f"{s['rate_hz']:.0f} Hz): received {s['received']} of {s['published']} at "
+            f"{s['page_rate_hz']:.1f} Hz, at most {s['max_frames_behind']} frame(s) "
+            f"({s['max_behind_ms']:.0f} ms) behind, newest delivered: {s['last_received']}"
+        )
     b = result["burst"]
     lines.append(
         f"burst of {b['published']} snapshots ({b['n_drones']} drones) at "
-        f"{b['publish_rate_hz']:.0f} Hz: page received {b['received']} "
-        f"(latest wins; newest delivered: {b['last_received']})"
+        f"{b['publish_rate_hz']:.0f} Hz: page received {b['received']}, at most "
+        f"{b['max_frames_behind']} frame(s) behind, newest delivered: {b['last_received']}"
     )
     return "\n".join(lines)

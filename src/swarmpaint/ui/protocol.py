@@ -3,7 +3,10 @@
 Snapshots (server -> page) are plain dicts that may hold numpy arrays and non-finite floats; they are
 encoded as strict JSON (``NaN`` and infinities become ``null``, which browsers can parse). The drawn
 path is sent apart from the snapshots, once per change: a snapshot carries ``path_version`` and the
-page keeps the ``{"type": "path", "version": v, "path": {...}}`` message it got last.
+page keeps the ``{"type": "path", "version": v, "path": {...}}`` message it got last. A page that
+acknowledges each snapshot it has handled (``{"type": "ack"}``, answered by the next snapshot
+rather than a reply) gets at most :data:`MAX_UNACKED` snapshots ahead of it, always the newest: a
+slow page skips snapshots instead of working through a queue of old ones.
 
 Actions (page -> server) are checked against the closed set of the operator screen (paper III.A:
 take off, land, emergency land, and the mouse-drawn path that the paper uses as the baseline input)
@@ -25,6 +28,10 @@ import numpy as np
 from swarmpaint.errors import InputDataError
 
 ACTION_TYPES: tuple[str, ...] = ("take_off", "land", "emergency_land", "mouse_path", "clear_path")
+ACK = {"type": "ack"}
+"""A page's acknowledgement of one snapshot (flow control; never queued as an action)."""
+MAX_UNACKED = 1
+"""Snapshots sent to an acknowledging page and not yet acknowledged, at most."""
 MAX_MESSAGE_BYTES = 256 * 1024
 """Largest action message accepted [bytes] (a 5000-point path is about 120 kB)."""
 MAX_PATH_POINTS = 5000
@@ -127,8 +134,10 @@ def parse_action(text: str | bytes) -> dict[str, Any]:
 
 
 def validate_action(message: Any) -> dict[str, Any]:
-    """A decoded message as a normalized action; raises InputDataError when it is not one."""
+    """A decoded message as a normalized action (or :data:`ACK`); InputDataError otherwise."""
     kind = message.get("type") if isinstance(message, dict) else None
+    if kind == ACK["type"]:
+        return dict(ACK)
     if not isinstance(kind, str) or kind not in ACTION_TYPES:
         shown = _short(kind) if isinstance(message, dict) else type(message).__name__
         raise InputDataError(
@@ -139,11 +148,14 @@ def validate_action(message: Any) -> dict[str, Any]:
     return {"type": kind}
 
 
-def reply_to(text: str | None, data: bytes | None) -> tuple[dict[str, Any], dict[str, Any] | None]:
+def reply_to(
+    text: str | None, data: bytes | None
+) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """The reply to one WebSocket message and the action it carries (None when refused).
 
     Never raises for any message content: every malformed message gets ``ok: false`` and a
-    one-line reason of at most :data:`MAX_REASON_CHARS` characters.
+    one-line reason of at most :data:`MAX_REASON_CHARS` characters. An acknowledgement gets no
+    reply (``None, ACK``): the next snapshot answers it.
     """
     try:
         action = validate_action(decode_message(text, data))
@@ -152,6 +164,8 @@ def reply_to(text: str | None, data: bytes | None) -> tuple[dict[str, Any], dict
         if len(reason) > MAX_REASON_CHARS:
             reason = reason[: MAX_REASON_CHARS - 1] + "…"
         return {"type": "action_result", "ok": False, "reason": reason}, None
+    if action == ACK:
+        return None, action
     return {"type": "action_result", "ok": True, "action": action["type"]}, action
 
 

@@ -17,6 +17,8 @@ bar, and the WebSocket uses the cookie. Wrong tokens lock the client address out
 WebSockets whose Origin is not their Host are refused, so other web sites open in the same
 browser cannot fly the swarm. Page messages are capped in size, parsed off the event loop and
 each answered (:func:`swarmpaint.ui.protocol.reply_to`); the drawn path is sent once per change.
+Pages that acknowledge snapshots get at most ``MAX_UNACKED`` ahead of them (flow control), so a
+slow page shows the newest state instead of a growing backlog.
 """
 
 from __future__ import annotations
@@ -58,7 +60,14 @@ from swarmpaint.ui.access import (
     split_host,
     token_matches,
 )
-from swarmpaint.ui.protocol import MAX_MESSAGE_BYTES, encode_snapshot, reply_to, same_value
+from swarmpaint.ui.protocol import (
+    ACK,
+    MAX_MESSAGE_BYTES,
+    MAX_UNACKED,
+    encode_snapshot,
+    reply_to,
+    same_value,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -70,6 +79,9 @@ STOP_TIMEOUT_S = 5.0
 GENERATED_TOKEN_BYTES = 24
 """Random bytes of a generated token (32 URL-safe characters)."""
 WS_MAX_FRAME_BYTES = 4 * MAX_MESSAGE_BYTES
+ACK_TIMEOUT_S = 1.0
+"""A page silent this long after a snapshot is sent the newest again (a lost acknowledgement
+must not freeze its view) [s]."""
 """Messages up to this size get an error reply; larger ones close the socket (code 1009)."""
 
 
@@ -413,47 +425,56 @@ class OperatorServer:
 
     async def _socket_endpoint(self, websocket: WebSocket) -> None:
         await websocket.accept()
-        wake = asyncio.Event()
-        self._clients.add(wake)
+        link = _PageLink()
+        self._clients.add(link.wake)
         if self.latest() is not None:
-            wake.set()
-        sender = asyncio.create_task(self._send_latest(websocket, wake))
+            link.wake.set()
+        sender = asyncio.create_task(self._send_latest(websocket, link))
         try:
             while True:
                 message = await websocket.receive()
                 if message["type"] == "websocket.disconnect":
                     break
-                await self._answer(websocket, message.get("text"), message.get("bytes"))
+                await self._answer(websocket, link, message.get("text"), message.get("bytes"))
         except (WebSocketDisconnect, RuntimeError, OSError):
             pass
         finally:
-            self._clients.discard(wake)
+            self._clients.discard(link.wake)
             sender.cancel()
 
-    async def _send_latest(self, websocket: WebSocket, wake: asyncio.Event) -> None:
-        page_path_version = 0
+    async def _send_latest(self, websocket: WebSocket, link: _PageLink) -> None:
         with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
             while True:
-                await wake.wait()
-                wake.clear()
+                try:
+                    await asyncio.wait_for(link.wake.wait(), ACK_TIMEOUT_S)
+                except TimeoutError:
+                    link.unacked = 0
+                link.wake.clear()
                 with self._lock:
-                    latest, version, path_json = self._latest, self._path_version, self._path_json
-                if latest is None:
+                    latest, number = self._latest, self._published
+                    version, path_json = self._path_version, self._path_json
+                if latest is None or number == link.sent or not link.may_send():
                     continue
-                if version != page_path_version:
+                if version != link.path_version:
                     await websocket.send_text(
                         f'{{"type":"path","version":{version},"path":{path_json}}}'
                     )
-                    page_path_version = version
+                    link.path_version = version
                 await websocket.send_text(latest)
+                link.sent_one(number)
 
-    async def _answer(self, websocket: WebSocket, text: str | None, data: bytes | None) -> None:
+    async def _answer(
+        self, websocket: WebSocket, link: _PageLink, text: str | None, data: bytes | None
+    ) -> None:
         """Validate one page message off the event loop, queue its action, send the reply."""
         parser = self._parser
         if parser is None:
             return
         loop = asyncio.get_running_loop()
         reply, action = await loop.run_in_executor(parser, reply_to, text, data)
+        if action == ACK or reply is None:
+            link.acknowledged()
+            return
         if action is None:
             logger.warning("ignored an action from the operator screen: %s", reply["reason"])
         else:
@@ -462,6 +483,34 @@ class OperatorServer:
                     logger.warning("operator action queue full; dropping the oldest action")
                 self._actions.append(action)
         await websocket.send_json(reply)
+
+
+class _PageLink:
+    """What the server knows of one connected page: what it was sent and has acknowledged.
+
+    A page that has acknowledged a snapshot once is sent at most ``MAX_UNACKED`` snapshots
+    that it has not acknowledged yet; a page that never acknowledges is sent every newest
+    snapshot as it comes (plain WebSocket clients, tests).
+    """
+
+    def __init__(self) -> None:
+        self.wake = asyncio.Event()
+        self.sent = -1
+        self.path_version = 0
+        self.acks = False
+        self.unacked = 0
+
+    def may_send(self) -> bool:
+        return not self.acks or self.unacked < MAX_UNACKED
+
+    def sent_one(self, number: int) -> None:
+        self.sent = number
+        self.unacked += 1
+
+    def acknowledged(self) -> None:
+        self.acks = True
+        self.unacked = max(0, self.unacked - 1)
+        self.wake.set()
 
 
 def _bracketed(host: str) -> str:

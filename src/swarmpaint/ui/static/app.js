@@ -29,6 +29,7 @@ let toastTimer = 0;
 // The drawn path comes apart from the snapshots, once per change ({type: "path", version, path});
 // each snapshot names the path_version it goes with.
 const EMPTY_PATH = { strokes_px: [], processed_m: [] };
+const ACK = JSON.stringify({ type: "ack" });
 let drawnPath = { version: 0, path: EMPTY_PATH };
 
 // The access cookie (set when the printed URL was opened) goes with the WebSocket handshake;
@@ -64,7 +65,13 @@ function connect() {
       drawnPath = { version: msg.version, path: msg.path || EMPTY_PATH };
       return;
     }
-    onSnapshot(msg);
+    try {
+      onSnapshot(msg);
+    } finally {
+      // Handled: the server sends the next (newest) snapshot only to a page that keeps up.
+      const sock = ev.currentTarget;
+      if (sock.readyState === WebSocket.OPEN) sock.send(ACK);
+    }
   };
   ws.onclose = (ev) => {
     debug.connected = false;

@@ -1,0 +1,39 @@
+"""``swarmpaint bench ui`` on a small run: its figures hold together (not how fast they are).
+
+The page runs in its own process; every snapshot published at 30 Hz reaches it, a slow page that
+acknowledges stays within ``MAX_UNACKED`` frames of the newest (one that does not falls behind),
+and a burst always ends with the newest snapshot delivered.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from swarmpaint.ui import bench_ui
+from swarmpaint.ui.protocol import MAX_UNACKED
+
+
+@pytest.mark.slow
+def test_bench_ui_figures_are_consistent() -> None:
+    args = argparse.Namespace(drones=[3, 100], frames=45, page_ms=100.0)
+    result = bench_ui.run(args)
+    assert [e["n_drones"] for e in result["encode"]] == [3, 100]
+    assert result["encode"][0]["size_kb"] < result["encode"][1]["size_kb"]
+    lat = result["latency"]
+    assert lat["received"] == lat["published"] == 45
+    assert 0 < lat["median_ms"] <= lat["p95_ms"]
+    slow, no_acks = result["slow_page"], result["slow_page_no_acks"]
+    assert slow["last_received"]
+    assert no_acks["last_received"]
+    assert slow["received"] < slow["published"]
+    assert slow["max_frames_behind"] <= MAX_UNACKED + 1
+    assert no_acks["received"] == no_acks["published"]
+    assert no_acks["max_frames_behind"] > slow["max_frames_behind"]
+    burst = result["burst"]
+    assert burst["last_received"]
+    assert 1 <= burst["received"] <= burst["published"]
+    text = bench_ui.format_text(result)
+    assert "slow page, acknowledging" in text
+    assert "newest delivered: True" in text

@@ -191,8 +191,8 @@ def test_fuzz_random_json(value: Any) -> None:
 def test_fuzz_a_live_socket_answers_every_message(
     ws: ClientConnection, server: OperatorServer, message: bytes | str
 ) -> None:
-    text = message if isinstance(message, str) else None
-    assume(reply_to(text, None if text is not None else message)[1] != ACK)
+    if isinstance(message, str):
+        assume(reply_to(message, None)[1] != ACK)
     ws.send(message)
     reply = _reply(ws)
     assert reply["type"] == "action_result"

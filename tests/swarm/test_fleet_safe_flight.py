@@ -215,3 +215,21 @@ def _turn_square_by_pi(avoidance: str) -> float:
 def test_the_risk_the_paper_field_warning_names_is_measured() -> None:
     assert _turn_square_by_pi("paper") < 0.01
     assert _turn_square_by_pi("safe") >= Config().swarm.safety_distance_m
+
+
+def test_a_take_off_layout_that_cannot_spread_inside_the_zone_is_refused() -> None:
+    cfg = Config().replace("vehicle", floor_spacing_m=0.35)
+    fleet = Fleet(QuadrotorSimulator(25, cfg.vehicle, cfg.zone), cfg)
+    fleet.open()
+    with pytest.raises(FlightError, match=r"take-off layout of 25 drones spread to swarm\.r0_m"):
+        fleet.take_off()
+    assert fleet.phase is FleetPhase.LANDED
+
+
+def test_a_path_no_formation_can_fly_inside_the_zone_is_refused() -> None:
+    cfg = Config()
+    fleet = _hovering(16, cfg)
+    points = np.array([[-0.5, 0.0, 1.0], [0.5, 0.0, 1.0]])
+    with pytest.raises(FlightError, match=r"a line formation of 16 drones on a path at 1\.00 m/s"):
+        fleet.follow_path(TimedPath(np.array([0.0, 1.0]), points), "line", 0.6)
+    assert fleet.phase is FleetPhase.HOVERING

@@ -526,7 +526,8 @@ class Fleet:
         The requested shape and spacing when they fit the goal box; otherwise the first that fits
         of the same shape, a grid and a circle, all at the compact spacing ``max(r0, safety
         distance + margin)`` (the closest spacing at which the repulsion is at rest, so the
-        formation can settle at the path's start). Sets the formation's shape.
+        formation can settle at the path's start); the requested one when none fits (the caller
+        then refuses the path, naming it). Sets the formation's shape.
         """
         swarm = self._cfg.swarm
         compact_m = max(swarm.r0_m, swarm.safety_distance_m + swarm.safety_margin_m)
@@ -537,6 +538,9 @@ class Fleet:
             slots = formation_slots(kind, self.n_drones, np.zeros(3), spacing, rotation_rad)
             if np.all(np.ptp(slots, axis=0)[:2] <= (hi - lo)[:2] + 1e-9):
                 break
+        else:
+            kind, spacing = wanted
+            slots = formation_slots(kind, self.n_drones, np.zeros(3), spacing, rotation_rad)
         if (kind, spacing) != wanted:
             log.info(
                 "a %s of %d drones at %.2f m does not fit the zone: the path is flown by a %s "

@@ -451,9 +451,9 @@ class Fleet:
         phase = self._phase
         if phase is FleetPhase.TAKING_OFF and self._reached(state.positions_m):
             self._set_phase(FleetPhase.HOVERING)
-        elif phase is FleetPhase.LANDING and self._settling.any():
-            self._start_descents(state)
         elif phase in (FleetPhase.LANDING, FleetPhase.EMERGENCY):
+            if self._settling.any():
+                self._start_descents(state)
             down = ~state.airborne & (self._descent_z <= 0.0)
             self._active &= ~down
             if not self._active.any():

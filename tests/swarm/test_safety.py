@@ -77,3 +77,6 @@ def test_separation_monitor_grows_its_radius_for_a_sparse_swarm() -> None:
     assert monitor.radius_m > 3.0
     assert monitor(positions) == pytest.approx(3.0)
     assert monitor(positions[:1]) == float("inf")
+    dense = np.array([[0.0, 0.0, 1.0], [0.4, 0.0, 1.0], [0.0, 0.4, 1.0]])
+    assert monitor(dense) == pytest.approx(0.4)
+    assert monitor.radius_m == pytest.approx(0.9)

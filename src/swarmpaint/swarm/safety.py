@@ -75,10 +75,15 @@ class SeparationMonitor:
     ``radius_m`` between calls and only re-measures them (the tree is queried again when drones
     have moved too far); their smallest distance is the swarm's when it is below ``radius_m``.
     A swarm with no two drones that close is measured with :func:`min_separation_m`, and the
-    radius grows past what was found, so a sparse swarm does not pay for a tree every tick.
+    radius grows past what was found, so a sparse swarm does not pay for a tree every tick; it
+    shrinks back (never below ``radius_m`` as given) once the swarm is dense again.
     """
 
     def __init__(self, radius_m: float = 1.0) -> None:
+        self._least_radius_m = radius_m
+        self._resize(radius_m)
+
+    def _resize(self, radius_m: float) -> None:
         self.radius_m = radius_m
         self._pairs = NeighbourList(skin_m=0.25 * radius_m)
 
@@ -87,17 +92,17 @@ class SeparationMonitor:
         if positions_m.shape[0] < 2:
             return float("inf")
         least_m = self._pairs.min_distance_m(positions_m, self.radius_m)
-        if np.isfinite(least_m):
-            return least_m
-        least_m = min_separation_m(positions_m)
-        if np.isfinite(least_m) and least_m > 0:
-            self.radius_m = GROWTH * least_m
-            self._pairs = NeighbourList(skin_m=0.25 * self.radius_m)
+        if not np.isfinite(least_m):
+            least_m = min_separation_m(positions_m)
+            if np.isfinite(least_m) and least_m > 0:
+                self._resize(GROWTH * least_m)
+        elif least_m * 2 * GROWTH < self.radius_m and self.radius_m > self._least_radius_m:
+            self._resize(max(self._least_radius_m, GROWTH * least_m))
         return least_m
 
 
 GROWTH = 1.25
-"""A :class:`SeparationMonitor` whose radius held no pair takes this times the distance found."""
+"""A :class:`SeparationMonitor` resized takes this times the smallest distance found."""
 
 
 def count_close_pairs(positions_m: npt.ArrayLike, distance_m: float) -> int:

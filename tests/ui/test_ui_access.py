@@ -184,7 +184,7 @@ def test_token_in_the_address_is_swapped_for_a_cookie_and_a_redirect(http: httpx
         assert first.headers["location"] == "/"
         cookie = first.headers["set-cookie"].lower()
         assert "httponly" in cookie
-        assert "samesite=strict" in cookie
+        assert "samesite=lax" in cookie
         page = http.get(f"{base}/")
         assert page.status_code == 200
         assert 'src="static/app.js"' in page.text

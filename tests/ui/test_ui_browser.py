@@ -292,3 +292,22 @@ def test_token_is_required_off_loopback(page: Any) -> None:
         assert response.status == 200
         assert page.url == f"http://127.0.0.1:{port}/"
         page.wait_for_function("window.swarmpaint.connected && window.swarmpaint.snapshots >= 1")
+
+
+def test_token_link_opened_from_another_site_lands_on_the_screen(page: Any) -> None:
+    """A token URL followed from a chat or mail page (a cross-site navigation) still works."""
+    token = "s3cret-but-long-enough"
+    with OperatorServer(host="0.0.0.0", port=0, token=token) as server:
+        target = f"http://127.0.0.1:{server.port}/?token={token}"
+        page.route(
+            "http://chat.example/",
+            lambda route: route.fulfill(
+                content_type="text/html", body=f'<a id="link" href="{target}">screen</a>'
+            ),
+        )
+        page.goto("http://chat.example/")
+        server.publish({"t_s": 5.0, "mode": "landed", "phase": "landed"})
+        with page.expect_navigation():
+            page.locator("#link").click()
+        assert page.url == f"http://127.0.0.1:{server.port}/"
+        page.wait_for_function("window.swarmpaint.connected && window.swarmpaint.snapshots >= 1")

@@ -409,7 +409,7 @@ class OperatorServer:
     async def _index(self, request: Request) -> Response:
         if self.token and "token" in request.query_params:
             response: Response = RedirectResponse("/", status_code=303)
-            response.set_cookie(TOKEN_COOKIE, self.token, httponly=True, samesite="strict")
+            response.set_cookie(TOKEN_COOKIE, self.token, httponly=True, samesite="lax")
             return response
         return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-store"})
 

@@ -70,9 +70,14 @@ def encode_snapshot(snapshot: dict[str, Any]) -> str:
         ) from exc
 
 
-def encode_path(version: int, path: Any) -> str:
-    """The ``path`` message for pages: the drawn path of snapshot ``path_version`` ``version``."""
-    return encode_snapshot({"type": "path", "version": version, "path": path})
+def encode_path(path: Any) -> str:
+    """Strict JSON text of a snapshot's drawn ``path`` value (encoded once per change)."""
+    return encode_snapshot({"path": path})[len('{"path":') : -1]
+
+
+def path_message(version: int, path_json: str) -> str:
+    """The ``path`` message for pages: the path (JSON from :func:`encode_path`) of ``version``."""
+    return f'{{"type":"path","version":{version},"path":{path_json}}}'
 
 
 def same_value(a: Any, b: Any) -> bool:

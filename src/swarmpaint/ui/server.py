@@ -64,7 +64,9 @@ from swarmpaint.ui.protocol import (
     ACK,
     MAX_MESSAGE_BYTES,
     MAX_UNACKED,
+    encode_path,
     encode_snapshot,
+    path_message,
     reply_to,
     same_value,
 )
@@ -321,7 +323,7 @@ class OperatorServer:
             if not same_value(path, self._path):
                 self._path = path
                 self._path_version += 1
-                self._path_json = encode_snapshot({"path": path})[len('{"path":') : -1]
+                self._path_json = encode_path(path)
             version = self._path_version
         text = encode_snapshot(
             {**{k: v for k, v in snapshot.items() if k != "path"}, "path_version": version}
@@ -456,9 +458,7 @@ class OperatorServer:
                 if latest is None or number == link.sent or not link.may_send():
                     continue
                 if version != link.path_version:
-                    await websocket.send_text(
-                        f'{{"type":"path","version":{version},"path":{path_json}}}'
-                    )
+                    await websocket.send_text(path_message(version, path_json))
                     link.path_version = version
                 await websocket.send_text(latest)
                 link.sent_one(number)

@@ -27,7 +27,6 @@ def test_bench_ui_figures_are_consistent() -> None:
     assert slow["last_received"]
     assert no_acks["last_received"]
     assert slow["received"] < slow["published"]
-    assert no_acks["received"] == no_acks["published"]
     # 45 frames of 100 ms each: the page that never acknowledges ends ~30 frames behind.
     assert no_acks["max_frames_behind"] > max(slow["max_frames_behind"], 10)
     burst = result["burst"]

@@ -40,6 +40,21 @@ def fixtures_dir() -> Path:
 
 
 @pytest.fixture(scope="session")
+def real_hands_dir() -> Path:
+    """The real-hands corpus (29 sources of real MediaPipe landmarks, permissive licences).
+
+    Skips when absent; fails in CI, where SWARMPAINT_REQUIRE_FIXTURES=1.
+    """
+    env = os.environ.get("SWARMPAINT_REAL_HANDS")
+    path = Path(env) if env else ROOT.parent / "shared" / "data" / "real-hands"
+    if not (path / "MANIFEST.tsv").is_file():
+        if os.environ.get("SWARMPAINT_REQUIRE_FIXTURES") == "1":
+            pytest.fail(f"real hand corpus required but missing at {path}")
+        pytest.skip(f"real hand corpus not found at {path}; set SWARMPAINT_REAL_HANDS")
+    return path
+
+
+@pytest.fixture(scope="session")
 def artifacts_dir() -> Path:
     """``artifacts/`` in the checkout: screenshots and plots the tests write for people to look at."""
     path = ROOT / "artifacts"

@@ -181,6 +181,9 @@ class GestureConfig:
     land_hold_s: float = param(1.5, unit="s", lo=0.0, hi=10.0, doc="hold to land")
     hand_lost_s: float = param(0.2, unit="s", lo=0.0, hi=5.0, doc="hover after losing the hand")
     mirror: bool = param(True, doc="selfie view: flip the camera image left-right")
+    model: str = param(
+        "", doc="gesture model file (.npz, e.g. a personal one from calibrate); empty: shipped"
+    )
 
 
 _COMMAND_GESTURES = ("one", "two", "three", "four", "five", "okay", "rock", "thumbs_up")

@@ -86,12 +86,13 @@ def test_parser_constants_name_what_the_heavy_modules_define() -> None:
     from swarmpaint import config
     from swarmpaint.app.commands import fly, gestures
     from swarmpaint.app.mission import PATH_SHAPES
-    from swarmpaint.gestures.classifier import WEIGHT_DTYPES
-    from swarmpaint.gestures.training import TRAIN_SEED
+    from swarmpaint.gestures.classifier import WEIGHT_DTYPES, load_default
+    from swarmpaint.gestures.training import Recipe
     from swarmpaint.trajectory.processing import METHODS, RECOMMENDED_METHOD
 
     assert tuple(shape.value for shape in PATH_SHAPES) == fly.SHAPES
     assert sorted(gestures.WEIGHT_DTYPE_NAMES) == sorted(WEIGHT_DTYPES)
-    assert gestures.TRAIN_SEED_DEFAULT == TRAIN_SEED
+    assert {k: getattr(Recipe(), k) for k in gestures.RECIPE_DEFAULTS} == gestures.RECIPE_DEFAULTS
+    assert len(load_default().networks_) == gestures.SHIPPED_MEMBERS
     assert METHODS == config.SMOOTHERS
     assert config.TrajectoryConfig().method == RECOMMENDED_METHOD

@@ -82,12 +82,48 @@ def test_train_an_ensemble_and_combine_model_files(
     model = GestureClassifier.load(ens)
     assert len(model.networks_) == 2
     assert model.networks_[0].coefs[0].shape == (296, 16)
-    assert model.metadata_["synthetic_seeds"] == [1, 2]
+    assert model.metadata_["recipe"]["seed"] == 1
+    assert model.metadata_["recipe"]["members"] == 2
     assert not np.allclose(model.networks_[0].coefs[0], model.networks_[1].coefs[0])
     single = tmp_path / "one.npz"
-    assert main([*argv, "--seed", "7", "--out", str(single)]) == 0
+    assert main([*argv, "--seed", "7", "--members", "1", "--out", str(single)]) == 0
     combined = tmp_path / "combined.npz"
     argv = ["gestures", "combine", "--models", str(ens), str(single), "--test", "10"]
     assert main([*argv, "--out", str(combined)]) == 0
     assert "ensemble of 3 networks" in capsys.readouterr().out
     assert len(GestureClassifier.load(combined).networks_) == 3
+
+
+def _write_corpus(root: Path) -> Path:
+    """A small real-hands-style corpus: three sources, one with an ``extra/`` file."""
+    for k in range(3):
+        data = training.synthetic_hands(12, seed=40 + k, n_people=3)
+        write_csv(root / f"team{k}__hands.csv", data.landmarks[..., :2], list(data.labels))
+    extra = training.synthetic_hands(6, seed=50, n_people=2)
+    three = extra.landmarks[extra.labels == "three", :, :2]
+    rows = "\n".join("three_tim," + ",".join(f"{v:.5f}" for v in h.ravel()) for h in three)
+    (root / "extra").mkdir()
+    header = ",".join(["label"] + [f"{a}{i}" for i in range(21) for a in "xy"])
+    (root / "extra" / "team0__hands.extra.csv").write_text(header + "\n" + rows + "\n")
+    return root
+
+
+def test_train_on_a_real_corpus_records_its_sources(tmp_path: Path) -> None:
+    from swarmpaint.gestures.classifier import GestureClassifier
+
+    corpus = _write_corpus(tmp_path / "real")
+    out = tmp_path / "m.npz"
+    argv = ["gestures", "train", "--real", str(corpus), "--synthetic", "20", "--people", "4"]
+    argv += ["--epochs", "3", "--hidden", "16", "--members", "1", "--test", "5"]
+    assert main([*argv, "--out", str(out)]) == 0
+    model = GestureClassifier.load(out)
+    assert model.metadata_["real_sources"] == ["team0__hands", "team1__hands", "team2__hands"]
+    assert model.metadata_["recipe"]["synthetic_per_class"] == 20
+
+
+def test_train_refuses_a_corpus_that_is_not_a_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["gestures", "train", "--real", str(tmp_path / "missing"), "--out", "m.npz"]
+    assert main(argv) == 2
+    assert "is not a folder" in capsys.readouterr().err

@@ -49,7 +49,7 @@ import numpy.typing as npt
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.report import MissionRecorder, Running
-from swarmpaint.gestures.classifier import GestureClassifier, classify, load_default
+from swarmpaint.gestures.classifier import GestureClassifier, classify, load_configured
 from swarmpaint.gestures.pose import MIDDLE_MCP, WRIST, hand_pose
 from swarmpaint.gestures.stabilizer import GestureStabilizer
 from swarmpaint.perception.types import Frame, HandObservation
@@ -415,7 +415,7 @@ class Runtime:
         )
 
     def _start(self) -> None:
-        self.model = self.model or load_default()
+        self.model = self.model or load_configured(self.cfg.gestures)
         self.session = OperatorSession(self.cfg, self.fleet)
         self.stabilizer = GestureStabilizer(self.cfg.gestures)
         self.recorder = MissionRecorder(self.cfg.swarm.safety_distance_m, self.cfg.zone)

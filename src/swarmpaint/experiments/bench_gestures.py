@@ -20,19 +20,32 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from swarmpaint.config import number_type
+from swarmpaint.config import Config, number_type
 from swarmpaint.errors import SwarmPaintError
-from swarmpaint.experiments.fixtures import default_fixtures_dir
+from swarmpaint.experiments import false_commands as fc
+from swarmpaint.experiments.fixtures import default_fixtures_dir, default_real_hands_dir
+from swarmpaint.experiments.loso import (
+    LosoResult,
+    choose_threshold,
+    format_summary,
+    leave_one_source_out,
+    summary,
+)
 from swarmpaint.experiments.mediapipe_cost import format_mediapipe, measure_mediapipe
 from swarmpaint.gestures import training
 from swarmpaint.gestures.classifier import GestureClassifier, load_default
 from swarmpaint.gestures.features import features
 from swarmpaint.gestures.images import classify_image
+from swarmpaint.gestures.realdata import load_real_hands
+from swarmpaint.gestures.training import Recipe
 from swarmpaint.gestures.types import Gesture
 
 log = logging.getLogger(__name__)
 
-DESCRIPTION = "gesture accuracy (unseen synthetic people, real fixtures) and per-frame cost"
+DESCRIPTION = (
+    "gesture accuracy (real people never seen, unseen synthetic people, real fixtures), "
+    "false and missed commands, per-frame cost"
+)
 
 FIXTURE_LABELS: dict[str, Gesture] = {
     "thumb_up": Gesture.THUMBS_UP,
@@ -49,6 +62,8 @@ PHOTO_LABELS: dict[str, Gesture] = {
     "thumbs-up_960px.jpg": Gesture.THUMBS_UP,
     "hands.jpg": Gesture.FIVE,
 }
+ASL_VIDEO_FPS = 25.0
+"""Frame rate of the fixtures' sign-language video (``asl_hand.25fps.mp4``)."""
 
 
 def fixture_hands(fixtures: Path) -> list[tuple[str, npt.NDArray[np.float64], Gesture]]:
@@ -83,6 +98,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--fixtures", metavar="DIR", help="real hand data folder")
     parser.add_argument("--no-mediapipe", action="store_true", help="skip MediaPipe timing")
+    parser.add_argument("--real", metavar="DIR", help="real hand corpus (one CSV per source)")
+    parser.add_argument(
+        "--no-loso", action="store_true", help="skip leave-one-source-out (it trains 29 models)"
+    )
+    parser.add_argument(
+        "--jobs", type=number_type(int, 1, 64), default=2, help="processes for the folds"
+    )
+    parser.add_argument(
+        "--max-none-accepted",
+        type=number_type(float, 0.0, 1.0),
+        default=0.01,
+        help="share of real none hands a suggested threshold may accept",
+    )
 
 
 def _fixture_figures(model: GestureClassifier, fixtures: Path) -> dict[str, Any]:
@@ -93,8 +121,10 @@ def _fixture_figures(model: GestureClassifier, fixtures: Path) -> dict[str, Any]
         for (name, _, want), p in zip(rows, got, strict=True)
     ]
     hands = model.predict(features(expected_keypoint_hands(fixtures)))
-    video = Counter(str(p) for p in model.predict(features(video_hands(fixtures))))
+    video_lm = video_hands(fixtures)
+    video = Counter(str(p) for p in model.predict(features(video_lm)))
     n_frames = sum(video.values())
+    holds = fc.stable_holds(model.probabilities(features(video_lm)), Config(), ASL_VIDEO_FPS)
     return {
         "golden_landmarks": golden,
         "golden_accuracy": float(np.mean([r["expected"] == r["predicted"] for r in golden])),
@@ -102,6 +132,8 @@ def _fixture_figures(model: GestureClassifier, fixtures: Path) -> dict[str, Any]
         "asl_video_frames": n_frames,
         "asl_video_gestures": dict(video.most_common()),
         "asl_video_command_rate": 1.0 - video.get(Gesture.NONE.value, 0) / max(n_frames, 1),
+        "asl_video_false_commands": fc.false_commands(holds, Config()),
+        "asl_video_s": n_frames / ASL_VIDEO_FPS,
     }
 
 
@@ -129,6 +161,7 @@ def _cost_us(model: GestureClassifier, n: int = 2000) -> dict[str, float]:
     batch = (time.perf_counter() - t0) / len(hands)
     return {
         "per_hand_us_median": 1e6 * float(np.median(single)),
+        "per_hand_us_p99": 1e6 * float(np.percentile(single, 99)),
         "batched_per_hand_us": 1e6 * batch,
     }
 
@@ -141,6 +174,44 @@ def _mediapipe(fixtures: Path, skip: bool) -> dict[str, Any]:
     except SwarmPaintError as exc:
         return {"available": False, "reason": str(exc)}
     return result
+
+
+def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Leave-one-source-out on the real corpus, and the streams of its unseen sources."""
+    folder = Path(args.real) if args.real else default_real_hands_dir()
+    if args.no_loso or not folder.is_dir():
+        why = "skipped (--no-loso)" if args.no_loso else f"no real hand corpus at {folder}"
+        return {"available": False, "reason": why}, {"available": False, "reason": why}
+    real = load_real_hands(folder)
+    loso = leave_one_source_out(
+        real, Recipe(), args.jobs, lambda done, name: log.info("fold %d: %s", done, name)
+    )
+    cfg = Config()
+    figures = summary(loso, cfg.gestures.min_confidence)
+    figures["suggested_threshold"] = choose_threshold(loso, args.max_none_accepted)
+    figures["max_none_accepted"] = args.max_none_accepted
+    return figures, _streams(loso, cfg)
+
+
+def _streams(loso: LosoResult, cfg: Config) -> dict[str, Any]:
+    """False and missed commands in streams of every source, classified by its fold's model."""
+    sources = []
+    for i, model in enumerate(loso.models):
+        hands = loso.real.source(i)
+
+        def classify(lm: npt.NDArray[np.float64], m: GestureClassifier = model) -> Any:
+            return m.probabilities(features(lm))
+
+        sources.append((classify, hands.landmarks, hands.labels))
+    figures = fc.stream_figures(sources, cfg)
+    return {
+        "none_minutes": figures.none_minutes,
+        "false_commands": figures.false_commands,
+        "false_per_minute": figures.false_per_minute,
+        "held_streams": figures.held_streams,
+        "missed": figures.missed,
+        "wrong_in_held": figures.wrong_in_held,
+    }
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -158,6 +229,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         },
         "cost": _cost_us(model),
     }
+    result["loso"], result["streams"] = _real_figures(args)
     fixtures = Path(args.fixtures) if args.fixtures else default_fixtures_dir()
     if not (fixtures / "landmarks").is_dir():
         result["real"] = {"available": False, "reason": f"no fixtures at {fixtures}"}
@@ -171,6 +243,20 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+def _real_lines(loso: dict[str, Any], streams: dict[str, Any]) -> list[str]:
+    if loso.get("available") is False:
+        return [f"real people never seen: not measured ({loso['reason']})"]
+    return [
+        format_summary(loso),
+        f"  threshold suggested (real none accepted <= {100 * loso['max_none_accepted']:.1f} %): "
+        f"{loso['suggested_threshold']:.2f}",
+        f"streams of unseen sources: {streams['false_commands']} false commands in "
+        f"{streams['none_minutes']:.1f} min of real none hands with transitions "
+        f"({streams['false_per_minute']:.2f}/min); held gestures: {streams['missed']} of "
+        f"{streams['held_streams']} missed, {streams['wrong_in_held']} other commands fired",
+    ]
+
+
 def format_text(result: dict[str, Any]) -> str:
     """The figures as a short report."""
     h = result["heldout_synthetic"]
@@ -178,8 +264,10 @@ def format_text(result: dict[str, Any]) -> str:
         f"model: {result['model']} ({result['networks']} network(s), probabilities averaged)",
         f"held-out synthetic people: {100 * h['accuracy']:.2f} % of {h['n']} hands; "
         f"none accepted as a command {100 * h['none_accepted_rate']:.2f} %",
-        f"features + classifier: {result['cost']['per_hand_us_median']:.0f} us per hand "
+        f"features + classifier: {result['cost']['per_hand_us_median']:.0f} us per hand, "
+        f"p99 {result['cost']['per_hand_us_p99']:.0f} us "
         f"({result['cost']['batched_per_hand_us']:.1f} us batched)",
+        *_real_lines(result["loso"], result["streams"]),
     ]
     real = result["real"]
     if real.get("available") is False:
@@ -192,7 +280,8 @@ def format_text(result: dict[str, Any]) -> str:
     lines.append(
         f"ASL video ({real['asl_video_frames']} frames): "
         f"{100 * real['asl_video_command_rate']:.1f} % classified as a command; "
-        f"{real['asl_video_gestures']}"
+        f"{real['asl_video_gestures']}; false commands after the stabilizer and holds: "
+        f"{real['asl_video_false_commands']} in {real['asl_video_s']:.0f} s"
     )
     photos = result["photos"]
     if photos.get("available") is False:

@@ -148,7 +148,7 @@ class GestureClassifier:
                         f"refreshed data has classes {sorted(set(labels))}, expected {present}"
                     )
                 Z = (X_new - mean) / scale
-            mlp.partial_fit(Z, labels, classes=present)
+            mlp.partial_fit(Z.astype(np.float32), labels, classes=present)
             if progress is not None:
                 progress(epoch + 1, float(mlp.loss_))
         order = [list(mlp.classes_).index(c) for c in present]
@@ -406,6 +406,11 @@ def load_default() -> GestureClassifier:
             "with `swarmpaint gestures train --out FILE` and pass it with --model"
         )
     return GestureClassifier.load(path)
+
+
+def load_configured(cfg: GestureConfig) -> GestureClassifier:
+    """The model of ``cfg.model``, or the shipped one when it is empty."""
+    return GestureClassifier.load(cfg.model) if cfg.model else load_default()
 
 
 def classify(

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -93,14 +93,17 @@ def _read_header(path: Path, row: list[str], line: int) -> int:
     )
 
 
-def _parse_row(path: Path, row: list[str], line: int, k: int) -> tuple[Gesture, FloatArray]:
+def _parse_row(
+    path: Path, row: list[str], line: int, k: int, aliases: Mapping[str, Gesture]
+) -> tuple[Gesture, FloatArray]:
     n = N_LANDMARKS * k
     if len(row) != n + 1:
         raise InputDataError(
             f"{path}:{line}: expected a label and {n} values, got {len(row)} cells"
         )
+    name = row[0].strip().lower()
     try:
-        label = Gesture(row[0].strip().lower())
+        label = aliases[name] if name in aliases else Gesture(name)
     except ValueError:
         raise InputDataError(
             f"{path}:{line}: unknown label {row[0]!r}; use one of {_LABELS}"
@@ -112,8 +115,13 @@ def _parse_row(path: Path, row: list[str], line: int, k: int) -> tuple[Gesture, 
     return label, values.reshape(N_LANDMARKS, k)
 
 
-def read_csv(path: str | Path) -> tuple[FloatArray, list[Gesture]]:
-    """Hands (m, 21, 3) or (m, 21, 2) and their labels (m,); blank lines are skipped."""
+def read_csv(
+    path: str | Path, aliases: Mapping[str, Gesture] | None = None
+) -> tuple[FloatArray, list[Gesture]]:
+    """Hands (m, 21, 3) or (m, 21, 2) and their labels (m,); blank lines are skipped.
+
+    ``aliases`` maps extra label names (lower case) to gestures, e.g. a data set's own names.
+    """
     p = Path(path)
     rows = _rows(p)
     if not rows:
@@ -123,7 +131,7 @@ def read_csv(path: str | Path) -> tuple[FloatArray, list[Gesture]]:
     for line, row in enumerate(rows[1:], start=2):
         if not any(c.strip() for c in row):
             continue
-        label, hand = _parse_row(p, row, line, k)
+        label, hand = _parse_row(p, row, line, k, aliases or {})
         hands.append(hand)
         labels.append(label)
     shape = (0, N_LANDMARKS, k)

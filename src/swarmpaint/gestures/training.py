@@ -17,9 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.errors import InputDataError
 from swarmpaint.files import atomic_write, write_text
 from swarmpaint.gestures.classifier import GestureClassifier
-from swarmpaint.gestures.features import features
+from swarmpaint.gestures.features import canonical_frame, features
 from swarmpaint.gestures.synthetic import SyntheticHand
 from swarmpaint.gestures.types import GESTURES, Gesture
 
@@ -116,6 +117,137 @@ def fresh_synthetic(
         return None if k is None else make(k)
 
     return refresh
+
+
+MAX_ROLL_RAD = np.radians(20.0)
+MAX_LOG_ASPECT = 0.58
+"""Augmentation of real hands: in-plane roll up to 20 degrees, and x stretched against y by up to
+a factor e^0.58 = 1.79 either way (normalized coordinates of a 16:9 image squeeze x by 0.56)."""
+JITTER = 0.01
+"""Gaussian landmark noise of augmented hands, relative to the hand's extent."""
+THUMB_OUT = 0.6
+THUMB_IN = 0.3
+"""Thumb tip across the palm frame (palm units, + towards the thumb side): beyond ``THUMB_OUT``
+the thumb is out, below ``THUMB_IN`` it is folded."""
+
+
+def augment(
+    landmarks: npt.ArrayLike,
+    rng: np.random.Generator,
+    max_roll_rad: float = MAX_ROLL_RAD,
+    max_log_aspect: float = MAX_LOG_ASPECT,
+    jitter: float = JITTER,
+) -> FloatArray:
+    """Real hands (m, 21, 2|3) as another camera would show them, (m, 21, 2): stretched along
+    x by another image aspect, rolled in the image plane about the wrist, and jittered."""
+    xy = np.asarray(landmarks, float)[..., :2]
+    xy = xy - xy[:, :1]
+    m = len(xy)
+    roll = rng.uniform(-max_roll_rad, max_roll_rad, m)[:, None]
+    stretch = np.exp(rng.uniform(-max_log_aspect, max_log_aspect, m))[:, None]
+    x, y = xy[..., 0] * stretch, xy[..., 1]
+    c, s = np.cos(roll), np.sin(roll)
+    out = np.stack([c * x - s * y, s * x + c * y], -1)
+    extent = np.abs(out).max(axis=(1, 2))
+    return np.asarray(out + rng.normal(0.0, jitter, out.shape) * extent[:, None, None])
+
+
+def screen(data: LabelledHands) -> LabelledHands:
+    """Drop hands whose thumb contradicts their label (SwarmPaint's gesture table): two and four
+    with the thumb out (thumb + index + middle is three), five with the thumb folded (four).
+
+    Real recordings label whole bursts, and people hold the thumb loosely; trained on as they
+    are, such rows teach the network that the thumb does not matter."""
+    labels = data.labels
+    if len(labels) == 0:
+        return data
+    thumb_x = canonical_frame(np.asarray(data.landmarks, float)[..., :2])[0][:, 4, 0]
+    bad = (np.isin(labels, [Gesture.TWO.value, Gesture.FOUR.value]) & (thumb_x > THUMB_OUT)) | (
+        (labels == Gesture.FIVE.value) & (thumb_x < THUMB_IN)
+    )
+    keep = ~bad
+    return LabelledHands(data.landmarks[keep], labels[keep], data.person[keep])
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How a gesture model is trained: synthetic hands, real hands (screened and augmented), and
+    the network. The shipped model is this recipe with ``members`` networks; leave-one-source-out
+    validation (:mod:`swarmpaint.experiments.loso`) trains it with one."""
+
+    synthetic_per_class: int = 1000
+    synthetic_people: int = 64
+    none_factor: float = 3.0
+    """Synthetic ``none`` hands relative to each command gesture (it is many poses, not one)."""
+    rounds: int = 4
+    """Fresh synthetic hands and fresh real augmentations drawn over the epochs."""
+    real_copies: int = 1
+    """Augmented copies of every real hand, besides the hand itself."""
+    hidden: tuple[int, ...] = (128, 64)
+    epochs: int = 20
+    alpha: float = 1e-3
+    members: int = 1
+    seed: int = TRAIN_SEED
+    min_confidence: float = 0.7
+
+
+def _recipe_data(recipe: Recipe, seed: int, real: LabelledHands | None, draw: int) -> LabelledHands:
+    sets = []
+    if recipe.synthetic_per_class:
+        sets.append(
+            synthetic_hands(
+                recipe.synthetic_per_class,
+                seed,
+                recipe.synthetic_people,
+                none_factor=recipe.none_factor,
+                draw=draw,
+            )
+        )
+    if real is not None and len(real.labels):
+        rng = np.random.default_rng((seed, 29, draw))
+        sets.append(LabelledHands(real.landmarks[..., :2], real.labels, real.person))
+        for _ in range(recipe.real_copies):
+            sets.append(LabelledHands(augment(real.landmarks, rng), real.labels, real.person))
+    if not sets:
+        raise InputDataError("nothing to train on: give real or user hands, or synthetic hands")
+    return merge(*sets)
+
+
+def train_recipe(
+    recipe: Recipe,
+    real: LabelledHands | None = None,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> GestureClassifier:
+    """Train ``recipe.members`` networks (member k: synthetic people and initialization of seed
+    ``recipe.seed + k``) on synthetic hands plus ``real`` (screened, then augmented); one model.
+
+    ``progress(member, epoch, loss)`` is called after every epoch.
+    """
+    real = screen(real) if real is not None else None
+    members = []
+    for k in range(recipe.members):
+        seed = recipe.seed + k
+
+        def draw(d: int, seed: int = seed) -> LabelledHands:
+            return _recipe_data(recipe, seed, real, d)
+
+        model = GestureClassifier(
+            hidden_layer_sizes=recipe.hidden,
+            alpha=recipe.alpha,
+            max_iter=recipe.epochs,
+            min_confidence=recipe.min_confidence,
+            random_state=seed,
+        )
+        refresh = fresh_synthetic(recipe.epochs, recipe.rounds, draw) if recipe.rounds > 1 else None
+
+        def report(epoch: int, loss: float, k: int = k) -> None:
+            if progress is not None:
+                progress(k, epoch, loss)
+
+        members.append(train(draw(0), model, report, refresh))
+    if len(members) == 1:
+        return members[0]
+    return GestureClassifier.ensemble(members, recipe.min_confidence)
 
 
 def evaluate(model: GestureClassifier, data: LabelledHands) -> dict[str, Any]:

@@ -42,7 +42,14 @@ def register(sub: Any) -> None:
 
 
 def add_screen_arguments(p: argparse.ArgumentParser) -> None:
-    """``--host`` and ``--token`` of the operator screen (``ui.host``, ``ui.token``)."""
+    """``--model`` (``gestures.model``), and ``--host`` and ``--token`` of the operator screen
+    (``ui.host``, ``ui.token``)."""
+    p.add_argument(
+        "--model",
+        metavar="FILE",
+        help="gesture model, e.g. a personal one from `swarmpaint calibrate` "
+        "(default: gestures.model, or the shipped one)",
+    )
     p.add_argument(
         "--host",
         help="address to serve the operator screen on (default: ui.host, 127.0.0.1); "
@@ -56,9 +63,12 @@ def add_screen_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def load_config(args: argparse.Namespace) -> config.Config:
-    """The configuration of ``--config`` with ``--drones``, ``--host`` and ``--token`` applied."""
+    """The configuration of ``--config`` with ``--drones``, ``--model``, ``--host`` and
+    ``--token`` applied."""
     cfg = config.load(args.config)
-    if args.drones is not None:
+    if getattr(args, "model", None) is not None:
+        cfg = cfg.replace("gestures", model=args.model)
+    if getattr(args, "drones", None) is not None:
         cfg = cfg.replace("swarm", n_drones=args.drones)
     screen = {k: getattr(args, k) for k in ("host", "token") if getattr(args, k, None) is not None}
     if screen:

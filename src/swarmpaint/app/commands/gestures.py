@@ -33,8 +33,21 @@ WEIGHT_DTYPE_NAMES = ("float16", "float32")
 """Choices of ``--weights-dtype``: the keys of :data:`swarmpaint.gestures.classifier.WEIGHT_DTYPES`
 (named here so that the parser needs no numpy)."""
 
-TRAIN_SEED_DEFAULT = 1
-"""Default ``--seed`` of ``train``: :data:`swarmpaint.gestures.training.TRAIN_SEED`."""
+SHIPPED_MEMBERS = 3
+"""Networks in the shipped model's ensemble (``train --members``)."""
+RECIPE_DEFAULTS: dict[str, Any] = {
+    "synthetic_per_class": 1000,
+    "synthetic_people": 64,
+    "rounds": 4,
+    "none_factor": 3.0,
+    "real_copies": 1,
+    "epochs": 20,
+    "alpha": 1e-3,
+    "hidden": (128, 64),
+    "seed": 1,
+}
+"""The defaults of :class:`swarmpaint.gestures.training.Recipe`, named for the help texts (so
+that the parser needs no numpy)."""
 
 KEYS: dict[str, Gesture] = {
     "1": Gesture.ONE,
@@ -141,53 +154,73 @@ def _draw_counts(cv2: Any, view: Any, counts: dict[Gesture, int], hand: bool) ->
 
 
 def _add_train(tools: Any) -> None:
-    p = tools.add_parser("train", help="train the gesture model on synthetic hands and CSVs")
+    p = tools.add_parser(
+        "train",
+        help="train the gesture model on real hands, synthetic hands and CSVs",
+        description="Without options other than --real, this rebuilds the shipped model "
+        "(the default recipe, fixed seeds).",
+    )
+    p.add_argument("--real", metavar="DIR", help="real hand corpus: one landmark CSV per source")
     p.add_argument("--data", nargs="*", default=[], metavar="CSV", help="labelled landmark CSVs")
+    counts = {"type": number_type(int, 0, 1_000_000), "metavar": "N"}
     p.add_argument(
         "--synthetic",
-        type=number_type(int, 0, 1_000_000),
-        default=8000,
-        metavar="N",
-        help="synthetic hands per gesture",
+        **counts,
+        help=f"synthetic hands per gesture (default {RECIPE_DEFAULTS['synthetic_per_class']})",
     )
     p.add_argument(
         "--people",
         type=number_type(int, 1, 100_000),
-        default=64,
-        help="synthetic people to train on",
+        help=f"synthetic people (default {RECIPE_DEFAULTS['synthetic_people']})",
     )
     p.add_argument(
         "--rounds",
         type=number_type(int, 1, 10_000),
-        default=10,
-        help="fresh synthetic samples drawn over the epochs (1: one sample for every epoch)",
+        help="fresh synthetic hands and real augmentations drawn over the epochs "
+        f"(default {RECIPE_DEFAULTS['rounds']})",
     )
     p.add_argument(
         "--none-factor",
         type=number_type(float, 0.01, 100.0),
-        default=3.0,
-        help="training hands of 'none' relative to each command gesture",
+        help="synthetic 'none' hands relative to each command gesture "
+        f"(default {RECIPE_DEFAULTS['none_factor']})",
+    )
+    p.add_argument(
+        "--real-copies",
+        **counts,
+        help=f"augmented copies of every real and CSV hand (default {RECIPE_DEFAULTS['real_copies']})",
+    )
+    p.add_argument(
+        "--epochs", type=number_type(int, 1, 100_000), help=f"default {RECIPE_DEFAULTS['epochs']}"
+    )
+    p.add_argument(
+        "--alpha",
+        type=number_type(float, 0.0, 10.0),
+        help=f"L2 penalty (default {RECIPE_DEFAULTS['alpha']})",
+    )
+    p.add_argument(
+        "--hidden",
+        help="hidden layer sizes, comma separated (default "
+        f"{','.join(map(str, RECIPE_DEFAULTS['hidden']))})",
+    )
+    p.add_argument(
+        "--seed",
+        type=number_type(int, 0, 2**32 - 1),
+        help=f"first seed (default {RECIPE_DEFAULTS['seed']})",
+    )
+    p.add_argument(
+        "--members",
+        type=number_type(int, 1, 16),
+        default=SHIPPED_MEMBERS,
+        help="networks of the ensemble; member k uses seed SEED+k "
+        f"(default {SHIPPED_MEMBERS}, as shipped)",
     )
     p.add_argument(
         "--test",
         type=number_type(int, 1, 1_000_000),
         default=1000,
         metavar="N",
-        help="held-out hands per gesture",
-    )
-    p.add_argument("--epochs", type=number_type(int, 1, 100_000), default=50)
-    p.add_argument("--hidden", default="256,128", help="hidden layer sizes, comma separated")
-    p.add_argument(
-        "--seed",
-        type=number_type(int, 0, 2**32 - 1),
-        default=TRAIN_SEED_DEFAULT,
-        help="synthetic people seed",
-    )
-    p.add_argument(
-        "--members",
-        type=number_type(int, 1, 100),
-        default=1,
-        help="networks of the ensemble; member k trains on the people of seed SEED+k",
+        help="held-out synthetic hands per gesture",
     )
     _dtype_arg(p)
     p.add_argument(
@@ -230,64 +263,67 @@ def _user_data(
     return train_sets, test_sets
 
 
+def _recipe(args: argparse.Namespace) -> Any:
+    """The default recipe with the flags given."""
+    import dataclasses
+
+    from swarmpaint.gestures import training
+
+    flags = {
+        "synthetic_per_class": args.synthetic,
+        "synthetic_people": args.people,
+        "rounds": args.rounds,
+        "none_factor": args.none_factor,
+        "real_copies": args.real_copies,
+        "epochs": args.epochs,
+        "alpha": args.alpha,
+        "seed": args.seed,
+        "members": args.members,
+    }
+    if args.hidden is not None:
+        try:
+            flags["hidden"] = tuple(int(v) for v in args.hidden.split(",") if v.strip())
+        except ValueError:
+            raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 128,64") from None
+        if not flags["hidden"] or min(flags["hidden"]) < 1:
+            raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 128,64")
+    given = {k: v for k, v in flags.items() if v is not None}
+    return dataclasses.replace(training.Recipe(), **given)
+
+
 def _train(args: argparse.Namespace) -> int:
+    import dataclasses
+
     import numpy as np
     from tqdm import tqdm
 
     from swarmpaint.gestures import training
-    from swarmpaint.gestures.classifier import GestureClassifier
+    from swarmpaint.gestures.realdata import load_real_hands
 
-    try:
-        hidden = tuple(int(v) for v in args.hidden.split(",") if v.strip())
-    except ValueError:
-        raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 256,128") from None
+    recipe = _recipe(args)
     check_output_file(args.out, "gesture model")
     if args.report:
         check_output_dir(args.report, "report folder")
-    rng = np.random.default_rng(args.seed)
-    user_train, user_test = _user_data(args.data, rng)
-    if args.rounds < 1 or args.none_factor <= 0 or args.members < 1:
-        raise InputDataError("--rounds and --members must be at least 1 and --none-factor positive")
-    if not args.synthetic and not user_train:
-        raise InputDataError("nothing to train on: give --data CSV files or --synthetic N > 0")
-    members = []
-    for k in range(args.members):
-        seed = args.seed + k
-
-        def draw(d: int, seed: int = seed) -> training.LabelledHands:
-            synthetic = training.synthetic_hands(
-                args.synthetic, seed, args.people, none_factor=args.none_factor, draw=d
-            )
-            return training.merge(synthetic, *user_train)
-
-        data = draw(0) if args.synthetic else training.merge(*user_train)
-        refresh = (
-            training.fresh_synthetic(args.epochs, args.rounds, draw)
-            if args.synthetic and args.rounds > 1
-            else None
+    user_train, user_test = _user_data(args.data, np.random.default_rng(recipe.seed))
+    real = load_real_hands(args.real) if args.real else None
+    hands = [s for s in [real.hands if real else None, *user_train] if s is not None]
+    if not recipe.synthetic_per_class and not hands:
+        raise InputDataError(
+            "nothing to train on: give --real DIR, --data CSV or --synthetic N > 0"
         )
-        member = GestureClassifier(
-            hidden_layer_sizes=hidden, max_iter=args.epochs, random_state=seed
-        )
-        desc = "training" if args.members == 1 else f"training {k + 1}/{args.members}"
-        with tqdm(total=args.epochs, desc=desc, unit="epoch") as bar:
+    with tqdm(total=recipe.members * recipe.epochs, desc="training", unit="epoch") as bar:
 
-            def progress(epoch: int, loss: float) -> None:
-                bar.set_postfix(loss=f"{loss:.4f}")
-                bar.update(1)
+        def progress(member: int, epoch: int, loss: float) -> None:
+            bar.set_postfix(network=f"{member + 1}/{recipe.members}", loss=f"{loss:.4f}")
+            bar.update(1)
 
-            members.append(training.train(data, member, progress, refresh))
-    model = members[0] if len(members) == 1 else GestureClassifier.ensemble(members)
-    held_out = training.synthetic_hands(args.test, training.TEST_SEED, args.people)
+        model = training.train_recipe(recipe, training.merge(*hands) if hands else None, progress)
+    held_out = training.synthetic_hands(args.test, training.TEST_SEED, recipe.synthetic_people)
     result = training.evaluate(model, held_out)
     info = {
-        "synthetic_per_class": args.synthetic,
-        "synthetic_people": args.people,
-        "synthetic_seeds": [args.seed + k for k in range(args.members)],
-        "synthetic_rounds": args.rounds,
-        "none_factor": args.none_factor,
+        "recipe": dataclasses.asdict(recipe),
+        "real_sources": list(real.sources) if real else [],
         "user_csv": [Path(p).name for p in args.data],
-        "epochs": args.epochs,
         "heldout_synthetic_accuracy": result["accuracy"],
     }
     text = training.report_text(result, "held-out synthetic people")

@@ -1,0 +1,144 @@
+"""Leave-one-source-out validation of the gesture training recipe on real hands.
+
+Every source of the real corpus (:mod:`swarmpaint.gestures.realdata`) is one person or team with
+one webcam. For each source S a model is trained by the shipped recipe
+(:func:`swarmpaint.gestures.training.train_recipe`) on everything but S and scores S: the figures
+say how the recipe does on a person it never saw. Rows inside a source are correlated bursts, so
+no split is ever by row. The rejection threshold of the shipped model is chosen here
+(:func:`choose_threshold`), from how often real ``none`` hands of unseen people are accepted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.gestures.classifier import GestureClassifier
+from swarmpaint.gestures.features import features
+from swarmpaint.gestures.realdata import RealHands
+from swarmpaint.gestures.training import Recipe, metrics, train_recipe
+from swarmpaint.gestures.types import GESTURES, Gesture
+
+FloatArray = npt.NDArray[np.float64]
+_NONE = GESTURES.index(Gesture.NONE)
+
+
+@dataclass(frozen=True)
+class LosoResult:
+    """Probabilities (m, 9) of every real hand by the model that never saw its source."""
+
+    real: RealHands
+    probabilities: FloatArray
+    models: tuple[GestureClassifier, ...]
+    """The model of each fold: ``models[i]`` was trained without source ``i``."""
+
+
+def _fold(real: RealHands, index: int, recipe: Recipe) -> tuple[GestureClassifier, FloatArray]:
+    model = train_recipe(recipe, real.without(index))
+    return model, model.probabilities(features(real.source(index).landmarks))
+
+
+def leave_one_source_out(
+    real: RealHands,
+    recipe: Recipe,
+    jobs: int = 1,
+    progress: Callable[[int, str], None] | None = None,
+) -> LosoResult:
+    """Train and score one fold per source (``jobs`` processes; ``progress(done, source)``)."""
+    from joblib import Parallel, delayed
+
+    folds = range(len(real.sources))
+    out = Parallel(n_jobs=jobs, return_as="generator")(
+        delayed(_fold)(real, i, recipe) for i in folds
+    )
+    probabilities = np.zeros((len(real.hands.labels), len(GESTURES)))
+    models = []
+    for i, (model, proba) in enumerate(out):
+        probabilities[real.hands.person == i] = proba
+        models.append(model)
+        if progress is not None:
+            progress(i + 1, real.sources[i])
+    return LosoResult(real, probabilities, tuple(models))
+
+
+def predict(probabilities: FloatArray, threshold: float) -> npt.NDArray[np.str_]:
+    """Gesture names: the most probable class, ``none`` below ``threshold``."""
+    best = probabilities.argmax(axis=1)
+    best = np.where(probabilities.max(axis=1) < threshold, _NONE, best)
+    return np.array([GESTURES[i].value for i in best])
+
+
+def none_accepted(
+    probabilities: FloatArray, truth: npt.NDArray[np.str_], threshold: float
+) -> float:
+    """Share of true ``none`` hands predicted as a command at ``threshold``."""
+    none = truth == Gesture.NONE.value
+    return float(np.mean(predict(probabilities[none], threshold) != Gesture.NONE.value))
+
+
+def choose_threshold(result: LosoResult, max_none_accepted: float) -> float:
+    """The lowest threshold (0.50 .. 0.95, steps of 0.05) at which at most ``max_none_accepted``
+    of the real ``none`` hands of unseen people are accepted (0.95 if none is)."""
+    truth = result.real.hands.labels
+    for threshold in np.arange(0.50, 0.951, 0.05):
+        if none_accepted(result.probabilities, truth, float(threshold)) <= max_none_accepted:
+            return round(float(threshold), 2)
+    return 0.95
+
+
+def summary(result: LosoResult, threshold: float) -> dict[str, Any]:
+    """Per-source accuracy and ``none`` acceptance, pooled recall, mean and worst source."""
+    truth = result.real.hands.labels
+    pred = predict(result.probabilities, threshold)
+    rows = []
+    for i, name in enumerate(result.real.sources):
+        k = result.real.hands.person == i
+        scores = metrics(truth[k], pred[k])
+        rows.append(
+            {
+                "source": name,
+                "n": int(k.sum()),
+                "accuracy": scores["accuracy"],
+                "none_accepted_rate": scores["none_accepted_rate"],
+                "classes": sorted(set(truth[k].tolist())),
+            }
+        )
+    pooled = metrics(truth, pred)
+    accuracy = np.array([r["accuracy"] for r in rows])
+    worst = int(accuracy.argmin())
+    return {
+        "threshold": threshold,
+        "sources": rows,
+        "mean_accuracy": float(accuracy.mean()),
+        "worst_accuracy": float(accuracy[worst]),
+        "worst_source": rows[worst]["source"],
+        "pooled": pooled,
+    }
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """The leave-one-source-out table as text."""
+    pooled = s["pooled"]
+    lines = [
+        f"leave-one-source-out on real hands ({len(s['sources'])} sources, {pooled['n']} hands, "
+        f"threshold {s['threshold']:.2f}):",
+        f"  {'source':56} {'hands':>5} {'accuracy':>8} {'none acc.':>9}",
+    ]
+    for r in s["sources"]:
+        rate = r["none_accepted_rate"]
+        none = "-" if rate is None else f"{100 * rate:.1f} %"
+        lines.append(f"  {r['source'][:56]:56} {r['n']:5d} {100 * r['accuracy']:7.1f} % {none:>9}")
+    recall = "  ".join(
+        f"{name} {100 * v:.1f}" for name, v in pooled["recall"].items() if v is not None
+    )
+    lines += [
+        f"  mean source {100 * s['mean_accuracy']:.2f} %, worst {100 * s['worst_accuracy']:.2f} % "
+        f"({s['worst_source']}), pooled {100 * pooled['accuracy']:.2f} %",
+        f"  none accepted as a command (pooled): {100 * pooled['none_accepted_rate']:.2f} %",
+        f"  recall % (pooled): {recall}",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,247 @@
+"""Calibration to one operator: adapt the gesture model to a few seconds of each of their gestures.
+
+The paper trained on its own operators; the shipped model is trained on other people. A
+calibration records about 3 s of every gesture of one person (:data:`CALIBRATION_ORDER`, relaxed
+``none`` hands last) and fine-tunes the output layer of every network of the model on them: a
+multinomial logistic regression on the network's last hidden layer, pulled towards the shipped
+weights (an L2 penalty on the change) and trained together with synthetic hands of every class,
+so that it learns the person without forgetting everyone else. The hidden layers are kept.
+
+Each gesture's recording is split in time: its first two thirds train, its last third is held
+back. :func:`calibrate` compares the model before and after on the held-back hands and refuses
+the calibration (``accepted`` False) when any class is recognised less often afterwards or more
+``none`` hands are accepted as a command.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import minimize
+
+from swarmpaint.errors import InputDataError
+from swarmpaint.gestures.classifier import GestureClassifier, Network
+from swarmpaint.gestures.features import features
+from swarmpaint.gestures.training import LabelledHands, synthetic_hands
+from swarmpaint.gestures.types import GESTURES, Gesture
+
+FloatArray = npt.NDArray[np.float64]
+
+CALIBRATION_ORDER: tuple[Gesture, ...] = (*GESTURES[:-1], Gesture.NONE)
+"""The order in which a calibration asks for the gestures: the eight commands, then ``none``."""
+HELD_BACK = 1.0 / 3.0
+"""Share of each gesture's recording (its end) held back to judge the calibration."""
+MIN_HANDS = 6
+"""Fewest hands of a gesture a calibration needs (the held-back part gets a third)."""
+REPLAY_PER_CLASS = 200
+"""Synthetic hands per class trained with the person's, so that other people still work."""
+PERSON_WEIGHT = 3.0
+"""Weight of the person's hands relative to the synthetic ones, all classes together."""
+PENALTY = 1e-2
+"""L2 penalty on the change of the output layer, per weight."""
+NONE_WEIGHT = 3.0
+"""Extra weight of ``none`` hands: accepting a hand that is no command costs more than
+rejecting a command (the operator simply holds it a moment longer)."""
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A calibration's outcome: the adapted model and per-class scores before and after."""
+
+    model: GestureClassifier
+    before: dict[str, float]
+    """Per class: share of the held-back hands recognised; for ``none``: share rejected."""
+    after: dict[str, float]
+    held_back: dict[str, int]
+    """Held-back hands per class."""
+    accepted: bool
+    reason: str
+
+    def table(self) -> str:
+        """Per-class result before and after as text."""
+        lines = [f"{'gesture':10} {'hands':>5} {'before':>7} {'after':>7}"]
+        for name, n in self.held_back.items():
+            b, a = 100 * self.before[name], 100 * self.after[name]
+            lines.append(f"{name:10} {n:5d} {b:6.1f}% {a:6.1f}%")
+        verdict = "accepted" if self.accepted else "refused"
+        return "\n".join([*lines, f"calibration {verdict}: {self.reason}"])
+
+
+def split_in_time(data: LabelledHands) -> tuple[LabelledHands, LabelledHands]:
+    """Per class, the first two thirds of its hands (in recording order) and the last third."""
+    train, held = np.zeros(len(data.labels), bool), np.zeros(len(data.labels), bool)
+    for name in sorted(set(data.labels.tolist())):
+        idx = np.flatnonzero(data.labels == name)
+        if len(idx) < MIN_HANDS:
+            raise InputDataError(
+                f"calibration has {len(idx)} hands of {name!r}; it needs at least {MIN_HANDS}: "
+                "hold the gesture in view of the camera for the whole count"
+            )
+        cut = len(idx) - max(round(HELD_BACK * len(idx)), 1)
+        train[idx[:cut]], held[idx[cut:]] = True, True
+    return _take(data, train), _take(data, held)
+
+
+def _take(data: LabelledHands, keep: npt.NDArray[np.bool_]) -> LabelledHands:
+    return LabelledHands(data.landmarks[keep], data.labels[keep], data.person[keep])
+
+
+def _scores(model: GestureClassifier, held: LabelledHands, threshold: float) -> dict[str, float]:
+    proba = model.predict_proba(features(held.landmarks))
+    best = model.classes_[proba.argmax(axis=1)]
+    pred = np.where(proba.max(axis=1) < threshold, Gesture.NONE.value, best)
+    return {
+        name: float(np.mean(pred[held.labels == name] == name))
+        for name in [g.value for g in GESTURES]
+        if np.any(held.labels == name)
+    }
+
+
+def _hidden(net: Network, X: FloatArray) -> FloatArray:
+    """The last hidden layer's activations of ``net`` for feature rows ``X``."""
+    a = (X - net.mean) / net.scale
+    for w, b in zip(net.coefs[:-1], net.intercepts[:-1], strict=True):
+        a = np.maximum(a @ w + b, 0.0)
+    return np.asarray(a)
+
+
+def _fit_head(net: Network, H: FloatArray, y: npt.NDArray[np.intp], weight: FloatArray) -> Network:
+    """The output layer refit on activations ``H`` (m, h) with class indices ``y``."""
+    w0, b0 = net.coefs[-1], net.intercepts[-1]
+    onehot = np.eye(w0.shape[1])[y]
+    total = weight.sum()
+
+    def loss(theta: FloatArray) -> tuple[float, FloatArray]:
+        w = theta[: w0.size].reshape(w0.shape)
+        b = theta[w0.size :]
+        z = H @ w + b
+        z -= z.max(axis=1, keepdims=True)
+        logp = z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+        ce = -float(np.sum(weight * np.sum(onehot * logp, axis=1))) / total
+        g = (np.exp(logp) - onehot) * weight[:, None] / total
+        dw = H.T @ g + 2 * PENALTY * (w - w0)
+        db = g.sum(axis=0)
+        return ce + PENALTY * float(np.sum((w - w0) ** 2)), np.concatenate([dw.ravel(), db])
+
+    theta0 = np.concatenate([w0.ravel(), b0])
+    best = minimize(loss, theta0, jac=True, method="L-BFGS-B", options={"maxiter": 100})
+    w = best.x[: w0.size].reshape(w0.shape)
+    return replace(
+        net, coefs=[*net.coefs[:-1], w], intercepts=[*net.intercepts[:-1], best.x[w0.size :]]
+    )
+
+
+def adapt(model: GestureClassifier, person: LabelledHands, seed: int = 0) -> GestureClassifier:
+    """``model`` with every network's output layer fine-tuned to ``person``'s hands."""
+    replay = synthetic_hands(REPLAY_PER_CLASS, seed=seed + 101, n_people=32)
+    classes = [str(c) for c in model.classes_]
+    unknown = set(person.labels.tolist()) - set(classes)
+    if unknown:
+        raise InputDataError(f"the model has no class for {sorted(unknown)}")
+    keep = np.isin(replay.labels, classes)
+    X = features(np.concatenate([person.landmarks[..., :2], replay.landmarks[keep, :, :2]]))
+    labels = np.concatenate([person.labels, replay.labels[keep]])
+    y = np.array([classes.index(v) for v in labels])
+    n_person = len(person.labels)
+    weight = np.concatenate(
+        [
+            np.full(n_person, PERSON_WEIGHT * keep.sum() / max(n_person, 1)),
+            np.ones(keep.sum()),
+        ]
+    )
+    weight = weight * np.where(labels == Gesture.NONE.value, NONE_WEIGHT, 1.0)
+    out = GestureClassifier(**model.get_params())
+    out.networks_ = [_fit_head(net, _hidden(net, X), y, weight) for net in model.networks_]
+    out.classes_ = model.classes_.copy()
+    out.n_features_in_ = model.n_features_in_
+    out.metadata_ = dict(getattr(model, "metadata_", {}))
+    return out
+
+
+def calibrate(
+    model: GestureClassifier, recorded: LabelledHands, min_confidence: float | None = None
+) -> Calibration:
+    """Adapt ``model`` to one person's ``recorded`` hands (in recording order) and judge it.
+
+    Both models are judged at the rejection threshold ``min_confidence`` (default: the
+    model's). A refused calibration returns ``model`` itself.
+    """
+    threshold = model.min_confidence if min_confidence is None else min_confidence
+    train, held = split_in_time(recorded)
+    adapted = adapt(model, train)
+    before, after = _scores(model, held, threshold), _scores(adapted, held, threshold)
+    worse = [n for n in before if after[n] < before[n] - 1e-12]
+    counts = {n: int(np.sum(held.labels == n)) for n in before}
+    if worse:
+        reason = f"worse on {', '.join(worse)} for this person's held-back hands; model unchanged"
+        return Calibration(model, before, after, counts, False, reason)
+    gained = sum(after[n] - before[n] for n in before)
+    reason = f"no gesture worse, {100 * gained / len(before):+.1f} points on average"
+    return Calibration(adapted, before, after, counts, True, reason)
+
+
+def recorded_hands(gestures: Sequence[Gesture], hands: Sequence[FloatArray]) -> LabelledHands:
+    """The hands recorded for each gesture (in order) as one labelled set."""
+    if len(gestures) != len(hands):
+        raise InputDataError(f"{len(gestures)} gestures for {len(hands)} recordings")
+    parts = [np.asarray(h, float)[..., :2].reshape(-1, 21, 2) for h in hands]
+    labels = np.concatenate(
+        [np.full(len(p), g.value) for g, p in zip(gestures, parts, strict=True)]
+    )
+    lm = np.concatenate(parts) if parts else np.zeros((0, 21, 2))
+    return LabelledHands(lm, labels.astype(np.str_), np.zeros(len(labels), dtype=np.intp))
+
+
+@dataclass(frozen=True)
+class Step:
+    """One gesture of a calibration: shown from ``start_s``, recorded from ``record_s`` to
+    ``end_s`` (seconds from the first frame)."""
+
+    gesture: Gesture
+    start_s: float
+    record_s: float
+    end_s: float
+
+
+def schedule(
+    lead_in_s: float = 1.5,
+    seconds_s: float = 3.0,
+    none_s: float = 5.0,
+    gestures: Sequence[Gesture] = CALIBRATION_ORDER[:-1],
+) -> tuple[Step, ...]:
+    """The calibration's steps: each of ``gestures`` (in :data:`CALIBRATION_ORDER`), then relaxed
+    ``none`` hands, is announced, given ``lead_in_s`` to get into, then recorded for
+    ``seconds_s`` (``none_s`` for relaxed hands)."""
+    wanted = set(gestures) | {Gesture.NONE}
+    steps, t_s = [], 0.0
+    for gesture in (g for g in CALIBRATION_ORDER if g in wanted):
+        hold_s = none_s if gesture is Gesture.NONE else seconds_s
+        steps.append(Step(gesture, t_s, t_s + lead_in_s, t_s + lead_in_s + hold_s))
+        t_s += lead_in_s + hold_s
+    return tuple(steps)
+
+
+def step_at(steps: Sequence[Step], t_s: float) -> Step | None:
+    """The step shown at ``t_s`` (None after the last)."""
+    return next((s for s in steps if s.start_s <= t_s < s.end_s), None)
+
+
+def collect(
+    steps: Sequence[Step], hands: Iterable[tuple[float, FloatArray | None]]
+) -> LabelledHands:
+    """The hands (t_s, landmarks (21, k) or None) recorded during each step, labelled."""
+    parts: dict[Gesture, list[FloatArray]] = {s.gesture: [] for s in steps}
+    for t_s, landmarks in hands:
+        step = step_at(steps, t_s)
+        if step is not None and landmarks is not None and t_s >= step.record_s:
+            parts[step.gesture].append(np.asarray(landmarks, float)[:, :2])
+    missing = [g.value for g, p in parts.items() if len(p) < MIN_HANDS]
+    if missing:
+        raise InputDataError(
+            f"calibration saw too few hands of {', '.join(missing)} (at least {MIN_HANDS} "
+            "each): keep the hand in view of the camera while each gesture is recorded"
+        )
+    return recorded_hands(list(parts), [np.array(p) for p in parts.values()])

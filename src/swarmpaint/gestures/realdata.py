@@ -1,0 +1,70 @@
+"""Real hand landmarks for training and validation, kept apart by source (paper III.B, IV).
+
+A corpus is a folder with one landmark CSV per source (``<owner>__<repo>.csv``: one person or
+team, one webcam, recorded as bursts of frames) in the 42-value format of
+:mod:`swarmpaint.gestures.csvio`, and optionally ``extra/<name>.extra.csv`` with rows of the same
+source whose label is a convention: ``three_tim`` (thumb + index + middle, the other common
+"three", which SwarmPaint counts as three) and ``ily`` ("I love you": thumb + index + little,
+which is not rock and must stay ``none``). Rows inside a source are strongly correlated, so every
+split is by source (:meth:`RealHands.without`), never by row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from swarmpaint.errors import InputDataError
+from swarmpaint.gestures import csvio
+from swarmpaint.gestures.training import LabelledHands
+from swarmpaint.gestures.types import Gesture
+
+REAL_ALIASES: dict[str, Gesture] = {"three_tim": Gesture.THREE, "ily": Gesture.NONE}
+"""Label names of the ``extra/`` files and the gestures they stand for."""
+
+
+@dataclass(frozen=True)
+class RealHands:
+    """Real hands (``hands.person`` is the index of the source in ``sources``)."""
+
+    hands: LabelledHands
+    sources: tuple[str, ...]
+
+    def source(self, index: int) -> LabelledHands:
+        """The hands of source ``index``."""
+        return self._select(self.hands.person == index)
+
+    def without(self, index: int) -> LabelledHands:
+        """Every hand except those of source ``index``."""
+        return self._select(self.hands.person != index)
+
+    def _select(self, keep: np.ndarray) -> LabelledHands:
+        h = self.hands
+        return LabelledHands(h.landmarks[keep], h.labels[keep], h.person[keep])
+
+
+def load_real_hands(directory: str | Path) -> RealHands:
+    """Every source of the corpus in ``directory`` (its ``*.csv`` files, sorted by name)."""
+    root = Path(directory)
+    if not root.is_dir():
+        raise InputDataError(
+            f"real hand corpus {root} is not a folder; give the folder that holds one landmark "
+            "CSV per source"
+        )
+    files = sorted(root.glob("*.csv"))
+    if not files:
+        raise InputDataError(f"real hand corpus {root} holds no .csv files")
+    landmarks, labels, person = [], [], []
+    for index, path in enumerate(files):
+        extra = root / "extra" / f"{path.stem}.extra.csv"
+        for part in (path, extra) if extra.is_file() else (path,):
+            hands, names = csvio.read_csv(part, REAL_ALIASES)
+            landmarks.append(hands[..., :2])
+            labels.append(np.array([g.value for g in names], dtype=np.str_))
+            person.append(np.full(len(names), index))
+    data = LabelledHands(np.concatenate(landmarks), np.concatenate(labels), np.concatenate(person))
+    if len(data.labels) == 0:
+        raise InputDataError(f"real hand corpus {root} holds no hands")
+    return RealHands(data, tuple(p.stem for p in files))

@@ -4,7 +4,9 @@ Webcam -> MediaPipe hand tracker -> gesture classifier -> stabilizer -> operator
 simulated swarm, with the operator screen in the browser. Without a camera the page says so and
 still offers mouse drawing and the take-off / land / emergency buttons. ``--record FILE`` saves
 the session's landmark stream (every tracked frame, no images), line by line as it comes, for
-``swarmpaint demo --recording FILE`` to replay.
+``swarmpaint demo --recording FILE`` to replay. ``--camera FILE`` plays a video file as the
+camera (its end counts as a lost camera). Ctrl-C, SIGTERM and SIGHUP land the swarm, close the
+recording and print how the run went.
 """
 
 from __future__ import annotations

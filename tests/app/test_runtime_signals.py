@@ -73,7 +73,7 @@ def test_a_signal_ends_the_run_loop_and_a_second_one_is_only_logged(signum: int)
     assert result.stopped_by == name
     assert result.duration_s == pytest.approx(6.0, abs=0.05)
     assert [c.name for c in result.commands] == ["take_off"]
-    assert summary_line(result).startswith(f"stopped by {name} after 6.0 s: 1 commands")
+    assert summary_line(result).startswith(f"stopped by {name} after 6.0 s: 1 command, ")
 
 
 def _lines(stream: Any) -> queue.Queue[str | None]:

@@ -324,8 +324,9 @@ def summary_line(result: RunResult) -> str:
     how = f"stopped by {result.stopped_by}" if result.stopped_by else "finished"
     sep = stats.min_separation_m
     sep_text = f"min separation {sep:.2f} m, " if math.isfinite(sep) else ""
+    n = result.session.commands_total
     return (
-        f"{how} after {result.duration_s:.1f} s: {result.session.commands_total} commands, "
+        f"{how} after {result.duration_s:.1f} s: {n} command{'' if n == 1 else 's'}, "
         f"{result.frames} frames ({result.dropped_frames} dropped for bad hand data), {sep_text}"
         f"{stats.separation_violations} separation and {stats.geofence_violations} geofence "
         "violations"

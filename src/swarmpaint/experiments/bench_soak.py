@@ -178,7 +178,8 @@ class _Monitor:
     trace: bool
     latencies_s: npt.NDArray[np.float64] = dataclasses.field(init=False)
     samples: list[dict[str, Any]] = dataclasses.field(default_factory=list)
-    _k: int = 0
+    done: int = 0
+    """Ticks seen so far."""
     _last: float = 0.0
 
     def __post_init__(self) -> None:
@@ -187,9 +188,9 @@ class _Monitor:
 
     def __call__(self, _runtime: Any) -> bool:
         now = time.perf_counter()
-        self.latencies_s[min(self._k, self.ticks)] = now - self._last
-        self._k += 1
-        sim_s = self._k * self.dt_s
+        self.latencies_s[min(self.done, self.ticks)] = now - self._last
+        self.done += 1
+        sim_s = self.done * self.dt_s
         if sim_s + 1e-9 >= (len(self.samples) + 1) * self.sample_s:
             self.samples.append(self._memory(sim_s))
         self._last = time.perf_counter()
@@ -272,7 +273,7 @@ def retained_caps(cfg: Config) -> dict[str, int]:
 def _figures(
     cfg: Config, minutes: float, monitor: _Monitor, wall_s: float, result: SoakResult
 ) -> dict[str, Any]:
-    ticks = monitor._k
+    ticks = monitor.done
     lat_ms = 1e3 * monitor.latencies_s[1:ticks]
     samples = monitor.samples
     return {

@@ -127,3 +127,27 @@ def test_train_refuses_a_corpus_that_is_not_a_folder(
     argv = ["gestures", "train", "--real", str(tmp_path / "missing"), "--out", "m.npz"]
     assert main(argv) == 2
     assert "is not a folder" in capsys.readouterr().err
+
+
+def test_bench_gestures_validates_by_source(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A small corpus: one fold per source, each scored by a model that never saw it."""
+    corpus = _write_corpus(tmp_path / "real")
+    argv = ["bench", "gestures", "--real", str(corpus), "--no-mediapipe", "--n", "10"]
+    argv += ["--jobs", "1", "--epochs", "2", "--synthetic", "10", "--fixtures", str(tmp_path)]
+    assert main([*argv, "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    loso = result["loso"]
+    assert [r["source"] for r in loso["sources"]] == [
+        "team0__hands",
+        "team1__hands",
+        "team2__hands",
+    ]
+    assert sum(r["n"] for r in loso["sources"]) == loso["pooled"]["n"] == 9 * 12 * 3 + 6
+    assert 0.0 <= loso["worst_accuracy"] <= loso["mean_accuracy"] <= 1.0
+    streams = result["streams"]
+    assert streams["none_minutes"] >= 3 * 2.0 - 1e-9  # two minutes of none per source
+    assert streams["held_streams"] == 3 * 8 * 5
+    assert 0 <= streams["missed"] <= streams["held_streams"]
+    assert result["real"]["available"] is False  # no fixtures in that folder

@@ -14,6 +14,7 @@ import json
 import logging
 import time
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -106,6 +107,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--jobs", type=number_type(int, 1, 64), default=2, help="processes for the folds"
     )
     parser.add_argument(
+        "--epochs",
+        type=number_type(int, 1, 10_000),
+        help="epochs of each fold's model (default: the shipped recipe's)",
+    )
+    parser.add_argument(
+        "--synthetic",
+        type=number_type(int, 0, 1_000_000),
+        help="synthetic hands per gesture in each fold (default: the shipped recipe's)",
+    )
+    parser.add_argument(
         "--max-none-accepted",
         type=number_type(float, 0.0, 1.0),
         default=0.01,
@@ -183,8 +194,10 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
         why = "skipped (--no-loso)" if args.no_loso else f"no real hand corpus at {folder}"
         return {"available": False, "reason": why}, {"available": False, "reason": why}
     real = load_real_hands(folder)
+    given = {"epochs": args.epochs, "synthetic_per_class": args.synthetic}
+    recipe = replace(Recipe(), **{k: v for k, v in given.items() if v is not None})
     loso = leave_one_source_out(
-        real, Recipe(), args.jobs, lambda done, name: log.info("fold %d: %s", done, name)
+        real, recipe, args.jobs, lambda done, name: log.info("fold %d: %s", done, name)
     )
     cfg = Config()
     figures = summary(loso, cfg.gestures.min_confidence)

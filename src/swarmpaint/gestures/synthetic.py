@@ -18,7 +18,7 @@ What the model covers:
   interphalangeal joint ("hitchhiker's thumb").
 - **Gestures** of the docs' gesture table as finger states (:data:`RECIPES`): both ways of "three",
   spread and together "two" and "five", and many ``none`` poses (fist with the thumb across or at
-  the side, thumbs down, thumb sideways, pinch, "call", L-shape, horns with the thumb out, relaxed,
+  the side, thumbs down, thumb sideways, pinch, "call", horns with the thumb out, relaxed,
   half-open and claw hands, single middle/little/ring fingers, hooked index); tight and loose
   fists (index or index and middle curled loosely) for thumbs up and thumbs down.
 - **Viewing**: left or right hand, palm or back to the camera, tilt out of the image plane up to
@@ -163,6 +163,7 @@ RECIPES: dict[Gesture, tuple[PoseRecipe, ...]] = {
     Gesture.ONE: (
         PoseRecipe((_E, _F, _F, _F), _T.ACROSS, name="index up, thumb over middle"),
         PoseRecipe((_E, _F, _F, _F), _T.SIDE, name="index up, thumb at the side"),
+        PoseRecipe((_E, _F, _F, _F), _T.OUT, name="index up, thumb loosely out", weight=0.5),
     ),
     Gesture.TWO: (
         PoseRecipe((_E, _E, _F, _F), _T.ACROSS, _SPREAD, name="V sign"),
@@ -203,7 +204,6 @@ RECIPES: dict[Gesture, tuple[PoseRecipe, ...]] = {
         PoseRecipe((_C, _F, _F, _F), _T.TOUCH, name="pinch", weight=1.5),
         PoseRecipe((_C, _H, _H, _H), _T.TOUCH, name="pinch, relaxed fingers"),
         PoseRecipe((_F, _F, _F, _E), _T.WIDE, name="call", weight=1.5),
-        PoseRecipe((_E, _F, _F, _F), _T.WIDE, name="L shape / pointing with thumb out", weight=1.5),
         PoseRecipe((_E, _F, _F, _E), _T.WIDE, name="horns with thumb out"),
         PoseRecipe((_H, _H, _H, _H), _T.HALF, name="relaxed hand", weight=2.0),
         PoseRecipe((_K, _K, _K, _K), _T.HALF, name="claw"),

@@ -153,8 +153,9 @@ def augment(
 
 
 def screen(data: LabelledHands) -> LabelledHands:
-    """Drop hands whose thumb contradicts their label (SwarmPaint's gesture table): two and four
-    with the thumb out (thumb + index + middle is three), five with the thumb folded (four).
+    """Drop hands whose thumb contradicts their label (SwarmPaint's gesture table): two, four and
+    rock with the thumb out (thumb + index + middle is three, thumb + index + little is "I love
+    you", none), five with the thumb folded (four).
 
     Real recordings label whole bursts, and people hold the thumb loosely; trained on as they
     are, such rows teach the network that the thumb does not matter."""
@@ -162,7 +163,8 @@ def screen(data: LabelledHands) -> LabelledHands:
     if len(labels) == 0:
         return data
     thumb_x = canonical_frame(np.asarray(data.landmarks, float)[..., :2])[0][:, 4, 0]
-    bad = (np.isin(labels, [Gesture.TWO.value, Gesture.FOUR.value]) & (thumb_x > THUMB_OUT)) | (
+    thumb_in = [Gesture.TWO.value, Gesture.FOUR.value, Gesture.ROCK.value]
+    bad = (np.isin(labels, thumb_in) & (thumb_x > THUMB_OUT)) | (
         (labels == Gesture.FIVE.value) & (thumb_x < THUMB_IN)
     )
     keep = ~bad

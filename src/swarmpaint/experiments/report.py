@@ -47,7 +47,7 @@ TRACE_MAX_DRONE_TICKS = 400_000
 """Most (tick, drone) samples the plot trace holds: about 19 MB of positions and goals."""
 TRACE_MIN_TICKS = 64
 """Fewest ticks the plot trace holds, however large the swarm."""
-PATHS_KEPT = 16
+PATHS_KEPT = 4
 """Most commanded centre paths kept for the record (the latest ones)."""
 
 _PHASES: tuple[FleetPhase, ...] = tuple(FleetPhase)

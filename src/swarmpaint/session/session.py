@@ -73,7 +73,7 @@ _DOING = {
     "taking_off": "swarm taking off",
 }
 
-COMMAND_HISTORY = 1000
+COMMAND_HISTORY = 256
 """Most executed commands the session keeps (the latest ones); ``commands_total`` counts all."""
 EVENTS_KEPT = 12
 """Event lines kept for the operator screen (the latest ones)."""
@@ -89,7 +89,8 @@ class Notice:
     """Session time when it happened [s]."""
     kind: str
     """``refused`` (the fleet or the path processing refused it; the session went to a safe
-    mode), ``ignored`` (not possible in this mode; nothing changed) or ``failsafe``."""
+    mode), ``ignored`` (not possible in this mode; nothing changed), ``failsafe`` or ``info``
+    (how an operator request ended, e.g. a calibration)."""
     command: str
     """The command concerned, e.g. ``fly_path``, ``take_off``, ``land``."""
     text: str
@@ -589,6 +590,18 @@ class OperatorSession:
             self._ignore(action, f"{action} not possible in {self.mode} mode")
             return []
         return self._execute(action, "operator")
+
+    def ignore_request(self, command: str, text: str) -> None:
+        """An operator request the run loop cannot do now (e.g. ``calibrate`` while airborne):
+        shown as an ``ignored`` notice with ``text``; nothing changes."""
+        self._last_operator_s = self._t_s
+        self._ignore(command, text)
+
+    def inform(self, command: str, text: str) -> None:
+        """Tell the operator how an operator request ended (e.g. a calibration): an ``info``
+        notice and an event line."""
+        self.notice = Notice(self._t_s, "info", command, text)
+        self._note(text)
 
     def _emergency(self) -> list[Command]:
         self._stop_hand_input()

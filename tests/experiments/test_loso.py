@@ -64,6 +64,9 @@ def test_summary_and_threshold_follow_the_probabilities() -> None:
     result = _hand_made(rows.tolist(), ["one", "two", "none", "none", "none"], [0, 0, 1, 1, 1])
     assert choose_threshold(result, max_none_accepted=0.0) == pytest.approx(0.75)
     assert choose_threshold(result, max_none_accepted=0.34) == pytest.approx(0.65)
+    rows[2, [0, none]] = [0.99, 0.01]
+    sure = _hand_made(rows.tolist(), ["one", "two", "none", "none", "none"], [0, 0, 1, 1, 1])
+    assert choose_threshold(sure, max_none_accepted=0.0) is None
     s = summary(result, 0.7)
     assert s["sources"][0]["accuracy"] == 1.0
     assert s["sources"][1]["accuracy"] == pytest.approx(2 / 3)

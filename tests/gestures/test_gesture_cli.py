@@ -22,7 +22,7 @@ def test_train_then_eval_round_trip(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert main([*argv, "--report", str(report)]) == 0
     out = capsys.readouterr().out
     assert "held-out synthetic people" in out
-    assert "held-out 20 % of the CSV hands" in out
+    assert "held-out last 20 % of the CSV hands" in out
     assert {p.name for p in report.iterdir()} == {"report.txt", "report.json", "confusion.png"}
     saved = json.loads((report / "report.json").read_text())
     assert np.sum(saved["confusion"]) == 9 * 20

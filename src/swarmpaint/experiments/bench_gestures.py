@@ -256,13 +256,19 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+def _suggestion(loso: dict[str, Any]) -> str:
+    target = f"real none accepted <= {100 * loso['max_none_accepted']:.1f} %"
+    if loso["suggested_threshold"] is None:
+        return f"  no threshold up to 0.95 keeps {target}"
+    return f"  lowest threshold with {target}: {loso['suggested_threshold']:.2f}"
+
+
 def _real_lines(loso: dict[str, Any], streams: dict[str, Any]) -> list[str]:
     if loso.get("available") is False:
         return [f"real people never seen: not measured ({loso['reason']})"]
     return [
         format_summary(loso),
-        f"  threshold suggested (real none accepted <= {100 * loso['max_none_accepted']:.1f} %): "
-        f"{loso['suggested_threshold']:.2f}",
+        _suggestion(loso),
         f"streams of unseen sources: {streams['false_commands']} false commands in "
         f"{streams['none_minutes']:.1f} min of real none hands with transitions "
         f"({streams['false_per_minute']:.2f}/min); held gestures: {streams['missed']} of "

@@ -80,14 +80,14 @@ def none_accepted(
     return float(np.mean(predict(probabilities[none], threshold) != Gesture.NONE.value))
 
 
-def choose_threshold(result: LosoResult, max_none_accepted: float) -> float:
+def choose_threshold(result: LosoResult, max_none_accepted: float) -> float | None:
     """The lowest threshold (0.50 .. 0.95, steps of 0.05) at which at most ``max_none_accepted``
-    of the real ``none`` hands of unseen people are accepted (0.95 if none is)."""
+    of the real ``none`` hands of unseen people are accepted; None if no such threshold."""
     truth = result.real.hands.labels
     for threshold in np.arange(0.50, 0.951, 0.05):
         if none_accepted(result.probabilities, truth, float(threshold)) <= max_none_accepted:
             return round(float(threshold), 2)
-    return 0.95
+    return None
 
 
 def summary(result: LosoResult, threshold: float) -> dict[str, Any]:

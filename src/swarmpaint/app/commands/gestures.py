@@ -24,8 +24,6 @@ from swarmpaint.files import check_output_dir, check_output_file
 from swarmpaint.gestures.types import GESTURES, Gesture
 
 if TYPE_CHECKING:
-    import numpy as np
-
     from swarmpaint.gestures import training
     from swarmpaint.gestures.classifier import GestureClassifier
 
@@ -240,9 +238,11 @@ def _dtype_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _user_data(
-    paths: list[str], rng: np.random.Generator
+    paths: list[str],
 ) -> tuple[list[training.LabelledHands], list[training.LabelledHands]]:
-    """Each CSV split 80 / 20 into training and held-out hands."""
+    """Each CSV split in time into training and held-out hands: of every label, the last fifth
+    of its rows is held out (rows recorded together are alike, so a split by row would score
+    the training frames' neighbours)."""
     import numpy as np
 
     from swarmpaint.gestures import csvio, training
@@ -253,12 +253,14 @@ def _user_data(
         hands, labels = csvio.read_csv(path)
         if not labels:
             raise InputDataError(f"{path} holds no hands")
-        order = rng.permutation(len(labels))
-        cut = round(0.8 * len(labels)) if len(labels) > 4 else len(labels)
         lab = np.array([g.value for g in labels])
+        held = np.zeros(len(lab), bool)
+        for name in set(lab.tolist()):
+            rows = np.flatnonzero(lab == name)
+            held[rows[len(rows) - len(rows) // 5 :]] = len(rows) > 4
         person = np.full(len(labels), -1)
-        for part, sets in ((order[:cut], train_sets), (order[cut:], test_sets)):
-            if part.size:
+        for part, sets in ((~held, train_sets), (held, test_sets)):
+            if part.any():
                 sets.append(training.LabelledHands(hands[part], lab[part], person[part]))
     return train_sets, test_sets
 
@@ -294,7 +296,6 @@ def _recipe(args: argparse.Namespace) -> Any:
 def _train(args: argparse.Namespace) -> int:
     import dataclasses
 
-    import numpy as np
     from tqdm import tqdm
 
     from swarmpaint.gestures import training
@@ -304,7 +305,7 @@ def _train(args: argparse.Namespace) -> int:
     check_output_file(args.out, "gesture model")
     if args.report:
         check_output_dir(args.report, "report folder")
-    user_train, user_test = _user_data(args.data, np.random.default_rng(recipe.seed))
+    user_train, user_test = _user_data(args.data)
     real = load_real_hands(args.real) if args.real else None
     hands = [s for s in [real.hands if real else None, *user_train] if s is not None]
     if not recipe.synthetic_per_class and not hands:
@@ -330,7 +331,7 @@ def _train(args: argparse.Namespace) -> int:
     if user_test:
         user_result = training.evaluate(model, training.merge(*user_test))
         info["heldout_user_accuracy"] = user_result["accuracy"]
-        text += "\n\n" + training.report_text(user_result, "held-out 20 % of the CSV hands")
+        text += "\n\n" + training.report_text(user_result, "held-out last 20 % of the CSV hands")
     path = model.save(args.out, info, args.weights_dtype)
     if args.report:
         training.write_report(args.report, result, "held-out synthetic people")

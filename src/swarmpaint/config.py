@@ -184,6 +184,10 @@ class GestureConfig:
     model: str = param(
         "", doc="gesture model file (.npz, e.g. a personal one from calibrate); empty: shipped"
     )
+    calibration_out: str = param(
+        "swarmpaint-personal-model.npz",
+        doc="where the operator screen's Calibrate button saves the personal model (.npz)",
+    )
 
 
 _COMMAND_GESTURES = ("one", "two", "three", "four", "five", "okay", "rock", "thumbs_up")

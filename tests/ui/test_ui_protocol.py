@@ -69,7 +69,7 @@ def test_unencodable_snapshot_names_the_problem() -> None:
         encode_snapshot({"x": object()})
 
 
-@pytest.mark.parametrize("kind", [k for k in ACTION_TYPES if k != "mouse_path"])
+@pytest.mark.parametrize("kind", [k for k in ACTION_TYPES if k not in ("mouse_path", "calibrate")])
 def test_simple_actions_keep_only_their_type(kind: str) -> None:
     assert parse_action(json.dumps({"type": kind, "junk": [1, 2]})) == {"type": kind}
 

@@ -46,12 +46,14 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.app.live_calibration import LiveCalibration
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.report import MissionRecorder, Running
 from swarmpaint.gestures.classifier import GestureClassifier, classify, load_configured
 from swarmpaint.gestures.pose import MIDDLE_MCP, WRIST, hand_pose
 from swarmpaint.gestures.stabilizer import GestureStabilizer
+from swarmpaint.gestures.types import COMMAND_GESTURES, command_gestures
 from swarmpaint.perception.types import Frame, HandObservation
 from swarmpaint.session import Command, Mode, OperatorSession
 from swarmpaint.swarm.fleet import Fleet
@@ -379,6 +381,8 @@ class Runtime:
         """The latest camera frame, drawn on the operator screen."""
         self.t_s = 0.0
         """Loop time of the latest tick [s] (the clock's time axis)."""
+        self.calibration: LiveCalibration | None = None
+        """The operator screen's calibration, from its start until its panel is closed."""
 
     def run(
         self,
@@ -433,6 +437,7 @@ class Runtime:
         assert session is not None
         fired: list[Command] = []
         self.t_s = t_s
+        self._calibration_boundary(t_s)
         frames = self.feed.poll(t_s)
         for frame in frames:
             fired += self._take_frame(frame)
@@ -441,7 +446,7 @@ class Runtime:
             fired += self._between_frames(t_s)
         if self.publisher is not None:
             for action in self.publisher.actions():
-                fired += session.apply_action(action)
+                fired += self._apply(action)
         state = self.fleet.step(self._dt_s)
         self.recorder.record(state)
         self._note_formation()
@@ -465,6 +470,8 @@ class Runtime:
         check_hands(frame)
         t_s = frame.timestamp_s
         obs = pick_hand(frame)
+        if self._calibrating:
+            return self._calibration_frame(frame, obs)
         estimate = None if obs is None else classify(obs, self.cfg.gestures, self.model)
         stable = self.stabilizer.update(estimate, t_s)
         screen = self.cfg.screen
@@ -477,8 +484,110 @@ class Runtime:
         assert self.session is not None
         if t_s - self._last_frame_s < self.cfg.gestures.hand_lost_s:
             return self.session.advance(t_s)
+        if self.calibration is not None and self.calibration.recording:
+            self.calibration.feed(t_s, None)
+            return self.session.advance(t_s)
         stable = self.stabilizer.update(None, max(t_s, self._last_frame_s))
         return self.session.update(stable, None, t_s)
+
+    # -- calibration to the operator (the Calibrate button) ---------------------------------
+
+    @property
+    def _calibrating(self) -> bool:
+        return self.calibration is not None and self.calibration.recording
+
+    def _apply(self, action: dict[str, Any]) -> list[Command]:
+        """An operator-screen action: calibration ones here, the rest to the session.
+
+        While the gestures are recorded nothing may take the swarm off (its gestures are not
+        commands then); emergency land always goes through.
+        """
+        session = self.session
+        assert session is not None
+        kind = action.get("type")
+        if kind == "calibrate":
+            self._start_calibration(action.get("gestures"))
+            return []
+        if kind == "cancel_calibration":
+            self._cancel_calibration()
+            return []
+        if kind == "take_off" and self._calibrating:
+            session.ignore_request(
+                "take_off", "take off ignored: calibrating; finish or cancel the calibration first"
+            )
+            return []
+        return session.apply_action(action)
+
+    def _start_calibration(self, names: Any) -> None:
+        """Start a calibration of ``names`` (command gesture names; None: all eight)."""
+        session = self.session
+        assert session is not None
+        assert self.model is not None
+        if self.calibration is not None and not self.calibration.finished:
+            session.ignore_request("calibrate", "calibration already running")
+            return
+        airborne = bool(np.any(self.fleet.state.airborne))
+        if session.mode != Mode.LANDED or airborne:
+            session.ignore_request(
+                "calibrate", f"calibrate not possible in {session.mode} mode: land the swarm first"
+            )
+            return
+        try:
+            gestures = COMMAND_GESTURES if names is None else command_gestures(names)
+        except ValueError as exc:
+            session.ignore_request("calibrate", f"calibrate: {exc}")
+            return
+        self.calibration = LiveCalibration(
+            self.model,
+            self.t_s,
+            self.cfg.gestures.calibration_out,
+            self.cfg.gestures.min_confidence,
+            gestures,
+        )
+        session.inform("calibrate", "calibrating: show each gesture as the screen asks")
+
+    def _cancel_calibration(self) -> None:
+        """Cancel a running calibration (nothing changes) or close a finished one's panel."""
+        session = self.session
+        calibration = self.calibration
+        assert session is not None
+        if calibration is None:
+            return
+        if calibration.finished:
+            self.calibration = None
+            return
+        if not calibration.cancel():
+            session.ignore_request("cancel_calibration", "too late to cancel: saving the model")
+            return
+        self.calibration = None
+        self.stabilizer = GestureStabilizer(self.cfg.gestures)
+        session.inform("cancel_calibration", "calibration cancelled: the model is unchanged")
+
+    def _calibration_frame(self, frame: Frame, obs: HandObservation | None) -> list[Command]:
+        """A frame while calibrating: its hand is recorded; the session sees no gesture."""
+        assert self.session is not None
+        assert self.calibration is not None
+        t_s = frame.timestamp_s
+        self.calibration.feed(t_s, None if obs is None else obs.landmarks_px)
+        self.last_frame = frame
+        self._last_frame_s = t_s
+        return self.session.advance(t_s)
+
+    def _calibration_boundary(self, t_s: float) -> None:
+        """Between two frames: move the calibration on, swap in an accepted model."""
+        calibration = self.calibration
+        if calibration is None:
+            return
+        was_recording = calibration.recording
+        outcome = calibration.advance(t_s)
+        if was_recording and not calibration.recording:
+            self.stabilizer = GestureStabilizer(self.cfg.gestures)  # gestures count afresh
+        model = calibration.take_model()
+        if model is not None:
+            self.model = model
+            log.info("gesture model swapped for the personal one")
+        if outcome is not None and self.session is not None:
+            self.session.inform("calibrate", outcome.message)
 
     def _note_formation(self) -> None:
         session = self.session
@@ -493,6 +602,8 @@ class Runtime:
         warnings = [w for w in (self.camera_warning(),) if w]
         snap = self.session.snapshot(camera=self._camera(), warnings=tuple(warnings))
         snap["status"]["dropped_frames"] = self.drops.count
+        calibration = self.calibration
+        snap["calibration"] = None if calibration is None else calibration.snapshot(self.t_s)
         return snap
 
     def _camera(self) -> dict[str, Any]:

@@ -9,8 +9,8 @@ rather than a reply) gets at most :data:`MAX_UNACKED` snapshots ahead of it, alw
 slow page skips snapshots instead of working through a queue of old ones.
 
 Actions (page -> server) are checked against the closed set of the operator screen (paper III.A:
-take off, land, emergency land, and the mouse-drawn path that the paper uses as the baseline input)
-and normalized, so that the session layer only ever sees well-formed actions. Every incoming
+take off, land, emergency land, and the mouse-drawn path that the paper uses as the baseline input;
+calibrating the gesture model to the operator, with the command gestures to record) and normalized, so that the session layer only ever sees well-formed actions. Every incoming
 WebSocket message, whatever its bytes, gets exactly one reply from :func:`reply_to`: an
 ``action_result`` with ``ok`` true, or ``ok`` false and a one-line ``reason``. The work per message
 is bounded: at most :data:`MAX_MESSAGE_BYTES`, integers of at most :data:`MAX_INT_DIGITS` digits,
@@ -26,8 +26,17 @@ from typing import Any
 import numpy as np
 
 from swarmpaint.errors import InputDataError
+from swarmpaint.gestures.types import COMMAND_GESTURES, command_gestures
 
-ACTION_TYPES: tuple[str, ...] = ("take_off", "land", "emergency_land", "mouse_path", "clear_path")
+ACTION_TYPES: tuple[str, ...] = (
+    "take_off",
+    "land",
+    "emergency_land",
+    "mouse_path",
+    "clear_path",
+    "calibrate",
+    "cancel_calibration",
+)
 ACK = {"type": "ack"}
 """A page's acknowledgement of one snapshot (flow control; never queued as an action)."""
 MAX_UNACKED = 1
@@ -150,6 +159,8 @@ def validate_action(message: Any) -> dict[str, Any]:
         )
     if kind == "mouse_path":
         return {"type": "mouse_path", "points_px": _path_points(message.get("points_px"))}
+    if kind == "calibrate":
+        return {"type": "calibrate", "gestures": _calibration_gestures(message.get("gestures"))}
     return {"type": kind}
 
 
@@ -178,6 +189,16 @@ def _short(value: Any) -> str:
     if isinstance(value, str):
         return repr(value if len(value) <= 40 else value[:40] + "…")
     return "missing" if value is None else f"of type {type(value).__name__}"
+
+
+def _calibration_gestures(names: Any) -> list[str]:
+    """``calibrate.gestures``: the command gestures to calibrate (default: all eight)."""
+    if names is None:
+        return [g.value for g in COMMAND_GESTURES]
+    try:
+        return [g.value for g in command_gestures(names)]
+    except ValueError as exc:
+        raise InputDataError(f"calibrate.gestures: {exc}") from None
 
 
 def _path_points(points: Any) -> list[list[float]]:

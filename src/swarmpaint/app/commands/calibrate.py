@@ -21,7 +21,7 @@ from swarmpaint.app.commands.run import camera_arg
 from swarmpaint.config import number_type
 from swarmpaint.errors import DeviceError
 from swarmpaint.files import check_input_file, check_output_file
-from swarmpaint.gestures.types import Gesture
+from swarmpaint.gestures.types import Gesture, command_gestures
 
 
 def register(sub: Any) -> None:
@@ -68,14 +68,10 @@ def register(sub: Any) -> None:
 
 def _gesture_list(text: str) -> tuple[Gesture, ...]:
     """``--gestures``: command gesture names, comma separated."""
-    names = [v.strip().lower() for v in text.split(",") if v.strip()]
-    commands = [g.value for g in Gesture if g is not Gesture.NONE]
-    bad = [n for n in names if n not in commands]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: give command gestures from {', '.join(commands)}, comma separated"
-        )
-    return tuple(Gesture(n) for n in names)
+    try:
+        return command_gestures([v for v in text.split(",") if v.strip()])
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc}, comma separated") from None
 
 
 def _calibrate(args: argparse.Namespace) -> int:

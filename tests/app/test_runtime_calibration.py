@@ -1,0 +1,125 @@
+"""The Calibrate button in the run loop: real hands stand in for the camera, on a simulated clock.
+
+A real person's landmark rows (the real-hands corpus, source BubuPenguin) follow the calibration's
+prompts at 30 fps as camera frames; the calibration is started by the same action the operator
+screen sends. While it records, the person's gestures command nothing; an accepted model is
+swapped in and written, a refused or cancelled one changes nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from test_runtime_loop import FakeScreen
+
+from swarmpaint.app.live_calibration import MAX_RATE_HZ, LiveCalibration, Stage
+from swarmpaint.app.operator_runs import make_fleet
+from swarmpaint.app.runtime import Runtime, ScheduledFrames
+from swarmpaint.config import Config
+from swarmpaint.gestures import calibration
+from swarmpaint.gestures.classifier import GestureClassifier, load_default
+from swarmpaint.gestures.realdata import load_real_hands
+from swarmpaint.gestures.types import Gesture
+from swarmpaint.perception.types import Frame, Handedness, HandObservation
+from swarmpaint.session import Mode
+from swarmpaint.vehicles.clock import SimClock
+
+RATE_HZ = 30.0
+SIZE_PX = 480
+BUBU = tuple(g for g in calibration.CALIBRATION_ORDER[:-1] if g is not Gesture.ROCK)
+"""The command gestures BubuPenguin's source shows (all but rock)."""
+BUBU_ACTION = {"type": "calibrate", "gestures": [g.value for g in BUBU]}
+HELD_ROWS = 20
+"""Consecutive corpus rows a simulated person cycles through while holding one gesture."""
+LIMIT_S = 3600.0
+"""Simulated time after which a run that never finishes its calibration fails [s]."""
+
+
+def _person(real_hands_dir: Path) -> dict[str, np.ndarray]:
+    """One real person's hands of every class they show, in recording order."""
+    real = load_real_hands(real_hands_dir)
+    bubu = real.source(real.sources.index("BubuPenguin__OpenCV-Workshop"))
+    return {name: bubu.landmarks[bubu.labels == name] for name in set(bubu.labels.tolist())}
+
+
+def _frame(t_s: float, hand: np.ndarray | None) -> Frame:
+    if hand is None:
+        return Frame(t_s)
+    norm = np.c_[0.5 + 0.35 * np.asarray(hand)[:, :2], np.zeros(21)]
+    return Frame(t_s, (HandObservation(norm, Handedness.RIGHT, SIZE_PX, SIZE_PX, t_s),))
+
+
+def _following(
+    steps: Sequence[calibration.Step], rows: dict[str, np.ndarray], held: int = HELD_ROWS
+) -> list[Frame]:
+    """Camera frames of a person showing each prompted gesture: ``held`` consecutive rows of
+    it over and over (a gesture held still varies little), each gesture from its own start."""
+    frames = []
+    for j, step in enumerate(steps):
+        hands = rows[step.gesture.value]
+        n = round((step.end_s - step.start_s) * RATE_HZ)
+        shown = [hands[(37 * j + i % held) % len(hands)] for i in range(n)]
+        frames += [_frame(step.start_s + i / RATE_HZ, h) for i, h in enumerate(shown)]
+    return frames
+
+
+def _run(
+    cfg: Config, frames: list[Frame], actions: list[dict[str, Any]], max_s: float = LIMIT_S
+) -> tuple[Runtime, list[dict[str, Any]], GestureClassifier]:
+    """The loop on ``frames`` with ``actions`` sent at its start, until the calibration ends;
+    its published snapshots and a last one."""
+    screen = FakeScreen(actions)
+    model = load_default()
+    with make_fleet(cfg) as fleet:
+        rt = Runtime(cfg, fleet, ScheduledFrames(frames), SimClock(), model, publisher=screen)
+        rt.run(
+            until=lambda r: r.calibration is not None and r.calibration.finished,
+            max_duration_s=max_s,
+        )
+        if rt.calibration is not None:
+            rt.calibration.join()
+        return rt, [*screen.snapshots, rt.snapshot()], model
+
+
+def _cfg(tmp_path: Path) -> Config:
+    return Config().replace("gestures", calibration_out=str(tmp_path / "me.npz"))
+
+
+@pytest.mark.fixtures
+def test_calibration_from_the_screen_swaps_the_model_and_saves_it(
+    real_hands_dir: Path, tmp_path: Path
+) -> None:
+    steps = calibration.schedule(gestures=BUBU)
+    rt, snaps, shipped = _run(
+        _cfg(tmp_path), _following(steps, _person(real_hands_dir)), [BUBU_ACTION]
+    )
+    assert rt.calibration is not None
+    assert rt.calibration.stage == Stage.ACCEPTED, rt.calibration.snapshot(rt.t_s)
+    # a thumbs up held 3 s (take off) and every other gesture were shown: none commanded
+    assert rt.session is not None
+    assert list(rt.session.commands) == []
+    assert rt.session.mode == Mode.LANDED
+    # the model flown now is the adapted one, and it is the one written
+    assert rt.model is not shipped
+    written = GestureClassifier.load(tmp_path / "me.npz")
+    assert set(written.metadata_["calibrated"]["after"]) == {g.value for g in (*BUBU, Gesture.NONE)}
+    nets = zip(rt.model.networks_, written.networks_, shipped.networks_, strict=True)
+    for mine, saved, before in nets:
+        np.testing.assert_allclose(mine.coefs[-1], saved.coefs[-1], atol=1e-3)  # float32 file
+        np.testing.assert_array_equal(mine.coefs[0], before.coefs[0])
+        assert not np.allclose(mine.coefs[-1], before.coefs[-1])
+    # the screen showed every prompt in the schedule's order, then adapting, then the table
+    shown = [s["calibration"] for s in snaps if s.get("calibration")]
+    prompts = [c["gesture"] for c in shown if c["stage"] == "recording"]
+    assert list(dict.fromkeys(prompts)) == [s.gesture.value for s in steps]
+    assert any(c["stage"] == "adapting" for c in shown)
+    final = snaps[-1]["calibration"]
+    assert final["stage"] == "accepted"
+    assert final["saved_to"] == str(tmp_path / "me.npz")
+    assert {row["gesture"] for row in final["table"]} == {g.value for g in (*BUBU, Gesture.NONE)}
+    assert all(row["after"] >= row["before"] for row in final["table"])
+    assert "accepted" in snaps[-1]["notice"]["text"]

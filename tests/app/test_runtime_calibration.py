@@ -123,3 +123,140 @@ def test_calibration_from_the_screen_swaps_the_model_and_saves_it(
     assert {row["gesture"] for row in final["table"]} == {g.value for g in (*BUBU, Gesture.NONE)}
     assert all(row["after"] >= row["before"] for row in final["table"])
     assert "accepted" in snaps[-1]["notice"]["text"]
+
+
+def _swapped(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A person who shows four when asked for two (and two for four) except at the end of each
+    recording: the fit learns the swap and the held-back hands get worse."""
+    out = {name: r[:HELD_ROWS] for name, r in rows.items()}
+    lead_n, rec_n = round(1.5 * RATE_HZ), round(3.0 * RATE_HZ)
+    for name, other in (("two", "four"), ("four", "two")):
+        fake = np.repeat(rows[other][:HELD_ROWS], 3, axis=0)[: lead_n + 2 * rec_n // 3]
+        out[name] = np.concatenate([fake, rows[name][: rec_n - 2 * rec_n // 3]])
+    return out
+
+
+@pytest.mark.fixtures
+def test_a_refused_calibration_keeps_the_model_and_writes_nothing(
+    real_hands_dir: Path, tmp_path: Path
+) -> None:
+    steps = calibration.schedule(gestures=BUBU)
+    frames = _following(steps, _swapped(_person(real_hands_dir)), held=10_000)
+    rt, snaps, shipped = _run(_cfg(tmp_path), frames, [BUBU_ACTION])
+    final = snaps[-1]["calibration"]
+    assert final["stage"] == "refused"
+    assert rt.model is shipped
+    assert not (tmp_path / "me.npz").exists()
+    rows = {row["gesture"]: row for row in final["table"]}
+    assert any(rows[g]["after"] < rows[g]["before"] for g in ("two", "four"))
+    assert final["reason"].startswith("worse on")
+    assert final["saved_to"] is None
+
+
+def test_too_few_hands_names_the_gestures_and_changes_nothing(tmp_path: Path) -> None:
+    steps = calibration.schedule(gestures=(Gesture.ONE, Gesture.FIVE))
+    frames = [_frame(k / RATE_HZ, None) for k in range(round(steps[-1].end_s * RATE_HZ))]
+    action = {"type": "calibrate", "gestures": ["one", "five"]}
+    rt, snaps, shipped = _run(_cfg(tmp_path), frames, [action])
+    final = snaps[-1]["calibration"]
+    assert final["stage"] == "failed"
+    assert final["missing"] == ["one", "five", "none"]
+    assert "too few hands of one, five, none" in final["message"]
+    assert "keep the hand in view" in final["message"]
+    assert rt.model is shipped
+    assert not (tmp_path / "me.npz").exists()
+    recording = [s["calibration"] for s in snaps if s["calibration"]["stage"] == "recording"]
+    assert recording
+    assert not any(c["hand_seen"] for c in recording)
+
+
+def _loop(cfg: Config, frames: list[Frame], screen: FakeScreen) -> Runtime:
+    fleet = make_fleet(cfg).__enter__()
+    rt = Runtime(cfg, fleet, ScheduledFrames(frames), SimClock(), load_default(), publisher=screen)
+    rt._start()
+    return rt
+
+
+def _ticks(rt: Runtime, seconds_s: float) -> list[str]:
+    """Tick the loop for ``seconds_s``; the names of the commands fired."""
+    dt_s = 1.0 / rt.cfg.swarm.control_rate_hz
+    names: list[str] = []
+    for _ in range(round(seconds_s / dt_s)):
+        names += [c.name for c in rt.tick(rt.t_s + dt_s)]
+    return names
+
+
+def test_cancel_ends_it_with_nothing_changed_and_gestures_count_again(tmp_path: Path) -> None:
+    from test_runtime_loop import _frames
+
+    cfg = _cfg(tmp_path)
+    frames = _frames(Gesture.THUMBS_UP, 0.0, 20.0)
+    screen = FakeScreen([{"type": "calibrate"}])
+    rt = _loop(cfg, frames, screen)
+    shipped = rt.model
+    try:
+        assert _ticks(rt, 4.0) == []  # thumbs up held 4 s: no take-off while calibrating
+        snap = rt.snapshot()["calibration"]
+        assert snap["stage"] == "recording"
+        assert snap["gesture"] == "one"
+        assert snap["steps"] == 9
+        assert snap["hand_seen"] is True
+        screen.pending.append({"type": "take_off"})  # the button is refused too
+        assert _ticks(rt, 0.1) == []
+        assert "calibrating" in rt.snapshot()["notice"]["text"]
+        screen.pending.append({"type": "cancel_calibration"})
+        _ticks(rt, 0.1)
+        assert rt.calibration is None
+        assert rt.snapshot()["calibration"] is None
+        assert rt.snapshot()["notice"]["text"] == "calibration cancelled: the model is unchanged"
+        assert rt.model is shipped
+        assert "take_off" in _ticks(rt, 3.0)  # the same thumbs up now takes off
+    finally:
+        rt.fleet.close()
+    assert not (tmp_path / "me.npz").exists()
+
+
+def test_calibrate_is_refused_unless_landed_and_emergency_land_still_works(
+    tmp_path: Path,
+) -> None:
+    screen = FakeScreen([{"type": "take_off"}])
+    rt = _loop(_cfg(tmp_path), [], screen)
+    try:
+        assert _ticks(rt, 0.1) == ["take_off"]
+        screen.pending.append({"type": "calibrate"})
+        _ticks(rt, 0.1)
+        assert rt.calibration is None
+        notice = rt.snapshot()["notice"]
+        assert notice["kind"] == "ignored"
+        assert "land the swarm first" in notice["text"]
+        screen.pending.append({"type": "emergency_land"})
+        assert _ticks(rt, 0.1) == ["emergency_land"]
+    finally:
+        rt.fleet.close()
+
+
+@pytest.mark.parametrize(
+    ("gestures", "reason"),
+    [("one", "give 1 to 8"), (["none"], "not a command gesture"), (["two", "two"], "twice")],
+)
+def test_a_bad_gesture_list_reaching_the_loop_is_refused(
+    tmp_path: Path, gestures: Any, reason: str
+) -> None:
+    screen = FakeScreen([{"type": "calibrate", "gestures": gestures}])
+    rt = _loop(_cfg(tmp_path), [], screen)
+    try:
+        _ticks(rt, 0.1)
+        assert rt.calibration is None
+        assert reason in rt.snapshot()["notice"]["text"]
+    finally:
+        rt.fleet.close()
+
+
+def test_recorded_hands_are_bounded_whatever_the_frame_rate(tmp_path: Path) -> None:
+    cal = LiveCalibration(load_default(), 10.0, tmp_path / "x.npz", 0.7, (Gesture.ONE,))
+    hand = np.ones((21, 3))
+    for k in range(int(cal.duration_s * 1000)):  # a 1 kHz camera
+        cal.feed(10.0 + k / 1000, hand)
+    recorded_s = sum(s.end_s - s.record_s for s in cal.steps)
+    assert sum(cal.snapshot(10.0)["hands"].values()) <= MAX_RATE_HZ * recorded_s + len(cal.steps)
+    assert cal.snapshot(10.0)["hands"]["one"] >= 0.9 * MAX_RATE_HZ * 3.0

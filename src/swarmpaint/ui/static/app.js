@@ -17,6 +17,8 @@ const debug = {
   lastSnapshot: null,
   sent: [],
   results: [],
+  calibration: null,
+  calibrationSeen: [],
   dronePositions: () => [],
   send: (action) => send(action),
 };
@@ -128,6 +130,8 @@ function onSnapshot(s) {
   renderLegend(s);
   renderStatus(s);
   renderEvents(s.events || []);
+  renderCalibration(s);
+  renderNotice(s.notice);
 }
 
 function lower(v) { return String(v ?? "").toLowerCase(); }
@@ -234,6 +238,103 @@ function renderEvents(events) {
   list.replaceChildren(...events.slice().reverse().map((e) => Object.assign(document.createElement("li"), { textContent: pretty(e) })));
 }
 
+// What each gesture looks like (docs/gestures.md), for the calibration's prompt.
+const GESTURE_LOOKS = {
+  one: "index finger up",
+  two: "index and middle finger up (V)",
+  three: "three fingers up",
+  four: "four fingers up, thumb folded",
+  five: "open palm, all five fingers",
+  okay: "thumb and index tips touching, three fingers up",
+  rock: "index and little finger up (horns)",
+  thumbs_up: "thumb up, other fingers folded",
+  none: "relaxed hand, no gesture: move it about naturally",
+};
+const CALIB_DONE = new Set(["accepted", "refused", "failed"]);
+
+function percent(v) { return v == null ? "—" : `${(100 * v).toFixed(0)} %`; }
+
+function renderCalibration(s) {
+  const c = s.calibration;
+  const panel = $("calib");
+  const opening = panel.hidden && !!c;
+  panel.hidden = !c;
+  debug.calibration = c || null;
+  if (!c) return;
+  if (opening) $("btn-calib-cancel").focus();
+  panel.dataset.stage = c.stage;
+  const done = CALIB_DONE.has(c.stage);
+  $("calib-live").hidden = done;
+  $("calib-result").hidden = !done;
+  $("btn-calib-cancel").firstChild.textContent = done ? "Close " : "Cancel ";
+  if (c.stage === "recording") renderCalibrationPrompt(c, s.gesture_map || []);
+  else if (c.stage === "adapting") renderCalibrationAdapting(c);
+  else renderCalibrationResult(c);
+}
+
+function renderCalibrationPrompt(c, map) {
+  const holding = c.phase === "hold";
+  if (debug.calibrationSeen.at(-1) !== c.gesture) debug.calibrationSeen.push(c.gesture);
+  $("calib-step").textContent = `gesture ${c.step} of ${c.steps}`;
+  $("calib-do").textContent = holding ? "hold it" : "get ready: show";
+  $("calib-gesture").textContent = pretty(c.gesture);
+  $("calib-desc").textContent = GESTURE_LOOKS[c.gesture] || "";
+  const uses = map.filter((r) => lower(r.gesture) === c.gesture).map((r) => `${pretty(r.command)} (${pretty(r.mode)})`);
+  $("calib-map").textContent = uses.length ? `in the gesture map: ${uses.join(" · ")}` : "";
+  $("calib-count").textContent = holding ? `recording: ${c.left_s.toFixed(1)} s left` : `recording starts in ${c.left_s.toFixed(1)} s`;
+  $("calib-bar").style.width = `${(100 * (c.step_progress ?? 0)).toFixed(0)}%`;
+  $("calib-total").style.width = `${(100 * (c.progress ?? 0)).toFixed(0)}%`;
+  const hand = $("calib-hand");
+  hand.textContent = c.hand_seen ? "hand seen" : "no hand: show it to the camera";
+  hand.classList.toggle("seen", !!c.hand_seen);
+  $("calib-next").textContent = c.next ? `next: ${pretty(c.next)}` : "last one";
+  setHolding(holding);
+}
+
+function setHolding(holding) { $("calib").classList.toggle("holding", holding); }
+
+function renderCalibrationAdapting(c) {
+  $("calib-step").textContent = "all gestures recorded";
+  $("calib-do").textContent = "adapting…";
+  $("calib-gesture").textContent = "";
+  $("calib-desc").textContent = "fitting the model to your hands; the swarm stays landed";
+  $("calib-map").textContent = "";
+  $("calib-count").textContent = "";
+  $("calib-bar").style.width = "100%";
+  $("calib-total").style.width = "100%";
+  $("calib-hand").textContent = "";
+  $("calib-next").textContent = "";
+  setHolding(false);
+}
+
+function renderCalibrationResult(c) {
+  $("calib-step").textContent = c.stage;
+  const verdict = { accepted: "Calibration accepted", refused: "Calibration refused", failed: "Calibration not done" }[c.stage];
+  $("calib-verdict").textContent = verdict;
+  const rows = (c.table || []).map((r) => {
+    const tr = document.createElement("tr");
+    const better = r.after > r.before + 1e-9, worse = r.after < r.before - 1e-9;
+    tr.className = worse ? "worse" : better ? "better" : "";
+    tr.replaceChildren(...[pretty(r.gesture), String(r.hands), percent(r.before), percent(r.after)].map((t) => Object.assign(document.createElement("td"), { textContent: t })));
+    return tr;
+  });
+  $("calib-table").hidden = !rows.length;
+  $("calib-table").tBodies[0].replaceChildren(...rows);
+  let msg = c.stage === "accepted" ? `${c.reason}. Flying with your model now; saved to ${c.saved_to}. Next time: swarmpaint run --model ${c.saved_to} (or gestures.model in the config).`
+    : c.stage === "refused" ? `${c.reason}.`
+    : c.message;
+  if (c.stage === "failed" && (c.missing || []).length) msg += ` Too few hands of: ${c.missing.map(pretty).join(", ")}.`;
+  $("calib-msg").textContent = msg;
+}
+
+let noticeKey = "";
+function renderNotice(n) {
+  const key = n ? `${n.t_s}|${n.text}` : "";
+  if (key === noticeKey) return;
+  noticeKey = key;
+  if (n) toast(n.text, n.kind !== "info");
+}
+
 function act(type) {
   send({ type });
 }
@@ -241,10 +342,17 @@ function act(type) {
 for (const [id, type] of [["btn-takeoff", "take_off"], ["btn-land", "land"], ["btn-clear", "clear_path"], ["btn-emergency", "emergency_land"]]) {
   $(id).addEventListener("click", (ev) => { act(type); ev.currentTarget.blur(); });
 }
+$("btn-calibrate").addEventListener("click", () => act("calibrate"));
+$("btn-calib-cancel").addEventListener("click", () => { act("cancel_calibration"); $("btn-calibrate").focus(); });
 
 const KEYS = { t: "take_off", l: "land", e: "emergency_land", " ": "emergency_land", c: "clear_path" };
 window.addEventListener("keydown", (ev) => {
   if (ev.ctrlKey || ev.metaKey || ev.altKey || ev.repeat) return;
+  if (ev.key === "Escape" && !$("calib").hidden) {
+    ev.preventDefault();
+    act("cancel_calibration");
+    return;
+  }
   const type = KEYS[ev.key.toLowerCase()];
   if (!type) return;
   ev.preventDefault();

@@ -67,6 +67,7 @@ def _run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     if args.record is not None:
         check_output_file(args.record, "recording")
+    check_output_file(cfg.gestures.calibration_out, "personal model (gestures.calibration_out)")
     port = cfg.ui.port if args.port is None else args.port
     return serve(
         cfg,

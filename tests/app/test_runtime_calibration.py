@@ -260,3 +260,16 @@ def test_recorded_hands_are_bounded_whatever_the_frame_rate(tmp_path: Path) -> N
     recorded_s = sum(s.end_s - s.record_s for s in cal.steps)
     assert sum(cal.snapshot(10.0)["hands"].values()) <= MAX_RATE_HZ * recorded_s + len(cal.steps)
     assert cal.snapshot(10.0)["hands"]["one"] >= 0.9 * MAX_RATE_HZ * 3.0
+
+
+def test_run_checks_the_calibration_output_path_before_it_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from swarmpaint.app.cli import main
+
+    config = tmp_path / "c.toml"
+    config.write_text(f'[gestures]\ncalibration_out = "{tmp_path}"\n')
+    assert main(["run", "--config", str(config), "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert "gestures.calibration_out" in err
+    assert "is a directory" in err

@@ -8,6 +8,7 @@ swapped in and written, a refused or cancelled one changes nothing.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,13 +27,15 @@ from swarmpaint.gestures.realdata import load_real_hands
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.perception.types import Frame, Handedness, HandObservation
 from swarmpaint.session import Mode
+from swarmpaint.ui.protocol import parse_action
 from swarmpaint.vehicles.clock import SimClock
 
 RATE_HZ = 30.0
 SIZE_PX = 480
 BUBU = tuple(g for g in calibration.CALIBRATION_ORDER[:-1] if g is not Gesture.ROCK)
 """The command gestures BubuPenguin's source shows (all but rock)."""
-BUBU_ACTION = {"type": "calibrate", "gestures": [g.value for g in BUBU]}
+BUBU_ACTION = parse_action(json.dumps({"type": "calibrate", "gestures": [g.value for g in BUBU]}))
+"""The page's action, decoded and validated as the operator server does."""
 HELD_ROWS = 20
 """Consecutive corpus rows a simulated person cycles through while holding one gesture."""
 LIMIT_S = 3600.0
@@ -191,7 +194,7 @@ def test_cancel_ends_it_with_nothing_changed_and_gestures_count_again(tmp_path: 
 
     cfg = _cfg(tmp_path)
     frames = _frames(Gesture.THUMBS_UP, 0.0, 20.0)
-    screen = FakeScreen([{"type": "calibrate"}])
+    screen = FakeScreen([parse_action('{"type": "calibrate"}')])
     rt = _loop(cfg, frames, screen)
     shipped = rt.model
     try:
@@ -201,6 +204,12 @@ def test_cancel_ends_it_with_nothing_changed_and_gestures_count_again(tmp_path: 
         assert snap["gesture"] == "one"
         assert snap["steps"] == 9
         assert snap["hand_seen"] is True
+        # 4 s in: step one (1.5 s lead-in, 3 s recording) is recording, 2.5 s of 3 s done
+        assert snap["phase"] == "hold"
+        assert snap["left_s"] == pytest.approx(0.5, abs=0.03)
+        assert snap["step_progress"] == pytest.approx(2.5 / 3.0, abs=0.01)
+        assert snap["progress"] == pytest.approx(4.0 / (8 * 4.5 + 6.5), abs=0.01)
+        assert snap["hands"]["one"] == pytest.approx(2.5 * 30, abs=2)
         screen.pending.append({"type": "take_off"})  # the button is refused too
         assert _ticks(rt, 0.1) == []
         assert "calibrating" in rt.snapshot()["notice"]["text"]

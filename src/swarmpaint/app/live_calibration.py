@@ -237,11 +237,12 @@ class LiveCalibration:
         return snap
 
     def _prompt(self, rel_s: float) -> dict[str, Any]:
-        """The gesture to show now, its countdown and the overall progress."""
+        """The gesture to show now, the countdown and progress of its lead-in or recording
+        (``phase`` ``get_ready`` or ``hold``), and the whole calibration's progress."""
         step = step_at(self.steps, rel_s) or self.steps[-1]
         k = self.steps.index(step)
         holding = rel_s >= step.record_s
-        until_s = step.end_s if holding else step.record_s
+        from_s, until_s = (step.record_s, step.end_s) if holding else (step.start_s, step.record_s)
         return {
             "gesture": step.gesture.value,
             "step": k + 1,
@@ -249,9 +250,7 @@ class LiveCalibration:
             "next": self.steps[k + 1].gesture.value if k + 1 < len(self.steps) else None,
             "phase": "hold" if holding else "get_ready",
             "left_s": round(max(until_s - rel_s, 0.0), 2),
-            "step_progress": _share(rel_s - step.record_s, step.end_s - step.record_s)
-            if holding
-            else 0.0,
+            "step_progress": _share(rel_s - from_s, until_s - from_s),
             "progress": _share(rel_s, self.duration_s),
             "hand_seen": self.hand_seen,
         }

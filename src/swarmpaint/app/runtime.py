@@ -8,7 +8,10 @@ and simulation), here one loop ticking at ``swarm.control_rate_hz``. Each tick:
    shipped gesture model, feed the stabilizer, and compute the hand pose;
 2. update the :class:`~swarmpaint.session.OperatorSession` (or, between frames, only advance its
    clock so fleet-driven mode changes and the hand-lost timeout still happen);
-3. apply the operator screen's actions (buttons, keys, mouse paths);
+3. apply the operator screen's actions (buttons, keys, mouse paths, Calibrate: while a
+   calibration records the operator's gestures, frames feed it and not the session, so no
+   gesture commands the swarm; an accepted model is swapped in at the start of a tick, see
+   :mod:`swarmpaint.app.live_calibration`);
 4. step the fleet (controller + vehicle backend) by one control period;
 5. publish a snapshot to the operator screen at ``publish_hz``.
 

@@ -87,7 +87,10 @@ def test_running_statistics_match_numpy(chunks: list[list[float]]) -> None:
     assert r.count == values.size
     if values.size:
         assert r.mean == pytest.approx(values.mean(), rel=1e-9, abs=1e-6)
-        assert r.low == values.min() and r.high == values.max()
+        assert r.low == values.min()
+        assert r.high == values.max()
         assert r.rms == pytest.approx(np.sqrt(np.mean(values**2)), rel=1e-9, abs=1e-6)
     else:
-        assert np.isnan(r.mean) and np.isnan(r.rms) and np.isnan(r.span)
+        assert np.isnan(r.mean)
+        assert np.isnan(r.rms)
+        assert np.isnan(r.span)

@@ -56,6 +56,32 @@ def test_sign_language_video_rarely_looks_like_a_command(fixtures_dir: Path) -> 
     assert np.mean(got != "none") < 0.3
 
 
+@pytest.mark.fixtures
+def test_sign_language_video_holds_nothing_but_its_index_up_letters(fixtures_dir: Path) -> None:
+    """Through the real stabilizer and hold rules, the only holds long enough for a command are
+    the video's two index-up letters (ASL "D" is SwarmPaint's "one" shape; "K" shows the index
+    up and the middle finger bent towards the camera)."""
+    from swarmpaint.config import Config
+    from swarmpaint.experiments import false_commands as fc
+    from swarmpaint.experiments.bench_gestures import ASL_VIDEO_FPS
+
+    probs = load_default().probabilities(features(video_hands(fixtures_dir)))
+    holds = fc.stable_holds(probs, Config(), ASL_VIDEO_FPS)
+    times = fc.hold_times_s(Config())
+    fired = [h for h in holds if h.gesture in times and h.duration_s >= times[h.gesture][0]]
+    assert [h.gesture for h in fired] == [Gesture.ONE] * len(fired)
+    assert len(fired) <= 2
+
+
+@pytest.mark.fixtures
+def test_shipped_model_was_trained_on_every_real_source(real_hands_dir: Path) -> None:
+    from swarmpaint.gestures.realdata import load_real_hands
+
+    info = load_default().metadata_
+    assert info["real_sources"] == list(load_real_hands(real_hands_dir).sources)
+    assert info["recipe"]["members"] == len(load_default().networks_)
+
+
 def test_shipped_model_on_scripted_poses() -> None:
     for g in GESTURES:
         for roll in (-0.5, 0.0, 0.5):

@@ -177,6 +177,7 @@ RECIPES: dict[Gesture, tuple[PoseRecipe, ...]] = {
     Gesture.FOUR: (
         PoseRecipe((_E, _E, _E, _E), _T.ACROSS, name="four, thumb across the palm"),
         PoseRecipe((_E, _E, _E, _E), _T.ACROSS, _TOGETHER, name="four together", weight=0.5),
+        PoseRecipe((_E, _E, _E, _E), _T.SIDE, name="four, thumb along the palm's side"),
     ),
     Gesture.FIVE: (
         PoseRecipe((_E, _E, _E, _E), _T.OUT, _SPREAD, name="open palm, spread"),
@@ -204,7 +205,7 @@ RECIPES: dict[Gesture, tuple[PoseRecipe, ...]] = {
         PoseRecipe((_C, _F, _F, _F), _T.TOUCH, name="pinch", weight=1.5),
         PoseRecipe((_C, _H, _H, _H), _T.TOUCH, name="pinch, relaxed fingers"),
         PoseRecipe((_F, _F, _F, _E), _T.WIDE, name="call", weight=1.5),
-        PoseRecipe((_E, _F, _F, _E), _T.WIDE, name="horns with thumb out"),
+        PoseRecipe((_E, _F, _F, _E), _T.WIDE, name="horns with thumb out (I love you)", weight=2.0),
         PoseRecipe((_H, _H, _H, _H), _T.HALF, name="relaxed hand", weight=2.0),
         PoseRecipe((_K, _K, _K, _K), _T.HALF, name="claw"),
         PoseRecipe((_H, _H, _H, _H), _T.ACROSS, name="half-open, thumb in"),

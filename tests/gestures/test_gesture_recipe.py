@@ -54,7 +54,8 @@ def test_screening_drops_thumb_out_twos_and_fours_and_thumb_in_fives() -> None:
     assert kept(sample(Gesture.FOUR), "four") > 0.95
     assert kept(sample(Gesture.FIVE), "five") > 0.9
     assert kept(sample(Gesture.FIVE), "four") < 0.2  # a thumb-out "four" is a five
-    assert kept(sample(Gesture.FOUR), "five") < 0.2  # a thumb-in "five" is a four
+    # a thumb-in "five" is a four; a thumb along the palm's side lies between the bounds, kept
+    assert kept(sample(Gesture.FOUR), "five") < 0.4
     one = sample(Gesture.ONE)
     assert kept(one, "one") == 1.0  # other classes are not screened
 

@@ -16,9 +16,10 @@ as a third column) at strictly increasing times ``t_s`` ``(n,)`` and returns ``(
   low-pass whose cut-off rises with speed. Causal, so usable live.
 * :func:`savgol` is a Savitzky-Golay filter on a uniform time grid (cubic, window from the
   cut-off by Schafer's rule ``f_c = (p + 1) / (3.2 N - 4.6) f_s``), sampled back at ``t_s``.
-* :func:`spline` is a cubic smoothing spline per coordinate (``scipy`` ``make_smoothing_spline``)
-  with ``lam = f_s / (2 pi f_c)^4``, which puts the -6 dB point of its equivalent low-pass at
-  ``f_c`` (the penalised objective ``sum (y - g)^2 + lam int g''^2`` has the frequency response
+* :func:`spline` is a cubic smoothing spline per coordinate with ``lam = f_s / (2 pi f_c)^4``
+  (solved for all columns at once by Reinsch's banded algorithm, :func:`smoothing_spline_values`:
+  the minimiser ``scipy`` ``make_smoothing_spline`` finds, without its per-sample Python loop),
+  which puts the -6 dB point of its equivalent low-pass at ``f_c`` (the penalised objective ``sum (y - g)^2 + lam int g''^2`` has the frequency response
   ``1 / (1 + lam w^4 / f_s)``). Zero phase: no lag, so it does not cut corners like a causal filter.
 * :func:`corner` finds sharp turns (heading change over a short arc above a threshold), fits the
   smoothing spline to each stretch between them separately, and puts each corner where the
@@ -42,7 +43,7 @@ import itertools
 
 import numpy as np
 import numpy.typing as npt
-from scipy.interpolate import make_smoothing_spline
+from scipy.linalg import solveh_banded
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
@@ -112,12 +113,41 @@ def savgol(values: Array, t_s: Array, cutoff_hz: float, polyorder: int = 3) -> A
     return np.column_stack([np.interp(t_s, grid, col) for col in smoothed.T])
 
 
+def smoothing_spline_values(values: Array, t_s: Array, lam: float) -> Array:
+    """Values ``(n, k)`` at ``t_s`` of the cubic smoothing spline of each column of ``values``.
+
+    The spline ``g`` minimises ``sum (y_i - g(t_i))^2 + lam int g''^2``: a natural cubic spline
+    with knots at ``t_s`` (at least 3 strictly increasing times). Reinsch's algorithm (Reinsch
+    1967; Green & Silverman 1994, section 2.3) gives its values ``g = y - lam Q gamma`` from one
+    banded solve ``(R + lam Q^T Q) gamma = Q^T y``, where ``Q`` ``(n, n-2)`` takes second divided
+    differences and ``R`` ``(n-2, n-2)`` is the tridiagonal Gram matrix of the second
+    derivatives. ``R + lam Q^T Q`` is symmetric positive definite with two bands either side, so
+    every column is solved together in O(n), with no per-sample Python work.
+    """
+    y = np.asarray(values, dtype=np.float64)
+    h = np.diff(t_s)
+    a, c = 1.0 / h[:-1], 1.0 / h[1:]  # Q's column j: a_j, b_j, c_j at rows j, j+1, j+2
+    b = -(a + c)
+    bands = np.zeros((3, len(t_s) - 2))  # upper form for solveh_banded: superdiagonals first
+    bands[2] = (h[:-1] + h[1:]) / 3.0 + lam * (a * a + b * b + c * c)
+    bands[1, 1:] = h[1:-1] / 6.0 + lam * (b[:-1] * a[1:] + c[:-1] * b[1:])
+    bands[0, 2:] = lam * c[:-2] * a[2:]
+    q_t_y = a[:, None] * y[:-2] + b[:, None] * y[1:-1] + c[:, None] * y[2:]
+    gamma = solveh_banded(bands, q_t_y)
+    q_gamma = np.zeros_like(y)
+    q_gamma[:-2] += a[:, None] * gamma
+    q_gamma[1:-1] += b[:, None] * gamma
+    q_gamma[2:] += c[:, None] * gamma
+    out: Array = y - lam * q_gamma
+    return out
+
+
 def spline(values: Array, t_s: Array, cutoff_hz: float) -> Array:
     """Cubic smoothing spline per column with the penalty set by the cut-off frequency."""
     if len(t_s) < 5:
         return values.astype(np.float64)
     lam = sample_rate_hz(t_s) / (2.0 * np.pi * cutoff_hz) ** 4
-    return np.column_stack([make_smoothing_spline(t_s, col, lam=lam)(t_s) for col in values.T])
+    return smoothing_spline_values(values, np.asarray(t_s, dtype=np.float64), lam)
 
 
 def arc_length(points: Array) -> Array:

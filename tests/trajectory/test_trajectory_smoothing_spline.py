@@ -1,0 +1,61 @@
+"""The banded smoothing spline gives scipy's ``make_smoothing_spline`` values, on any sampling."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.interpolate import make_smoothing_spline
+
+from swarmpaint.trajectory import filters
+
+TOLERANCE_PX = 1e-4
+"""Largest difference allowed from scipy's solution [px]: far below a pixel (about 3 mm in the
+zone), and above the rounding differences of the two solvers at the stiffest penalties."""
+
+
+def _scipy_spline(values: filters.Array, t_s: filters.Array, cutoff_hz: float) -> filters.Array:
+    """The smoother as it was before the banded solver: one scipy spline per column."""
+    lam = filters.sample_rate_hz(t_s) / (2.0 * np.pi * cutoff_hz) ** 4
+    return np.column_stack([make_smoothing_spline(t_s, col, lam=lam)(t_s) for col in values.T])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(5, 400),
+    k=st.integers(1, 3),
+    cutoff_hz=st.floats(0.1, 15.0),
+    uneven=st.booleans(),
+)
+def test_spline_matches_scipy_on_random_paths(
+    seed: int, n: int, k: int, cutoff_hz: float, uneven: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    # 30 fps with +-2 ms jitter, or intervals from 2 ms to 0.3 s (dropped frames, lost tracking).
+    dt_s = rng.uniform(0.002, 0.3, n - 1) if uneven else 1 / 30 + rng.uniform(-0.002, 0.002, n - 1)
+    t_s = np.concatenate([[rng.uniform(0.0, 100.0)], dt_s]).cumsum()
+    values = np.cumsum(rng.normal(0.0, 5.0, (n, k)), axis=0) + rng.uniform(0.0, 640.0, k)
+    got = filters.spline(values, t_s, cutoff_hz)
+    assert got.shape == values.shape
+    assert np.max(np.abs(got - _scipy_spline(values, t_s, cutoff_hz))) < TOLERANCE_PX
+
+
+def test_spline_matches_scipy_on_a_long_noisy_hand_path() -> None:
+    # The size the operator screen accepts: 5000 samples of a noisy circle at 30 fps.
+    rng = np.random.default_rng(7)
+    t_s = np.arange(5000) / 30.0
+    angle = np.linspace(0.0, 4.0 * np.pi, t_s.size)
+    values = np.column_stack([320 + 200 * np.cos(angle), 240 + 150 * np.sin(angle)])
+    values += rng.normal(0.0, 3.0, values.shape)
+    for cutoff_hz in (0.5, filters.DETECT_CUTOFF_HZ, filters.ARC_PARAM_CUTOFF_HZ):
+        diff = filters.spline(values, t_s, cutoff_hz) - _scipy_spline(values, t_s, cutoff_hz)
+        assert np.max(np.abs(diff)) < TOLERANCE_PX
+
+
+def test_a_straight_line_is_its_own_smoothing_spline_at_any_penalty() -> None:
+    # A straight line has g'' = 0, so no penalty and no sampling can bend it.
+    t_s = np.cumsum(np.random.default_rng(3).uniform(0.01, 0.2, 50))
+    line = np.column_stack([3.0 * t_s + 1.0, -2.0 * t_s + 400.0])
+    for lam in (1e-8, 1.0, 1e6):
+        assert np.max(np.abs(filters.smoothing_spline_values(line, t_s, lam) - line)) < 1e-6

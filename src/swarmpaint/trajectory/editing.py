@@ -4,10 +4,21 @@ A :class:`DrawnPath` collects fingertip samples (screen pixels, time, optional p
 strokes: ``pen_down`` starts a stroke, ``append`` adds to it, ``pen_up`` ends it. ``erase_near``
 removes the samples within a radius and splits a stroke where it cuts through it. ``to_arrays``
 joins the strokes in drawing order for :func:`~swarmpaint.trajectory.processing.process_path`.
+
+The path holds at most ``max_points`` samples (:data:`~swarmpaint.trajectory.types.MAX_PATH_POINTS`,
+the same cap as a mouse path from the operator screen), however long the pen stays down. It is
+thinned evenly rather than cut off, so a long drawing still runs from where it was started to
+where the pen is now: when a new sample would pass the cap, every stroke drops every second sample
+(keeping its first and last) and from then on only every ``stride``-th new sample is kept (the
+stride doubles at each thinning), with the newest sample always held as the stroke's end until
+the next kept one replaces it. All samples stay equally spaced in frames, at worst twice as far
+apart as the cap needs. Only when thinning cannot make room (more than half the cap in strokes of
+one or two samples) is a new sample refused, with a warning in the log.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,6 +26,9 @@ import numpy.typing as npt
 
 from swarmpaint.config import ScreenConfig
 from swarmpaint.errors import InputDataError
+from swarmpaint.trajectory.types import MAX_PATH_POINTS
+
+log = logging.getLogger(__name__)
 
 Array = npt.NDArray[np.float64]
 
@@ -28,14 +42,37 @@ class _Stroke:
     def array(self) -> Array:
         return np.asarray(self.rows, dtype=np.float64).reshape(-1, 4)
 
+    def halve(self) -> None:
+        """Keep every second sample, the first and the last included."""
+        kept = self.rows[::2]
+        if self.rows and len(self.rows) % 2 == 0:
+            kept.append(self.rows[-1])
+        self.rows = kept
+
 
 class DrawnPath:
-    """Mutable editor of a drawn path; ``screen`` (optional) clips appended points onto it."""
+    """Mutable editor of a drawn path; ``screen`` (optional) clips appended points onto it.
 
-    def __init__(self, screen: ScreenConfig | None = None) -> None:
+    At most ``max_points`` samples are held: longer drawings are thinned evenly (module docstring).
+    """
+
+    def __init__(
+        self, screen: ScreenConfig | None = None, max_points: int = MAX_PATH_POINTS
+    ) -> None:
+        if max_points < 4:
+            raise InputDataError(
+                f"a drawn path needs room for at least 4 samples, got {max_points}"
+            )
         self._screen = screen
+        self._max_points = max_points
         self._strokes: list[_Stroke] = []
         self._pen_down = False
+        self._stride = 1
+        """Keep one new sample in this many (doubles at each thinning)."""
+        self._since_kept = 0
+        """Samples of the current stroke since its last one on the stride."""
+        self._tail_provisional = False
+        """Whether the current stroke's last sample is off the stride, to be replaced."""
 
     @property
     def is_pen_down(self) -> bool:
@@ -45,18 +82,25 @@ class DrawnPath:
     def pen_down(self) -> None:
         """Start a new stroke (no-op when the pen is already down)."""
         if not self._pen_down:
-            self._strokes.append(_Stroke())
+            self._start_stroke()
             self._pen_down = True
 
+    def _start_stroke(self) -> None:
+        self._strokes.append(_Stroke())
+        self._since_kept = 0
+        self._tail_provisional = False
+
     def pen_up(self) -> None:
-        """End the current stroke; an empty stroke is dropped."""
+        """End the current stroke (its newest sample stays its end); an empty stroke is dropped."""
         self._pen_down = False
+        self._tail_provisional = False
         self._strokes = [s for s in self._strokes if s.rows]
 
     def append(self, x_px: float, y_px: float, t_s: float, palm_px: float | None = None) -> None:
         """Add a sample to the current stroke; ignored while the pen is up.
 
-        Raises :class:`InputDataError` for non-finite values or a time not after the last sample.
+        Past the cap the path is thinned first (module docstring). Raises
+        :class:`InputDataError` for non-finite values or a time not after the last sample.
         """
         if not self._pen_down:
             return
@@ -72,7 +116,39 @@ class DrawnPath:
             x_px = min(max(x_px, 0.0), float(self._screen.width_px))
             y_px = min(max(y_px, 0.0), float(self._screen.height_px))
         palm = np.nan if palm_px is None else float(palm_px)
-        self._strokes[-1].rows.append((float(t_s), float(x_px), float(y_px), palm))
+        self._keep((float(t_s), float(x_px), float(y_px), palm))
+
+    def _keep(self, row: tuple[float, float, float, float]) -> None:
+        """Put ``row`` at the end of the current stroke, on the stride or as its provisional end."""
+        if not self._tail_provisional and len(self) >= self._max_points:
+            self._thin()
+            if not self._tail_provisional and len(self) >= self._max_points:
+                log.warning(
+                    "drawn path full (%d samples in %d strokes): sample refused; clear the path",
+                    len(self),
+                    len(self._strokes),
+                )
+                return
+        rows = self._strokes[-1].rows
+        if self._tail_provisional:
+            rows[-1] = row
+        else:
+            rows.append(row)
+        self._since_kept += 1
+        self._tail_provisional = len(rows) > 1 and self._since_kept < self._stride
+        if not self._tail_provisional:
+            self._since_kept = 0
+
+    def _thin(self) -> None:
+        """Halve every stroke and double the stride, keeping the current stroke on its stride."""
+        rows = self._strokes[-1].rows
+        last_on_stride = len(rows) - 1 - int(self._tail_provisional)
+        if last_on_stride > 0 and last_on_stride % 2:  # it goes: count from the one before it
+            self._since_kept += self._stride
+        for stroke in self._strokes:
+            stroke.halve()
+        self._stride *= 2
+        self._tail_provisional = self._since_kept > 0
 
     @property
     def last_time_s(self) -> float | None:
@@ -95,14 +171,17 @@ class DrawnPath:
             near = np.hypot(rows[:, 1] - x_px, rows[:, 2] - y_px) <= radius_px
             removed += int(near.sum())
             kept += [_Stroke([tuple(r) for r in part]) for part in _runs(rows, ~near)]
-        if self._pen_down:
-            kept.append(_Stroke())
         self._strokes = kept
+        if self._pen_down:
+            self._start_stroke()
         return removed
 
     def clear(self) -> None:
-        """Remove every stroke (the pen state stays)."""
-        self._strokes = [_Stroke()] if self._pen_down else []
+        """Remove every stroke (the pen state stays); the next drawing is kept whole again."""
+        self._strokes = []
+        self._stride = 1
+        if self._pen_down:
+            self._start_stroke()
 
     @property
     def strokes(self) -> list[Array]:

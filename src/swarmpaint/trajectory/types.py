@@ -9,6 +9,12 @@ import numpy.typing as npt
 
 from swarmpaint.errors import InputDataError
 
+MAX_PATH_POINTS = 5000
+"""Most samples a drawn path holds, however it is drawn: the operator screen refuses longer mouse
+paths, and :class:`~swarmpaint.trajectory.editing.DrawnPath` thins a longer hand drawing to this
+many. 5000 samples are nearly three minutes of drawing at 30 fps, and processing them stays a few
+milliseconds."""
+
 
 @dataclass(frozen=True)
 class TimedPath:

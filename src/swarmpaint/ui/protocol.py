@@ -27,6 +27,7 @@ import numpy as np
 
 from swarmpaint.errors import InputDataError
 from swarmpaint.gestures.types import COMMAND_GESTURES, command_gestures
+from swarmpaint.trajectory.types import MAX_PATH_POINTS as MAX_PATH_POINTS
 
 ACTION_TYPES: tuple[str, ...] = (
     "take_off",
@@ -43,8 +44,6 @@ MAX_UNACKED = 1
 """Snapshots sent to an acknowledging page and not yet acknowledged, at most."""
 MAX_MESSAGE_BYTES = 256 * 1024
 """Largest action message accepted [bytes] (a 5000-point path is about 120 kB)."""
-MAX_PATH_POINTS = 5000
-"""Most points of one mouse-drawn path (the page thins longer strokes before sending)."""
 MAX_INT_DIGITS = 20
 """Longest integer literal accepted in an action (Python refuses to read 4300+ digits)."""
 MAX_REASON_CHARS = 240

@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 
 from swarmpaint.app.cli import main
 from swarmpaint.config import Config
-from swarmpaint.experiments.bench_tracing import fly_path, run_shape
+from swarmpaint.experiments.bench_tracing import fly_path, longest_trace, run_shape
 from swarmpaint.experiments.tracing_model import (
     MOUSE_MODEL,
     HandModel,
@@ -20,7 +20,8 @@ from swarmpaint.experiments.tracing_model import (
     shape_polyline,
     simulate_trace,
 )
-from swarmpaint.trajectory.processing import RECOMMENDED_METHOD, process_path
+from swarmpaint.trajectory.processing import METHODS, RECOMMENDED_METHOD, process_path
+from swarmpaint.trajectory.types import MAX_PATH_POINTS
 
 CFG = Config()
 
@@ -74,6 +75,16 @@ def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert result["seed"] == 3
     assert result["ours_method"] == RECOMMENDED_METHOD
     assert result["shapes"]["circle"]["flown"] == {}
+    assert result["processing_samples"] == MAX_PATH_POINTS
+    assert set(result["processing_ms"]) == set(METHODS)
+    assert all(ms > 0 for ms in result["processing_ms"].values())
+
+
+def test_the_timed_path_is_the_longest_a_drawn_path_holds() -> None:
+    trace = longest_trace(CFG, seed=0, model=HandModel())
+    assert len(trace.t_s) == len(trace.points_px) == MAX_PATH_POINTS
+    assert np.all(np.diff(trace.t_s) > 0)
+    assert trace.t_s[-1] > MAX_PATH_POINTS / 30.0  # at 30 fps, with frames dropped
 
 
 def test_mouse_model_is_steadier_than_the_hand() -> None:

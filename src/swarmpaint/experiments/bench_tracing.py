@@ -10,11 +10,17 @@ over attempts (the paper averages its participants' attempts the same way). Then
 Crazyflie (:class:`~swarmpaint.vehicles.simulator.QuadrotorSimulator` driven by
 :class:`~swarmpaint.swarm.fleet.Fleet`) flies the paper's and our processed path of the first
 ``--fly`` attempts, and the path it actually flew is scored the same way.
+
+Last, the time :func:`~swarmpaint.trajectory.processing.process_path` takes with each smoother on
+the longest drawing a path holds (:data:`~swarmpaint.trajectory.types.MAX_PATH_POINTS` samples of
+the hand model drawing a square for about three minutes; best of :data:`TIMING_REPEATS`): the work
+the control loop waits for when the operator screen sends a mouse path or the operator draws.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from typing import Any
 
@@ -37,7 +43,7 @@ from swarmpaint.trajectory.processing import (
     process_path,
     resample_uniform,
 )
-from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.trajectory.types import MAX_PATH_POINTS, TimedPath
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 DESCRIPTION = "Table I: tracing error of raw, paper and our smoothing, and of the flown path"
@@ -45,6 +51,8 @@ DESCRIPTION = "Table I: tracing error of raw, paper and our smoothing, and of th
 METRICS = ("max_m", "mean_m", "rmse_m")
 FLIGHT_SPACING_M = 0.01
 """The flown track is resampled at this arc-length step before scoring, like the drawn paths."""
+TIMING_REPEATS = 5
+"""Runs of each smoother on the longest path; the fastest is reported (the least disturbed)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -156,6 +164,28 @@ def run_shape(
     }
 
 
+def longest_trace(cfg: Config, seed: int, model: HandModel) -> Trace:
+    """The first :data:`MAX_PATH_POINTS` samples of ``model`` tracing the square over and over."""
+    frames_s = 1.2 * MAX_PATH_POINTS / model.fps_hz  # spare frames for the dropped ones
+    long_model = dataclasses.replace(model, draw_time_s=(frames_s, frames_s, frames_s))
+    trace = simulate_trace(TraceShape.SQUARE, cfg, np.random.default_rng(seed), long_model)
+    n = MAX_PATH_POINTS
+    return dataclasses.replace(trace, t_s=trace.t_s[:n], points_px=trace.points_px[:n])
+
+
+def processing_ms(cfg: Config, trace: Trace) -> dict[str, float]:
+    """Wall time [ms] of :func:`process_path` on ``trace`` per smoother, best of the repeats."""
+    best = {}
+    for method in METHODS:
+        times = []
+        for _ in range(TIMING_REPEATS):
+            start = time.perf_counter()
+            process_path(trace.t_s, trace.points_px, None, cfg, method=method)
+            times.append(time.perf_counter() - start)
+        best[method] = 1e3 * min(times)
+    return best
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the benchmark with the default configuration; the figures measured in this run."""
     cfg = Config()
@@ -180,6 +210,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "ours_beats_paper_mean_and_max_everywhere": all(
             s["ours"][k] < s["paper"][k] for s in shapes.values() for k in ("mean_m", "max_m")
         ),
+        "processing_samples": MAX_PATH_POINTS,
+        "processing_ms": processing_ms(cfg, longest_trace(cfg, int(args.seed), model)),
         "wall_s": time.perf_counter() - start,
     }
 
@@ -242,5 +274,9 @@ def format_text(result: dict[str, Any]) -> str:
         f"\nours beats the paper's mean error on every shape: "
         f"{result['ours_beats_paper_mean_everywhere']}; mean and max: "
         f"{result['ours_beats_paper_mean_and_max_everywhere']}  ({result['wall_s']:.1f} s)"
+    )
+    lines.append(
+        f"processing {result['processing_samples']} samples [ms, best of {TIMING_REPEATS}]: "
+        + ", ".join(f"{m} {ms:.1f}" for m, ms in result["processing_ms"].items())
     )
     return "\n".join(lines)

@@ -197,12 +197,15 @@ def find_corners(
     reach = corner_reach_px(points)
     turn = turn_angles_rad(smoothed, reach)
     s = arc_length(smoothed)
+    order = np.argsort(-turn)
+    blocked = np.zeros(len(s), dtype=bool)  # within twice the reach of a corner already taken
     corners: list[int] = []
-    for i in np.argsort(-turn):
-        if turn[i] <= min_turn_rad:
-            break
-        if all(abs(s[i] - s[c]) > 2.0 * reach for c in corners):
-            corners.append(int(i))
+    for i in order[turn[order] > min_turn_rad].tolist():
+        if not blocked[i]:
+            corners.append(i)
+            lo = np.searchsorted(s, s[i] - 2.0 * reach, side="left")
+            hi = np.searchsorted(s, s[i] + 2.0 * reach, side="right")
+            blocked[lo:hi] = True
     return np.sort(np.asarray(corners, dtype=np.intp))
 
 
@@ -213,7 +216,7 @@ def _end_line(piece: Array, reach: float, at_end: bool) -> tuple[Array, Array]:
     if len(near) < 2:
         near = xy[:2]
     centre = near.mean(axis=0)
-    _, _, vt = np.linalg.svd(near - centre)
+    _, _, vt = np.linalg.svd(near - centre, full_matrices=False)  # not the (m, m) U
     return centre, vt[0]
 
 

@@ -1,4 +1,8 @@
-"""The banded smoothing spline gives scipy's ``make_smoothing_spline`` values, on any sampling."""
+"""The fast smoothers give what the straightforward ones gave, on any sampling.
+
+The smoothing spline against scipy's ``make_smoothing_spline`` (one spline per column, as the
+smoother was written before its banded solver); the corner finder against its per-pair loop.
+"""
 
 from __future__ import annotations
 
@@ -59,3 +63,51 @@ def test_a_straight_line_is_its_own_smoothing_spline_at_any_penalty() -> None:
     line = np.column_stack([3.0 * t_s + 1.0, -2.0 * t_s + 400.0])
     for lam in (1e-8, 1.0, 1e6):
         assert np.max(np.abs(filters.smoothing_spline_values(line, t_s, lam) - line)) < 1e-6
+
+
+def _corners_pairwise(points: filters.Array, t_s: filters.Array, min_turn_rad: float) -> list[int]:
+    """:func:`filters.find_corners` as it was: each candidate checked against every corner."""
+    smoothed = filters.spline(points[:, :2], t_s, filters.DETECT_CUTOFF_HZ)
+    reach = filters.corner_reach_px(points)
+    turn = filters.turn_angles_rad(smoothed, reach)
+    s = filters.arc_length(smoothed)
+    corners: list[int] = []
+    for i in np.argsort(-turn):
+        if turn[i] <= min_turn_rad:
+            break
+        if all(abs(s[i] - s[c]) > 2.0 * reach for c in corners):
+            corners.append(int(i))
+    return sorted(corners)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(5, 600),
+    noise_px=st.floats(0.0, 30.0),
+    min_turn_deg=st.floats(10.0, 120.0),
+)
+def test_corners_match_the_pairwise_search(
+    seed: int, n: int, noise_px: float, min_turn_deg: float
+) -> None:
+    # A random polygon walk with noise: many corners, and many candidates near each.
+    rng = np.random.default_rng(seed)
+    t_s = np.arange(n) / 30.0
+    heading = np.repeat(rng.uniform(0.0, 2.0 * np.pi, n // 20 + 1), 20)[:n]
+    steps = 4.0 * np.column_stack([np.cos(heading), np.sin(heading)])
+    points = 320.0 + np.cumsum(steps, axis=0) + rng.normal(0.0, noise_px, (n, 2))
+    min_turn_rad = np.deg2rad(min_turn_deg)
+    got = filters.find_corners(points, t_s, min_turn_rad).tolist()
+    assert got == _corners_pairwise(points, t_s, min_turn_rad)
+
+
+def test_corner_smoother_on_a_long_path_matches_the_pairwise_search() -> None:
+    rng = np.random.default_rng(11)
+    n = 5000
+    t_s = np.arange(n) / 30.0
+    heading = np.repeat(rng.uniform(0.0, 2.0 * np.pi, n // 60 + 1), 60)[:n]
+    points = 2000.0 + np.cumsum(3.0 * np.column_stack([np.cos(heading), np.sin(heading)]), axis=0)
+    points += rng.normal(0.0, 2.0, points.shape)
+    got = filters.find_corners(points, t_s, np.deg2rad(70.0)).tolist()
+    assert len(got) > 10
+    assert got == _corners_pairwise(points, t_s, np.deg2rad(70.0))

@@ -19,6 +19,7 @@ one or two samples) is a new sample refused, with a warning in the log.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -105,7 +106,7 @@ class DrawnPath:
         if not self._pen_down:
             return
         values = (x_px, y_px, t_s) + (() if palm_px is None else (palm_px,))
-        if not all(np.isfinite(v) for v in values):
+        if not all(math.isfinite(v) for v in values):
             raise InputDataError(f"drawn sample ({x_px}, {y_px}) at t = {t_s} s is not finite")
         last = self.last_time_s
         if last is not None and t_s <= last:

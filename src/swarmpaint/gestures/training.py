@@ -185,6 +185,9 @@ class Recipe:
     """Fresh synthetic hands and fresh real augmentations drawn over the epochs."""
     real_copies: int = 1
     """Augmented copies of every real hand, besides the hand itself."""
+    real_class_min: int = 5000
+    """Real classes with fewer hands get extra augmented copies up to about this many (rare
+    classes come from few people; without this the network sees mostly the common ones)."""
     hidden: tuple[int, ...] = (128, 64)
     epochs: int = 20
     alpha: float = 1e-3
@@ -210,9 +213,28 @@ def _recipe_data(recipe: Recipe, seed: int, real: LabelledHands | None, draw: in
         sets.append(LabelledHands(real.landmarks[..., :2], real.labels, real.person))
         for _ in range(recipe.real_copies):
             sets.append(LabelledHands(augment(real.landmarks, rng), real.labels, real.person))
+        sets += _rare_copies(real, recipe.real_class_min, rng)
     if not sets:
         raise InputDataError("nothing to train on: give real or user hands, or synthetic hands")
     return merge(*sets)
+
+
+def _rare_copies(
+    real: LabelledHands, class_min: int, rng: np.random.Generator
+) -> list[LabelledHands]:
+    """Augmented copies of the hands of every class with fewer than ``class_min`` hands."""
+    out = []
+    for name in sorted(set(real.labels.tolist())):
+        rows = np.flatnonzero(real.labels == name)
+        extra = class_min - len(rows)
+        if extra > 0 and len(rows):
+            pick = rows[rng.integers(len(rows), size=extra)]
+            out.append(
+                LabelledHands(
+                    augment(real.landmarks[pick], rng), real.labels[pick], real.person[pick]
+                )
+            )
+    return out
 
 
 def train_recipe(

@@ -39,6 +39,7 @@ RECIPE_DEFAULTS: dict[str, Any] = {
     "rounds": 4,
     "none_factor": 3.0,
     "real_copies": 1,
+    "real_class_min": 5000,
     "epochs": 20,
     "alpha": 1e-3,
     "hidden": (128, 64),
@@ -189,6 +190,12 @@ def _add_train(tools: Any) -> None:
         help=f"augmented copies of every real and CSV hand (default {RECIPE_DEFAULTS['real_copies']})",
     )
     p.add_argument(
+        "--real-class-min",
+        **counts,
+        help="real classes with fewer hands get augmented copies up to about N "
+        f"(default {RECIPE_DEFAULTS['real_class_min']})",
+    )
+    p.add_argument(
         "--epochs", type=number_type(int, 1, 100_000), help=f"default {RECIPE_DEFAULTS['epochs']}"
     )
     p.add_argument(
@@ -277,6 +284,7 @@ def _recipe(args: argparse.Namespace) -> Any:
         "rounds": args.rounds,
         "none_factor": args.none_factor,
         "real_copies": args.real_copies,
+        "real_class_min": args.real_class_min,
         "epochs": args.epochs,
         "alpha": args.alpha,
         "seed": args.seed,

@@ -81,10 +81,10 @@ STOP_TIMEOUT_S = 5.0
 GENERATED_TOKEN_BYTES = 24
 """Random bytes of a generated token (32 URL-safe characters)."""
 WS_MAX_FRAME_BYTES = 4 * MAX_MESSAGE_BYTES
+"""Messages up to this size get an error reply; larger ones close the socket (code 1009)."""
 ACK_TIMEOUT_S = 1.0
 """A page silent this long after a snapshot is sent the newest again (a lost acknowledgement
 must not freeze its view) [s]."""
-"""Messages up to this size get an error reply; larger ones close the socket (code 1009)."""
 
 
 class UiAssetsMissingError(SwarmPaintError, FileNotFoundError):

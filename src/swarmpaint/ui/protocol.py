@@ -10,7 +10,8 @@ slow page skips snapshots instead of working through a queue of old ones.
 
 Actions (page -> server) are checked against the closed set of the operator screen (paper III.A:
 take off, land, emergency land, and the mouse-drawn path that the paper uses as the baseline input;
-calibrating the gesture model to the operator, with the command gestures to record) and normalized, so that the session layer only ever sees well-formed actions. Every incoming
+calibrating the gesture model to the operator, with the command gestures to record) and
+normalized, so that the session layer only ever sees well-formed actions. Every incoming
 WebSocket message, whatever its bytes, gets exactly one reply from :func:`reply_to`: an
 ``action_result`` with ``ok`` true, or ``ok`` false and a one-line ``reason``. The work per message
 is bounded: at most :data:`MAX_MESSAGE_BYTES`, integers of at most :data:`MAX_INT_DIGITS` digits,

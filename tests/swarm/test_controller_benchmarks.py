@@ -6,6 +6,7 @@ import argparse
 
 import pytest
 
+from swarmpaint.errors import ConfigError
 from swarmpaint.experiments import bench_crossing, bench_scale
 
 
@@ -53,3 +54,12 @@ def test_scale_benchmark_splits_the_largest_tick_into_controller_and_simulator()
         assert row["tick_share"] == pytest.approx(row["total_ms"] / 20.0, abs=1e-3)
         assert row["cpu_ms"] > 0
     assert "full loop: fleet step" in bench_scale.format_text(result)
+
+
+@pytest.mark.parametrize(
+    ("text", "named"), [("abc", "'abc' is not a number"), ("10,0", "--sizes = 0"), (",", "empty")]
+)
+def test_scale_benchmark_refuses_bad_sizes_with_one_line(text: str, named: str) -> None:
+    with pytest.raises(ConfigError, match=named) as caught:
+        bench_scale.run(argparse.Namespace(sizes=text, dense_max=100))
+    assert "\n" not in str(caught.value)

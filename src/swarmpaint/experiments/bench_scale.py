@@ -33,8 +33,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from swarmpaint.config import Config, ZoneConfig, number_type
+from swarmpaint.config import Config, ZoneConfig, check_number, number_type
+from swarmpaint.errors import ConfigError, InputDataError
 from swarmpaint.experiments.report import MissionRecorder
+from swarmpaint.parsing import parse_number
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.swarm.formations import Shape, formation_slots
@@ -50,6 +52,8 @@ WARMUP_TICKS = 3
 TIME_BUDGET_S = 1.0
 MAX_TICKS = 100
 MIN_TICKS = 5
+MAX_SIZE = 1_000_000
+"""Largest swarm size (and --dense-max) the benchmark accepts."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,11 +63,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--dense-max",
-        type=number_type(int, 1, 1_000_000),
+        type=number_type(int, 1, MAX_SIZE),
         default=2000,
         metavar="N",
         help="largest n for all-pairs timing",
     )
+
+
+def parse_sizes(text: str) -> list[int]:
+    """The swarm sizes of ``--sizes N,N,...``, all checked before any is timed.
+
+    ConfigError (one line naming the bad entry) for an entry that is not a whole number in
+    ``[1, MAX_SIZE]``, or for a list with no entry.
+    """
+    sizes = []
+    for cell in (c for c in text.split(",") if c.strip()):
+        try:
+            value = parse_number(cell)
+        except InputDataError as exc:
+            raise ConfigError(f"--sizes: {exc}; give swarm sizes like 10,100,1000") from None
+        sizes.append(int(check_number("--sizes", value, int, 1, MAX_SIZE)))
+    if not sizes:
+        raise ConfigError(f"--sizes {text!r} is empty: give swarm sizes like 10,100,1000")
+    return sizes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,7 +214,7 @@ def time_paper_field(scene: Scene, neighbours: str) -> float:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Time every size; figures measured in this run."""
-    sizes = [int(s) for s in str(getattr(args, "sizes", "10,100,1000,10000")).split(",") if s]
+    sizes = parse_sizes(str(getattr(args, "sizes", "10,100,1000,10000")))
     dense_max = int(getattr(args, "dense_max", 2000))
     rows, loops, paper = [], [], []
     for n in sizes:

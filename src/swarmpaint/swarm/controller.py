@@ -171,7 +171,8 @@ class SwarmController:
         assert self._velocity is not None
         speed_cap = min(
             cfg.max_speed_mps,
-            float(np.max(_norms(self._velocity), initial=0.0)) + cfg.max_accel_mps2 * dt_s,
+            float(np.max(potentials.norms(self._velocity), initial=0.0))
+            + cfg.max_accel_mps2 * dt_s,
         )
         pairs = self._pairs(ref, self._filter_radius_m(speed_cap) if safe else cfg.r0_m, obstacles)
         desired = intent + self._repulsion(ref, pairs, obstacles)
@@ -241,7 +242,7 @@ class SwarmController:
         )
         extra = weights.size - velocity.shape[0]
         full = velocity if extra == 0 else np.concatenate([velocity, np.zeros((extra, 3))])
-        speed = _norms(full)
+        speed = potentials.norms(full)
         reach = np.take(speed, pairs.i)
         reach += np.take(speed, pairs.j)
         could = np.flatnonzero(reach - bound > 1e-12)
@@ -337,7 +338,7 @@ def _right_of(u: FloatArray, size: FloatArray) -> FloatArray:
     vertical = horizontal < 1e-6
     if np.any(vertical):
         side[vertical] = np.cross(u[vertical], _FORWARD)
-        horizontal[vertical] = _norms(side[vertical])
+        horizontal[vertical] = potentials.norms(side[vertical])
     scale = size / np.maximum(horizontal, 1e-12)
     side[vertical] *= scale[vertical, None]
     np.multiply(u[:, 1], scale, out=side[:, 0], where=~vertical)
@@ -356,13 +357,8 @@ def _dense_pairs(ref: FloatArray, radius_m: float, obstacles: FloatArray | None)
     return potentials.make_pairs(points, i, j)
 
 
-def _norms(vectors: FloatArray) -> FloatArray:
-    norms: FloatArray = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
-    return norms
-
-
 def _limit_norm(vectors: FloatArray, limit: float) -> FloatArray:
-    norm = _norms(vectors)[:, None]
+    norm = potentials.norms(vectors)[:, None]
     limited: FloatArray = vectors * np.minimum(1.0, limit / np.maximum(norm, 1e-12))
     return limited
 

@@ -56,6 +56,7 @@ from swarmpaint.errors import ConfigError, FlightError
 from swarmpaint.swarm.assignment import assign_slots
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.swarm.potentials import norms
 from swarmpaint.swarm.safety import (
     MIN_FLIGHT_HEIGHT_M,
     SeparationMonitor,
@@ -468,7 +469,7 @@ class Fleet:
 
     def _start_descents(self, state: VehicleState) -> None:
         """Landing: each drone still braking starts down once slow, or when the settle time is up."""
-        slow = _norms(state.velocities_mps) < SETTLED_SPEED_MPS
+        slow = norms(state.velocities_mps) < SETTLED_SPEED_MPS
         go = self._settling & (slow | (state.time_s >= self._settle_until_s))
         if not go.any():
             return
@@ -571,8 +572,8 @@ class Fleet:
 
     def _reached(self, positions_m: FloatArray) -> bool:
         """Every drone near its goal, every commanded velocity settled (module docstring)."""
-        error = _norms(positions_m - self._goals)
-        speed = _norms(self._command_vel)
+        error = norms(positions_m - self._goals)
+        speed = norms(self._command_vel)
         return bool(np.all(error < GOAL_TOLERANCE_M) and np.all(speed < SETTLED_SPEED_MPS))
 
     def _land_all(self) -> None:
@@ -688,12 +689,7 @@ def _top_speed_mps(path: TimedPath) -> float:
     """Fastest speed along ``path`` [m/s]: its longest step per time step (0 for one point)."""
     if path.t_s.size < 2:
         return 0.0
-    return float(np.max(_norms(np.diff(path.points_m, axis=0)) / np.diff(path.t_s)))
-
-
-def _norms(vectors: FloatArray) -> FloatArray:
-    norms: FloatArray = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
-    return norms
+    return float(np.max(norms(np.diff(path.points_m, axis=0)) / np.diff(path.t_s)))
 
 
 def _waiting_above(positions_m: FloatArray, flying: BoolArray, r0_m: float) -> BoolArray:

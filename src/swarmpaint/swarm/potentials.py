@@ -64,6 +64,12 @@ class Pairs:
         )
 
 
+def norms(vectors: FloatArray) -> FloatArray:
+    """Lengths ``(k,)`` of the rows of ``vectors`` ``(k, 3)`` (one ``einsum``, no temporaries)."""
+    lengths: FloatArray = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
+    return lengths
+
+
 def gather(values: FloatArray, index: IntArray) -> FloatArray:
     """Rows ``values[index]``; ``np.take`` is several times faster than fancy indexing on rows."""
     rows: FloatArray = np.take(values, index, axis=0)

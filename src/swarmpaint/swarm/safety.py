@@ -68,6 +68,10 @@ def min_separation_m(positions_m: npt.ArrayLike) -> float:
     return float(np.min(distances[:, 1]))
 
 
+GROWTH = 1.25
+"""A :class:`SeparationMonitor` resized takes this times the smallest distance found."""
+
+
 class SeparationMonitor:
     """The exact minimum separation of a swarm, tick after tick, without a k-d tree per tick.
 
@@ -99,10 +103,6 @@ class SeparationMonitor:
         elif least_m * 2 * GROWTH < self.radius_m and self.radius_m > self._least_radius_m:
             self._resize(max(self._least_radius_m, GROWTH * least_m))
         return least_m
-
-
-GROWTH = 1.25
-"""A :class:`SeparationMonitor` resized takes this times the smallest distance found."""
 
 
 def count_close_pairs(positions_m: npt.ArrayLike, distance_m: float) -> int:

@@ -352,13 +352,19 @@ class OperatorSession:
             self.mode = Mode.HOVER  # the fewest bindings; DRAW would read "five" as clear
         if _phase(self.fleet) not in _MOVING_PHASES:
             return []
+        if not self._try_hover():
+            return []
+        return [self._emit("hover", "safety")]
+
+    def _try_hover(self) -> bool:
+        """``fleet.hover()``; False, with an event line and a log warning, when it is refused."""
         try:
             self.fleet.hover()
         except FlightError as exc:
             self._note(f"hover refused: {exc}")
             log.warning("hover refused by the fleet: %s", exc)
-            return []
-        return [self._emit("hover", "safety")]
+            return False
+        return True
 
     def _set_mode(self, mode: Mode, note: str) -> None:
         """A mode change the fleet caused: a gesture held across it must be shown anew."""
@@ -398,10 +404,7 @@ class OperatorSession:
         self._awaiting_formation = False
         phase = _phase(self.fleet)
         if phase in _MOVING_PHASES:
-            try:
-                self.fleet.hover()
-            except FlightError as exc:
-                log.warning("hover refused by the fleet: %s", exc)
+            self._try_hover()
             phase = _phase(self.fleet)
         self.mode = _SAFE_MODES.get(phase, Mode.HOVER)
 

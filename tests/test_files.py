@@ -21,6 +21,7 @@ from swarmpaint.files import (
     atomic_write,
     check_input_file,
     check_output_dir,
+    read_csv_rows,
     write_bytes,
     write_text,
 )
@@ -120,6 +121,20 @@ def test_the_input_check_tells_missing_from_folder(tmp_path: Path) -> None:
     os.mkfifo(fifo)
     with pytest.raises(InputDataError, match="is not a regular file"):
         check_input_file(fifo, "drawn path")
+
+
+def test_one_csv_reader_serves_every_csv_input(tmp_path: Path) -> None:
+    from swarmpaint.config import ScreenConfig
+    from swarmpaint.gestures.csvio import read_csv
+    from swarmpaint.trajectory.csvio import read_drawn_csv
+
+    good = write_text(tmp_path / "good.csv", '\ufeffa,"b,c"\r\n1,2\r\n')
+    assert read_csv_rows(good) == [["a", "b,c"], ["1", "2"]]
+    huge = write_text(tmp_path / "huge.csv", "label,x0\n" + "1" * 200_000 + ",0\n")
+    with pytest.raises(InputDataError, match=r"drawn path .*huge.csv is not a CSV text file"):
+        read_drawn_csv(huge, ScreenConfig())
+    with pytest.raises(InputDataError, match=r"landmark CSV .*huge.csv is not a CSV text file"):
+        read_csv(huge)
 
 
 def _limit_file_size(limit_bytes: int) -> None:

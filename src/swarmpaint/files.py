@@ -2,7 +2,8 @@
 
 Input: :func:`check_input_file` is the one check of a path given as a file to read (missing,
 a folder, unreadable), and :func:`read_text` reads a text file as UTF-8 (a leading byte-order
-mark is accepted) with one clear error for binary or non-UTF-8 content.
+mark is accepted) with one clear error for binary or non-UTF-8 content; :func:`read_csv_rows`
+reads the rows of such a text file as CSV.
 
 Output: every file SwarmPaint writes goes through :func:`atomic_write` (or its shorthands
 :func:`write_text` and :func:`write_bytes`): the content goes to a temporary file in the same
@@ -17,6 +18,7 @@ a long run, so that a bad ``--out`` fails at once instead of after the work.
 from __future__ import annotations
 
 import contextlib
+import csv
 import errno
 import io
 import os
@@ -72,6 +74,17 @@ def read_text(
     """A UTF-8 text file (a leading byte-order mark is dropped); ``error`` if binary or not UTF-8."""
     data = read_bytes(path, what, error)
     return decode_text(data, f"{what} {path}", error)
+
+
+def read_csv_rows(
+    path: str | Path, what: str = "CSV file", error: type[SwarmPaintError] = InputDataError
+) -> list[list[str]]:
+    """Every row of the UTF-8 CSV file ``path`` (:func:`read_text`); ``error`` if not CSV text."""
+    text = read_text(path, what, error)
+    try:
+        return list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise error(f"{what} {path} is not a CSV text file: {exc}") from None
 
 
 def decode_text(data: bytes, what: str, error: type[SwarmPaintError] = InputDataError) -> str:

@@ -10,7 +10,6 @@ raises :class:`InputDataError` naming the file and the line.
 from __future__ import annotations
 
 import csv
-import io
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.errors import InputDataError
-from swarmpaint.files import atomic_write, read_bytes, read_text
+from swarmpaint.files import atomic_write, read_bytes, read_csv_rows
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.parsing import parse_number
 from swarmpaint.perception.types import N_LANDMARKS
@@ -71,15 +70,7 @@ def _existing(path: Path) -> list[list[str]]:
     """The rows of an existing non-empty CSV to append to, else none."""
     if not path.exists() or (path.is_file() and path.stat().st_size == 0):
         return []
-    return _rows(path)
-
-
-def _rows(path: Path) -> list[list[str]]:
-    text = read_text(path, "landmark CSV")
-    try:
-        return list(csv.reader(io.StringIO(text, newline="")))
-    except csv.Error as exc:
-        raise InputDataError(f"{path} is not a text CSV file: {exc}") from exc
+    return read_csv_rows(path, "landmark CSV")
 
 
 def _read_header(path: Path, row: list[str], line: int) -> int:
@@ -123,7 +114,7 @@ def read_csv(
     ``aliases`` maps extra label names (lower case) to gestures, e.g. a data set's own names.
     """
     p = Path(path)
-    rows = _rows(p)
+    rows = read_csv_rows(p, "landmark CSV")
     if not rows:
         raise InputDataError(f"{p} is empty; expected a header row and one hand per row")
     k = _read_header(p, rows[0], 1)

@@ -9,7 +9,6 @@ Every problem is an :class:`~swarmpaint.errors.InputDataError` that names the fi
 from __future__ import annotations
 
 import csv
-import io
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import ScreenConfig
 from swarmpaint.errors import InputDataError
-from swarmpaint.files import atomic_write, read_text
+from swarmpaint.files import atomic_write, read_csv_rows
 from swarmpaint.parsing import parse_number
 from swarmpaint.trajectory.processing import validate_drawn
 from swarmpaint.trajectory.types import TimedPath
@@ -26,14 +25,6 @@ Array = npt.NDArray[np.float64]
 
 REQUIRED_COLUMNS: tuple[str, ...] = ("t_s", "x_px", "y_px")
 OUTPUT_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m")
-
-
-def _read_rows(path: Path) -> list[list[str]]:
-    text = read_text(path, "drawn path")
-    try:
-        return list(csv.reader(io.StringIO(text, newline="")))
-    except csv.Error as exc:
-        raise InputDataError(f"cannot read drawn path {path}: {exc}") from exc
 
 
 def _number(text: str, path: Path, line: int, column: str) -> float:
@@ -58,7 +49,7 @@ def _columns(header: list[str], path: Path) -> dict[str, int]:
 def read_drawn_csv(path: str | Path, screen: ScreenConfig) -> tuple[Array, Array, Array | None]:
     """``(t_s (n,), points_px (n, 2), palm_px (n,) or None)`` from a CSV, checked on ``screen``."""
     p = Path(path)
-    rows = _read_rows(p)
+    rows = read_csv_rows(p, "drawn path")
     if not rows:
         raise InputDataError(f"{p} is empty: expected a header row {','.join(REQUIRED_COLUMNS)}")
     index = _columns(rows[0], p)

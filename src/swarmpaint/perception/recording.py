@@ -346,12 +346,7 @@ def _hand_from_dict(value: Any, t_s: float, index: int) -> HandObservation:
 def _landmarks(value: Any, what: str) -> npt.NDArray[np.float64]:
     if not _is_point_list(value):
         raise InputDataError(f"{what}: expected 21 [x, y, z] lists of numbers")
-    try:
-        points = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputDataError(f"{what}: expected 21 [x, y, z] numbers ({exc})") from exc
-    if points.shape != (N_LANDMARKS, 3):
-        raise InputDataError(f"{what}: expected shape (21, 3), got {points.shape}")
+    points = np.array(value, dtype=np.float64)
     if not np.isfinite(points).all():
         bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
         raise InputDataError(f"{what}: landmark {bad} is NaN or infinite")

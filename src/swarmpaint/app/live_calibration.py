@@ -206,15 +206,8 @@ class LiveCalibration:
             self._committing = True
         if not result.accepted:
             return Outcome(Stage.REFUSED, f"calibration refused: {result.reason}", result)
-        meta = {
-            "calibrated": {
-                "hands": len(recorded.labels),
-                "before": result.before,
-                "after": result.after,
-            }
-        }
         try:
-            path = result.model.save(self.out, meta)
+            path = result.save(self.out, recorded)
         except SwarmPaintError as exc:
             return Outcome(Stage.FAILED, f"{exc}; the model is unchanged", result)
         text = f"calibration accepted: {result.reason}; personal model saved to {path}"

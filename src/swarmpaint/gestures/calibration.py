@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +61,11 @@ class Calibration:
     accepted: bool
     reason: str
 
+    def save(self, path: str | Path, recorded: LabelledHands) -> Path:
+        """Write the (adapted) model to ``path`` with the per-class scores in its metadata."""
+        info = {"hands": len(recorded.labels), "before": self.before, "after": self.after}
+        return self.model.save(path, {"calibrated": info})
+
     def table(self) -> str:
         """Per-class result before and after as text."""
         lines = [f"{'gesture':10} {'hands':>5} {'before':>7} {'after':>7}"]
@@ -82,11 +88,7 @@ def split_in_time(data: LabelledHands) -> tuple[LabelledHands, LabelledHands]:
             )
         cut = len(idx) - max(round(HELD_BACK * len(idx)), 1)
         train[idx[:cut]], held[idx[cut:]] = True, True
-    return _take(data, train), _take(data, held)
-
-
-def _take(data: LabelledHands, keep: npt.NDArray[np.bool_]) -> LabelledHands:
-    return LabelledHands(data.landmarks[keep], data.labels[keep], data.person[keep])
+    return data.take(train), data.take(held)
 
 
 def _scores(model: GestureClassifier, held: LabelledHands, threshold: float) -> dict[str, float]:

@@ -34,15 +34,11 @@ class RealHands:
 
     def source(self, index: int) -> LabelledHands:
         """The hands of source ``index``."""
-        return self._select(self.hands.person == index)
+        return self.hands.take(self.hands.person == index)
 
     def without(self, index: int) -> LabelledHands:
         """Every hand except those of source ``index``."""
-        return self._select(self.hands.person != index)
-
-    def _select(self, keep: np.ndarray) -> LabelledHands:
-        h = self.hands
-        return LabelledHands(h.landmarks[keep], h.labels[keep], h.person[keep])
+        return self.hands.take(self.hands.person != index)
 
 
 def load_real_hands(directory: str | Path) -> RealHands:

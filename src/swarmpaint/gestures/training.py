@@ -41,6 +41,10 @@ class LabelledHands:
     labels: npt.NDArray[np.str_]
     person: npt.NDArray[np.intp]
 
+    def take(self, rows: npt.NDArray[Any]) -> LabelledHands:
+        """The hands selected by ``rows`` (a boolean mask or indices)."""
+        return LabelledHands(self.landmarks[rows], self.labels[rows], self.person[rows])
+
 
 def synthetic_hands(
     n_per_class: int,
@@ -167,8 +171,7 @@ def screen(data: LabelledHands) -> LabelledHands:
     bad = (np.isin(labels, thumb_in) & (thumb_x > THUMB_OUT)) | (
         (labels == Gesture.FIVE.value) & (thumb_x < THUMB_IN)
     )
-    keep = ~bad
-    return LabelledHands(data.landmarks[keep], labels[keep], data.person[keep])
+    return data.take(~bad)
 
 
 @dataclass(frozen=True)

@@ -92,9 +92,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     print(result.table())
     if not result.accepted:
         return 1
-    meta = {"calibrated": {"hands": len(recorded.labels), "before": result.before}}
-    meta["calibrated"]["after"] = result.after
-    path = result.model.save(out, meta)
+    path = result.save(out, recorded)
     print(f"personal model written to {path}: fly with `swarmpaint run --model {path}`")
     return 0
 

@@ -264,11 +264,12 @@ def _user_data(
         held = np.zeros(len(lab), bool)
         for name in set(lab.tolist()):
             rows = np.flatnonzero(lab == name)
-            held[rows[len(rows) - len(rows) // 5 :]] = len(rows) > 4
-        person = np.full(len(labels), -1)
+            if len(rows) > 4:
+                held[rows[-(len(rows) // 5) :]] = True
+        data = training.LabelledHands(hands, lab, np.full(len(lab), -1))
         for part, sets in ((~held, train_sets), (held, test_sets)):
             if part.any():
-                sets.append(training.LabelledHands(hands[part], lab[part], person[part]))
+                sets.append(data.take(part))
     return train_sets, test_sets
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from swarmpaint.app.cli import main
-from swarmpaint.errors import ModelError
+from swarmpaint.errors import ModelError, OutputError
 from swarmpaint.perception import hand_model
 from swarmpaint.perception.hand_model import (
     BUNDLE_MEMBERS,
@@ -119,6 +119,18 @@ def test_build_from_wheel_is_reproducible_aligned_and_loads(
             data_offset = info.header_offset + 30 + len(info.filename) + len(info.extra)
             assert data_offset % 64 == 0
     assert resolve_model_path() == built
+
+
+def test_an_unwritable_model_destination_is_named_once(empty_env: Path, fake_wheel: Path) -> None:
+    in_the_way = empty_env / "a-file"
+    in_the_way.write_text("x")
+    target = in_the_way / "hand.task"
+    with pytest.raises(OutputError) as info:
+        build_model(target, from_wheel=fake_wheel)
+    message = str(info.value)
+    assert message.count(str(target)) == 1, message
+    assert f"{in_the_way} is a file, expected a folder" in message
+    assert not in_the_way.is_dir()
 
 
 def test_wheel_with_wrong_or_missing_networks(empty_env: Path) -> None:

@@ -30,8 +30,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarmpaint.errors import ModelError, OutputError
-from swarmpaint.files import check_input_file, write_bytes
+from swarmpaint.errors import ModelError
+from swarmpaint.files import check_input_file, check_output_file, write_bytes
 
 log = logging.getLogger(__name__)
 
@@ -237,7 +237,7 @@ def build_model(
     :func:`download_wheel` fetches. The file is written atomically and, with ``check_loads``,
     opened once by MediaPipe's ``HandLandmarker`` to prove it works.
     """
-    target = Path(out) if out is not None else default_cache_path()
+    target = check_output_file(Path(out) if out is not None else default_cache_path(), "hand model")
     if from_wheel is not None:
         wheel = Path(from_wheel)
         _check_file(wheel, "wheel")
@@ -245,19 +245,11 @@ def build_model(
     else:
         with tempfile.TemporaryDirectory(prefix="swarmpaint-wheel-") as tmp:
             data = bundle_from_wheel(download_wheel(Path(tmp)))
-    _write_atomically(target, data)
+    write_bytes(target, data, "hand model")
     if check_loads:
         check_model_loads(target)
     log.info("hand model written to %s (%d bytes)", target, len(data))
     return target
-
-
-def _write_atomically(target: Path, data: bytes) -> None:
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes(target, data, "hand model")
-    except (OSError, OutputError) as exc:
-        raise ModelError(f"could not write the hand model to {target} ({exc})") from exc
 
 
 def check_model_loads(path: Path) -> None:

@@ -49,10 +49,6 @@ def _json_int(text: str) -> int:
     return int(text)
 
 
-def _json_float(text: str) -> float:
-    return parse_number(text)
-
-
 def _json_constant(name: str) -> float:
     raise InputDataError(f"{name} is not allowed: numbers must be finite")
 
@@ -69,7 +65,7 @@ def loads_json(text: str | bytes) -> Any:
         raise InputDataError(f"JSON nested {depth} deep; at most {MAX_JSON_DEPTH} levels allowed")
     try:
         return json.loads(
-            text, parse_int=_json_int, parse_float=_json_float, parse_constant=_json_constant
+            text, parse_int=_json_int, parse_float=parse_number, parse_constant=_json_constant
         )
     except json.JSONDecodeError as exc:
         raise InputDataError(f"not valid JSON ({exc.msg} at column {exc.colno})") from None

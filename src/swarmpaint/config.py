@@ -142,6 +142,11 @@ class SwarmConfig:
     land_settle_s: float = param(
         3.0, unit="s", lo=0.0, hi=60.0, doc="landing: longest wait for a drone to settle"
     )
+    on_drone_lost: str = param(
+        "hover",
+        choices=("continue", "hover", "land"),
+        doc="when a drone drops out (link lost, battery low): the others carry on, hover or land",
+    )
 
 
 @dataclass(frozen=True)
@@ -162,6 +167,85 @@ class VehicleConfig:
     floor_spacing_m: float = param(0.5, unit="m", lo=0.1, hi=100.0, doc="start grid spacing")
     landing_speed_mps: float = param(0.4, unit="m/s", lo=0.05, hi=5.0, doc="descent speed")
     emergency_speed_mps: float = param(0.8, unit="m/s", lo=0.1, hi=5.0, doc="emergency descent")
+    backend: str = param(
+        "simulator",
+        choices=("simulator", "crazyflie"),
+        doc="what flies: the quadrotor simulator or Crazyflies over cflib ([crazyflie] uris)",
+    )
+
+
+CONTROLLERS = {"pid": 1, "mellinger": 2, "brescianini": 4}
+"""Crazyflie firmware controllers by name: the values of its ``stabilizer.controller`` parameter."""
+ESTIMATORS = {"complementary": 1, "kalman": 2}
+"""Crazyflie firmware estimators by name: the values of its ``stabilizer.estimator`` parameter."""
+
+
+@dataclass(frozen=True)
+class CrazyflieConfig:
+    """Real Crazyflies over cflib (``vehicle.backend = "crazyflie"``; docs/crazyflie.md)."""
+
+    uris: tuple[str, ...] = param(
+        (),
+        doc="one cflib URI per drone, e.g. radio://0/80/2M/E7E7E7E701 or udp://127.0.0.1:19850",
+    )
+    connect_timeout_s: float = param(
+        15.0, unit="s", lo=0.5, hi=300.0, doc="longest wait for every link to be fully connected"
+    )
+    link_timeout_s: float = param(
+        0.5, unit="s", lo=0.05, hi=10.0, doc="no state from a drone for this long: it is lost"
+    )
+    log_rate_hz: float = param(
+        100.0, unit="Hz", lo=50.0, hi=500.0, doc="position and velocity log rate"
+    )
+    min_battery_v: float = param(
+        3.7, unit="V", lo=2.5, hi=4.5, doc="pre-flight: lowest battery voltage to take off"
+    )
+    land_battery_v: float = param(
+        3.3, unit="V", lo=2.5, hi=4.5, doc="in flight: a drone below this lands on its own"
+    )
+    estimator: str = param("kalman", choices=tuple(ESTIMATORS), doc="firmware state estimator")
+    controller: str = param("pid", choices=tuple(CONTROLLERS), doc="firmware controller")
+    converge_timeout_s: float = param(
+        10.0, unit="s", lo=0.5, hi=120.0, doc="longest wait for the estimators to converge"
+    )
+    converged_variance_m2: float = param(
+        0.001, unit="m^2", lo=1e-6, hi=1.0, doc="position variance below which it has converged"
+    )
+
+
+MOCAP_TYPES = (
+    "none",
+    "vicon",
+    "optitrack",
+    "optitrack_closed_source",
+    "qualisys",
+    "vrpn",
+    "motionanalysis",
+    "nokov",
+    "fzmotion",
+    "mock",
+)
+"""``mocap.type`` choices: the systems of the ``motioncapture`` package, ``none`` for no mocap."""
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    """Motion capture: each drone's pose sent to it as external position (docs/crazyflie.md)."""
+
+    type: str = param("none", choices=MOCAP_TYPES, doc="motion-capture system (motioncapture)")
+    hostname: str = param("", doc="the motion-capture server's host name or address")
+    rigid_bodies: tuple[str, ...] = param(
+        (),
+        doc="one rigid-body name per drone, in the order of crazyflie.uris (default cf1, cf2, ...)",
+    )
+    mock_rigid_bodies: str = param(
+        "",
+        doc="type mock only: fixed bodies, 'cf1(x,y,z,qw,qx,qy,qz);...' (motioncapture's format)",
+    )
+    send_orientation: bool = param(True, doc="send the full pose (extpose), not the position only")
+    lost_after_s: float = param(
+        0.3, unit="s", lo=0.02, hi=10.0, doc="no pose of a drone for this long: the swarm lands"
+    )
 
 
 @dataclass(frozen=True)
@@ -324,6 +408,8 @@ class Config:
     ui: UiConfig = field(default_factory=UiConfig)
     session: SessionConfig = field(default_factory=SessionConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
+    crazyflie: CrazyflieConfig = field(default_factory=CrazyflieConfig)
+    mocap: MocapConfig = field(default_factory=MocapConfig)
 
     def replace(self, section: str, **changes: Any) -> Config:
         """A copy with fields of one section changed, validated like a loaded file."""
@@ -338,6 +424,10 @@ def _check_value(where: str, f: dataclasses.Field[Any], value: Any) -> Any:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} = {value!r}: expected true or false")
         return value
+    if kind is _STRINGS:
+        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{where} = {_short(value)}: expected a list of strings")
+        return tuple(value)
     if kind is str:
         if not isinstance(value, str):
             raise ConfigError(f"{where} = {value!r}: expected a string")
@@ -417,8 +507,12 @@ def number_type(
     return parse
 
 
+_STRINGS = tuple[str, ...]
+"""The one sequence type a configuration field may have (URIs, rigid-body names)."""
+
+
 def _field_type(f: dataclasses.Field[Any]) -> Any:
-    hints = {"float": float, "int": int, "str": str, "bool": bool}
+    hints = {"float": float, "int": int, "str": str, "bool": bool, "tuple[str, ...]": _STRINGS}
     name = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
     return hints.get(name, f.type)
 
@@ -526,12 +620,44 @@ def _ui_problems(cfg: Config) -> Iterator[str]:
         yield str(exc)
 
 
+URI_SCHEMES = ("radio://", "udp://", "usb://", "tcp://", "serial://")
+"""The cflib link types a Crazyflie URI may name."""
+
+
+def _crazyflie_problems(cfg: Config) -> Iterator[str]:
+    cf, mocap = cfg.crazyflie, cfg.mocap
+    for uri in cf.uris:
+        if not uri.startswith(URI_SCHEMES):
+            yield (
+                f"crazyflie.uris: {_short(uri)} is not a Crazyflie URI; it starts with one of "
+                f"{', '.join(URI_SCHEMES)} (e.g. radio://0/80/2M/E7E7E7E701)"
+            )
+    repeated = sorted({u for u in cf.uris if cf.uris.count(u) > 1})
+    if repeated:
+        yield f"crazyflie.uris names {', '.join(repeated)} more than once: one URI per drone"
+    if cf.land_battery_v >= cf.min_battery_v:
+        yield (
+            f"crazyflie.land_battery_v = {cf.land_battery_v} must be below "
+            f"crazyflie.min_battery_v = {cf.min_battery_v}: a drone would land as it takes off"
+        )
+    if mocap.rigid_bodies and cf.uris and len(mocap.rigid_bodies) != len(cf.uris):
+        yield (
+            f"mocap.rigid_bodies names {len(mocap.rigid_bodies)} bodies for "
+            f"{len(cf.uris)} crazyflie.uris: give one rigid body per drone, in the same order"
+        )
+    if mocap.type not in ("none", "mock") and not mocap.hostname:
+        yield f"mocap.type = {mocap.type!r} needs mocap.hostname, the motion-capture server"
+    if mocap.type == "mock" and not mocap.mock_rigid_bodies:
+        yield "mocap.type = 'mock' needs mocap.mock_rigid_bodies, e.g. 'cf1(0,0,0,1,0,0,0)'"
+
+
 _CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (
     _geometry_problems,
     _swarm_problems,
     _rate_problems,
     _gesture_problems,
     _ui_problems,
+    _crazyflie_problems,
 )
 """The cross-field rules; each yields one line per broken rule, naming the fields."""
 

@@ -44,6 +44,9 @@ class KeepLastState:
     def open(self) -> None:
         self.inner.open()
 
+    def problems(self) -> list[str]:
+        return self.inner.problems()
+
     def close(self) -> None:
         self.last = self.inner.state()
         self.closed = True

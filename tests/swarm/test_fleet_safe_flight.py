@@ -135,6 +135,9 @@ class _Radio:
     def open(self) -> None:
         self.inner.open()
 
+    def problems(self) -> list[str]:
+        return self.inner.problems()
+
     def close(self) -> None:
         self.inner.close()
 

@@ -61,6 +61,7 @@ from swarmpaint.swarm.safety import (
     MIN_FLIGHT_HEIGHT_M,
     SeparationMonitor,
     goal_bounds,
+    layout_problems,
     min_separation_m,
 )
 from swarmpaint.trajectory.types import TimedPath
@@ -168,6 +169,7 @@ class Fleet:
         self._descent_vz = np.zeros(n)
         self._settling = np.zeros(n, dtype=bool)
         self._settle_until_s = 0.0
+        self._withdrawn = np.zeros(n, dtype=bool)
         self._is_open = True
         self._last = self._make_state(state)
 
@@ -229,6 +231,7 @@ class Fleet:
         FlightError when that layout does not fit inside the goal box.
         """
         self._require("take off", FleetPhase.LANDED)
+        self._preflight()
         height = self._cfg.swarm.takeoff_height_m if height_m is None else float(height_m)
         ceiling_m = goal_bounds(self._cfg)[1][2]
         if not (MIN_FLIGHT_HEIGHT_M <= height <= ceiling_m):
@@ -361,11 +364,13 @@ class Fleet:
         if not (math.isfinite(dt_s) and dt_s > 0):
             raise FlightError(f"step needs a positive time step dt_s, got {dt_s}")
         state = self._backend.state()
+        self._active &= ~self._withdrawn
         self._update_goals(state, dt_s)
         positions, velocities = self._setpoints(state, dt_s)
         self._backend.send_setpoints(positions, velocities, self._active.copy())
         self._backend.advance(dt_s)
         after = self._backend.state()
+        self._handle_faults(after)
         self._update_phase(after)
         self._last = self._make_state(after)
         return self._last
@@ -383,6 +388,44 @@ class Fleet:
             f"the fleet did not finish {self._phase.value} within {timeout_s} s; "
             "check the goals are reachable inside the geofence"
         )
+
+    def _preflight(self) -> None:
+        """FlightError listing every problem of the backend's pre-flight check and of the
+        drones' layout (outside the geofence, too close), one per line; nothing when all is well."""
+        state = self._backend.state()
+        problems = [*self._backend.problems(), *layout_problems(state.positions_m, self._cfg)]
+        if problems:
+            lines = "\n".join(f"  - {p}" for p in problems)
+            raise FlightError(f"take-off refused, the pre-flight check failed:\n{lines}")
+
+    def _handle_faults(self, state: VehicleState) -> None:
+        """Drones the backend withdrew stay where they are as obstacles, and the others carry
+        on, hover or land (``swarm.on_drone_lost``); a backend's land request lands every drone."""
+        flying = (
+            FleetPhase.TAKING_OFF,
+            FleetPhase.HOVERING,
+            FleetPhase.FOLLOWING_PATH,
+            FleetPhase.FORMATION,
+        )
+        if state.withdrawn is not None and np.any(state.withdrawn & ~self._withdrawn):
+            new = state.withdrawn & ~self._withdrawn
+            self._withdrawn |= new
+            self._active &= ~new
+            self._goals[new] = state.positions_m[new]
+            policy = self._cfg.swarm.on_drone_lost
+            log.warning(
+                "fleet: drone(s) %s out of control, kept clear of as obstacles; the others %s",
+                ", ".join(str(i) for i in np.flatnonzero(new)),
+                {"continue": "carry on", "hover": "hover", "land": "land"}[policy],
+            )
+            if self._phase in flying and policy == "hover":
+                self.hover()
+                self._active &= ~self._withdrawn
+            elif self._phase in flying and policy == "land":
+                self.land()
+        if state.land_reason is not None and self._phase in flying:
+            log.warning("fleet: landing every drone: %s", state.land_reason)
+            self.land()
 
     def _update_goals(self, state: VehicleState, dt_s: float) -> None:
         if self._phase is FleetPhase.FOLLOWING_PATH and self._plan is not None:
@@ -571,9 +614,11 @@ class Fleet:
         return np.clip(centres_m, lo_c, np.maximum(lo_c, hi_c))
 
     def _reached(self, positions_m: FloatArray) -> bool:
-        """Every drone near its goal, every commanded velocity settled (module docstring)."""
-        error = norms(positions_m - self._goals)
-        speed = norms(self._command_vel)
+        """Every drone near its goal, every commanded velocity settled (module docstring);
+        withdrawn drones do not count."""
+        mine = ~self._withdrawn
+        error = norms(positions_m[mine] - self._goals[mine])
+        speed = norms(self._command_vel[mine])
         return bool(np.all(error < GOAL_TOLERANCE_M) and np.all(speed < SETTLED_SPEED_MPS))
 
     def _land_all(self) -> None:

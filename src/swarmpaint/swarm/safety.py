@@ -68,6 +68,28 @@ def min_separation_m(positions_m: npt.ArrayLike) -> float:
     return float(np.min(distances[:, 1]))
 
 
+def layout_problems(positions_m: npt.ArrayLike, cfg: Config) -> list[str]:
+    """The pre-flight check of where drones stand: one line per drone outside the geofence and
+    one for the closest pair when it is nearer than ``swarm.safety_distance_m`` plus its margin."""
+    positions = _as_positions(positions_m)
+    lines = [
+        f"drone {i} at ({', '.join(f'{c:.2f}' for c in positions[i])}) m is outside the "
+        "geofence: move it into the zone"
+        for i in np.flatnonzero(outside_geofence(positions, cfg.zone, tol_m=0.02))
+    ]
+    least_m = cfg.swarm.safety_distance_m + cfg.swarm.safety_margin_m
+    if positions.shape[0] >= 2:
+        distances, index = cKDTree(positions).query(positions, k=2)
+        i = int(np.argmin(distances[:, 1]))
+        if distances[i, 1] < least_m - 1e-9:
+            j = int(index[i, 1])
+            lines.append(
+                f"drones {min(i, j)} and {max(i, j)} are {distances[i, 1]:.2f} m apart, closer "
+                f"than the {least_m:.2f} m safety distance plus margin: move them apart"
+            )
+    return lines
+
+
 GROWTH = 1.25
 """A :class:`SeparationMonitor` resized takes this times the smallest distance found."""
 

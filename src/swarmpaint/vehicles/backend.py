@@ -31,6 +31,11 @@ class VehicleState:
     """Velocity [m/s; world frame], ``(n, 3)``."""
     airborne: BoolArray
     """``(n,)``: True when the drone is off the floor."""
+    withdrawn: BoolArray | None = None
+    """``(n,)``: drones out of the fleet's control (link lost, landing on a low battery), which
+    the fleet keeps clear of at their last position; None when every drone is under control."""
+    land_reason: str | None = None
+    """Why every drone must land now (e.g. motion capture lost); None while flight can go on."""
 
     @property
     def n_drones(self) -> int:
@@ -54,6 +59,10 @@ class VehicleBackend(Protocol):
 
     def open(self) -> None:
         """Connect (radios) or allocate state (simulator)."""
+        ...
+
+    def problems(self) -> list[str]:
+        """What makes a take-off unsafe now (links, batteries, estimators), one line each."""
         ...
 
     def close(self) -> None:

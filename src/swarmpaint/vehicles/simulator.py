@@ -79,6 +79,10 @@ class QuadrotorSimulator:
         """The fixed physics step [s]."""
         return 1.0 / self._vehicle.physics_rate_hz
 
+    def problems(self) -> list[str]:
+        """None: simulated links, batteries and estimators are always ready."""
+        return []
+
     def open(self) -> None:
         """Allocate the state: every drone at rest at its start position, motors idle."""
         start = self._start_positions()

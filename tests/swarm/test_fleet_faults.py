@@ -121,7 +121,8 @@ def test_a_withdrawn_drone_is_an_obstacle_and_the_others_follow_the_policy(
         if phase is not FleetPhase.LANDING:
             least = _run_until(fleet, lambda: fleet.is_idle)
             assert least >= cfg.swarm.safety_distance_m
-            assert not backend.sent_active[-1][1] and backend.sent_active[-1][[0, 2, 3]].all()
+            assert not backend.sent_active[-1][1]
+            assert backend.sent_active[-1][[0, 2, 3]].all()
 
 
 def test_a_land_request_lands_every_drone() -> None:

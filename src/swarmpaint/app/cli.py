@@ -57,6 +57,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         quiet_native_logs()
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if args.verbose < 2:  # cflib logs each link error with its traceback; SwarmPaint names them
+        logging.getLogger("cflib").setLevel(logging.CRITICAL)
     try:
         status: int = args.func(args)
     except SwarmPaintError as exc:

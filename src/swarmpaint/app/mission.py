@@ -1,4 +1,4 @@
-"""The scripted mission of ``swarmpaint fly`` in the quadrotor simulator (paper III.A-III.E).
+"""The scripted mission of ``swarmpaint fly``, in the simulator or on Crazyflies (paper III.A-III.E).
 
 Take off, fly a 1 m square, circle or triangle as a grid formation (its centre on the shape), change
 to a formation of that shape, land: the whole stack end to end without a hand. :func:`fit_zone`
@@ -22,8 +22,8 @@ from swarmpaint.experiments.report import MissionRecord, MissionRecorder
 from swarmpaint.swarm.fleet import Fleet, FleetPhase, FleetState
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.vehicles.backends import make_backend
 from swarmpaint.vehicles.layout import floor_grid
-from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -45,12 +45,17 @@ def fly_mission(
     seed: int = 0,
     on_tick: Callable[[FleetState], None] | None = None,
 ) -> tuple[MissionRecord, Config]:
-    """Fly the scripted mission for ``n`` drones; returns its record and the (zone-fitted) config."""
-    cfg = fit_zone(cfg, n, Shape(shape))
+    """Fly the scripted mission for ``n`` drones; returns its record and the config flown.
+
+    In the simulator the zone grows to fit the drones (:func:`fit_zone`); real drones fly in the
+    configured zone, their geofence.
+    """
+    if cfg.vehicle.backend == "simulator":
+        cfg = fit_zone(cfg, n, Shape(shape))
     dt_s = 1.0 / cfg.swarm.control_rate_hz
     height_m = cfg.swarm.takeoff_height_m
     recorder = MissionRecorder(cfg.swarm.safety_distance_m, cfg.zone)
-    sim = QuadrotorSimulator(n, cfg.vehicle, cfg.zone, seed=seed)
+    backend = make_backend(cfg, n, seed=seed)
 
     def tick(fleet: Fleet) -> None:
         state = fleet.step(dt_s)
@@ -66,7 +71,7 @@ def fly_mission(
             tick(fleet)
         raise FlightError(f"mission phase {what} did not finish within {timeout_s} s")
 
-    with Fleet(sim, cfg) as fleet:
+    with Fleet(backend, cfg) as fleet:
         recorder.record(fleet.state)
         fleet.take_off(height_m)
         until(fleet, lambda: fleet.is_idle, "take_off", 60.0)

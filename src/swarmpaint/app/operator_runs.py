@@ -50,8 +50,8 @@ from swarmpaint.perception.types import Frame
 from swarmpaint.session import Mode
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.trajectory.processing import resample_uniform, screen_to_world
+from swarmpaint.vehicles.backends import make_backend
 from swarmpaint.vehicles.clock import Clock, SimClock, WallClock
-from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 log = logging.getLogger(__name__)
 
@@ -62,8 +62,8 @@ SETTLE_S = 1.0
 
 
 def make_fleet(cfg: Config) -> Fleet:
-    """A fleet of ``cfg.swarm.n_drones`` simulated quadrotors (not opened yet)."""
-    return Fleet(QuadrotorSimulator(cfg.swarm.n_drones, cfg.vehicle, cfg.zone), cfg)
+    """A fleet of ``cfg.swarm.n_drones`` drones of ``vehicle.backend`` (not opened yet)."""
+    return Fleet(make_backend(cfg), cfg)
 
 
 def run_recording(

@@ -2,7 +2,8 @@
 
 The recording (made with the synthetic hand, landmarks only) is classified frame by frame by the
 shipped gesture model, stabilized, turned into commands by the operator session and flown by the
-simulated swarm, while the operator screen shows it all. ``--headless --out DIR`` runs it as fast
+simulated swarm (or Crazyflies, ``--backend crazyflie --uris ...``), while the operator screen
+shows it all. ``--headless --out DIR`` runs it as fast
 as the CPU allows and writes ``DIR/report.json`` and PNG plots instead.
 """
 
@@ -14,6 +15,7 @@ from typing import Any
 
 from swarmpaint import config
 from swarmpaint.config import cli_type, number_type
+from swarmpaint.errors import ConfigError
 from swarmpaint.files import check_output_dir, check_output_file
 
 
@@ -38,6 +40,7 @@ def register(sub: Any) -> None:
         "--record-script", metavar="OUT", help="re-make the demo recording into OUT and exit"
     )
     add_screen_arguments(p)
+    add_backend_arguments(p)
     p.set_defaults(func=_run)
 
 
@@ -62,10 +65,50 @@ def add_screen_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_backend_arguments(p: argparse.ArgumentParser, choose: bool = True) -> None:
+    """``--backend`` (``vehicle.backend``; unless ``choose`` is False) and ``--uris``
+    (``crazyflie.uris``)."""
+    if choose:
+        p.add_argument(
+            "--backend",
+            choices=("simulator", "crazyflie"),
+            help="what flies: the simulator or Crazyflies (default: vehicle.backend, the "
+            "simulator)",
+        )
+    p.add_argument(
+        "--uris",
+        nargs="+",
+        metavar="URI",
+        help="Crazyflie URIs, one per drone, e.g. radio://0/80/2M/E7E7E7E701 or "
+        "udp://127.0.0.1:19850 (crazyflie.uris); implies --backend crazyflie",
+    )
+
+
+def _apply_backend(cfg: config.Config, args: argparse.Namespace) -> config.Config:
+    """``--backend`` and ``--uris`` applied; with Crazyflies, one drone per URI."""
+    if getattr(args, "uris", None):
+        cfg = cfg.replace("crazyflie", uris=list(args.uris))
+        cfg = cfg.replace("vehicle", backend=getattr(args, "backend", None) or "crazyflie")
+    elif getattr(args, "backend", None):
+        cfg = cfg.replace("vehicle", backend=args.backend)
+    if cfg.vehicle.backend != "crazyflie":
+        return cfg
+    uris = cfg.crazyflie.uris
+    if not uris:
+        raise ConfigError(
+            "--backend crazyflie needs the drones' URIs: --uris URI ... or [crazyflie] uris "
+            "(swarmpaint crazyflie scan lists the Crazyflies in reach)"
+        )
+    drones = getattr(args, "drones", None)
+    if drones is not None and drones != len(uris):
+        raise ConfigError(f"--drones {drones} but {len(uris)} Crazyflie URIs: one drone per URI")
+    return cfg.replace("swarm", n_drones=len(uris))
+
+
 def load_config(args: argparse.Namespace) -> config.Config:
-    """The configuration of ``--config`` with ``--drones``, ``--model``, ``--host`` and
-    ``--token`` applied."""
-    cfg = config.load(args.config)
+    """The configuration of ``--config`` with ``--drones``, ``--backend``, ``--uris``,
+    ``--model``, ``--host`` and ``--token`` applied."""
+    cfg = _apply_backend(config.load(args.config), args)
     if getattr(args, "model", None) is not None:
         cfg = cfg.replace("gestures", model=args.model)
     if getattr(args, "drones", None) is not None:

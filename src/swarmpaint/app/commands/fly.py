@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarmpaint import config
+from swarmpaint.app.commands.demo import add_backend_arguments, load_config
 from swarmpaint.config import cli_type, number_type
 from swarmpaint.errors import ConfigError
 from swarmpaint.files import check_output_dir
@@ -45,6 +45,7 @@ def register(sub: Any) -> None:
     parser.add_argument(
         "--seed", type=number_type(int, 0, 2**32 - 1), default=0, help="seed of the simulated gusts"
     )
+    add_backend_arguments(parser)
     parser.set_defaults(func=_run)
 
 
@@ -54,9 +55,9 @@ def _run(args: argparse.Namespace) -> int:
     from swarmpaint.experiments.plots import write_plots
     from swarmpaint.experiments.report import summarize, write_report
 
-    cfg = config.load(args.config)
+    cfg = load_config(args)
     check_output_dir(args.out, "report folder")
-    n = cfg.swarm.n_drones if args.drones is None else args.drones
+    n = cfg.swarm.n_drones
     if n < 1:
         raise ConfigError(f"--drones {n}: need at least one drone")
     live = None if args.headless or not os.environ.get("DISPLAY") else LiveView()

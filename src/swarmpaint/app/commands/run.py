@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from swarmpaint.app.commands.demo import add_screen_arguments, load_config
+from swarmpaint.app.commands.demo import add_backend_arguments, add_screen_arguments, load_config
 from swarmpaint.config import cli_type, number_type
 from swarmpaint.files import check_output_file
 
@@ -47,6 +47,7 @@ def register(sub: Any) -> None:
         help="save the session's hand landmarks to this recording (.jsonl or .jsonl.gz)",
     )
     add_screen_arguments(p)
+    add_backend_arguments(p)
     p.set_defaults(func=_run)
 
 

@@ -1,0 +1,116 @@
+"""Motion capture: every drone's pose from a motion-capture system, handed on as it arrives.
+
+The ``motioncapture`` package (the one Crazyswarm2 uses) speaks to Vicon, OptiTrack, Qualisys,
+VRPN, ... (``mocap.type``); its ``mock`` type serves fixed bodies for tests. A
+:class:`MocapStream` reads frames in its own thread and calls ``send(drone, position_m,
+quaternion_xyzw)`` for each drone's rigid body in each frame; the Crazyflie backend sends that to the
+drone as its external pose. :meth:`MocapStream.ages_s` says how old each drone's last pose is, so a
+body that the cameras lose (or a system that stops) is noticed within ``mocap.lost_after_s``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.config import MocapConfig
+from swarmpaint.errors import DeviceError
+
+log = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+PoseSink = Callable[[int, FloatArray, FloatArray], None]
+"""``send(drone, position_m (3,), quaternion_xyzw (4,))``."""
+
+
+def body_names(cfg: MocapConfig, n_drones: int) -> list[str]:
+    """The rigid body of each drone: ``mocap.rigid_bodies``, or ``cf1`` ... ``cfN``."""
+    return list(cfg.rigid_bodies) if cfg.rigid_bodies else [f"cf{i + 1}" for i in range(n_drones)]
+
+
+class MocapStream:
+    """Poses of ``bodies`` (one name per drone) from the system ``cfg`` names, in a thread."""
+
+    def __init__(
+        self,
+        cfg: MocapConfig,
+        bodies: Sequence[str],
+        send: PoseSink,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._cfg = cfg
+        self._index = {name: i for i, name in enumerate(bodies)}
+        self._send = send
+        self._monotonic = monotonic
+        self._seen_s = np.full(len(bodies), -np.inf)
+        self._frames = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+
+    def start(self) -> None:
+        """Connect to the system and start reading; DeviceError when it cannot be reached."""
+        options = {"hostname": self._cfg.hostname}
+        if self._cfg.type == "mock":
+            options = {"rigid_bodies": self._cfg.mock_rigid_bodies}
+        import motioncapture  # a compiled extension: loaded only when a system is configured
+
+        try:
+            system = motioncapture.connect(self._cfg.type, options)
+        except Exception as exc:  # motioncapture raises RuntimeError and others, undocumented
+            where = f" at {self._cfg.hostname}" if self._cfg.hostname else ""
+            raise DeviceError(
+                f"cannot connect to the {self._cfg.type} motion-capture system{where}: {exc}; "
+                "check mocap.type and mocap.hostname and that the system is streaming"
+            ) from exc
+        self._thread = threading.Thread(
+            target=self._read, args=(system,), name="mocap", daemon=True
+        )
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop reading (the thread ends after the frame it waits for)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+            self._thread = None
+
+    @property
+    def frames(self) -> int:
+        """Frames read so far."""
+        return self._frames
+
+    def ages_s(self) -> FloatArray:
+        """``(n,)`` seconds since each drone's last pose; ``inf`` for a body never seen."""
+        with self._lock:
+            seen = self._seen_s.copy()
+        return self._monotonic() - seen
+
+    def _read(self, system: object) -> None:
+        try:
+            while not self._stop.is_set():
+                system.waitForNextFrame()  # type: ignore[attr-defined]
+                self._deliver(system.rigidBodies)  # type: ignore[attr-defined]
+        except Exception:  # the stream ends; ages_s grows and the backend lands the swarm
+            log.exception("motion capture stopped")
+
+    def _deliver(self, bodies: dict[str, object]) -> None:
+        now_s = self._monotonic()
+        self._frames += 1
+        for name, body in bodies.items():
+            i = self._index.get(name)
+            if i is None:
+                continue
+            position = np.asarray(body.position, dtype=np.float64)  # type: ignore[attr-defined]
+            q = body.rotation  # type: ignore[attr-defined]
+            quaternion = np.array([q.x, q.y, q.z, q.w], dtype=np.float64)
+            if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
+                continue  # a system reports a body it cannot see as NaN
+            with self._lock:
+                self._seen_s[i] = now_s
+            self._send(i, position, quaternion)

@@ -47,6 +47,8 @@ log = logging.getLogger(__name__)
 DEFAULT_BASE_PORT = 19850
 """First port of cflib's UDP scan (it probes 19850-19859)."""
 _MAX_CHUNK_STEPS = 20
+_CONTROL_PERIOD_S = 0.005
+"""The firmware ticks at most this often (200 Hz): a faster physics rate steps in chunks."""
 _RECEIVE_POLL_S = 0.1
 _MAX_DATAGRAM_BYTES = 64
 
@@ -370,8 +372,10 @@ class CrazyflieEmulator:
             self._clock.wait_until(sim.time_s)
 
     def _chunk_steps(self, now_s: float, dt_s: float, lag_steps: int) -> int:
-        """Steps to take now: the lag (at least one, at most a chunk), cut at the next log period."""
-        steps = max(1, min(_MAX_CHUNK_STEPS, lag_steps))
+        """Steps to take now: the lag (at least one control period, at most a chunk), cut at the
+        next log period so that every log sample is taken at its time."""
+        min_steps = max(1, round(_CONTROL_PERIOD_S / dt_s))
+        steps = max(min_steps, min(_MAX_CHUNK_STEPS, lag_steps))
         next_due_s = min(firmware.next_log_due_s() for firmware in self._firmware)
         if math.isfinite(next_due_s):
             steps = max(1, min(steps, math.ceil((next_due_s - now_s) / dt_s - 1e-6)))

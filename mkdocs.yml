@@ -59,6 +59,7 @@ nav:
       - Gestures: gestures.md
       - Operator screen: operator-screen.md
       - Configuration: configuration.md
+      - Flying real Crazyflies: crazyflie.md
   - How it works:
       - Hand tracking: hand-tracking.md
       - Trajectory processing: trajectory.md

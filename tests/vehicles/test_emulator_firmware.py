@@ -29,17 +29,17 @@ from swarmpaint.vehicles.emulator.commander import (
     Trajectory,
     smoothstep7,
 )
-from swarmpaint.vehicles.emulator.firmware import (
+from swarmpaint.vehicles.emulator.crtp import (
     PORT_LINK,
     PORT_MEM,
     PORT_PARAM,
     PORT_PLATFORM,
     PORT_SUPERVISOR,
-    DroneFirmware,
     header,
     is_streamed,
     split_header,
 )
+from swarmpaint.vehicles.emulator.firmware import DroneFirmware
 from swarmpaint.vehicles.emulator.logblocks import LogBlocks
 from swarmpaint.vehicles.emulator.setpoints import (
     StopSetpoint,
@@ -351,3 +351,32 @@ def test_only_streamed_packets_are_exposed_to_packet_loss() -> None:
     assert not is_streamed(5, 1, b"\x06")
     assert not is_streamed(2, 1, b"\x00\x00")
     assert not is_streamed(9, 1, b"\x01\x01")
+
+
+@given(st.integers(0, 15), st.integers(0, 3), st.binary(max_size=30))
+def test_any_packet_is_answered_or_ignored_never_raised(
+    port: int, channel: int, payload: bytes
+) -> None:
+    fw = _firmware()
+    for reply_port, reply_channel, reply in fw.handle(port, channel, payload, 1.0):
+        assert 0 <= reply_port <= 15
+        assert 0 <= reply_channel <= 3
+        assert len(reply) <= 30
+    p, v, _ = fw.tick(1.01, 0.005, np.array([0.5, 0.0, 0.0]), np.zeros(3), np.zeros(2), False)
+    assert np.all(np.isfinite(p))
+    assert np.all(np.isfinite(v))
+
+
+@pytest.mark.parametrize(
+    ("x_m", "duration_s"), [(1e30, 1e-30), (3e38, 1.0), (1.0, 1e-40), (1e6, 0.001)]
+)
+def test_extreme_high_level_targets_never_give_the_physics_a_non_finite_row(
+    x_m: float, duration_s: float
+) -> None:
+    fw = _firmware()
+    fw.handle(PORT_SUPERVISOR, 1, bytes([1, 1]), 0.0)
+    fw.handle(8, 0, struct.pack("<BBBBfffff", 12, 0, 0, 0, x_m, 0.0, 1.0, 0.0, duration_s), 0.0)
+    for t_s in (0.0, 1e-6, 0.0005, 0.5, 2.0):
+        p, v, _ = fw.tick(t_s, 0.005, np.array([0.5, 0.0, 0.0]), np.zeros(3), np.zeros(2), False)
+        assert np.all(np.isfinite(p))
+        assert np.all(np.isfinite(v))

@@ -12,7 +12,6 @@ high after ``kalman.resetEstimation`` and decay below 1e-3 m^2 within a second.
 
 from __future__ import annotations
 
-import errno
 import logging
 import math
 import struct
@@ -23,21 +22,32 @@ import numpy as np
 
 from swarmpaint.vehicles.backend import FloatArray
 from swarmpaint.vehicles.emulator.commander import Commander, Mode, finite
+from swarmpaint.vehicles.emulator.crtp import (
+    LOC_EMERGENCY_STOP,
+    LOC_EMERGENCY_STOP_WATCHDOG,
+    LOC_EXT_POSE,
+    NULL_CHANNEL,
+    PORT_COMMANDER,
+    PORT_GENERIC,
+    PORT_HIGH_LEVEL,
+    PORT_LINK,
+    PORT_LOCALIZATION,
+    PORT_LOG,
+    PORT_MEM,
+    PORT_PARAM,
+    PORT_PLATFORM,
+    PORT_SUPERVISOR,
+    Reply,
+)
 from swarmpaint.vehicles.emulator.logblocks import LogBlocks
+from swarmpaint.vehicles.emulator.params import Parameters
 from swarmpaint.vehicles.emulator.setpoints import (
     HighLevelCommand,
     StopSetpoint,
     decode_generic_setpoint,
     decode_high_level,
 )
-from swarmpaint.vehicles.emulator.toc import (
-    LOG_TOC,
-    PARAM_TOC,
-    PARAMETERS,
-    Toc,
-    pack_value,
-    unpack_value,
-)
+from swarmpaint.vehicles.emulator.toc import LOG_TOC, toc_reply
 
 log = logging.getLogger(__name__)
 
@@ -58,24 +68,6 @@ VARIANCE_DECAY_S = 0.12
 """Time constant of the position variance after a reset: below 1e-3 m^2 after 1 s."""
 EMERGENCY_WATCHDOG_S = 1.0
 
-PORT_CONSOLE = 0x0
-PORT_PARAM = 0x2
-PORT_COMMANDER = 0x3
-PORT_MEM = 0x4
-PORT_LOG = 0x5
-PORT_LOCALIZATION = 0x6
-PORT_GENERIC = 0x7
-PORT_HIGH_LEVEL = 0x8
-PORT_SUPERVISOR = 0x9
-PORT_PLATFORM = 0xD
-PORT_LINK = 0xF
-
-NULL_CHANNEL = 3
-"""Port 15 channel 3 (header 0xFF): the null packet cflib's UDP scan probes with."""
-
-Reply = tuple[int, int, bytes]
-"""(port, channel, payload) of a packet the firmware sends."""
-
 SUPERVISOR_BITS = {
     "can_be_armed": 0,
     "is_armed": 1,
@@ -90,35 +82,6 @@ SUPERVISOR_BITS = {
     "hl_control_disabled": 10,
 }
 """``supervisor.info`` bits, as the firmware's supervisor (and cflib's ``Supervisor``) numbers them."""
-
-
-def header(port: int, channel: int) -> int:
-    """The CRTP header byte: port, the two reserved bits set (as cflib and the firmware), channel."""
-    return ((port & 0x0F) << 4) | 0x0C | (channel & 0x03)
-
-
-def split_header(byte: int) -> tuple[int, int]:
-    """(port, channel) of a header byte."""
-    return (byte & 0xF0) >> 4, byte & 0x03
-
-
-def is_streamed(port: int, channel: int, payload: bytes) -> bool:
-    """True for packets sent as a stream, which a lossy link may drop without stalling cflib.
-
-    Streamed: setpoints (ports 3 and 7 channel 0), external positions and poses, link pings and
-    their echoes, log data. Everything else is a request cflib waits for (its UDP driver never
-    resends) or a one-shot command (high-level commander, arming, notify-stop, emergency stop);
-    those ride the radio's acknowledged retransmission on a real link, so they are never lost.
-    """
-    if port == PORT_COMMANDER or (port == PORT_GENERIC and channel == 0):
-        return True
-    if port == PORT_LOCALIZATION:
-        return channel == 0 or (
-            bool(payload) and payload[0] in (_LOC_EXT_POSE, _LOC_EXT_POSE_PACKED)
-        )
-    if port == PORT_LINK:
-        return channel == 0
-    return port == PORT_LOG and channel == 2
 
 
 @dataclass(frozen=True)
@@ -161,11 +124,6 @@ class _Counters:
     extpos: int = 0
 
 
-_LOC_EMERGENCY_STOP = 3
-_LOC_EMERGENCY_STOP_WATCHDOG = 4
-_LOC_EXT_POSE = 8
-_LOC_EXT_POSE_PACKED = 9
-
 _SV_GET_STATE_BITFIELD = 0x0C
 _SV_ARM = 0x01
 _SV_RECOVER = 0x02
@@ -175,9 +133,6 @@ _SV_RESPONSE = 0x80
 
 _PLATFORM_REQUEST_ARMING = 1
 _PLATFORM_REQUEST_CRASH_RECOVERY = 2
-
-_PARAM_MISC_SET_BY_NAME = 0
-_PARAM_MISC_GET_DEFAULT_V2 = 8
 
 
 class DroneFirmware:
@@ -196,8 +151,7 @@ class DroneFirmware:
         self.motors_started_s: float | None = None
         """When the motors first ran [s, emulator time]; None before."""
         self._log_blocks = LogBlocks(LOG_TOC)
-        self._params = [float(value) for _, value in PARAMETERS]
-        self._param_ids = PARAM_TOC.ids()
+        self._params = Parameters()
         self._position_m = np.asarray(start_position_m, dtype=np.float64).copy()
         self._velocity_mps = np.zeros(3)
         self._attitude_rad = np.zeros(2)
@@ -256,11 +210,15 @@ class DroneFirmware:
         if self._motors_on:
             self._battery_v = max(EMPTY_BATTERY_V, self._battery_v - self._drain_v_per_s * dt_s)
         target_p, target_v, wants_motors = self.commander.row(now_s, position_m, airborne)
+        if not (np.all(np.isfinite(target_p)) and np.all(np.isfinite(target_v))):
+            log.warning("drone %d: non-finite target: motors stopped", self.index)
+            self.commander.stop()
+            wants_motors = False
         active = (
             wants_motors
             and self._armed
             and not self._locked
-            and self._param_value("stabilizer.stop") == 0
+            and self._params.value("stabilizer.stop") == 0
         )
         self._motors_on = active
         if active and self.motors_started_s is None:
@@ -329,70 +287,24 @@ class DroneFirmware:
 
     def _log(self, channel: int, payload: bytes, now_s: float) -> list[Reply]:
         if channel == 0:
-            return [(PORT_LOG, 0, _toc_reply(LOG_TOC, payload, log_table=True))]
+            return [(PORT_LOG, 0, toc_reply(LOG_TOC, payload))]
         if channel == 1:
             return [(PORT_LOG, 1, self._log_blocks.control(payload, now_s))]
         return []
 
     def _param(self, channel: int, payload: bytes, now_s: float) -> list[Reply]:
-        if channel == 0:
-            return [(PORT_PARAM, 0, _toc_reply(PARAM_TOC, payload, log_table=False))]
-        if channel == 1:
-            return [(PORT_PARAM, 1, self._param_read(payload))]
-        if channel == 2:
-            return self._param_write(payload, now_s)
-        return self._param_misc(payload, now_s)
+        replies, written = self._params.handle(channel, payload)
+        for name in written:
+            self._parameter_written(name, now_s)
+        return replies
 
-    def _param_read(self, payload: bytes) -> bytes:
-        ident = struct.unpack_from("<H", payload)[0]
-        if ident >= len(PARAM_TOC):
-            return payload[:2] + bytes([errno.ENOENT])
-        return payload[:2] + b"\0" + pack_value(PARAM_TOC.formats[ident], self._params[ident])
-
-    def _param_write(self, payload: bytes, now_s: float) -> list[Reply]:
-        ident = struct.unpack_from("<H", payload)[0]
-        if ident >= len(PARAM_TOC):
-            return [(PORT_PARAM, 2, payload[:2] + bytes([errno.ENOENT]))]
-        if PARAM_TOC.entries[ident].read_only:
-            return []
-        self._set_param(ident, unpack_value(PARAM_TOC.formats[ident], payload[2:]), now_s)
-        return [(PORT_PARAM, 2, payload)]
-
-    def _param_misc(self, payload: bytes, now_s: float) -> list[Reply]:
-        command = payload[0]
-        if command == _PARAM_MISC_GET_DEFAULT_V2:
-            ident = struct.unpack_from("<H", payload, 1)[0]
-            if ident >= len(PARAM_TOC):
-                return [(PORT_PARAM, 3, payload[:3] + bytes([errno.ENOENT]))]
-            value = pack_value(PARAM_TOC.formats[ident], PARAMETERS[ident][1])
-            return [(PORT_PARAM, 3, payload[:3] + b"\0" + value)]
-        if command == _PARAM_MISC_SET_BY_NAME:
-            group, name, rest = payload[1:].split(b"\0", 2)
-            result = self._set_by_name(f"{group.decode()}.{name.decode()}", rest, now_s)
-            return [(PORT_PARAM, 3, payload[: 3 + len(group) + len(name)] + bytes([result]))]
-        return []
-
-    def _set_by_name(self, full_name: str, rest: bytes, now_s: float) -> int:
-        ident = self._param_ids.get(full_name)
-        if ident is None:
-            return errno.ENOENT
-        if rest[0] != PARAM_TOC.type_bytes[ident] & 0x0F:
-            return errno.EINVAL
-        if PARAM_TOC.entries[ident].read_only:
-            return errno.EACCES
-        self._set_param(ident, unpack_value(PARAM_TOC.formats[ident], rest[1:]), now_s)
-        return 0
-
-    def _set_param(self, ident: int, value: float, now_s: float) -> None:
-        self._params[ident] = float(value)
-        if ident == self._param_ids["kalman.resetEstimation"] and value != 0:
+    def _parameter_written(self, full_name: str, now_s: float) -> None:
+        """The firmware's reaction to a written parameter (its parameter callbacks)."""
+        if full_name == "kalman.resetEstimation" and self._params.value(full_name) != 0:
             self._reset_s = now_s
-            self._params[ident] = 0.0
-        if ident == self._param_ids["stabilizer.stop"] and value != 0:
+            self._params.set(full_name, 0)
+        elif full_name == "stabilizer.stop" and self._params.value(full_name) != 0:
             self.commander.stop()
-
-    def _param_value(self, full_name: str) -> float:
-        return self._params[self._param_ids[full_name]]
 
     def _generic_commander(self, channel: int, payload: bytes, now_s: float) -> list[Reply]:
         if channel == 1:
@@ -468,12 +380,12 @@ class DroneFirmware:
             self._extpos(struct.unpack_from("<fff", payload), None)
             return []
         kind = payload[0]
-        if kind == _LOC_EXT_POSE:
+        if kind == LOC_EXT_POSE:
             values = struct.unpack_from("<7f", payload, 1)
             self._extpos(values[:3], values[3:])
-        elif kind == _LOC_EMERGENCY_STOP:
+        elif kind == LOC_EMERGENCY_STOP:
             self._emergency_stop()
-        elif kind == _LOC_EMERGENCY_STOP_WATCHDOG:
+        elif kind == LOC_EMERGENCY_STOP_WATCHDOG:
             self._watchdog_deadline_s = now_s + EMERGENCY_WATCHDOG_S
         return []
 
@@ -542,7 +454,7 @@ class DroneFirmware:
         return VARIANCE_AFTER_RESET_M2 * math.exp(-age_s / VARIANCE_DECAY_S) + VARIANCE_CONVERGED_M2
 
     def _pm_state(self) -> int:
-        low_v = self._param_value("pm.lowVoltage") + LOW_POWER_MARGIN_V
+        low_v = self._params.value("pm.lowVoltage") + LOW_POWER_MARGIN_V
         return 3 if self._battery_v < low_v else 0
 
     def _battery_level(self) -> float:
@@ -578,16 +490,3 @@ class DroneFirmware:
             "locSrv.z": lambda: self._extpos_axis(2),
         }
         return [getters[entry.full_name] for entry in LOG_TOC.entries]
-
-
-def _toc_reply(toc: Toc, payload: bytes, *, log_table: bool) -> bytes:
-    """Answer a TOC request (v2 info or item); an unknown command or id gets the bare command."""
-    command = payload[0]
-    if command == 3:
-        info = struct.pack("<BHI", command, len(toc), toc.crc)
-        return info + (bytes([16, 128]) if log_table else b"")
-    if command == 2:
-        ident = struct.unpack_from("<H", payload, 1)[0]
-        if ident < len(toc):
-            return bytes([command]) + toc.item_payload(ident)
-    return bytes([command])

@@ -29,17 +29,16 @@ from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, DeviceError, InputDataError
 from swarmpaint.vehicles.backend import VehicleState
 from swarmpaint.vehicles.clock import WallClock
-from swarmpaint.vehicles.emulator.firmware import (
-    DEFAULT_BATTERY_V,
+from swarmpaint.vehicles.emulator.crtp import (
+    NULL_CHANNEL,
     PORT_LINK,
     PORT_LOG,
-    DroneFirmware,
-    DroneStats,
     Reply,
     header,
     is_streamed,
     split_header,
 )
+from swarmpaint.vehicles.emulator.firmware import DEFAULT_BATTERY_V, DroneFirmware, DroneStats
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 log = logging.getLogger(__name__)
@@ -293,7 +292,7 @@ class CrazyflieEmulator:
                 firmware.counters.dropped_in += 1
                 return
             firmware.counters.packets_in += 1
-            if not (port == PORT_LINK and channel == 3):
+            if not (port == PORT_LINK and channel == NULL_CHANNEL):
                 self._peers[index] = addr
             datagrams = self._outgoing(firmware, firmware.handle(port, channel, payload, now_s))
         self._send(index, datagrams, addr, now_s)

@@ -81,6 +81,7 @@ class Toc:
     type_bytes: tuple[int, ...]
     formats: tuple[str, ...]
     crc: int
+    param_table: bool
 
     @classmethod
     def build(cls, entries: Sequence[TocEntry], *, param_table: bool) -> Toc:
@@ -102,6 +103,7 @@ class Toc:
             type_bytes=tuple(type_bytes),
             formats=tuple(types[e.ctype][1] for e in entries),
             crc=crc,
+            param_table=param_table,
         )
 
     def __len__(self) -> int:
@@ -196,3 +198,17 @@ emulator's stand-in for a git hash."""
 
 LOG_TOC = Toc.build(LOG_VARIABLES, param_table=False)
 PARAM_TOC = Toc.build([entry for entry, _ in PARAMETERS], param_table=True)
+
+
+def toc_reply(toc: Toc, payload: bytes) -> bytes:
+    """Answer a v2 TOC request: info (count, CRC; for the log table also its 16 blocks and 128
+    variables) or one item; an unknown command or id gets the bare command byte back."""
+    command = payload[0]
+    if command == 3:
+        info = struct.pack("<BHI", command, len(toc), toc.crc)
+        return info + (b"" if toc.param_table else bytes([16, 128]))
+    if command == 2:
+        ident = struct.unpack_from("<H", payload, 1)[0]
+        if ident < len(toc):
+            return bytes([command]) + toc.item_payload(ident)
+    return bytes([command])

@@ -161,14 +161,23 @@ class Commander:
         *,
         relative: bool = False,
         linear: bool = False,
+        vertical: bool = False,
         lands: bool = False,
     ) -> None:
-        """Start a high-level segment from the current high-level target (or the drone's position)."""
+        """Start a high-level segment from the current high-level target (or the drone's position).
+
+        ``relative``: ``end_m`` is an offset; ``vertical`` (take-off, land): only its height counts,
+        x and y stay where the segment starts.
+        """
         if self.mode is Mode.HIGH_LEVEL and self._trajectory is not None:
             start = self._trajectory.evaluate(now_s)[0]
         else:
             start = state_position_m.copy()
-        end = start + end_m if relative else end_m.copy()
+        if vertical:
+            end = start.copy()
+            end[2] = end_m[2]
+        else:
+            end = start + end_m if relative else end_m.copy()
         self._trajectory = Trajectory(now_s, duration_s, start, end, linear=linear, lands=lands)
         if self.mode is not Mode.LOW_LEVEL:
             self.mode = Mode.HIGH_LEVEL

@@ -12,6 +12,7 @@ high after ``kalman.resetEstimation`` and decay below 1e-3 m^2 within a second.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import struct
@@ -115,6 +116,8 @@ class DroneStats:
 
 @dataclass
 class _Counters:
+    """The counting fields of :class:`DroneStats`, as the firmware updates them."""
+
     packets_in: int = 0
     packets_out: int = 0
     dropped_in: int = 0
@@ -132,7 +135,6 @@ _SV_EMERGENCY_STOP_WATCHDOG = 0x04
 _SV_RESPONSE = 0x80
 
 _PLATFORM_REQUEST_ARMING = 1
-_PLATFORM_REQUEST_CRASH_RECOVERY = 2
 
 
 class DroneFirmware:
@@ -237,15 +239,8 @@ class DroneFirmware:
 
     def stats(self) -> DroneStats:
         """A snapshot of the counters and state."""
-        c = self.counters
         return DroneStats(
-            packets_in=c.packets_in,
-            packets_out=c.packets_out,
-            dropped_in=c.dropped_in,
-            dropped_out=c.dropped_out,
-            setpoints=c.setpoints,
-            high_level_commands=c.high_level_commands,
-            extpos=c.extpos,
+            **dataclasses.asdict(self.counters),
             last_extpos_m=self._last_extpos,
             last_extpose_quat=self._last_quat,
             armed=self._armed,
@@ -361,10 +356,6 @@ class DroneFirmware:
                 command.kind,
             )
             return
-        if command.kind in ("takeoff", "land"):
-            x_m, y_m = float(self._position_m[0]), float(self._position_m[1])
-            if self.commander.mode is Mode.HIGH_LEVEL and self.commander.trajectory is not None:
-                x_m, y_m = (float(v) for v in self.commander.trajectory.evaluate(now_s)[0][:2])
         self.commander.high_level(
             now_s,
             np.array([x_m, y_m, z_m]),
@@ -372,6 +363,7 @@ class DroneFirmware:
             self._position_m,
             relative=command.relative,
             linear=command.linear,
+            vertical=command.kind in ("takeoff", "land"),
             lands=command.kind == "land",
         )
 

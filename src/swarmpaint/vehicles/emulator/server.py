@@ -69,6 +69,8 @@ class EmulatorFaults:
     battery_start_v: Mapping[int, float] = field(default_factory=dict)
     """Drone index -> battery voltage at start [V] (others start at 4.15 V)."""
     seed: int = 0
+    """Seed of the packet loss (one stream per drone and direction) and of the simulator's gusts
+    (the same gusts as the plain simulator run with this seed)."""
 
     def check(self, n_drones: int) -> None:
         """Raise ConfigError naming the first value out of range for ``n_drones`` drones."""
@@ -138,7 +140,9 @@ class CrazyflieEmulator:
         if not 0 <= self._base_port <= 65535 - self._n:
             raise ConfigError(f"base port {self._base_port} leaves no room for {self._n} drones")
         self._faults.check(self._n)
-        sim = QuadrotorSimulator(self._n, self._cfg.vehicle, self._cfg.zone, self._start)
+        sim = QuadrotorSimulator(
+            self._n, self._cfg.vehicle, self._cfg.zone, self._start, seed=self._faults.seed
+        )
         sim.open()
         start = sim.state().positions_m
         self._firmware = [

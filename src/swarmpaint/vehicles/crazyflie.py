@@ -416,7 +416,7 @@ class CrazyflieBackend:
                 cfs[i].extpos.send_extpos(*position_m)
 
         self._mocap = MocapStream(mocap, names, send, self._monotonic)
-        self._mocap.start()
+        self._mocap.start(self._cfg.crazyflie.connect_timeout_s)
 
     def _update_faults(self) -> None:
         """Mark silent links lost and hand low-battery drones in flight to their own landing.

@@ -53,23 +53,35 @@ class MocapStream:
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
 
-    def start(self) -> None:
-        """Connect to the system and start reading; DeviceError when it cannot be reached."""
+    def start(self, timeout_s: float = 10.0) -> None:
+        """Connect to the system and start reading; DeviceError when it cannot be reached, or
+        does not answer within ``timeout_s`` (a client that blocks while holding Python's lock,
+        as motioncapture's Vicon client does for a host with no server, cannot be timed out)."""
         options = {"hostname": self._cfg.hostname}
         if self._cfg.type == "mock":
             options = {"rigid_bodies": self._cfg.mock_rigid_bodies}
         import motioncapture  # a compiled extension: loaded only when a system is configured
 
-        try:
-            system = motioncapture.connect(self._cfg.type, options)
-        except Exception as exc:  # motioncapture raises RuntimeError and others, undocumented
-            where = f" at {self._cfg.hostname}" if self._cfg.hostname else ""
-            raise DeviceError(
-                f"cannot connect to the {self._cfg.type} motion-capture system{where}: {exc}; "
-                "check mocap.type and mocap.hostname and that the system is streaming"
-            ) from exc
+        result: list[object] = []
+
+        def connect() -> None:
+            try:
+                result.append(motioncapture.connect(self._cfg.type, options))
+            except Exception as exc:  # motioncapture raises RuntimeError and others
+                result.append(exc)
+
+        connecting = threading.Thread(target=connect, name="mocap-connect", daemon=True)
+        connecting.start()
+        connecting.join(timeout_s)
+        where = f" at {self._cfg.hostname}" if self._cfg.hostname else ""
+        what = f"the {self._cfg.type} motion-capture system{where}"
+        hint = "check mocap.type and mocap.hostname and that the system is streaming"
+        if not result:
+            raise DeviceError(f"no answer from {what} within {timeout_s:g} s; {hint}")
+        if isinstance(result[0], Exception):
+            raise DeviceError(f"cannot connect to {what}: {result[0]}; {hint}") from result[0]
         self._thread = threading.Thread(
-            target=self._read, args=(system,), name="mocap", daemon=True
+            target=self._read, args=(result[0],), name="mocap", daemon=True
         )
         self._thread.start()
 

@@ -58,7 +58,7 @@ def test_body_names_default_to_cf1_and_a_mismatched_list_is_refused() -> None:
         Config().replace("crazyflie", uris=["udp://127.0.0.1:1"]).replace(
             "mocap", rigid_bodies=["a", "b"]
         )
-    with pytest.raises(ConfigError, match="needs mocap.hostname"):
+    with pytest.raises(ConfigError, match=r"needs mocap\.hostname"):
         Config().replace("mocap", type="vicon")
 
 

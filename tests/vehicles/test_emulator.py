@@ -449,3 +449,15 @@ def test_close_stops_every_thread_and_is_idempotent() -> None:
     emu.close()
     emu.close()
     assert not {t.name for t in threading.enumerate()} & {"emulator-receive", "emulator-physics"}
+
+
+@pytest.mark.slow
+def test_injected_latency_delays_every_reply(tmp_path: Path) -> None:
+    faults = EmulatorFaults(latency_s=0.05)
+    with CrazyflieEmulator(1, CFG, base_port=0, faults=faults) as emu:
+        with connected(emu.uris[0], tmp_path) as cf:
+            latency = cf.link_statistics.latency
+            wait_for(lambda: latency.latency > 0, "a ping's echo")
+            # an echo cannot come back sooner than the injected delay
+            assert latency.latency >= 50.0
+        assert emu.stats(0).packets_out > 0

@@ -126,6 +126,8 @@ class CrazyflieEmulator:
         self._sockets: list[socket.socket] = []
         self._firmware: list[DroneFirmware] = []
         self._peers: list[tuple[str, int] | None] = []
+        self._rng_in: list[random.Random] = []
+        self._rng_out: list[random.Random] = []
         self._sim: QuadrotorSimulator | None = None
         self._outbox: list[tuple[float, int, int, bytes, tuple[str, int]]] = []
         self._outbox_ready = threading.Condition()
@@ -144,16 +146,7 @@ class CrazyflieEmulator:
             self._n, self._cfg.vehicle, self._cfg.zone, self._start, seed=self._faults.seed
         )
         sim.open()
-        start = sim.state().positions_m
-        self._firmware = [
-            DroneFirmware(
-                i,
-                start[i],
-                self._faults.battery_start_v.get(i, DEFAULT_BATTERY_V),
-                self._faults.battery_drain_v_per_s,
-            )
-            for i in range(self._n)
-        ]
+        self._firmware = self._make_firmware(sim.state().positions_m)
         self._rng_in = [random.Random(f"{self._faults.seed}:{i}:in") for i in range(self._n)]
         self._rng_out = [random.Random(f"{self._faults.seed}:{i}:out") for i in range(self._n)]
         self._peers = [None] * self._n
@@ -167,6 +160,18 @@ class CrazyflieEmulator:
         if self._faults.latency_s > 0:
             self._start_thread(self._send_loop, "emulator-send")
         log.info("Crazyflie emulator: %d drones on %s", self._n, ", ".join(self.uris))
+
+    def _make_firmware(self, start_positions_m: npt.NDArray[np.float64]) -> list[DroneFirmware]:
+        faults = self._faults
+        return [
+            DroneFirmware(
+                i,
+                start_positions_m[i],
+                faults.battery_start_v.get(i, DEFAULT_BATTERY_V),
+                faults.battery_drain_v_per_s,
+            )
+            for i in range(self._n)
+        ]
 
     def close(self) -> None:
         """Stop every thread, close every socket and the simulator; safe to call twice."""

@@ -125,6 +125,7 @@ class CrazyflieBackend:
         self._lost = np.zeros(n, dtype=bool)
         self._self_landing = np.zeros(n, dtype=bool)
         self._streaming = np.zeros(n, dtype=bool)
+        self._connected = np.zeros(n, dtype=bool)
         self._problems: list[str | None] = [None] * n
         self._cfs: list[Any] = []
         self._info: list[DroneInfo] = []
@@ -146,6 +147,11 @@ class CrazyflieBackend:
     def uris(self) -> list[str]:
         """The drones' URIs, in drone order."""
         return list(self._uris)
+
+    @property
+    def mocap(self) -> MocapStream | None:
+        """The motion-capture stream (with ``mocap.type`` set, after :meth:`open`)."""
+        return self._mocap
 
     @property
     def batteries_v(self) -> FloatArray:
@@ -292,6 +298,7 @@ class CrazyflieBackend:
         deadline_s = self._monotonic() + self._cfg.crazyflie.connect_timeout_s
         for event in done:
             event.wait(max(0.0, deadline_s - self._monotonic()))
+        self._connected = np.array([e.is_set() and i not in failures for i, e in enumerate(done)])
         lines = [
             f"{uri}: {failures[i]}"
             if i in failures
@@ -482,7 +489,7 @@ class CrazyflieBackend:
         """Stop every reachable motor and close each link (cflib sends a zero setpoint first)."""
         for i, cf in enumerate(self._cfs):
             try:
-                if not self._lost[i] and cf.link is not None:
+                if self._connected[i] and not self._lost[i] and cf.link is not None:
                     cf.commander.send_stop_setpoint()
                     cf.supervisor.send_arming_request(False)
                 cf.close_link()

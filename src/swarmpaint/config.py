@@ -211,6 +211,11 @@ class CrazyflieConfig:
     converged_variance_m2: float = param(
         0.001, unit="m^2", lo=1e-6, hi=1.0, doc="position variance below which it has converged"
     )
+    toc_cache_dir: str = param(
+        "",
+        doc="folder where cflib keeps the drones' log and parameter tables, so links connect "
+        "faster; '' = the user cache folder ($XDG_CACHE_HOME or ~/.cache)/swarmpaint/crazyflie",
+    )
 
 
 MOCAP_TYPES = (

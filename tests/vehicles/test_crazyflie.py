@@ -33,6 +33,12 @@ CFG = Config().replace("zone", size_x_m=4.0, size_y_m=4.0)
 DT_S = 1.0 / CFG.swarm.control_rate_hz
 
 
+@pytest.fixture(autouse=True)
+def _table_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    """cflib's table cache in a temporary folder, not the user's."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
 @contextmanager
 def emulated(
     n: int, cfg: Config = CFG, **faults: Any

@@ -68,4 +68,3 @@ def test_a_system_that_refuses_is_a_device_error_naming_it() -> None:
         DeviceError, match=r"cannot connect to the qualisys motion-capture system at 127\.0\.0\.1"
     ):
         stream.start()
-

@@ -27,10 +27,12 @@ setpoints to the drones and the drones' state back:
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -47,6 +49,8 @@ AIRBORNE_ABOVE_M = 0.05
 """A drone whose estimated height is above this [m] counts as airborne."""
 STATUS_PERIOD_MS = 100
 """Period of the battery / link / estimator log block [ms]."""
+STALE_STATUS_S = 1.5 * STATUS_PERIOD_MS / 1000
+"""Estimator variances that arrive this soon after a reset [s] may predate it: ignored."""
 LOW_POWER_STATE = 3
 """``pm.state`` of a battery that is nearly empty."""
 FULL_STATE_LIMIT_M = 32.0
@@ -73,6 +77,21 @@ def init_drivers() -> None:
 
     if not cflib.crtp.CLASSES:
         cflib.crtp.init_drivers()
+
+
+def toc_cache_dir(configured: str) -> str | None:
+    """The folder for cflib's table cache (``crazyflie.toc_cache_dir``), made if needed; None
+    (no cache: every link downloads its tables) when it cannot be made."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    folder = Path(configured) if configured else base / "swarmpaint" / "crazyflie"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        log.info(
+            "no Crazyflie table cache in %s (%s): tables are downloaded each time", folder, exc
+        )
+        return None
+    return str(folder)
 
 
 def scan() -> list[str]:
@@ -122,6 +141,7 @@ class CrazyflieBackend:
         self._pm_state = np.zeros(n, dtype=int)
         self._rssi = np.zeros(n, dtype=int)
         self._variance_m2 = np.full((n, 3), np.inf)
+        self._variance_from_s = -np.inf
         self._lost = np.zeros(n, dtype=bool)
         self._self_landing = np.zeros(n, dtype=bool)
         self._streaming = np.zeros(n, dtype=bool)
@@ -170,7 +190,8 @@ class CrazyflieBackend:
         init_drivers()
         from cflib.crazyflie import Crazyflie
 
-        self._cfs = [Crazyflie(rw_cache=None) for _ in self._uris]
+        cache = toc_cache_dir(self._cfg.crazyflie.toc_cache_dir)
+        self._cfs = [Crazyflie(rw_cache=cache) for _ in self._uris]
         try:
             self._connect_all()
             self._info = [self._setup(i, cf) for i, cf in enumerate(self._cfs)]
@@ -364,7 +385,8 @@ class CrazyflieBackend:
                 self._vbat_v[i] = data["pm.vbat"]
                 self._pm_state[i] = int(data["pm.state"])
                 self._rssi[i] = int(data["radio.rssi"])
-                self._variance_m2[i] = [data[f"kalman.varP{axis}"] for axis in "XYZ"]
+                if self._monotonic() >= self._variance_from_s:  # not a sample from before a reset
+                    self._variance_m2[i] = [data[f"kalman.varP{axis}"] for axis in "XYZ"]
                 self._lock.notify_all()
 
         return receive
@@ -390,11 +412,12 @@ class CrazyflieBackend:
             with self._lock:
                 self._variance_m2[:] = 0.0
             return
-        with self._lock:
-            self._variance_m2[:] = np.inf
         for cf in self._cfs:
             cf.param.set_value("kalman.resetEstimation", 1)
             cf.param.set_value("kalman.resetEstimation", 0)
+        with self._lock:  # a status sample taken before the reset may still be on its way
+            self._variance_m2[:] = np.inf
+            self._variance_from_s = self._monotonic() + STALE_STATUS_S
         limit = ccfg.converged_variance_m2
         with self._lock:
             converged = self._lock.wait_for(

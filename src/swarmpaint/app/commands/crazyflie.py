@@ -40,9 +40,10 @@ def register(sub: Any) -> None:
     )
     emulate.add_argument(
         "--port",
-        type=number_type(int, 1024, 65535),
+        type=number_type(int, 0, 65535),
         default=EMULATOR_BASE_PORT,
-        help=f"udp port of the first drone; the others follow ({EMULATOR_BASE_PORT})",
+        help=f"udp port of the first drone, the others follow; 0: any free ports "
+        f"({EMULATOR_BASE_PORT})",
     )
     emulate.add_argument(
         "--packet-loss",

@@ -1,8 +1,9 @@
-"""``swarmpaint fly``: a scripted mission in the quadrotor simulator, with a report and plots.
+"""``swarmpaint fly``: a scripted mission in the simulator or on Crazyflies, with a report and plots.
 
 Take off, fly a 1 m square, circle or triangle as a grid formation (its centre on the shape), change
 to a formation of that shape, land (paper III.A-III.E end to end without a hand). The flight zone
-grows automatically to hold the drones; ``DIR/report.json`` and PNG plots record the flight. The
+grows automatically to hold the drones in the simulator (on Crazyflies, ``--uris``, it is the
+configured geofence); ``DIR/report.json`` and PNG plots record the flight. The
 mission itself is :mod:`swarmpaint.app.mission`.
 """
 
@@ -27,7 +28,7 @@ def register(sub: Any) -> None:
     """Add the ``fly`` sub-command."""
     parser = sub.add_parser(
         "fly",
-        help="fly a scripted mission in the simulator and write a report",
+        help="fly a scripted mission (simulator or Crazyflies) and write a report",
         description=__doc__,
     )
     parser.add_argument("--shape", choices=SHAPES, default="square", help="path and formation")
@@ -67,6 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     report = summarize(
         record,
         shape=args.shape,
+        backend=cfg.vehicle.backend,
         seed=args.seed,
         wall_time_s=round(wall_s, 3),
         real_time_factor=round(float(record.time_s[-1]) / max(wall_s, 1e-9), 2),
@@ -85,7 +87,8 @@ def _run(args: argparse.Namespace) -> int:
 def _print_summary(report: dict[str, Any], files: list[Path]) -> None:
     sep = report["min_separation_m"]
     print(
-        f"fly {report['shape']}: {report['drones']} drones, {report['duration_s']:.1f} s simulated "
+        f"fly {report['shape']}: {report['drones']} drones, {report['duration_s']:.1f} s "
+        f"{'flown' if report['backend'] == 'crazyflie' else 'simulated'} "
         f"({report['real_time_factor']:.1f}x real time), zone "
         f"{report['zone_size_m'][0]:g} x {report['zone_size_m'][1]:g} x {report['zone_size_m'][2]:g} m"
     )

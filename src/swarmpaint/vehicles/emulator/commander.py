@@ -117,6 +117,12 @@ class Commander:
         self._last_target: tuple[FloatArray, FloatArray] | None = None
 
     @property
+    def target_m(self) -> FloatArray | None:
+        """The position the controller flies to now [m] (the firmware's ``ctrltarget``); None
+        with the motors off."""
+        return None if self._last_target is None else self._last_target[0]
+
+    @property
     def trajectory(self) -> Trajectory | None:
         """The high-level segment being flown (or waiting for control); None when stopped."""
         return self._trajectory

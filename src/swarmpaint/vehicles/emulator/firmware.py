@@ -456,6 +456,10 @@ class DroneFirmware:
     def _extpos_axis(self, axis: int) -> float:
         return self._last_extpos[axis] if self._last_extpos is not None else 0.0
 
+    def _target_axis(self, axis: int) -> float:
+        target = self.commander.target_m
+        return float(target[axis]) if target is not None else 0.0
+
     def _log_getters(self) -> list[Callable[[], float]]:
         """One reader per log TOC id, each reading the latest state."""
         getters: dict[str, Callable[[], float]] = {
@@ -480,5 +484,8 @@ class DroneFirmware:
             "locSrv.x": lambda: self._extpos_axis(0),
             "locSrv.y": lambda: self._extpos_axis(1),
             "locSrv.z": lambda: self._extpos_axis(2),
+            "ctrltarget.x": lambda: self._target_axis(0),
+            "ctrltarget.y": lambda: self._target_axis(1),
+            "ctrltarget.z": lambda: self._target_axis(2),
         }
         return [getters[entry.full_name] for entry in LOG_TOC.entries]

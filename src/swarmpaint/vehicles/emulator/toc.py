@@ -174,6 +174,9 @@ LOG_VARIABLES: tuple[TocEntry, ...] = (
     TocEntry("locSrv", "x", "float"),
     TocEntry("locSrv", "y", "float"),
     TocEntry("locSrv", "z", "float"),
+    TocEntry("ctrltarget", "x", "float"),
+    TocEntry("ctrltarget", "y", "float"),
+    TocEntry("ctrltarget", "z", "float"),
 )
 """The log variables, with the firmware's names and types (units: m, m/s, deg, V, dBm)."""
 

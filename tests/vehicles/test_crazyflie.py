@@ -7,8 +7,12 @@ on a condition with a generous timeout; nothing asserts a duration.
 
 from __future__ import annotations
 
+import argparse
 import json
+import signal
 import socket
+import subprocess
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -262,3 +266,46 @@ def test_an_emergency_landing_brings_every_drone_down() -> None:
             fleet.step(DT_S)
         assert all(_motors_off(emulator))
         assert emulator.true_state().positions_m[:, 2].max() < AIRBORNE_ABOVE_M
+
+
+def test_the_crazyflie_benchmark_times_round_trips_and_streams_to_emulated_drones() -> None:
+    from swarmpaint.experiments import bench_crazyflie
+
+    args = argparse.Namespace(samples=20, sizes="2", seconds=1.0, config=None)
+    result = bench_crazyflie.run(args)
+    trip = result["round_trip"]
+    assert trip["sent"] == 20
+    assert trip["samples"] >= 15  # each seen by the marker it carried (a late one may miss)
+    assert 0 < trip["median_ms"] <= trip["p99_ms"] < 1000
+    (streamed,) = result["streaming"]
+    assert streamed["drones"] == 2
+    assert streamed["ticks"] == 50
+    assert 0.0 <= streamed["on_time_share"] <= 1.0
+    assert "setpoint -> state round trip" in bench_crazyflie.format_text(result)
+
+
+@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_in_flight_lands_every_drone_and_stops_its_motors(
+    tmp_path: Path, signal_number: int
+) -> None:
+    config = tmp_path / "zone.toml"
+    config.write_text("[zone]\nsize_x_m = 4.0\nsize_y_m = 4.0\n", encoding="utf-8")
+    with emulated(3) as (emulator, flying):
+        argv = [sys.executable, "-m", "swarmpaint.app.cli", "fly", "--headless"]
+        argv += ["--config", str(config), "--out", str(tmp_path / "fly")]
+        child = subprocess.Popen(
+            [*argv, "--uris", *flying.crazyflie.uris], stderr=subprocess.PIPE, text=True
+        )
+        try:
+            _wait_for(lambda: emulator.true_state().positions_m[:, 2].min() > 0.5, 60.0)
+            child.send_signal(signal_number)
+            _, stderr = child.communicate(timeout=60)
+        finally:
+            child.kill()
+        assert emulator.true_state().positions_m[:, 2].max() < AIRBORNE_ABOVE_M
+        assert all(_motors_off(emulator))
+    assert (
+        child.returncode == (130 if signal_number == signal.SIGINT else 2)
+        or "interrupted" in stderr
+    )
+    assert "Traceback" not in stderr

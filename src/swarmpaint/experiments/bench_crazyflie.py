@@ -18,19 +18,23 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from swarmpaint.config import Config, load, number_type
 from swarmpaint.errors import DeviceError
-from swarmpaint.vehicles.crazyflie import CrazyflieBackend, init_drivers
+from swarmpaint.files import write_text
+from swarmpaint.vehicles.crazyflie import CrazyflieBackend, init_drivers, stop_link_statistics
 
 DESCRIPTION = (
     "Crazyflie link over the emulator: setpoint-to-state round trip, drones streamed at 50 Hz"
@@ -61,32 +65,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=5.0,
         help="streaming time per size [s] (5)",
     )
-    parser.add_argument("--config", metavar="FILE", help="TOML configuration file")
+    parser.add_argument(
+        "--config", metavar="FILE", help="TOML configuration file (its zone is sized per run)"
+    )
+
+
+def zone_side_m(n_drones: int, cfg: Config) -> float:
+    """Side [m] of a square zone whose floor holds ``n_drones`` on the start grid."""
+    columns = math.ceil(math.sqrt(n_drones))
+    return round((columns - 1) * cfg.vehicle.floor_spacing_m + 2 * cfg.zone.margin_m + 0.5, 1)
 
 
 @contextmanager
-def emulator_process(n_drones: int, config_path: str | None) -> Iterator[list[str]]:
-    """``n_drones`` emulated Crazyflies in a child process on free udp ports; yields their URIs."""
-    argv = [sys.executable, "-m", "swarmpaint.app.cli", "crazyflie", "emulate"]
-    argv += ["--drones", str(n_drones), "--port", "0"]
-    if config_path:
-        argv += ["--config", config_path]
-    child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        assert child.stdout is not None
-        uris = []
-        for line in child.stdout:
-            if line.startswith("udp://"):
-                uris.append(line.strip())
-            if len(uris) == n_drones:
-                break
-        if len(uris) != n_drones:
-            error = child.stderr.read() if child.stderr else ""
-            raise DeviceError(f"the emulator did not start: {error.strip()[-300:]}")
-        yield uris
-    finally:
-        child.terminate()
-        child.wait(timeout=10)
+def emulator_process(n_drones: int, side_m: float) -> Iterator[list[str]]:
+    """``n_drones`` emulated Crazyflies in a child process on free udp ports, in a square zone of
+    ``side_m``; yields their URIs."""
+    with tempfile.TemporaryDirectory() as folder:
+        config = write_text(
+            Path(folder) / "zone.toml",
+            f"[zone]\nsize_x_m = {side_m}\nsize_y_m = {side_m}\n",
+            "emulator configuration",
+        )
+        argv = [sys.executable, "-m", "swarmpaint.app.cli", "crazyflie", "emulate"]
+        argv += ["--drones", str(n_drones), "--port", "0", "--config", str(config)]
+        child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert child.stdout is not None
+            uris = []
+            for line in child.stdout:
+                if line.startswith("udp://"):
+                    uris.append(line.strip())
+                if len(uris) == n_drones:
+                    break
+            if len(uris) != n_drones:
+                error = child.stderr.read() if child.stderr else ""
+                raise DeviceError(f"the emulator did not start: {error.strip()[-300:]}")
+            yield uris
+        finally:
+            child.terminate()
+            child.wait(timeout=10)
 
 
 def round_trip_s(uri: str, samples: int, rate_hz: float) -> np.ndarray:
@@ -130,12 +147,14 @@ def round_trip_s(uri: str, samples: int, rate_hz: float) -> np.ndarray:
             seen.wait_for(lambda: not sent_s or len(trips) >= samples, timeout=1.0)
         cf.commander.send_stop_setpoint()
         block.stop()
+        stop_link_statistics(cf)
     return np.array(trips)
 
 
-def stream(cfg: Config, uris: list[str], seconds: float) -> dict[str, Any]:
+def stream(cfg: Config, uris: list[str], seconds: float, side_m: float) -> dict[str, Any]:
     """Stream setpoints to every drone of ``uris`` for ``seconds`` (module doc, 2.)."""
     cfg = cfg.replace("crazyflie", uris=uris, connect_timeout_s=120.0)
+    cfg = cfg.replace("zone", size_x_m=side_m, size_y_m=side_m)
     rate_hz = cfg.swarm.control_rate_hz
     period_s = 1.0 / rate_hz
     with CrazyflieBackend(cfg) as backend:
@@ -180,12 +199,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     cfg = load(args.config)
     sizes = _sizes(args.sizes)
     logging.getLogger("cflib").setLevel(logging.CRITICAL)
-    with emulator_process(1, args.config) as uris:
+    with emulator_process(1, zone_side_m(1, cfg)) as uris:
         trips_s = round_trip_s(uris[0], args.samples, cfg.swarm.control_rate_hz)
     streamed = []
     for n in sizes:
-        with emulator_process(n, args.config) as uris:
-            streamed.append(stream(cfg, uris, args.seconds))
+        side_m = zone_side_m(n, cfg)
+        with emulator_process(n, side_m) as uris:
+            streamed.append(stream(cfg, uris, args.seconds, side_m))
         if not streamed[-1]["keeps_up"]:
             break
     kept = [s["drones"] for s in streamed if s["keeps_up"]]

@@ -79,6 +79,12 @@ def init_drivers() -> None:
         cflib.crtp.init_drivers()
 
 
+def stop_link_statistics(cf: Any) -> None:
+    """Stop cflib's link-latency ping thread before a link closes: a ping sent on the closing
+    socket makes that thread try to join itself (a traceback on stderr)."""
+    cf.link_statistics.stop()
+
+
 def toc_cache_dir(configured: str) -> str | None:
     """The folder for cflib's table cache (``crazyflie.toc_cache_dir``), made if needed; None
     (no cache: every link downloads its tables) when it cannot be made."""
@@ -515,6 +521,7 @@ class CrazyflieBackend:
                 if self._connected[i] and not self._lost[i] and cf.link is not None:
                     cf.commander.send_stop_setpoint()
                     cf.supervisor.send_arming_request(False)
+                stop_link_statistics(cf)
                 cf.close_link()
             except Exception:  # a link that is already gone cannot fail the others' close
                 log.exception("%s: closing the link failed", self._uris[i])

@@ -53,6 +53,7 @@ def register(sub: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     # The simulator, the swarm stack and matplotlib load here, not when the parser is built.
     from swarmpaint.app.mission import MISSION_PHASES, LiveView, fly_mission
+    from swarmpaint.app.runtime import stop_on_signals
     from swarmpaint.experiments.plots import write_plots
     from swarmpaint.experiments.report import summarize, write_report
 
@@ -63,7 +64,10 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--drones {n}: need at least one drone")
     live = None if args.headless or not os.environ.get("DISPLAY") else LiveView()
     started = time.perf_counter()
-    record, cfg = fly_mission(cfg, n, args.shape, args.seed, on_tick=live.update if live else None)
+    with stop_on_signals():  # SIGTERM and SIGHUP land the drones as Ctrl-C does
+        record, cfg = fly_mission(
+            cfg, n, args.shape, args.seed, on_tick=live.update if live else None
+        )
     wall_s = time.perf_counter() - started
     report = summarize(
         record,

@@ -103,6 +103,20 @@ class TrajectoryConfig:
     spacing_m: float = param(0.05, unit="m", lo=0.001, hi=10.0, doc="resampled point spacing")
     speed_mps: float = param(0.3, unit="m/s", lo=0.01, hi=10.0, doc="flight speed along a path")
     erase_radius_px: float = param(25.0, unit="px", lo=1.0, hi=1000.0, doc="eraser radius")
+    shape_assist: str = param(
+        "suggest",
+        choices=("off", "suggest", "automatic"),
+        doc="shape assist at the end of a stroke: off, suggest the fitted shape, or take it",
+    )
+    assist_hold_s: float = param(
+        0.6, unit="s", lo=0.05, hi=10.0, doc="pen held still this long ends a stroke for the assist"
+    )
+    snap_right_angle_deg: float = param(
+        10.0, unit="deg", lo=0.0, hi=45.0, doc="fitted corners this close to 90 deg become square"
+    )
+    snap_grid_m: float = param(
+        0.0, unit="m", lo=0.0, hi=100.0, doc="fitted sizes snap to this grid when close (0: off)"
+    )
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,587 @@
+"""Shape assist: recognise what a drawn stroke meant and fit the ideal shape to it.
+
+A hand in the air drifts slowly off the line it means to follow, and no low-pass filter removes a
+slow drift; drawing tools solve this by recognising the intended shape and replacing the stroke
+with it. :func:`fit_stroke` takes one stroke ``(n, 2)`` in any units (screen pixels with y down,
+or metres) and returns a :class:`ShapeFit`: a line, a polyline or polygon with its corners, a
+circle, an ellipse, an arc, or the free curve itself when no model fits. Every threshold is
+relative to the stroke's own size, so the answer does not depend on its units.
+
+The method, step by step:
+
+1. the stroke is resampled at :data:`SAMPLES` equal arc-length steps (so slow, dense stretches do
+   not weigh more) and called *closed* when the gap from its end to its start is at most
+   :data:`CLOSED_GAP` of its length;
+2. candidate models are fitted to it by least squares: a total-least-squares line; a circle
+   (algebraic Kasa fit refined by a geometric fit, :func:`scipy.optimize.least_squares`), used as
+   a circle when closed and an arc when open; an ellipse (Fitzgibbon's direct least-squares conic,
+   in Halir & Flusser's stable form, refined geometrically); a polygon or polyline whose corners are
+   the peaks of the turning angle over chords of :data:`CORNER_SPAN` of the length, with one
+   total-least-squares line per side and each corner where two neighbouring sides meet. Corners
+   within ``snap_angle_deg`` of 90 degrees are made right angles: the sides they join share one
+   orientation (the length-weighted circular mean of their directions modulo 90 degrees), each
+   side keeps its own least-squares offset;
+3. each candidate's error is the RMS distance of the resampled stroke to the fitted outline
+   divided by the stroke's size (its bounding-box diagonal); the candidate with the smallest error
+   times its complexity weight (:data:`WEIGHTS`) wins if that error is below its kind's limit
+   (:data:`LIMITS`), else the stroke is :attr:`ShapeKind.FREE`;
+4. sizes snap to a grid when asked (``grid`` > 0) and the outline is sampled densely, in the
+   stroke's direction of travel, from the point of the outline nearest the stroke's start.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+import numpy.typing as npt
+from scipy.ndimage import gaussian_filter1d
+from scipy.optimize import least_squares
+from scipy.signal import find_peaks
+
+from swarmpaint.errors import InputDataError
+
+FloatArray = npt.NDArray[np.float64]
+
+SAMPLES = 256
+"""Equal arc-length samples of the stroke that the models are fitted to."""
+CLOSED_GAP = 0.15
+"""A stroke is closed when its end is at most this fraction of its length from its start."""
+CORNER_SPAN = 0.04
+"""Chord length, as a fraction of the stroke's length, over which the turning angle is measured."""
+CORNER_MIN_DEG = 45.0
+"""Smallest turn over two chords that counts as a corner."""
+MIN_SIDE_DEG = 20.0
+"""Neighbouring sides closer than this in direction are one side (the corner between them goes)."""
+MAX_CORNERS = 8
+"""A stroke with more corners than this is not a polygon."""
+MIN_ARC_DEG = 30.0
+"""An open circle fit sweeping less than this is a line, not an arc."""
+ROUND_RATIO = 0.85
+"""An ellipse whose minor / major axis ratio is above this is a circle."""
+GRID_TOLERANCE = 0.15
+"""Sizes within this fraction of the grid step of a multiple of it snap to that multiple."""
+DENSE_STEPS = 720
+"""Samples of a fitted outline along its length (closed shapes) or per unit of stroke size."""
+
+
+class ShapeKind(StrEnum):
+    """What a stroke was recognised as."""
+
+    LINE = "line"
+    POLYGON = "polygon"
+    CIRCLE = "circle"
+    ELLIPSE = "ellipse"
+    ARC = "arc"
+    FREE = "free"
+
+
+LIMITS: dict[ShapeKind, float] = {
+    ShapeKind.LINE: 0.06,
+    ShapeKind.POLYGON: 0.05,
+    ShapeKind.CIRCLE: 0.05,
+    ShapeKind.ELLIPSE: 0.04,
+    ShapeKind.ARC: 0.04,
+}
+"""Largest relative RMS error (RMS distance / stroke size) at which a model is accepted."""
+
+WEIGHTS: dict[ShapeKind, float] = {
+    ShapeKind.LINE: 1.0,
+    ShapeKind.POLYGON: 1.0,
+    ShapeKind.CIRCLE: 1.0,
+    ShapeKind.ELLIPSE: 1.3,
+    ShapeKind.ARC: 1.1,
+}
+"""Complexity weights: a model with more parameters must fit this much better to win."""
+
+
+@dataclass(frozen=True)
+class ShapeFit:
+    """The recognised shape of one stroke, in the stroke's units."""
+
+    kind: ShapeKind
+    points: FloatArray
+    """The ideal shape ``(m, 2)``, densely sampled, in the stroke's direction of travel, from the
+    point nearest the stroke's start; a closed shape ends where it starts. FREE: the stroke."""
+    corners: FloatArray
+    """Corners ``(k, 2)`` of a polygon or polyline in the order of travel; ``(0, 2)`` otherwise."""
+    closed: bool
+    rms_error: float
+    """RMS distance of the stroke's points to :attr:`points` (stroke units)."""
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    kind: ShapeKind
+    outline: FloatArray
+    corners: FloatArray
+    closed: bool
+    rel_error: float
+
+
+def fit_stroke(
+    points: npt.ArrayLike, *, snap_angle_deg: float = 10.0, grid: float = 0.0
+) -> ShapeFit:
+    """Classify one stroke ``(n, 2)`` and fit its ideal shape (module docstring).
+
+    ``grid`` > 0 snaps sizes (side lengths, radius) to multiples of ``grid`` when within
+    :data:`GRID_TOLERANCE` of a step of a multiple; corners within ``snap_angle_deg`` of 90 degrees
+    snap to right angles. Raises :class:`InputDataError` for fewer than 2 points or non-finite
+    points.
+    """
+    stroke = _validated(points)
+    u = _resampled(stroke)
+    size = float(np.linalg.norm(np.ptp(u, axis=0))) if len(u) > 1 else 0.0
+    if size <= 0.0:
+        return _free(stroke, closed=False)
+    closed = _is_closed(u)
+    best = _choose(_candidates(u, size, closed, np.deg2rad(snap_angle_deg), grid))
+    if best is None:
+        return _free(stroke, closed)
+    outline = _oriented(best.outline, best.closed, stroke)
+    return ShapeFit(
+        kind=best.kind,
+        points=outline,
+        corners=_in_travel_order(best.corners, outline),
+        closed=best.closed,
+        rms_error=float(np.sqrt(np.mean(distances_to_polyline(stroke, outline) ** 2))),
+    )
+
+
+def _validated(points: npt.ArrayLike) -> FloatArray:
+    try:
+        p = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputDataError(f"a stroke must be an (n, 2) array of numbers: {exc}") from exc
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise InputDataError(f"a stroke must be an (n, 2) array of points, got shape {p.shape}")
+    if len(p) < 2:
+        raise InputDataError(f"a stroke needs at least 2 points to fit a shape, got {len(p)}")
+    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+    if bad.size:
+        raise InputDataError(f"stroke point {int(bad[0])} is not finite: {p[bad[0]].tolist()}")
+    return p
+
+
+def _free(stroke: FloatArray, closed: bool) -> ShapeFit:
+    return ShapeFit(ShapeKind.FREE, stroke.copy(), np.zeros((0, 2)), closed, 0.0)
+
+
+def arc_lengths(points: FloatArray) -> FloatArray:
+    """Cumulative length ``(n,)`` along a polyline ``(n, k)``, 0 at the first point."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _resampled(stroke: FloatArray, n: int = SAMPLES) -> FloatArray:
+    s = arc_lengths(stroke)
+    keep = np.concatenate([[True], np.diff(s) > 0])
+    p, s = stroke[keep], s[keep]
+    if len(p) < 2:
+        return np.asarray(p, dtype=np.float64)
+    targets = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(targets, s, p[:, k]) for k in range(2)]).astype(np.float64)
+
+
+def _is_closed(u: FloatArray) -> bool:
+    length = arc_lengths(u)[-1]
+    return bool(np.linalg.norm(u[-1] - u[0]) <= CLOSED_GAP * length)
+
+
+def distances_to_polyline(points: FloatArray, polyline: FloatArray) -> FloatArray:
+    """Distance ``(n,)`` from each point ``(n, k)`` to the nearest point of a polyline ``(m, k)``.
+
+    Exact (per segment, not to the vertices); a polyline of one point gives the distance to it.
+    """
+    if len(polyline) == 1:
+        return np.asarray(np.linalg.norm(points - polyline[0], axis=1), dtype=np.float64)
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    ab2 = np.maximum(np.einsum("sk,sk->s", ab, ab), np.finfo(np.float64).tiny)
+    out = np.empty(len(points))
+    for lo in range(0, len(points), 128):
+        p = points[lo : lo + 128, None, :]
+        u = np.clip(np.einsum("nsk,sk->ns", p - a[None], ab) / ab2, 0.0, 1.0)
+        gap = p - (a[None] + u[..., None] * ab[None])
+        out[lo : lo + 128] = np.sqrt(np.min(np.einsum("nsk,nsk->ns", gap, gap), axis=1))
+    return out
+
+
+def _relative_error(u: FloatArray, outline: FloatArray, size: float) -> float:
+    return float(np.sqrt(np.mean(distances_to_polyline(u, outline) ** 2)) / size)
+
+
+def _candidates(
+    u: FloatArray, size: float, closed: bool, snap_rad: float, grid: float
+) -> list[_Candidate]:
+    fitters: list[Callable[[FloatArray, float, float], tuple[ShapeKind, FloatArray, FloatArray]]]
+    if closed:
+        fitters = [_fit_circle_closed, _fit_ellipse, _polygon_fitter(closed, snap_rad)]
+    else:
+        fitters = [_fit_line, _fit_arc, _polygon_fitter(closed, snap_rad)]
+    out = []
+    for fitter in fitters:
+        try:
+            kind, outline, corners = fitter(u, size, grid)
+        except _NoFitError:
+            continue
+        out.append(_Candidate(kind, outline, corners, closed, _relative_error(u, outline, size)))
+    return out
+
+
+def _choose(candidates: list[_Candidate]) -> _Candidate | None:
+    accepted = [c for c in candidates if c.rel_error <= LIMITS[c.kind]]
+    if not accepted:
+        return None
+    return min(accepted, key=lambda c: c.rel_error * WEIGHTS[c.kind])
+
+
+class _NoFitError(Exception):
+    """This model does not apply to the stroke (too few corners, a degenerate fit)."""
+
+
+def snap_to_grid(value: float, grid: float) -> float:
+    """``value`` moved to the nearest positive multiple of ``grid`` if within the tolerance."""
+    if grid <= 0.0:
+        return value
+    k = round(value / grid)
+    if k >= 1 and abs(value - k * grid) <= GRID_TOLERANCE * grid:
+        return float(k * grid)
+    return value
+
+
+def _densify(vertices: FloatArray, step: float) -> FloatArray:
+    """The polyline through ``vertices`` with points at most ``step`` apart, vertices kept."""
+    pieces = []
+    for a, b in itertools.pairwise(vertices):
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        pieces.append(a + np.linspace(0.0, 1.0, k, endpoint=False)[:, None] * (b - a))
+    pieces.append(vertices[-1:])
+    return np.concatenate(pieces)
+
+
+def _unit(angle: FloatArray | float) -> FloatArray:
+    a = np.asarray(angle, dtype=np.float64)
+    return np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+
+def _fit_line(u: FloatArray, size: float, grid: float) -> tuple[ShapeKind, FloatArray, FloatArray]:
+    centre = u.mean(axis=0)
+    direction = np.linalg.svd(u - centre, full_matrices=False)[2][0]
+    t0, t1 = float((u[0] - centre) @ direction), float((u[-1] - centre) @ direction)
+    mid, half = 0.5 * (t0 + t1), 0.5 * snap_to_grid(abs(t1 - t0), grid) * np.sign(t1 - t0 or 1.0)
+    ends = centre + np.outer([mid - half, mid + half], direction)
+    return ShapeKind.LINE, _densify(ends, size / DENSE_STEPS), np.zeros((0, 2))
+
+
+def fit_circle(u: FloatArray) -> tuple[FloatArray, float]:
+    """Centre ``(2,)`` and radius of the least-squares circle through ``u`` ``(n, 2)``.
+
+    Kasa's algebraic fit (linear least squares of ``x^2 + y^2 = 2 a x + 2 b y + c``) as the start of
+    a geometric fit (sum of squared distances to the circle, Levenberg-Marquardt).
+    """
+    scale = float(np.linalg.norm(np.ptp(u, axis=0)))
+    m = u.mean(axis=0)
+    q = (u - m) / scale
+    design = np.column_stack([2.0 * q, np.ones(len(q))])
+    sol = np.linalg.lstsq(design, np.einsum("nk,nk->n", q, q), rcond=None)[0]
+    r0 = float(np.sqrt(max(sol[2] + sol[0] ** 2 + sol[1] ** 2, 1e-12)))
+
+    def residual(x: FloatArray) -> FloatArray:
+        return np.asarray(np.linalg.norm(q - x[:2], axis=1) - x[2], dtype=np.float64)
+
+    fit = least_squares(residual, np.array([sol[0], sol[1], r0]), method="lm")
+    return m + scale * fit.x[:2], abs(float(fit.x[2])) * scale
+
+
+def _fit_circle_closed(
+    u: FloatArray, size: float, grid: float
+) -> tuple[ShapeKind, FloatArray, FloatArray]:
+    centre, radius = fit_circle(u)
+    if radius > 2.0 * size:
+        raise _NoFitError
+    radius = snap_to_grid(radius, grid)
+    a = np.linspace(0.0, 2.0 * np.pi, DENSE_STEPS + 1)
+    outline = centre + radius * _unit(a)
+    outline[-1] = outline[0]
+    return ShapeKind.CIRCLE, outline, np.zeros((0, 2))
+
+
+def _fit_arc(u: FloatArray, size: float, grid: float) -> tuple[ShapeKind, FloatArray, FloatArray]:
+    centre, radius = fit_circle(u)
+    if radius > 2.0 * size:
+        raise _NoFitError
+    rel = u - centre
+    angles = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+    sweep = angles[-1] - angles[0]
+    if abs(sweep) < np.deg2rad(MIN_ARC_DEG) or abs(sweep) > 2.0 * np.pi:
+        raise _NoFitError
+    radius = snap_to_grid(radius, grid)
+    steps = max(8, int(np.ceil(abs(sweep) * radius / (size / DENSE_STEPS))))
+    outline = centre + radius * _unit(np.linspace(angles[0], angles[-1], steps + 1))
+    return ShapeKind.ARC, outline, np.zeros((0, 2))
+
+
+def fit_ellipse(u: FloatArray) -> tuple[FloatArray, float, float, float]:
+    """Centre ``(2,)``, semi-axes ``a >= b`` and angle of ``a`` [rad] of the ellipse through ``u``.
+
+    Fitzgibbon, Pilu & Fisher's direct least-squares ellipse (1999) in the numerically stable form
+    of Halir & Flusser (1998), on centred and scaled points, refined by a geometric fit of the
+    normalised radial distance. Raises :class:`_NoFitError` when the conic is not an ellipse.
+    """
+    scale = float(np.linalg.norm(np.ptp(u, axis=0)))
+    m = u.mean(axis=0)
+    x, y = ((u - m) / scale).T
+    d1 = np.column_stack([x * x, x * y, y * y])
+    d2 = np.column_stack([x, y, np.ones_like(x)])
+    s1, s2, s3 = d1.T @ d1, d1.T @ d2, d2.T @ d2
+    t = -np.linalg.solve(s3, s2.T)
+    mm = s1 + s2 @ t
+    mm = np.array([mm[2] / 2.0, -mm[1], mm[0] / 2.0])
+    vecs = np.linalg.eig(mm)[1]
+    vecs = np.real(vecs)
+    cond = 4.0 * vecs[0] * vecs[2] - vecs[1] ** 2
+    if not np.any(cond > 0):
+        raise _NoFitError
+    a1 = vecs[:, int(np.argmax(cond))]
+    start = _conic_to_ellipse(np.concatenate([a1, t @ a1]))
+    q = (u - m) / scale
+
+    def residual(p: FloatArray) -> FloatArray:
+        c, s = np.cos(p[4]), np.sin(p[4])
+        d = q - p[:2]
+        e1, e2 = (d[:, 0] * c + d[:, 1] * s) / p[2], (-d[:, 0] * s + d[:, 1] * c) / p[3]
+        return np.asarray((np.hypot(e1, e2) - 1.0) * np.sqrt(abs(p[2] * p[3])), dtype=np.float64)
+
+    fit = least_squares(residual, start, method="lm").x
+    a, b, angle = abs(float(fit[2])), abs(float(fit[3])), float(fit[4])
+    if b > a:
+        a, b, angle = b, a, angle + np.pi / 2.0
+    return m + scale * fit[:2], a * scale, b * scale, angle
+
+
+def _conic_to_ellipse(coef: FloatArray) -> FloatArray:
+    """``[cx, cy, a, b, angle]`` of the ellipse ``A x^2 + B xy + C y^2 + D x + E y + F = 0``."""
+    a, b, c, d, e, f = coef
+    den = b * b - 4.0 * a * c
+    if den >= 0:
+        raise _NoFitError
+    cx, cy = (2.0 * c * d - b * e) / den, (2.0 * a * e - b * d) / den
+    num = 2.0 * (a * e * e + c * d * d - b * d * e + den * f)
+    root = np.sqrt((a - c) ** 2 + b * b)
+    axes2 = [num * (a + c + root) / den**2, num * (a + c - root) / den**2]
+    if min(axes2) <= 0:
+        raise _NoFitError
+    angle = 0.5 * np.arctan2(-b, c - a)
+    return np.array([cx, cy, np.sqrt(axes2[0]), np.sqrt(axes2[1]), angle])
+
+
+def _fit_ellipse(
+    u: FloatArray, size: float, grid: float
+) -> tuple[ShapeKind, FloatArray, FloatArray]:
+    centre, a, b, angle = fit_ellipse(u)
+    if b / a > ROUND_RATIO or a > 2.0 * size:
+        raise _NoFitError
+    a, b = snap_to_grid(a, grid), snap_to_grid(b, grid)
+    t = np.linspace(0.0, 2.0 * np.pi, DENSE_STEPS + 1)
+    axes = _unit(angle)
+    normal = np.array([-axes[1], axes[0]])
+    outline = centre + np.outer(a * np.cos(t), axes) + np.outer(b * np.sin(t), normal)
+    outline[-1] = outline[0]
+    return ShapeKind.ELLIPSE, outline, np.zeros((0, 2))
+
+
+def turning_angles(u: FloatArray, span: int, closed: bool) -> FloatArray:
+    """Turn [rad] at each sample between the chords to ``span`` samples before and after it.
+
+    Open strokes have no turn within ``span`` of their ends (0 there); closed ones wrap around.
+    """
+    if closed:
+        loop = u[:-1]
+        before = loop - np.roll(loop, span, axis=0)
+        after = np.roll(loop, -span, axis=0) - loop
+    else:
+        before, after = u[span:-span] - u[: -2 * span], u[2 * span :] - u[span:-span]
+    heading = np.arctan2(after[:, 1], after[:, 0]) - np.arctan2(before[:, 1], before[:, 0])
+    turn = np.abs((heading + np.pi) % (2.0 * np.pi) - np.pi)
+    return turn if closed else np.concatenate([np.zeros(span), turn, np.zeros(span)])
+
+
+def find_corners(u: FloatArray, closed: bool) -> npt.NDArray[np.intp]:
+    """Indices of the corners of ``u`` (equal arc-length samples): peaks of the turning angle."""
+    span = max(2, round(CORNER_SPAN * (len(u) - 1)))
+    smooth = gaussian_filter1d(u, span / 4.0, axis=0, mode="wrap" if closed else "nearest")
+    turn = turning_angles(smooth, span, closed)
+    if closed:
+        # rotate so that the least turning sample comes first: no peak is split by the wrap
+        shift = int(np.argmin(turn))
+        peaks, _ = find_peaks(
+            np.roll(turn, -shift), height=np.deg2rad(CORNER_MIN_DEG), distance=span
+        )
+        return np.sort((peaks + shift) % len(turn))
+    peaks, _ = find_peaks(turn, height=np.deg2rad(CORNER_MIN_DEG), distance=span)
+    return np.asarray(peaks, dtype=np.intp)
+
+
+def _polygon_fitter(
+    closed: bool, snap_rad: float
+) -> Callable[[FloatArray, float, float], tuple[ShapeKind, FloatArray, FloatArray]]:
+    def fitter(u: FloatArray, size: float, grid: float) -> tuple[ShapeKind, FloatArray, FloatArray]:
+        corners = fit_polygon(u, closed, snap_rad, grid)
+        vertices = corners if not closed else np.vstack([corners, corners[:1]])
+        if not closed:
+            corners = corners[1:-1]
+        return ShapeKind.POLYGON, _densify(vertices, size / DENSE_STEPS), corners
+
+    return fitter
+
+
+def _sides(u: FloatArray, corners: npt.NDArray[np.intp], closed: bool) -> list[FloatArray]:
+    """The samples of each side between corners, less a margin at either end (rounded corners)."""
+    n = len(u) - 1 if closed else len(u)
+    if closed:
+        bounds = [
+            (int(a), int(b) if b > a else int(b) + n)
+            for a, b in zip(corners, np.roll(corners, -1), strict=True)
+        ]
+        loop = np.concatenate([u[:-1], u[:-1]])
+    else:
+        edges = [0, *(int(c) for c in corners), n - 1]
+        bounds = list(itertools.pairwise(edges))
+        loop = u
+    out = []
+    for a, b in bounds:
+        trim = (b - a) // 6
+        lo = a + (trim if closed or a > 0 else 0)
+        hi = b - (trim if closed or b < n - 1 else 0)
+        out.append(loop[lo : hi + 1])
+    return out
+
+
+def _line_direction(side: FloatArray) -> float:
+    v = np.linalg.svd(side - side.mean(axis=0), full_matrices=False)[2][0]
+    return float(np.arctan2(v[1], v[0]))
+
+
+def fit_polygon(u: FloatArray, closed: bool, snap_rad: float, grid: float) -> FloatArray:
+    """Vertices of the polygon (closed: its corners) or polyline (open: ends and corners) of ``u``.
+
+    Raises :class:`_NoFitError` when ``u`` has too few or too many corners for one.
+    """
+    corners = find_corners(u, closed)
+    while True:
+        if len(corners) < (3 if closed else 1) or len(corners) > MAX_CORNERS:
+            raise _NoFitError
+        sides = _sides(u, corners, closed)
+        if min(len(s) for s in sides) < 2:
+            raise _NoFitError
+        directions = np.array([_line_direction(s) for s in sides])
+        weak = _parallel_neighbours(directions, closed)
+        if weak is None:
+            break
+        corners = np.delete(corners, weak)
+    directions = _snap_right_angles(directions, sides, closed, snap_rad)
+    normals = _unit(directions + np.pi / 2.0)
+    offsets = np.array([float(np.mean(s @ nrm)) for s, nrm in zip(sides, normals, strict=True)])
+    vertices = _intersections(normals, offsets, closed)
+    if not closed:
+        ends = [_project(u[0], normals[0], offsets[0]), _project(u[-1], normals[-1], offsets[-1])]
+        vertices = np.vstack([ends[0], vertices, ends[1]])
+    return _snap_polygon_size(vertices, closed, grid)
+
+
+def _parallel_neighbours(directions: FloatArray, closed: bool) -> int | None:
+    """Index of a corner whose two sides are within :data:`MIN_SIDE_DEG` of parallel, or None."""
+    pairs = len(directions) if closed else len(directions) - 1
+    for j in range(pairs):
+        d = directions[(j + 1) % len(directions)] - directions[j]
+        if abs((d + np.pi / 2.0) % np.pi - np.pi / 2.0) < np.deg2rad(MIN_SIDE_DEG):
+            return (j + 1) % len(directions) if closed else j
+    return None
+
+
+def _snap_right_angles(
+    directions: FloatArray, sides: list[FloatArray], closed: bool, snap_rad: float
+) -> FloatArray:
+    """Sides joined by corners within ``snap_rad`` of 90 degrees share one orientation."""
+    k = len(directions)
+    group = list(range(k))
+
+    def root(i: int) -> int:
+        while group[i] != i:
+            i = group[i]
+        return i
+
+    for j in range(k if closed else k - 1):
+        nxt = (j + 1) % k
+        d = (directions[nxt] - directions[j]) % np.pi
+        if abs(d - np.pi / 2.0) <= snap_rad:
+            group[root(nxt)] = root(j)
+    out = directions.copy()
+    weights = np.array([arc_lengths(s)[-1] for s in sides])
+    roots = np.array([root(i) for i in range(k)])
+    for g in set(roots.tolist()):
+        members = np.flatnonzero(roots == g)
+        if len(members) < 2:
+            continue
+        z = np.sum(weights[members] * np.exp(4j * directions[members]))
+        theta = float(np.angle(z)) / 4.0
+        quarter = np.round((directions[members] - theta) / (np.pi / 2.0))
+        out[members] = theta + quarter * np.pi / 2.0
+    return out
+
+
+def _intersections(normals: FloatArray, offsets: FloatArray, closed: bool) -> FloatArray:
+    """Where each side line ``n . x = c`` meets the next (closed: the last meets the first)."""
+    k = len(normals)
+    pairs = range(k) if closed else range(k - 1)
+    out = []
+    for j in pairs:
+        nxt = (j + 1) % k
+        a = np.vstack([normals[j], normals[nxt]])
+        out.append(np.linalg.solve(a, np.array([offsets[j], offsets[nxt]])))
+    pts = np.asarray(out, dtype=np.float64)
+    return np.roll(pts, 1, axis=0) if closed else pts
+
+
+def _project(p: FloatArray, normal: FloatArray, offset: float) -> FloatArray:
+    return np.asarray(p - (p @ normal - offset) * normal, dtype=np.float64)
+
+
+def _snap_polygon_size(vertices: FloatArray, closed: bool, grid: float) -> FloatArray:
+    """Scale about the centroid so that the longest side lies on the grid (if close)."""
+    if grid <= 0.0:
+        return vertices
+    loop = np.vstack([vertices, vertices[:1]]) if closed else vertices
+    longest = float(np.max(np.linalg.norm(np.diff(loop, axis=0), axis=1)))
+    factor = snap_to_grid(longest, grid) / longest
+    centre = vertices.mean(axis=0)
+    return np.asarray(centre + factor * (vertices - centre), dtype=np.float64)
+
+
+def _signed_area(loop: FloatArray) -> float:
+    x, y = loop[:, 0], loop[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _oriented(outline: FloatArray, closed: bool, stroke: FloatArray) -> FloatArray:
+    """The outline in the stroke's direction of travel, from its point nearest the stroke's start."""
+    if not closed:
+        flip = np.linalg.norm(outline[0] - stroke[0]) > np.linalg.norm(outline[-1] - stroke[0])
+        return outline[::-1].copy() if flip else outline
+    loop = outline[:-1]
+    if np.sign(_signed_area(loop)) != np.sign(_signed_area(stroke)):
+        loop = loop[::-1]
+    i = int(np.argmin(np.linalg.norm(loop - stroke[0], axis=1)))
+    rolled = np.roll(loop, -i, axis=0)
+    return np.vstack([rolled, rolled[:1]])
+
+
+def _in_travel_order(corners: FloatArray, outline: FloatArray) -> FloatArray:
+    if len(corners) == 0:
+        return np.zeros((0, 2))
+    at = np.argmin(np.linalg.norm(outline[:-1, None, :] - corners[None], axis=2), axis=0)
+    return np.asarray(corners[np.argsort(at, kind="stable")], dtype=np.float64)

@@ -48,9 +48,13 @@ FloatArray = npt.NDArray[np.float64]
 
 SAMPLES = 256
 """Equal arc-length samples of the stroke that the models are fitted to."""
+SMOOTH_FRACTION = 0.01
+"""Gaussian width, as a fraction of the stroke's samples, of the smoothing before the fit."""
+LENGTH_SMOOTH_FRACTION = 0.03
+"""The same for the copy whose arc length spaces the samples (:func:`_resampled`)."""
 CLOSED_GAP = 0.15
 """A stroke is closed when its end is at most this fraction of its length from its start."""
-CORNER_SPAN = 0.04
+CORNER_SPAN = 0.06
 """Chord length, as a fraction of the stroke's length, over which the turning angle is measured."""
 CORNER_MIN_DEG = 45.0
 """Smallest turn over two chords that counts as a corner."""
@@ -62,6 +66,11 @@ MIN_ARC_DEG = 30.0
 """An open circle fit sweeping less than this is a line, not an arc."""
 ROUND_RATIO = 0.85
 """An ellipse whose minor / major axis ratio is above this is a circle."""
+AXIS_SNAP = True
+PRUNE_RISE = 1.15
+"""A corner stays when removing it would raise the polygon's RMS error by more than this factor."""
+EQUAL_SIDES = 0.1
+"""Rectangle sides within this fraction of each other are made equal (a square)."""
 GRID_TOLERANCE = 0.15
 """Sizes within this fraction of the grid step of a multiple of it snap to that multiple."""
 DENSE_STEPS = 720
@@ -138,7 +147,8 @@ def fit_stroke(
     if size <= 0.0:
         return _free(stroke, closed=False)
     closed = _is_closed(u)
-    best = _choose(_candidates(u, size, closed, np.deg2rad(snap_angle_deg), grid))
+    ctx = _Context(size, closed, float(np.deg2rad(snap_angle_deg)), float(grid))
+    best = _choose(_candidates(u, ctx))
     if best is None:
         return _free(stroke, closed)
     outline = _oriented(best.outline, best.closed, stroke)
@@ -176,10 +186,30 @@ def arc_lengths(points: FloatArray) -> FloatArray:
     return np.concatenate([[0.0], np.cumsum(steps)])
 
 
+def _smoothed(stroke: FloatArray, fraction: float) -> FloatArray:
+    """The stroke smoothed by a Gaussian over ``fraction`` of its samples.
+
+    Each end is extended by point reflection about it (``2 a - p``), so a straight end stays where
+    it is drawn instead of being pulled inwards.
+    """
+    sigma = fraction * len(stroke)
+    k = min(len(stroke) - 1, int(np.ceil(3.0 * sigma)))
+    if sigma < 0.5 or k < 1:
+        return stroke
+    head = 2.0 * stroke[0] - stroke[k:0:-1]
+    tail = 2.0 * stroke[-1] - stroke[-2 : -k - 2 : -1]
+    padded = np.concatenate([head, stroke, tail])
+    return np.asarray(gaussian_filter1d(padded, sigma, axis=0)[k:-k], dtype=np.float64)
+
+
 def _resampled(stroke: FloatArray, n: int = SAMPLES) -> FloatArray:
-    s = arc_lengths(stroke)
+    """``n`` samples of the lightly smoothed stroke at equal steps of the arc length of a more
+    smoothed copy: jitter where the pen moves slowly (at corners) does not lengthen the stroke
+    there, so the samples are equally spaced along the shape that was meant."""
+    light = _smoothed(stroke, SMOOTH_FRACTION)
+    s = arc_lengths(_smoothed(stroke, LENGTH_SMOOTH_FRACTION))
     keep = np.concatenate([[True], np.diff(s) > 0])
-    p, s = stroke[keep], s[keep]
+    p, s = light[keep], s[keep]
     if len(p) < 2:
         return np.asarray(p, dtype=np.float64)
     targets = np.linspace(0.0, s[-1], n)
@@ -214,21 +244,39 @@ def _relative_error(u: FloatArray, outline: FloatArray, size: float) -> float:
     return float(np.sqrt(np.mean(distances_to_polyline(u, outline) ** 2)) / size)
 
 
-def _candidates(
-    u: FloatArray, size: float, closed: bool, snap_rad: float, grid: float
-) -> list[_Candidate]:
-    fitters: list[Callable[[FloatArray, float, float], tuple[ShapeKind, FloatArray, FloatArray]]]
-    if closed:
-        fitters = [_fit_circle_closed, _fit_ellipse, _polygon_fitter(closed, snap_rad)]
+@dataclass(frozen=True)
+class _Context:
+    """What every model fit of one stroke needs besides its samples."""
+
+    size: float
+    """Bounding-box diagonal of the stroke (its units)."""
+    closed: bool
+    snap_rad: float
+    grid: float
+
+    @property
+    def step(self) -> float:
+        """Spacing of the densely sampled outlines."""
+        return self.size / DENSE_STEPS
+
+
+_Fitter = Callable[[FloatArray, _Context], tuple[ShapeKind, FloatArray, FloatArray]]
+
+
+def _candidates(u: FloatArray, ctx: _Context) -> list[_Candidate]:
+    fitters: list[_Fitter]
+    if ctx.closed:
+        fitters = [_fit_circle_closed, _fit_ellipse, _fit_polygon]
     else:
-        fitters = [_fit_line, _fit_arc, _polygon_fitter(closed, snap_rad)]
+        fitters = [_fit_line, _fit_arc, _fit_polygon]
     out = []
     for fitter in fitters:
         try:
-            kind, outline, corners = fitter(u, size, grid)
+            kind, outline, corners = fitter(u, ctx)
         except _NoFitError:
             continue
-        out.append(_Candidate(kind, outline, corners, closed, _relative_error(u, outline, size)))
+        error = _relative_error(u, outline, ctx.size)
+        out.append(_Candidate(kind, outline, corners, ctx.closed, error))
     return out
 
 
@@ -268,13 +316,14 @@ def _unit(angle: FloatArray | float) -> FloatArray:
     return np.stack([np.cos(a), np.sin(a)], axis=-1)
 
 
-def _fit_line(u: FloatArray, size: float, grid: float) -> tuple[ShapeKind, FloatArray, FloatArray]:
+def _fit_line(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
     centre = u.mean(axis=0)
-    direction = np.linalg.svd(u - centre, full_matrices=False)[2][0]
+    direction = _unit(axis_snapped(_line_direction(u), ctx.snap_rad))
     t0, t1 = float((u[0] - centre) @ direction), float((u[-1] - centre) @ direction)
-    mid, half = 0.5 * (t0 + t1), 0.5 * snap_to_grid(abs(t1 - t0), grid) * np.sign(t1 - t0 or 1.0)
+    half = 0.5 * snap_to_grid(abs(t1 - t0), ctx.grid) * (1.0 if t1 >= t0 else -1.0)
+    mid = 0.5 * (t0 + t1)
     ends = centre + np.outer([mid - half, mid + half], direction)
-    return ShapeKind.LINE, _densify(ends, size / DENSE_STEPS), np.zeros((0, 2))
+    return ShapeKind.LINE, _densify(ends, ctx.step), np.zeros((0, 2))
 
 
 def fit_circle(u: FloatArray) -> tuple[FloatArray, float]:
@@ -297,30 +346,28 @@ def fit_circle(u: FloatArray) -> tuple[FloatArray, float]:
     return m + scale * fit.x[:2], abs(float(fit.x[2])) * scale
 
 
-def _fit_circle_closed(
-    u: FloatArray, size: float, grid: float
-) -> tuple[ShapeKind, FloatArray, FloatArray]:
+def _fit_circle_closed(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
     centre, radius = fit_circle(u)
-    if radius > 2.0 * size:
+    if radius > 2.0 * ctx.size:
         raise _NoFitError
-    radius = snap_to_grid(radius, grid)
+    radius = snap_to_grid(radius, ctx.grid)
     a = np.linspace(0.0, 2.0 * np.pi, DENSE_STEPS + 1)
     outline = centre + radius * _unit(a)
     outline[-1] = outline[0]
     return ShapeKind.CIRCLE, outline, np.zeros((0, 2))
 
 
-def _fit_arc(u: FloatArray, size: float, grid: float) -> tuple[ShapeKind, FloatArray, FloatArray]:
+def _fit_arc(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
     centre, radius = fit_circle(u)
-    if radius > 2.0 * size:
+    if radius > 2.0 * ctx.size:
         raise _NoFitError
     rel = u - centre
     angles = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
     sweep = angles[-1] - angles[0]
     if abs(sweep) < np.deg2rad(MIN_ARC_DEG) or abs(sweep) > 2.0 * np.pi:
         raise _NoFitError
-    radius = snap_to_grid(radius, grid)
-    steps = max(8, int(np.ceil(abs(sweep) * radius / (size / DENSE_STEPS))))
+    radius = snap_to_grid(radius, ctx.grid)
+    steps = max(8, int(np.ceil(abs(sweep) * radius / ctx.step)))
     outline = centre + radius * _unit(np.linspace(angles[0], angles[-1], steps + 1))
     return ShapeKind.ARC, outline, np.zeros((0, 2))
 
@@ -379,13 +426,11 @@ def _conic_to_ellipse(coef: FloatArray) -> FloatArray:
     return np.array([cx, cy, np.sqrt(axes2[0]), np.sqrt(axes2[1]), angle])
 
 
-def _fit_ellipse(
-    u: FloatArray, size: float, grid: float
-) -> tuple[ShapeKind, FloatArray, FloatArray]:
+def _fit_ellipse(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
     centre, a, b, angle = fit_ellipse(u)
-    if b / a > ROUND_RATIO or a > 2.0 * size:
+    if b / a > ROUND_RATIO or a > 2.0 * ctx.size:
         raise _NoFitError
-    a, b = snap_to_grid(a, grid), snap_to_grid(b, grid)
+    a, b = snap_to_grid(a, ctx.grid), snap_to_grid(b, ctx.grid)
     t = np.linspace(0.0, 2.0 * np.pi, DENSE_STEPS + 1)
     axes = _unit(angle)
     normal = np.array([-axes[1], axes[0]])
@@ -426,39 +471,27 @@ def find_corners(u: FloatArray, closed: bool) -> npt.NDArray[np.intp]:
     return np.asarray(peaks, dtype=np.intp)
 
 
-def _polygon_fitter(
-    closed: bool, snap_rad: float
-) -> Callable[[FloatArray, float, float], tuple[ShapeKind, FloatArray, FloatArray]]:
-    def fitter(u: FloatArray, size: float, grid: float) -> tuple[ShapeKind, FloatArray, FloatArray]:
-        corners = fit_polygon(u, closed, snap_rad, grid)
-        vertices = corners if not closed else np.vstack([corners, corners[:1]])
-        if not closed:
-            corners = corners[1:-1]
-        return ShapeKind.POLYGON, _densify(vertices, size / DENSE_STEPS), corners
-
-    return fitter
+def _fit_polygon(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
+    vertices = fit_polygon(u, ctx.closed, ctx.snap_rad, ctx.grid)
+    if not np.all(np.abs(vertices - u.mean(axis=0)) <= 2.0 * ctx.size):
+        raise _NoFitError  # nearly parallel neighbours meet far away: not this stroke's polygon
+    if ctx.closed:
+        return ShapeKind.POLYGON, _densify(np.vstack([vertices, vertices[:1]]), ctx.step), vertices
+    return ShapeKind.POLYGON, _densify(vertices, ctx.step), vertices[1:-1]
 
 
 def _sides(u: FloatArray, corners: npt.NDArray[np.intp], closed: bool) -> list[FloatArray]:
-    """The samples of each side between corners, less a margin at either end (rounded corners)."""
-    n = len(u) - 1 if closed else len(u)
+    """The samples of each side, from corner to corner (both included: a drawn corner is rounded,
+    and its samples still say where the two sides run)."""
     if closed:
-        bounds = [
-            (int(a), int(b) if b > a else int(b) + n)
+        loop = np.concatenate([u[:-1], u[:-1]])
+        n = len(u) - 1
+        return [
+            loop[int(a) : (int(b) if b > a else int(b) + n) + 1]
             for a, b in zip(corners, np.roll(corners, -1), strict=True)
         ]
-        loop = np.concatenate([u[:-1], u[:-1]])
-    else:
-        edges = [0, *(int(c) for c in corners), n - 1]
-        bounds = list(itertools.pairwise(edges))
-        loop = u
-    out = []
-    for a, b in bounds:
-        trim = (b - a) // 6
-        lo = a + (trim if closed or a > 0 else 0)
-        hi = b - (trim if closed or b < n - 1 else 0)
-        out.append(loop[lo : hi + 1])
-    return out
+    edges = [0, *(int(c) for c in corners), len(u) - 1]
+    return [u[a : b + 1] for a, b in itertools.pairwise(edges)]
 
 
 def _line_direction(side: FloatArray) -> float:
@@ -469,9 +502,38 @@ def _line_direction(side: FloatArray) -> float:
 def fit_polygon(u: FloatArray, closed: bool, snap_rad: float, grid: float) -> FloatArray:
     """Vertices of the polygon (closed: its corners) or polyline (open: ends and corners) of ``u``.
 
-    Raises :class:`_NoFitError` when ``u`` has too few or too many corners for one.
+    Starts from the turning-angle corners (:func:`find_corners`) and drops, one at a time, the
+    corner whose removal raises the RMS error least while that rise stays under
+    :data:`PRUNE_RISE` (a wobble of the drift, not a corner). Raises :class:`_NoFitError` when
+    ``u`` has too few or too many corners for a polygon.
     """
     corners = find_corners(u, closed)
+    vertices = _polygon_through(u, corners, closed, snap_rad)
+    error = _polyline_rms(u, vertices, closed)
+    while len(corners) > (3 if closed else 1):
+        trials = []
+        for i in range(len(corners)):
+            try:
+                fewer = _polygon_through(u, np.delete(corners, i), closed, snap_rad)
+            except _NoFitError:
+                continue
+            trials.append((_polyline_rms(u, fewer, closed), i, fewer))
+        if not trials or min(t[0] for t in trials) > PRUNE_RISE * error:
+            break
+        error, i, vertices = min(trials, key=lambda t: t[0])
+        corners = np.delete(corners, i)
+    return _regularised(vertices, closed, grid)
+
+
+def _polyline_rms(u: FloatArray, vertices: FloatArray, closed: bool) -> float:
+    loop = np.vstack([vertices, vertices[:1]]) if closed else vertices
+    return float(np.sqrt(np.mean(distances_to_polyline(u, loop) ** 2)))
+
+
+def _polygon_through(
+    u: FloatArray, corners: npt.NDArray[np.intp], closed: bool, snap_rad: float
+) -> FloatArray:
+    """Vertices of the polygon with one least-squares side between each pair of corners."""
     while True:
         if len(corners) < (3 if closed else 1) or len(corners) > MAX_CORNERS:
             raise _NoFitError
@@ -490,7 +552,7 @@ def fit_polygon(u: FloatArray, closed: bool, snap_rad: float, grid: float) -> Fl
     if not closed:
         ends = [_project(u[0], normals[0], offsets[0]), _project(u[-1], normals[-1], offsets[-1])]
         vertices = np.vstack([ends[0], vertices, ends[1]])
-    return _snap_polygon_size(vertices, closed, grid)
+    return vertices
 
 
 def _parallel_neighbours(directions: FloatArray, closed: bool) -> int | None:
@@ -506,7 +568,11 @@ def _parallel_neighbours(directions: FloatArray, closed: bool) -> int | None:
 def _snap_right_angles(
     directions: FloatArray, sides: list[FloatArray], closed: bool, snap_rad: float
 ) -> FloatArray:
-    """Sides joined by corners within ``snap_rad`` of 90 degrees share one orientation."""
+    """Sides joined by corners within ``snap_rad`` of 90 degrees share one orientation.
+
+    That orientation (modulo 90 degrees) is the length-weighted circular mean of the sides'
+    directions, made horizontal / vertical when within ``snap_rad`` of it (:func:`axis_snapped`).
+    """
     k = len(directions)
     group = list(range(k))
 
@@ -525,13 +591,17 @@ def _snap_right_angles(
     roots = np.array([root(i) for i in range(k)])
     for g in set(roots.tolist()):
         members = np.flatnonzero(roots == g)
-        if len(members) < 2:
-            continue
         z = np.sum(weights[members] * np.exp(4j * directions[members]))
-        theta = float(np.angle(z)) / 4.0
+        theta = axis_snapped(float(np.angle(z)) / 4.0, snap_rad)
         quarter = np.round((directions[members] - theta) / (np.pi / 2.0))
         out[members] = theta + quarter * np.pi / 2.0
     return out
+
+
+def axis_snapped(angle: float, snap_rad: float) -> float:
+    """``angle`` [rad], or the nearest multiple of 90 degrees when within ``snap_rad`` of it."""
+    nearest = round(angle / (np.pi / 2.0)) * np.pi / 2.0
+    return nearest if abs(angle - nearest) <= snap_rad and AXIS_SNAP else angle
 
 
 def _intersections(normals: FloatArray, offsets: FloatArray, closed: bool) -> FloatArray:
@@ -551,8 +621,12 @@ def _project(p: FloatArray, normal: FloatArray, offset: float) -> FloatArray:
     return np.asarray(p - (p @ normal - offset) * normal, dtype=np.float64)
 
 
-def _snap_polygon_size(vertices: FloatArray, closed: bool, grid: float) -> FloatArray:
-    """Scale about the centroid so that the longest side lies on the grid (if close)."""
+def _regularised(vertices: FloatArray, closed: bool, grid: float) -> FloatArray:
+    """Sizes made regular: a rectangle with sides within :data:`EQUAL_SIDES` of each other
+    becomes a square, and its sides snap to the grid; another polygon or polyline is scaled about
+    its centroid so that its longest side lies on the grid (when close)."""
+    if closed and len(vertices) == 4 and _is_rectangle(vertices):
+        return _rectangle_sized(vertices, grid)
     if grid <= 0.0:
         return vertices
     loop = np.vstack([vertices, vertices[:1]]) if closed else vertices
@@ -560,6 +634,26 @@ def _snap_polygon_size(vertices: FloatArray, closed: bool, grid: float) -> Float
     factor = snap_to_grid(longest, grid) / longest
     centre = vertices.mean(axis=0)
     return np.asarray(centre + factor * (vertices - centre), dtype=np.float64)
+
+
+def _is_rectangle(vertices: FloatArray) -> bool:
+    sides = np.roll(vertices, -1, axis=0) - vertices
+    unit = sides / np.linalg.norm(sides, axis=1, keepdims=True)
+    return bool(np.all(np.abs(np.einsum("nk,nk->n", unit, np.roll(unit, -1, axis=0))) < 1e-9))
+
+
+def _rectangle_sized(vertices: FloatArray, grid: float) -> FloatArray:
+    """The rectangle ``vertices`` (4, 2), same centre, orientation and vertex order, with its
+    sides made equal when within :data:`EQUAL_SIDES` of each other and then snapped to ``grid``."""
+    centre = vertices.mean(axis=0)
+    a, b = vertices[1] - vertices[0], vertices[2] - vertices[1]
+    len_a, len_b = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if abs(len_a - len_b) <= EQUAL_SIDES * max(len_a, len_b):
+        len_a = len_b = 0.5 * (len_a + len_b)
+    ua = a / np.linalg.norm(a) * snap_to_grid(len_a, grid)
+    ub = b / np.linalg.norm(b) * snap_to_grid(len_b, grid)
+    corners = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    return np.asarray(centre + corners[:, :1] * ua + corners[:, 1:] * ub, dtype=np.float64)
 
 
 def _signed_area(loop: FloatArray) -> float:

@@ -312,13 +312,28 @@ class SessionConfig:
     draw_fly: str = param("okay", choices=_COMMAND_GESTURES, doc="draw: fly the drawn path")
     draw_clear: str = param("five", choices=_COMMAND_GESTURES, doc="draw: clear the path")
     draw_back: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="draw/flying: back to hover")
+    draw_accept_shape: str = param(
+        "four", choices=_COMMAND_GESTURES, doc="draw: take the suggested shape for the stroke"
+    )
+    draw_keep_stroke: str = param(
+        "rock", choices=_COMMAND_GESTURES, doc="draw: keep the stroke as drawn, not the shape"
+    )
     formation_line: str = param("two", choices=_COMMAND_GESTURES, doc="formation: line")
     formation_triangle: str = param("three", choices=_COMMAND_GESTURES, doc="formation: triangle")
     formation_square: str = param("four", choices=_COMMAND_GESTURES, doc="formation: square")
     formation_follow: str = param("five", choices=_COMMAND_GESTURES, doc="formation: follow hand")
     formation_freeze: str = param("okay", choices=_COMMAND_GESTURES, doc="formation: freeze")
     formation_back: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="formation: back")
-    edit_hold_s: float = param(0.2, unit="s", lo=0.0, hi=10.0, doc="hold for pen down/up/erase")
+    edit_hold_s: float = param(
+        0.2, unit="s", lo=0.0, hi=10.0, doc="hold for pen down/up/erase and accept/keep shape"
+    )
+    pen_still_px: float = param(
+        8.0,
+        unit="px",
+        lo=0.5,
+        hi=200.0,
+        doc="pen within this of one spot for trajectory.assist_hold_s ends the stroke",
+    )
     pose_smoothing_s: float = param(
         0.25, unit="s", lo=0.0, hi=10.0, doc="time constant of hand-pose smoothing"
     )

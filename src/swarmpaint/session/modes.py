@@ -2,8 +2,9 @@
 
 The map comes from the ``[session]`` section of the configuration: each field
 ``<mode>_<command>`` names the gesture that triggers ``command`` in ``mode``. Every binding has a
-hold time: take off ``gestures.takeoff_hold_s``, land ``gestures.land_hold_s``, pen and eraser
-``session.edit_hold_s``, every other command ``gestures.hold_s``.
+hold time: take off ``gestures.takeoff_hold_s``, land ``gestures.land_hold_s``, pen, eraser and the
+answers to a shape suggestion (accept the shape, keep the stroke) ``session.edit_hold_s``, every
+other command ``gestures.hold_s``.
 
 Land is one gesture away from every airborne mode: in drawing, path-flying and formation modes
 the ``back`` gesture is, by default, the hover mode's land gesture, and ``back`` is *chainable*:
@@ -47,7 +48,9 @@ class Command:
     name: str
     """What was done, e.g. ``take_off``, ``draw_mode``, ``pen_down``, ``fly_path``, ``triangle``."""
     source: str
-    """``gesture``, ``operator`` (button or key), ``mouse`` or ``safety`` (hand lost)."""
+    """``gesture``, ``operator`` (button or key), ``mouse``, ``safety`` (hand lost) or
+    ``assist`` (shape assist put a fitted shape in by itself: ``trajectory.shape_assist =
+    "automatic"``)."""
     mode: Mode
     """The mode after the command."""
 
@@ -77,6 +80,8 @@ _FIELDS: dict[Mode, tuple[tuple[str, str, str], ...]] = {
         ("draw_clear", "clear_path", "mode"),
         ("draw_fly", "fly_path", "mode"),
         ("draw_back", "back", "back"),
+        ("draw_accept_shape", "accept_shape", "edit"),
+        ("draw_keep_stroke", "keep_stroke", "edit"),
     ),
     Mode.FLY_PATH: (("draw_back", "back", "back"),),
     Mode.FORMATION: (

@@ -27,10 +27,21 @@ Safety rules:
 - the operator's emergency land always works and overrides everything;
 - the hand only sets goals; the fleet and its controller keep drones in the geofence and apart,
   and the formation pose is clamped so that every slot lies in the geofence.
+
+Shape assist (``trajectory.shape_assist``, :mod:`swarmpaint.session.shape_assist`): when a stroke
+ends in drawing mode (pen up, the pen held still for ``trajectory.assist_hold_s``, the hand lost)
+or a mouse stroke arrives, the session fits the shape it meant. ``suggest`` keeps the fitted shape
+as :attr:`OperatorSession.suggestion` (shown on the operator screen) until it is answered:
+``accept_shape`` puts it in the stroke's place, ``keep_stroke`` keeps the stroke as drawn, and any
+other change (a new stroke, erase, clear, flying the path, leaving drawing mode) keeps the stroke
+as drawn too. A suggested mouse stroke puts the session in drawing mode and is flown once
+answered. ``automatic`` puts the shape in at once (command ``accept_shape`` from ``assist``);
+``off`` fits nothing. A free curve is never replaced.
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections import deque
 from collections.abc import Callable
@@ -46,6 +57,7 @@ from swarmpaint.gestures.pose import HandPose
 from swarmpaint.gestures.types import Gesture, GestureEstimate
 from swarmpaint.session.formation_control import FormationPose, HandFormationMapper
 from swarmpaint.session.modes import AIRBORNE_MODES, Command, GestureMap, Mode
+from swarmpaint.session.shape_assist import FittedShape, ShapeSuggestion, StillPen, fit_shape
 from swarmpaint.swarm.formations import Shape
 from swarmpaint.swarm.safety import outside_geofence
 from swarmpaint.trajectory.editing import DrawnPath
@@ -211,6 +223,11 @@ class OperatorSession:
         self._stable: StableView | None = None
         self._raw: GestureEstimate | None = None
         self._awaiting_formation = False
+        self._suggestion: ShapeSuggestion | None = None
+        self._follow_ups: list[Callable[[], object]] = []
+        """Work that follows the command being executed (an assist after pen up, a mouse path
+        flown once its suggestion is answered)."""
+        self._still = StillPen(cfg.session.pen_still_px, cfg.trajectory.assist_hold_s)
 
     # -- the per-frame update -------------------------------------------------------------
 
@@ -236,7 +253,8 @@ class OperatorSession:
         self._track_hold(gesture, stable.held_s if present else 0.0)
         self._fire_held(gesture, fired)
         if pose is not None:
-            self._continuous(gesture, pose)
+            fired.extend(self._continuous(gesture, pose))
+        self._settle_suggestion()
         return fired
 
     def advance(self, t_s: float) -> list[Command]:
@@ -247,6 +265,7 @@ class OperatorSession:
         if self._t_s - self._last_hand_s + _EPS_S >= self.cfg.gestures.hand_lost_s:
             self._track_hand(None, fired)
         self._failsafe(fired)
+        self._settle_suggestion()
         return fired
 
     def _track_hold(self, gesture: Gesture, held_s: float) -> None:
@@ -272,14 +291,20 @@ class OperatorSession:
             return not self.pen_is_down
         if command == "pen_up":
             return self.pen_is_down
+        if command in ("accept_shape", "keep_stroke"):
+            return self.suggestion is not None
         return True
 
-    def _continuous(self, gesture: Gesture, pose: HandPose) -> None:
+    def _continuous(self, gesture: Gesture, pose: HandPose) -> list[Command]:
+        """Drawing and following: what the hand does frame by frame; returns assist commands."""
+        fired: list[Command] = []
         if self.mode == Mode.DRAW:
             tip = self._on_screen(pose.index_tip_px)
-            if self.pen_is_down and gesture == self.gesture_map.gesture_for(Mode.DRAW, "pen_down"):
+            pen = self.gesture_map.gesture_for(Mode.DRAW, "pen_down")
+            if self.pen_is_down and gesture == pen and not self._still.resting(tip):
                 palm = pose.palm_size_px if self.cfg.session.draw_depth else None
                 self.path.append(float(tip[0]), float(tip[1]), self._t_s, palm)
+                fired += self._pen_rested(tip)
             erase_gesture = self.gesture_map.gesture_for(Mode.DRAW, "erase")
             self.erasing = self.erasing and gesture == erase_gesture
             if self.erasing:
@@ -289,6 +314,17 @@ class OperatorSession:
         follow_gesture = self.gesture_map.gesture_for(Mode.FORMATION, "follow")
         if self.mode == Mode.FORMATION and self.following and gesture == follow_gesture:
             self._send_formation(self._formation_mapper().update(pose, self._t_s, self._shape()))
+        return fired
+
+    def _pen_rested(self, tip: FloatArray) -> list[Command]:
+        """With shape assist on, a pen held still ends the stroke, which is then fitted; the
+        pen stays down, and the next stroke begins where the tip moves off that spot."""
+        if self.cfg.trajectory.shape_assist == "off" or not self._still.rested(tip, self._t_s):
+            return []
+        self._note("pen held still: stroke ended")
+        ended = self.path.pen_up()
+        self.path.pen_down()
+        return self._assist_stroke("hand") if ended else []
 
     def _on_screen(self, point_px: FloatArray) -> FloatArray:
         size = np.array([self.cfg.screen.width_px, self.cfg.screen.height_px], dtype=float)
@@ -347,14 +383,14 @@ class OperatorSession:
         fired.extend(self._execute("land", "safety"))
 
     def _hold_in_place(self) -> list[Command]:
+        drawing = self.mode == Mode.DRAW and self.pen_is_down
         self._stop_hand_input()
+        fired = self._assist_stroke("hand") if drawing else []
         if self.mode == Mode.FLY_PATH:
             self.mode = Mode.HOVER  # the fewest bindings; DRAW would read "five" as clear
-        if _phase(self.fleet) not in _MOVING_PHASES:
-            return []
-        if not self._try_hover():
-            return []
-        return [self._emit("hover", "safety")]
+        if _phase(self.fleet) not in _MOVING_PHASES or not self._try_hover():
+            return fired
+        return [*fired, self._emit("hover", "safety")]
 
     def _try_hover(self) -> bool:
         """``fleet.hover()``; False, with an event line and a log warning, when it is refused."""
@@ -429,17 +465,29 @@ class OperatorSession:
             "fly_path": self._fly,
             "follow": self._follow,
             "freeze": self._freeze,
+            "accept_shape": self._accept_shape,
+            "keep_stroke": self._keep_stroke,
         }
         action = actions.get(command) or (lambda: self._choose_shape(Shape(command)))
+        before = self.commands_total
         try:
             mode = action()
         except (FlightError, InputDataError) as exc:
+            self._follow_ups.clear()
             self._refuse(command, str(exc))
-            return []
-        if mode is None:
-            return []
-        self.mode = mode
-        return [self._emit(command, source)]
+            return self._since(before)
+        if mode is not None:
+            self.mode = mode
+            self._emit(command, source)
+        while self._follow_ups:
+            self._follow_ups.pop(0)()
+        self._settle_suggestion()
+        return self._since(before)
+
+    def _since(self, before: int) -> list[Command]:
+        """The commands executed since :attr:`commands_total` was ``before``, in order."""
+        n = self.commands_total - before
+        return list(self.commands)[-n:] if n > 0 else []
 
     def _take_off(self) -> Mode:
         self.fleet.take_off()
@@ -461,10 +509,11 @@ class OperatorSession:
         self._lift_pen()
         self.following = False
 
-    def _lift_pen(self) -> None:
-        if self.pen_is_down:
-            self.path.pen_up()
+    def _lift_pen(self) -> bool:
+        """Lift the pen; True when that ended a stroke with samples."""
+        ended = self.pen_is_down and self.path.pen_up()
         self.pen_is_down = self.erasing = False
+        return ended
 
     def _pen_down(self) -> Mode:
         if self.path_from_mouse:
@@ -472,10 +521,12 @@ class OperatorSession:
             self.path_from_mouse = False
         self.path.pen_down()
         self.pen_is_down = True
+        self._still.start()
         return Mode.DRAW
 
     def _pen_up(self) -> Mode:
-        self._lift_pen()
+        if self._lift_pen():
+            self._follow_ups.append(lambda: self._assist_stroke("hand"))
         return Mode.DRAW
 
     def _erase(self) -> Mode:
@@ -490,16 +541,12 @@ class OperatorSession:
         return self.mode
 
     def _fly(self) -> Mode | None:
-        self._lift_pen()
-        t_s, points_px, palm_px = self.path.to_arrays()
-        if len(t_s) < 2:
+        if self._lift_pen():
+            self._assist_stroke("hand", offer=False)
+        if len(self.path) < 2:
             self._ignore("fly_path", "nothing to fly: draw a path first")
             return None
-        palm = palm_px if self.cfg.session.draw_depth else None
-        method = self.cfg.trajectory.mouse_method if self.path_from_mouse else None
-        path = process_path(
-            t_s, points_px, palm, self.cfg, method, stroke_starts=self.path.stroke_starts
-        )
+        path = self._process(self.path)
         self.fleet.follow_path(
             path,
             shape=Shape(self.cfg.session.path_shape),
@@ -508,6 +555,101 @@ class OperatorSession:
         )
         self.processed_path = path
         return Mode.FLY_PATH
+
+    def _process(self, drawn: DrawnPath) -> TimedPath:
+        """The timed path the swarm flies for ``drawn`` (its fitted shapes flown as they are)."""
+        t_s, points_px, palm_px = drawn.to_arrays()
+        palm = palm_px if self.cfg.session.draw_depth else None
+        method = self.cfg.trajectory.mouse_method if self.path_from_mouse else None
+        return process_path(
+            t_s,
+            points_px,
+            palm,
+            self.cfg,
+            method,
+            stroke_starts=drawn.stroke_starts,
+            exact_starts=drawn.exact_starts,
+        )
+
+    # -- shape assist ---------------------------------------------------------------------
+
+    @property
+    def suggestion(self) -> ShapeSuggestion | None:
+        """The shape suggested for a stroke, while it still applies: the path unchanged since,
+        and the session in drawing mode."""
+        s = self._suggestion
+        if s is None or s.revision != self.path.revision or self.mode != Mode.DRAW:
+            return None
+        return s
+
+    def _settle_suggestion(self) -> None:
+        """Drop a suggestion that no longer applies: the stroke stays as drawn."""
+        s = self._suggestion
+        if s is not None and self.suggestion is None:
+            self._suggestion = None
+            self._note(f"{s.shape.label} not taken: stroke kept as drawn")
+
+    def _assist_stroke(self, source: str, offer: bool = True) -> list[Command]:
+        """Fit the stroke that just ended (the last one); suggest it or put it in by the
+        configuration. ``offer=False``: only put it in (automatic), never ask."""
+        assist = self.cfg.trajectory.shape_assist
+        if assist == "off" or (assist == "suggest" and not offer) or self.path.is_empty:
+            return []
+        index = len(self.path.strokes) - 1
+        _, points_px, _ = self.path.stroke_arrays(index)
+        shape = None if self.path.shapes[index] else fit_shape(points_px, self.cfg)
+        if shape is None:
+            return []
+        if assist == "automatic":
+            self._put_in(index, shape)
+            return [self._emit("accept_shape", "assist")]
+        preview = self._preview(index, shape)
+        self._suggestion = ShapeSuggestion(shape, index, self.path.revision, source, preview)
+        accept = self.gesture_map.gesture_for(Mode.DRAW, "accept_shape")
+        keep = self.gesture_map.gesture_for(Mode.DRAW, "keep_stroke")
+        self._note(f"{shape.label} suggested: {accept} takes it, {keep} keeps the stroke")
+        return []
+
+    def _preview(self, index: int, shape: FittedShape) -> FloatArray | None:
+        """The processed path with ``shape`` in place of stroke ``index`` (None if refused)."""
+        drawn = copy.deepcopy(self.path)
+        try:
+            drawn.replace_stroke(index, shape.points_px, str(shape.kind))
+            return self._process(drawn).points_m
+        except InputDataError:
+            return None
+
+    def _put_in(self, index: int, shape: FittedShape) -> None:
+        self.path.replace_stroke(index, shape.points_px, str(shape.kind))
+        self._note(f"{shape.label} put in place of the stroke")
+
+    def _answer(self, command: str) -> ShapeSuggestion | None:
+        """Take the suggestion for an answer, or None (an ``ignored`` notice) when there is none.
+
+        A mouse stroke is flown once answered, as a mouse path always is.
+        """
+        s = self.suggestion
+        if s is None:
+            self._ignore(command, f"{command}: no shape suggested; end a stroke first")
+            return None
+        self._suggestion = None
+        if s.source == "mouse":
+            self._follow_ups.append(lambda: self._execute("fly_path", "mouse"))
+        return s
+
+    def _accept_shape(self) -> Mode | None:
+        s = self._answer("accept_shape")
+        if s is None:
+            return None
+        self._put_in(s.stroke, s.shape)
+        return Mode.DRAW
+
+    def _keep_stroke(self) -> Mode | None:
+        s = self._answer("keep_stroke")
+        if s is None:
+            return None
+        self._note(f"{s.shape.label} not taken: stroke kept as drawn")
+        return Mode.DRAW
 
     # -- formation ------------------------------------------------------------------------
 
@@ -575,7 +717,8 @@ class OperatorSession:
     # -- operator actions -----------------------------------------------------------------
 
     def request(self, action: str) -> list[Command]:
-        """A button or key: ``take_off``, ``land``, ``emergency_land`` or ``clear_path``."""
+        """A button or key: ``take_off``, ``land``, ``emergency_land``, ``clear_path``, or an
+        answer to a shape suggestion, ``accept_shape`` or ``keep_stroke``."""
         self._last_operator_s = self._t_s
         if action == "emergency_land":
             return self._emergency()
@@ -583,11 +726,13 @@ class OperatorSession:
             "take_off": self.mode == Mode.LANDED,
             "land": self.mode in AIRBORNE_MODES or self.mode == Mode.TAKING_OFF,
             "clear_path": True,
+            "accept_shape": True,
+            "keep_stroke": True,
         }
         if action not in allowed:
             raise InputDataError(
                 f"unknown operator action {action!r}: use take_off, land, emergency_land, "
-                "clear_path or mouse_path"
+                "clear_path, accept_shape, keep_stroke or mouse_path"
             )
         if not allowed[action]:
             self._ignore(action, f"{action} not possible in {self.mode} mode")
@@ -617,7 +762,9 @@ class OperatorSession:
         """Fly a path drawn with the mouse: ``(m, 3)`` rows of ``x_px, y_px, t_s`` on the screen.
 
         The paper's baseline input; it goes through the same processing as a drawn path.
-        Points are clipped to the screen and kept only where time increases.
+        Points are clipped to the screen and kept only where time increases. With a shape
+        suggested for it (``trajectory.shape_assist = "suggest"``) the session goes to drawing
+        mode and flies it once the suggestion is answered.
         """
         p = np.asarray(points, dtype=float)
         if p.ndim != 2 or p.shape[1] != 3 or not np.all(np.isfinite(p)):
@@ -638,7 +785,14 @@ class OperatorSession:
         for (x, y), t in zip(xy, p[:, 2], strict=True):
             self.path.append(float(x), float(y), float(t))
         self.path.pen_up()
-        return self._execute("fly_path", "mouse")
+        self._settle_suggestion()
+        before = self.commands_total
+        self._assist_stroke("mouse")
+        if self._suggestion is not None:
+            self.mode = Mode.DRAW
+            return self._since(before)
+        self._execute("fly_path", "mouse")
+        return self._since(before)
 
     def apply_action(self, action: dict[str, Any]) -> list[Command]:
         """An action message from the operator screen (contract ACTIONS); bad ones are logged."""
@@ -684,9 +838,11 @@ class OperatorSession:
             "pending": self._pending,
             "path": {
                 "strokes_px": [s.tolist() for s in self.path.strokes],
+                "shapes": self.path.shapes,
                 "processed_m": []
                 if self.processed_path is None
                 else self.processed_path.points_m.tolist(),
+                "suggestion": None if self.suggestion is None else self.suggestion.as_dict(),
             },
             "drones": {"positions_m": positions.tolist(), "airborne": airborne.tolist()},
             "targets_m": np.asarray(state.goals_m, dtype=float).tolist(),

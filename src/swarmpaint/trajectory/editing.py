@@ -14,6 +14,13 @@ stride doubles at each thinning), with the newest sample always held as the stro
 the next kept one replaces it. All samples stay equally spaced in frames, at worst twice as far
 apart as the cap needs. Only when thinning cannot make room (more than half the cap in strokes of
 one or two samples) is a new sample refused, with a warning in the log.
+
+A stroke can be replaced by a fitted shape (:meth:`DrawnPath.replace_stroke`, shape assist): the
+shape's points take the stroke's place, timed from the stroke's first to its last sample in
+proportion to the distance along the shape. Such a stroke is *exact* (:attr:`DrawnPath.exact_starts`):
+processing flies it as it is, unsmoothed, and thinning leaves it whole, so its corners stay.
+Every change to the samples counts in :attr:`DrawnPath.revision`, so that something computed from
+the path (a shape suggestion) can tell that the path has changed since.
 """
 
 from __future__ import annotations
@@ -39,12 +46,16 @@ class _Stroke:
     """Samples of one stroke: rows of (t_s, x_px, y_px, palm_px); palm is NaN when unknown."""
 
     rows: list[tuple[float, float, float, float]] = field(default_factory=list)
+    shape: str | None = None
+    """The kind of fitted shape these rows are (exact: never smoothed or thinned), or None."""
 
     def array(self) -> Array:
         return np.asarray(self.rows, dtype=np.float64).reshape(-1, 4)
 
     def halve(self) -> None:
-        """Keep every second sample, the first and the last included."""
+        """Keep every second sample, the first and the last included; a fitted shape stays whole."""
+        if self.shape is not None:
+            return
         kept = self.rows[::2]
         if self.rows and len(self.rows) % 2 == 0:
             kept.append(self.rows[-1])
@@ -74,6 +85,9 @@ class DrawnPath:
         """Samples of the current stroke since its last one on the stride."""
         self._tail_provisional = False
         """Whether the current stroke's last sample is off the stride, to be replaced."""
+        self.revision = 0
+        """Counts every change to the samples: added, erased, replaced or cleared (lifting or
+        putting down the pen alone changes nothing)."""
 
     @property
     def is_pen_down(self) -> bool:
@@ -91,11 +105,16 @@ class DrawnPath:
         self._since_kept = 0
         self._tail_provisional = False
 
-    def pen_up(self) -> None:
-        """End the current stroke (its newest sample stays its end); an empty stroke is dropped."""
+    def pen_up(self) -> bool:
+        """End the current stroke (its newest sample stays its end); an empty stroke is dropped.
+
+        Returns True when a stroke with samples was ended (the pen was down and drew).
+        """
+        ended = self._pen_down and bool(self._strokes) and bool(self._strokes[-1].rows)
         self._pen_down = False
         self._tail_provisional = False
         self._strokes = [s for s in self._strokes if s.rows]
+        return ended
 
     def append(self, x_px: float, y_px: float, t_s: float, palm_px: float | None = None) -> None:
         """Add a sample to the current stroke; ignored while the pen is up.
@@ -131,6 +150,7 @@ class DrawnPath:
                 )
                 return
         rows = self._strokes[-1].rows
+        self.revision += 1
         if self._tail_provisional:
             rows[-1] = row
         else:
@@ -171,8 +191,10 @@ class DrawnPath:
             rows = stroke.array()
             near = np.hypot(rows[:, 1] - x_px, rows[:, 2] - y_px) <= radius_px
             removed += int(near.sum())
-            kept += [_Stroke([tuple(r) for r in part]) for part in _runs(rows, ~near)]
+            parts = _runs(rows, ~near)
+            kept += [_Stroke([tuple(r) for r in part], stroke.shape) for part in parts]
         self._strokes = kept
+        self.revision += int(removed > 0)
         if self._pen_down:
             self._start_stroke()
         return removed
@@ -181,6 +203,7 @@ class DrawnPath:
         """Remove every stroke (the pen state stays); the next drawing is kept whole again."""
         self._strokes = []
         self._stride = 1
+        self.revision += 1
         if self._pen_down:
             self._start_stroke()
 
@@ -188,6 +211,51 @@ class DrawnPath:
     def strokes(self) -> list[Array]:
         """Each non-empty stroke's points ``(k, 2)`` [px], in drawing order."""
         return [s.array()[:, 1:3] for s in self._strokes if s.rows]
+
+    @property
+    def shapes(self) -> list[str | None]:
+        """Each non-empty stroke's fitted shape kind, or None where it is drawn by hand."""
+        return [s.shape for s in self._strokes if s.rows]
+
+    @property
+    def exact_starts(self) -> list[int]:
+        """Index in :meth:`to_arrays` of the first sample of each fitted (exact) stroke."""
+        return [i for i, k in zip(self.stroke_starts, self.shapes, strict=True) if k is not None]
+
+    def stroke_arrays(self, index: int) -> tuple[Array, Array, Array]:
+        """``(t_s (k,), points_px (k, 2), palm_px (k,))`` of stroke ``index`` (palm NaN if unknown)."""
+        rows = self._stroke(index).array()
+        return rows[:, 0], rows[:, 1:3], rows[:, 3]
+
+    def replace_stroke(self, index: int, points_px: npt.ArrayLike, shape: str) -> None:
+        """Put the fitted ``shape`` ``points_px`` ``(m, 2)`` in the place of stroke ``index``.
+
+        The new samples run from the stroke's first time to its last, spread in proportion to the
+        distance along the new points (so the path's timing sees an even pen), and take the palm
+        size found at the same fraction of the old stroke's length. Raises
+        :class:`InputDataError` for fewer than 2 finite points, or when the path has no room.
+        """
+        stroke = self._stroke(index)
+        new = _without_repeats(np.asarray(points_px, dtype=np.float64))
+        if new.ndim != 2 or new.shape[1] != 2 or len(new) < 2 or not np.all(np.isfinite(new)):
+            raise InputDataError(f"a fitted shape needs finite (m >= 2, 2) points, got {new.shape}")
+        if len(self) - len(stroke.rows) + len(new) > self._max_points:
+            raise InputDataError(
+                f"the fitted {shape} ({len(new)} points) does not fit in the drawn path "
+                f"({self._max_points} samples at most): clear the path"
+            )
+        old = stroke.array()
+        t = _spread(old[0, 0], old[-1, 0], _fractions(new))
+        palm = np.interp(_fractions(new), _fractions(old[:, 1:3]), old[:, 3])
+        stroke.rows = [tuple(r) for r in np.column_stack([t, new, palm]).tolist()]
+        stroke.shape = shape
+        self.revision += 1
+
+    def _stroke(self, index: int) -> _Stroke:
+        strokes = [s for s in self._strokes if s.rows]
+        if not -len(strokes) <= index < len(strokes):
+            raise InputDataError(f"no stroke {index}: the path has {len(strokes)} strokes")
+        return strokes[index]
 
     @property
     def is_empty(self) -> bool:
@@ -212,6 +280,32 @@ class DrawnPath:
         palm = rows[:, 3]
         has_palm = palm.size > 0 and bool(np.all(np.isfinite(palm)))
         return rows[:, 0], rows[:, 1:3], (palm if has_palm else None)
+
+
+def _without_repeats(points: Array) -> Array:
+    """``points`` without a point equal to the one before it (they would share a time)."""
+    if points.ndim != 2 or len(points) < 2:
+        return points
+    moved = np.concatenate([[True], np.any(np.diff(points, axis=0) != 0, axis=1)])
+    kept: Array = points[moved]
+    return kept
+
+
+def _fractions(points: Array) -> Array:
+    """Distance along ``points`` ``(n, 2)`` as a fraction 0..1 of its length (even steps if none)."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    return s / s[-1] if s[-1] > 0 else np.linspace(0.0, 1.0, len(points))
+
+
+def _spread(t0_s: float, t1_s: float, fractions: Array) -> Array:
+    """Times from ``t0_s`` to ``t1_s`` at ``fractions`` 0..1 (a single-time stroke gets 1 ms a
+    point), nudged by the least amount where two would round to the same time."""
+    span = t1_s - t0_s if t1_s > t0_s else 1e-3 * len(fractions)
+    t = t0_s + span * fractions
+    for i in range(1, len(t)):
+        if t[i] <= t[i - 1]:
+            t[i] = np.nextafter(t[i - 1], np.inf)
+    return t
 
 
 def _runs(rows: Array, keep: npt.NDArray[np.bool_]) -> list[Array]:

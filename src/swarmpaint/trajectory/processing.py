@@ -139,11 +139,17 @@ def smooth(points_px: Array, t_s: Array, method: str, cfg: TrajectoryConfig) -> 
 
 
 def _smooth_strokes(
-    values: Array, t: Array, method: str, cfg: TrajectoryConfig, starts: Sequence[int] | None
+    values: Array,
+    t: Array,
+    method: str,
+    cfg: TrajectoryConfig,
+    starts: Sequence[int] | None,
+    exact: Sequence[int] = (),
 ) -> Array:
     bounds = sorted({0, len(t), *(int(i) for i in (starts or ()) if 0 < int(i) < len(t))})
+    kept = {int(i) for i in exact}
     pieces = [
-        smooth(values[a:b], t[a:b], method, cfg) if b - a >= 2 else values[a:b]
+        smooth(values[a:b], t[a:b], method, cfg) if b - a >= 2 and a not in kept else values[a:b]
         for a, b in itertools.pairwise(bounds)
     ]
     return np.concatenate(pieces)
@@ -233,17 +239,20 @@ def process_path(
     cfg: Config,
     method: str | None = None,
     stroke_starts: Sequence[int] | None = None,
+    exact_starts: Sequence[int] = (),
 ) -> TimedPath:
     """The whole pipeline (module docstring) with ``method`` or ``cfg.trajectory.method``.
 
     ``stroke_starts`` (sample indices where a new pen-down stroke begins, e.g.
     :attr:`DrawnPath.stroke_starts`) smooths each stroke on its own, so the straight pen-up hop
     between strokes does not bend their ends; the drones fly the hop as a straight line.
+    The strokes that begin at ``exact_starts`` (a subset of ``stroke_starts``, e.g. fitted shapes,
+    :attr:`DrawnPath.exact_starts`) are not smoothed: they are flown as they are.
     """
     t, p, palm = validate_drawn(t_s, points_px, palm_px, cfg.screen)
     name = method or cfg.trajectory.method
     values = p if palm is None else np.column_stack([p, palm])
-    smoothed = _smooth_strokes(values, t, name, cfg.trajectory, stroke_starts)
+    smoothed = _smooth_strokes(values, t, name, cfg.trajectory, stroke_starts, exact_starts)
     palm_s = None if palm is None else np.maximum(smoothed[:, 2], 0.0)
     world = clamp_to_geofence(
         screen_to_world(smoothed[:, :2], palm_s, cfg.screen, cfg.zone),

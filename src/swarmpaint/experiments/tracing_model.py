@@ -2,13 +2,14 @@
 
 The operator traces a 1 m pattern of the flight zone (square 1 m x 1 m, circle 1 m across,
 triangle 1 m base and 1 m high, all in the vertical x-z plane centred 1 m above the floor) with
-the index fingertip; the camera samples the fingertip landmark at 30 fps on a 640 x 480 screen
+the index fingertip, or a free curve (:func:`free_curve`: a smooth random curve in the same 1 m
+box, for the shape assist, which must leave such a curve alone); the camera samples the fingertip landmark at 30 fps on a 640 x 480 screen
 (Eq. 1 maps it to the 2 m zone: 1 px = 3.1 mm in x, 4.2 mm in z). With the hand about 0.6 m from a
 60-degree webcam, 1 px is about 1 mm of fingertip motion. What the model adds to the true shape,
 with its default and source (:class:`HandModel`):
 
 * uneven speed: the traversal takes Table I's hand time (square 15.5 s, circle 13.5 s, triangle
-  12.0 s); speed swings +-30 % at 0.2-0.5 Hz and drops to 30 % at corners (people slow down where
+  12.0 s; a free curve at the mean speed of those three); speed swings +-30 % at 0.2-0.5 Hz and drops to 30 % at corners (people slow down where
   the path bends: the two-thirds power law, Lacquaniti, Terzuolo & Viviani 1983);
 * slow drift: the hand wanders from the line it means to follow without tangible feedback (the
   paper's own explanation of the hand-vs-mouse gap) as an Ornstein-Uhlenbeck process per axis,
@@ -34,20 +35,29 @@ from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
+from scipy.interpolate import CubicSpline
 from scipy.signal import butter, lfilter, sosfiltfilt
 
 from swarmpaint.config import Config
 from swarmpaint.trajectory.processing import arc_length, world_to_screen
+from swarmpaint.trajectory.shapes import distances_to_polyline as distances_to_polyline
 
 Array = npt.NDArray[np.float64]
 
 
 class TraceShape(StrEnum):
-    """The three patterns of the tracing task."""
+    """The three patterns of the tracing task (Table I) and a free curve."""
 
     SQUARE = "square"
     CIRCLE = "circle"
     TRIANGLE = "triangle"
+    FREE = "free"
+
+
+TABLE_I_SHAPES = (TraceShape.SQUARE, TraceShape.CIRCLE, TraceShape.TRIANGLE)
+"""The patterns the paper measured; :attr:`HandModel.draw_time_s` holds their times."""
+FREE_CURVE_POINTS = 6
+"""Random points the free curve passes through, left to right."""
 
 
 @dataclass(frozen=True)
@@ -73,7 +83,8 @@ class HandModel:
     loss_frames: tuple[int, int] = (3, 10)
     timestamp_jitter_s: float = 0.002
     draw_time_s: tuple[float, float, float] = (15.50, 13.47, 12.04)
-    """Time to trace the square, circle and triangle [s]; Table I, hand."""
+    """Time to trace the square, circle and triangle [s]; Table I, hand. A free curve is drawn at
+    the mean speed of those three (:func:`draw_time_s`)."""
 
 
 MOUSE_MODEL = HandModel(
@@ -116,26 +127,75 @@ class Trace:
     points_px: Array
     """Fingertip on the screen (n, 2) [px]."""
     true_polyline_m: Array
-    """The true closed shape (m, 3) [m; world frame], first vertex repeated at the end."""
+    """The true shape (m, 3) [m; world frame]; a closed one has its first vertex repeated at the
+    end, the free curve is open."""
 
 
 def shape_polyline(shape: TraceShape, size_m: float, center_m: Array) -> Array:
-    """The true shape as a closed polyline ``(m, 3)`` in the x-z plane, clockwise from the top."""
+    """A pattern of Table I as a closed polyline ``(m, 3)`` in the x-z plane, clockwise from the
+    top (the free curve is random: :func:`free_curve`)."""
     h = size_m / 2.0
     if shape is TraceShape.SQUARE:
         xz = np.array([[-h, h], [h, h], [h, -h], [-h, -h], [-h, h]])
     elif shape is TraceShape.TRIANGLE:
         xz = np.array([[0.0, h], [h, -h], [-h, -h], [0.0, h]])
-    else:
+    elif shape is TraceShape.CIRCLE:
         a = np.linspace(0.0, 2.0 * np.pi, 2001)
         xz = np.column_stack([h * np.sin(a), h * np.cos(a)])
+    else:
+        raise ValueError("the free curve is random: draw it with free_curve(rng, ...)")
+    return _in_xz_plane(xz, center_m)
+
+
+def _in_xz_plane(xz: Array, center_m: Array) -> Array:
     out = np.zeros((len(xz), 3))
     out[:, 0], out[:, 2] = xz[:, 0], xz[:, 1]
     return out + center_m
 
 
+def free_curve(rng: np.random.Generator, size_m: float, center_m: Array) -> Array:
+    """A random smooth open curve ``(m, 3)`` in the x-z plane, inside the ``size_m`` square.
+
+    A natural cubic spline, in chord-length parameter, through :data:`FREE_CURVE_POINTS` points:
+    their x evenly spaced from the left edge to the right with a random jitter of a quarter step,
+    their z uniform over the height, then stretched to fill the box. So it wanders up and down
+    across the box (a wave, bends of random sharpness, no corner), as a person draws a path of
+    their own.
+    """
+    h = size_m / 2.0
+    k = FREE_CURVE_POINTS
+    x = np.linspace(-h, h, k) + rng.uniform(-0.25, 0.25, k) * (size_m / (k - 1))
+    knots = np.column_stack([np.clip(x, -h, h), rng.uniform(-h, h, k)])
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(knots, axis=0), axis=1))])
+    xz = CubicSpline(u, knots, bc_type="natural")(np.linspace(0.0, u[-1], 2001))
+    lo, hi = xz.min(axis=0), xz.max(axis=0)
+    return _in_xz_plane(-h + size_m * (xz - lo) / (hi - lo), center_m)
+
+
+def true_shape(shape: TraceShape, model: HandModel, rng: np.random.Generator) -> Array:
+    """The shape the person means to trace ``(m, 3)`` (a fresh free curve from ``rng``)."""
+    center = np.asarray(model.center_m, dtype=np.float64)
+    if shape is TraceShape.FREE:
+        return free_curve(rng, model.size_m, center)
+    return shape_polyline(shape, model.size_m, center)
+
+
+def draw_time_s(shape: TraceShape, polyline_m: Array, model: HandModel) -> float:
+    """How long tracing ``polyline_m`` takes [s]: Table I's time for its three patterns, and a
+    free curve's length at the mean speed of those three."""
+    if shape is not TraceShape.FREE:
+        return model.draw_time_s[TABLE_I_SHAPES.index(shape)]
+    center = np.asarray(model.center_m, dtype=np.float64)
+    speeds = [
+        arc_length(shape_polyline(s, model.size_m, center))[-1] / t_s
+        for s, t_s in zip(TABLE_I_SHAPES, model.draw_time_s, strict=True)
+    ]
+    return float(arc_length(polyline_m)[-1] / np.mean(speeds))
+
+
 def _corner_arcs(shape: TraceShape, poly: Array) -> Array:
-    return np.zeros(0) if shape is TraceShape.CIRCLE else arc_length(poly)
+    smooth = shape in (TraceShape.CIRCLE, TraceShape.FREE)
+    return np.zeros(0) if smooth else arc_length(poly)
 
 
 def _progress(
@@ -186,8 +246,8 @@ def simulate_trace(
 ) -> Trace:
     """One simulated attempt at tracing ``shape`` (module docstring)."""
     m = model or HandModel()
-    poly = shape_polyline(shape, m.size_m, np.asarray(m.center_m))
-    n = round(m.draw_time_s[list(TraceShape).index(shape)] * m.fps_hz) + 1
+    poly = true_shape(shape, m, rng)
+    n = round(draw_time_s(shape, poly, m) * m.fps_hz) + 1
     t = np.arange(n) / m.fps_hz
     s = _progress(shape, poly, t, m, rng)
     s_poly = arc_length(poly)
@@ -201,20 +261,6 @@ def simulate_trace(
     keep = _kept_frames(n, m, rng)
     screen = np.array([cfg.screen.width_px, cfg.screen.height_px], dtype=np.float64)
     return Trace(shape, t[keep], np.clip(px[keep], 0.0, screen), poly)
-
-
-def distances_to_polyline(points_m: Array, polyline_m: Array) -> Array:
-    """Distance ``(n,)`` from each point to the nearest point of the polyline (exact, per segment)."""
-    a, b = polyline_m[:-1], polyline_m[1:]
-    ab = b - a
-    ab2 = np.einsum("sk,sk->s", ab, ab)
-    out = np.empty(len(points_m))
-    for lo in range(0, len(points_m), 128):
-        p = points_m[lo : lo + 128, None, :]
-        u = np.clip(np.einsum("nsk,sk->ns", p - a[None], ab) / ab2, 0.0, 1.0)
-        gap = p - (a[None] + u[..., None] * ab[None])
-        out[lo : lo + 128] = np.sqrt(np.min(np.einsum("nsk,nsk->ns", gap, gap), axis=1))
-    return out
 
 
 def error_stats(points_m: Array, polyline_m: Array) -> dict[str, float]:

@@ -64,13 +64,15 @@ MAX_CORNERS = 8
 """A stroke with more corners than this is not a polygon."""
 MIN_ARC_DEG = 30.0
 """An open circle fit sweeping less than this is a line, not an arc."""
-ROUND_RATIO = 0.85
+ROUND_RATIO = 0.8
 """An ellipse whose minor / major axis ratio is above this is a circle."""
 AXIS_SNAP = True
 PRUNE_RISE = 1.15
 """A corner stays when removing it would raise the polygon's RMS error by more than this factor."""
 EQUAL_SIDES = 0.1
 """Rectangle sides within this fraction of each other are made equal (a square)."""
+CORNER_GAP = 0.12
+"""A fitted corner farther than this fraction of its shorter side from the stroke was not drawn."""
 GRID_TOLERANCE = 0.15
 """Sizes within this fraction of the grid step of a multiple of it snap to that multiple."""
 DENSE_STEPS = 720
@@ -89,13 +91,18 @@ class ShapeKind(StrEnum):
 
 
 LIMITS: dict[ShapeKind, float] = {
-    ShapeKind.LINE: 0.06,
-    ShapeKind.POLYGON: 0.05,
-    ShapeKind.CIRCLE: 0.05,
-    ShapeKind.ELLIPSE: 0.04,
-    ShapeKind.ARC: 0.04,
+    ShapeKind.LINE: 0.04,
+    ShapeKind.POLYGON: 0.035,
+    ShapeKind.CIRCLE: 0.04,
+    ShapeKind.ELLIPSE: 0.035,
+    ShapeKind.ARC: 0.03,
 }
-"""Largest relative RMS error (RMS distance / stroke size) at which a model is accepted."""
+"""Largest relative RMS error (RMS distance / stroke size) at which a model is accepted. Measured
+on ``swarmpaint bench tracing``'s hand, fast-hand and mouse strokes: the right model of a drawn
+square, circle or triangle stays under these, the models of a free curve mostly do not."""
+POLYLINE_LIMIT = 0.02
+"""The same for an open polyline: a smooth free curve is often close to a few straight pieces, and
+a free curve taken for a polyline is a worse mistake than a polyline left as drawn."""
 
 WEIGHTS: dict[ShapeKind, float] = {
     ShapeKind.LINE: 1.0,
@@ -241,7 +248,15 @@ def distances_to_polyline(points: FloatArray, polyline: FloatArray) -> FloatArra
 
 
 def _relative_error(u: FloatArray, outline: FloatArray, size: float) -> float:
-    return float(np.sqrt(np.mean(distances_to_polyline(u, outline) ** 2)) / size)
+    """The larger of the RMS distances stroke -> outline and outline -> stroke, over ``size``.
+
+    Both ways, so that an outline which runs where nothing was drawn (a corner shooting past the
+    stroke, an arc too long) costs as much as a stroke the outline misses."""
+    there = np.sqrt(np.mean(distances_to_polyline(u, outline) ** 2))
+    back = np.sqrt(
+        np.mean(distances_to_polyline(outline[:: max(1, len(outline) // SAMPLES)], u) ** 2)
+    )
+    return float(max(there, back) / size)
 
 
 @dataclass(frozen=True)
@@ -281,10 +296,16 @@ def _candidates(u: FloatArray, ctx: _Context) -> list[_Candidate]:
 
 
 def _choose(candidates: list[_Candidate]) -> _Candidate | None:
-    accepted = [c for c in candidates if c.rel_error <= LIMITS[c.kind]]
+    accepted = [c for c in candidates if c.rel_error <= _limit(c)]
     if not accepted:
         return None
     return min(accepted, key=lambda c: c.rel_error * WEIGHTS[c.kind])
+
+
+def _limit(candidate: _Candidate) -> float:
+    if candidate.kind is ShapeKind.POLYGON and not candidate.closed:
+        return POLYLINE_LIMIT
+    return LIMITS[candidate.kind]
 
 
 class _NoFitError(Exception):
@@ -473,8 +494,8 @@ def find_corners(u: FloatArray, closed: bool) -> npt.NDArray[np.intp]:
 
 def _fit_polygon(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
     vertices = fit_polygon(u, ctx.closed, ctx.snap_rad, ctx.grid)
-    if not np.all(np.abs(vertices - u.mean(axis=0)) <= 2.0 * ctx.size):
-        raise _NoFitError  # nearly parallel neighbours meet far away: not this stroke's polygon
+    if _corner_gap(vertices, u, ctx.closed) > CORNER_GAP:
+        raise _NoFitError  # a corner where nothing was drawn: a smooth bend, not a corner
     if ctx.closed:
         return ShapeKind.POLYGON, _densify(np.vstack([vertices, vertices[:1]]), ctx.step), vertices
     return ShapeKind.POLYGON, _densify(vertices, ctx.step), vertices[1:-1]
@@ -523,6 +544,20 @@ def fit_polygon(u: FloatArray, closed: bool, snap_rad: float, grid: float) -> Fl
         error, i, vertices = min(trials, key=lambda t: t[0])
         corners = np.delete(corners, i)
     return _regularised(vertices, closed, grid)
+
+
+def _corner_gap(vertices: FloatArray, u: FloatArray, closed: bool) -> float:
+    """Largest distance from a corner to the stroke, over the shorter of the corner's two sides.
+
+    A drawn corner is cut by a few per cent of its sides; a polygon fitted to a smooth bend puts
+    its corner well outside the bend, the more so the shorter its sides."""
+    loop = np.vstack([vertices[-1:], vertices, vertices[:1]]) if closed else vertices
+    corners, before, after = loop[1:-1], loop[:-2], loop[2:]
+    sides = np.minimum(
+        np.linalg.norm(corners - before, axis=1), np.linalg.norm(after - corners, axis=1)
+    )
+    gaps = distances_to_polyline(corners, u) / np.maximum(sides, np.finfo(np.float64).tiny)
+    return float(gaps.max()) if len(gaps) else 0.0
 
 
 def _polyline_rms(u: FloatArray, vertices: FloatArray, closed: bool) -> float:

@@ -118,11 +118,23 @@ def test_a_withdrawn_drone_is_an_obstacle_and_the_others_follow_the_policy(
         assert fleet.phase is (phase or FleetPhase.FORMATION)
         fleet.step(DT_S)
         assert not backend.sent_active[-1][1]
+        assert fleet.state.withdrawn is not None
+        assert fleet.state.withdrawn.tolist() == [False, True, False, False]
         if phase is not FleetPhase.LANDING:
             least = _run_until(fleet, lambda: fleet.is_idle)
             assert least >= cfg.swarm.safety_distance_m
             assert not backend.sent_active[-1][1]
             assert backend.sent_active[-1][[0, 2, 3]].all()
+
+
+def test_when_every_drone_is_withdrawn_the_fleet_lands() -> None:
+    backend = Faulty(2)
+    with Fleet(backend, CFG) as fleet:
+        fleet.take_off()
+        _run_until(fleet, lambda: fleet.is_idle)
+        backend.withdraw[:] = True
+        fleet.step(DT_S)
+        assert fleet.phase in (FleetPhase.LANDING, FleetPhase.LANDED)
 
 
 def test_a_land_request_lands_every_drone() -> None:

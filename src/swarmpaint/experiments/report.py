@@ -113,6 +113,8 @@ class MissionStats:
     phases_seen: list[str] = field(default_factory=list)
     """Fleet phase names in the order they first occurred (at most one per phase)."""
     last_phase: str = ""
+    drones_withdrawn: int = 0
+    """Most drones out of the fleet's control at once (lost links, low batteries)."""
 
     @property
     def duration_s(self) -> float:
@@ -130,6 +132,8 @@ class MissionStats:
         self.geofence_violations += outside
         if tracking:
             self.tracking_error_m.add(np.linalg.norm(state.positions_m - state.goals_m, axis=1))
+        if state.withdrawn is not None:
+            self.drones_withdrawn = max(self.drones_withdrawn, int(state.withdrawn.sum()))
         phase = state.phase.value
         if phase not in self.phases_seen:
             self.phases_seen.append(phase)
@@ -335,6 +339,7 @@ def summarize(record: MissionRecord, **extra: Any) -> dict[str, Any]:
         "safety_distance_m": record.safety_distance_m,
         "separation_violations": s.separation_violations,
         "geofence_violations": s.geofence_violations,
+        "drones_withdrawn": s.drones_withdrawn,
         "mean_tracking_error_m": _finite_or_none(error.mean),
         "max_tracking_error_m": _finite_or_none(error.high if error.count else math.nan),
         "rms_tracking_error_m": _finite_or_none(error.rms),

@@ -116,6 +116,8 @@ class FleetState:
     """0..1 along ``path``; 0 while approaching its start."""
     approaching: bool = False
     """FOLLOWING_PATH: True while flying to the path's start, before the path clock runs."""
+    withdrawn: BoolArray | None = None
+    """``(n,)`` drones out of the fleet's control (lost link, low battery); None when none is."""
 
     @property
     def n_drones(self) -> int:
@@ -418,7 +420,10 @@ class Fleet:
                 ", ".join(str(i) for i in np.flatnonzero(new)),
                 {"continue": "carry on", "hover": "hover", "land": "land"}[policy],
             )
-            if self._phase in flying and policy == "hover":
+            if self._withdrawn.all() and self._phase in flying:
+                log.error("fleet: every drone is out of control; nothing left to fly")
+                self.land()
+            elif self._phase in flying and policy == "hover":
                 self.hover()
                 self._active &= ~self._withdrawn
             elif self._phase in flying and policy == "land":
@@ -674,6 +679,7 @@ class Fleet:
             path=plan.path if plan is not None else None,
             path_progress=progress,
             approaching=plan is not None and plan.started_s is None,
+            withdrawn=self._withdrawn.copy() if self._withdrawn.any() else None,
         )
 
     def _check_open(self) -> None:

@@ -84,6 +84,7 @@ def _run(args: argparse.Namespace) -> int:
         report["phases_completed"] == list(MISSION_PHASES)
         and report["separation_violations"] == 0
         and report["geofence_violations"] == 0
+        and report["drones_withdrawn"] == 0
     )
     return 0 if ok else 1
 
@@ -97,6 +98,8 @@ def _print_summary(report: dict[str, Any], files: list[Path]) -> None:
         f"{report['zone_size_m'][0]:g} x {report['zone_size_m'][1]:g} x {report['zone_size_m'][2]:g} m"
     )
     print(f"  phases completed: {', '.join(report['phases_completed'])}")
+    if report["drones_withdrawn"]:
+        print(f"  drones lost in flight (link or battery): {report['drones_withdrawn']}")
     print(
         f"  min separation {'n/a (one drone)' if sep is None else f'{sep:.3f} m'} "
         f"(safety {report['safety_distance_m']} m), violations: separation "

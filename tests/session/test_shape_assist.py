@@ -351,6 +351,17 @@ def test_losing_the_hand_while_drawing_ends_the_stroke_with_a_suggestion(rig):
     assert r.session.suggestion is not None
 
 
+def test_a_stroke_once_answered_is_not_suggested_again(rig):
+    r = rig()
+    _enter_draw(r)
+    _draw_and_rest(r)
+    r.run(0.4, Gesture.ROCK)  # keep it; the pen is still down, resting
+    assert r.names()[-1] == "keep_stroke"
+    r.run(0.5, None)  # the hand is lost: the pen lifts, with nothing drawn since
+    assert not r.session.pen_is_down
+    assert r.session.suggestion is None
+
+
 def test_a_still_pen_is_told_apart_from_a_slow_one():
     pen = StillPen(radius_px=8.0, hold_s=0.6)
     t = np.arange(0.0, 2.0, 0.02)

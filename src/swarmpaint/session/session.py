@@ -228,6 +228,9 @@ class OperatorSession:
         """Work that follows the command being executed (an assist after pen up, a mouse path
         flown once its suggestion is answered)."""
         self._still = StillPen(cfg.session.pen_still_px, cfg.trajectory.assist_hold_s)
+        self._assisted_at = -1
+        """:attr:`DrawnPath.revision` after the last fit: a path not drawn on since is not
+        fitted again (a stroke is offered once, whatever ends it)."""
 
     # -- the per-frame update -------------------------------------------------------------
 
@@ -383,9 +386,9 @@ class OperatorSession:
         fired.extend(self._execute("land", "safety"))
 
     def _hold_in_place(self) -> list[Command]:
-        drawing = self.mode == Mode.DRAW and self.pen_is_down
+        ended = self.mode == Mode.DRAW and self._lift_pen()
         self._stop_hand_input()
-        fired = self._assist_stroke("hand") if drawing else []
+        fired = self._assist_stroke("hand") if ended else []
         if self.mode == Mode.FLY_PATH:
             self.mode = Mode.HOVER  # the fewest bindings; DRAW would read "five" as clear
         if _phase(self.fleet) not in _MOVING_PHASES or not self._try_hover():
@@ -595,6 +598,9 @@ class OperatorSession:
         assist = self.cfg.trajectory.shape_assist
         if assist == "off" or (assist == "suggest" and not offer) or self.path.is_empty:
             return []
+        if self.path.revision == self._assisted_at:
+            return []
+        self._assisted_at = self.path.revision
         index = len(self.path.strokes) - 1
         _, points_px, _ = self.path.stroke_arrays(index)
         shape = None if self.path.shapes[index] else fit_shape(points_px, self.cfg)
@@ -602,6 +608,7 @@ class OperatorSession:
             return []
         if assist == "automatic":
             self._put_in(index, shape)
+            self._assisted_at = self.path.revision
             return [self._emit("accept_shape", "assist")]
         preview = self._preview(index, shape)
         self._suggestion = ShapeSuggestion(shape, index, self.path.revision, source, preview)

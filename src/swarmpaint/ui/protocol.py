@@ -10,7 +10,8 @@ slow page skips snapshots instead of working through a queue of old ones.
 
 Actions (page -> server) are checked against the closed set of the operator screen (paper III.A:
 take off, land, emergency land, and the mouse-drawn path that the paper uses as the baseline input;
-calibrating the gesture model to the operator, with the command gestures to record) and
+the answers to a shape suggestion, accept the fitted shape or keep the stroke as drawn; calibrating
+the gesture model to the operator, with the command gestures to record) and
 normalized, so that the session layer only ever sees well-formed actions. Every incoming
 WebSocket message, whatever its bytes, gets exactly one reply from :func:`reply_to`: an
 ``action_result`` with ``ok`` true, or ``ok`` false and a one-line ``reason``. The work per message
@@ -38,6 +39,8 @@ ACTION_TYPES: tuple[str, ...] = (
     "clear_path",
     "calibrate",
     "cancel_calibration",
+    "accept_shape",
+    "keep_stroke",
 )
 ACK = {"type": "ack"}
 """A page's acknowledgement of one snapshot (flow control; never queued as an action)."""

@@ -1,6 +1,7 @@
 // The SwarmPaint operator screen: connects to the operator server over a WebSocket, renders each
-// snapshot (camera view, gesture state, gesture map, 3D flight zone, status), and sends operator
-// actions (buttons, keyboard shortcuts, mouse-drawn paths). Reconnects by itself.
+// snapshot (camera view, gesture state, gesture map, 3D flight zone, status, a shape suggested by
+// shape assist), and sends operator actions (buttons, keyboard shortcuts, mouse-drawn paths, the
+// answers to a suggestion). Reconnects by itself.
 
 import { CameraView } from "./camera_view.js";
 import { SceneView } from "./scene3d.js";
@@ -20,6 +21,7 @@ const debug = {
   calibration: null,
   calibrationSeen: [],
   dronePositions: () => [],
+  previewPoints: () => 0,
   send: (action) => send(action),
 };
 window.swarmpaint = debug;
@@ -115,6 +117,7 @@ let scene = null;
 try {
   scene = new SceneView($("scene"));
   debug.dronePositions = () => scene.dronePositions();
+  debug.previewPoints = () => scene.previewPoints();
 } catch (err) {
   $("scene").textContent = "3D view unavailable: " + err.message;
 }
@@ -131,6 +134,7 @@ function onSnapshot(s) {
   renderStatus(s);
   renderEvents(s.events || []);
   renderCalibration(s);
+  renderAssist(s);
   renderNotice(s.notice);
 }
 
@@ -327,6 +331,24 @@ function renderCalibrationResult(c) {
   $("calib-msg").textContent = msg;
 }
 
+// The shape suggested for the stroke just drawn: its name, and the answers with their keys and
+// gestures (from the gesture map); the answer being held shows as pending.
+function renderAssist(s) {
+  const sug = s.path?.suggestion;
+  $("assist").hidden = !sug;
+  if (!sug) return;
+  const mouse = sug.source === "mouse"; // a mouse stroke is flown once answered
+  $("assist-title").textContent = `${pretty(sug.label || sug.kind)}?`;
+  $("btn-accept").firstChild.textContent = mouse ? "Fly shape " : "Take shape ";
+  $("btn-keep").firstChild.textContent = mouse ? "Fly as drawn " : "Keep as drawn ";
+  const gestureOf = (command) => (s.gesture_map || []).find((r) => lower(r.mode) === "draw" && r.command === command);
+  for (const [command, id, btn] of [["accept_shape", "accept-gesture", "btn-accept"], ["keep_stroke", "keep-gesture", "btn-keep"]]) {
+    const row = gestureOf(command);
+    $(id).textContent = row ? `or ${pretty(row.gesture)}` : "";
+    $(btn).classList.toggle("pending", lower(s.pending?.command) === command);
+  }
+}
+
 let noticeKey = "";
 function renderNotice(n) {
   const key = n ? `${n.t_s}|${n.text}` : "";
@@ -339,13 +361,13 @@ function act(type) {
   send({ type });
 }
 
-for (const [id, type] of [["btn-takeoff", "take_off"], ["btn-land", "land"], ["btn-clear", "clear_path"], ["btn-emergency", "emergency_land"]]) {
+for (const [id, type] of [["btn-takeoff", "take_off"], ["btn-land", "land"], ["btn-clear", "clear_path"], ["btn-emergency", "emergency_land"], ["btn-accept", "accept_shape"], ["btn-keep", "keep_stroke"]]) {
   $(id).addEventListener("click", (ev) => { act(type); ev.currentTarget.blur(); });
 }
 $("btn-calibrate").addEventListener("click", () => act("calibrate"));
 $("btn-calib-cancel").addEventListener("click", () => { act("cancel_calibration"); $("btn-calibrate").focus(); });
 
-const KEYS = { t: "take_off", l: "land", e: "emergency_land", " ": "emergency_land", c: "clear_path" };
+const KEYS = { t: "take_off", l: "land", e: "emergency_land", " ": "emergency_land", c: "clear_path", a: "accept_shape", k: "keep_stroke" };
 window.addEventListener("keydown", (ev) => {
   if (ev.ctrlKey || ev.metaKey || ev.altKey || ev.repeat) return;
   if (ev.key === "Escape" && !$("calib").hidden) {

@@ -1,8 +1,10 @@
 // Camera view of the operator screen: the camera image (when sent), the hand skeleton
-// (21 MediaPipe landmarks), the drawn strokes (raw), the processed path mapped back to screen
-// pixels through the inverse of Eq. 1 (up is up), and mouse drawing, the paper's baseline input.
+// (21 MediaPipe landmarks), the drawn strokes (raw, or fitted shapes put in by shape assist), a
+// suggested shape over its stroke (dashed, with its corners, direction and name), the processed
+// path mapped back to screen pixels through the inverse of Eq. 1 (up is up), and mouse drawing,
+// the paper's baseline input.
 
-import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR } from "./palette.js";
+import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR, SUGGESTION_COLOUR } from "./palette.js";
 
 const BONES = [
   [0, 1], [1, 2], [2, 3], [3, 4],
@@ -13,6 +15,7 @@ const BONES = [
 ];
 const FINGER_COLOURS = ["#fbbf24", "#38bdf8", "#a78bfa", "#f472b6", "#4ade80"];
 const PEN_TIP = 8;
+const FITTED_COLOUR = "#d9f99d"; // a fitted shape put in the drawn path
 const MAX_PATH_POINTS = 5000; // the server refuses longer paths (swarmpaint.ui.protocol)
 
 // At most `max` of the points, evenly spread, first and last kept.
@@ -128,7 +131,11 @@ export class CameraView {
     this.drawBackground(ctx, w, h);
     const snap = this.snapshot;
     if (snap) {
-      this.drawStrokes(ctx, snap.path?.strokes_px || [], "#f8fafc", 3, [8, 6]);
+      const strokes = snap.path?.strokes_px || [];
+      const shapes = snap.path?.shapes || [];
+      this.drawStrokes(ctx, strokes.filter((_, i) => !shapes[i]), "#f8fafc", 3, [8, 6]);
+      this.drawStrokes(ctx, strokes.filter((_, i) => shapes[i]), FITTED_COLOUR, 3, []);
+      if (snap.path?.suggestion) this.drawSuggestion(ctx, snap.path.suggestion);
       const processed = (snap.path?.processed_m || []).map((p) => this.worldToScreen(p));
       if (processed.length) this.drawStrokes(ctx, [processed], "#38bdf8", 4, [], 10);
       this.drawTargets(ctx, snap);
@@ -182,6 +189,63 @@ export class CameraView {
       ctx.stroke();
     }
     ctx.restore();
+  }
+
+  // The suggested shape: dashed over the raw stroke, its corners, an arrow for the direction
+  // of travel at its start, and its name above it.
+  drawSuggestion(ctx, suggestion) {
+    const pts = suggestion.points_px || [];
+    if (pts.length < 2) return;
+    const scale = this.widthPx / 640;
+    this.drawStrokes(ctx, [pts], SUGGESTION_COLOUR, 4 * scale, [14 * scale, 8 * scale], 12);
+    ctx.save();
+    ctx.fillStyle = SUGGESTION_COLOUR;
+    for (const [x, y] of suggestion.corners_px || []) {
+      ctx.beginPath();
+      ctx.arc(x, y, 5.5 * scale, 0, 2 * Math.PI);
+      ctx.fill();
+    }
+    this.drawArrow(ctx, pts, 14 * scale);
+    this.drawShapeLabel(ctx, pts, String(suggestion.label || suggestion.kind || "shape"), scale);
+    ctx.restore();
+  }
+
+  drawArrow(ctx, pts, size) {
+    const [x0, y0] = pts[0];
+    let k = 1;
+    while (k < pts.length - 1 && Math.hypot(pts[k][0] - x0, pts[k][1] - y0) < size * 2) k++;
+    const a = Math.atan2(pts[k][1] - y0, pts[k][0] - x0);
+    const tipX = x0 + Math.cos(a) * size * 2, tipY = y0 + Math.sin(a) * size * 2;
+    ctx.beginPath();
+    ctx.moveTo(tipX, tipY);
+    ctx.lineTo(tipX - size * Math.cos(a - 0.45), tipY - size * Math.sin(a - 0.45));
+    ctx.lineTo(tipX - size * Math.cos(a + 0.45), tipY - size * Math.sin(a + 0.45));
+    ctx.closePath();
+    ctx.fill();
+  }
+
+  drawShapeLabel(ctx, pts, text, scale) {
+    const xs = pts.map((p) => p[0]), ys = pts.map((p) => p[1]);
+    const top = Math.min(...ys), bottom = Math.max(...ys);
+    const cx = (Math.min(...xs) + Math.max(...xs)) / 2;
+    ctx.font = `600 ${Math.round(17 * scale)}px sans-serif`;
+    const label = text.toUpperCase() + "?";
+    const w = ctx.measureText(label).width + 20 * scale, h = 28 * scale;
+    const above = top - h - 12 * scale >= 0;
+    const y = above ? top - h - 12 * scale : Math.min(bottom + 12 * scale, this.heightPx - h);
+    const x = Math.max(0, Math.min(this.widthPx - w, cx - w / 2));
+    ctx.shadowBlur = 0;
+    ctx.fillStyle = "rgba(5, 8, 13, 0.85)";
+    ctx.strokeStyle = SUGGESTION_COLOUR;
+    ctx.lineWidth = 1.5 * scale;
+    ctx.beginPath();
+    ctx.roundRect(x, y, w, h, 8 * scale);
+    ctx.fill();
+    ctx.stroke();
+    ctx.fillStyle = SUGGESTION_COLOUR;
+    ctx.textAlign = "center";
+    ctx.textBaseline = "middle";
+    ctx.fillText(label, x + w / 2, y + h / 2 + 1);
   }
 
   drawDrones(ctx, snap) {

@@ -1,11 +1,11 @@
 // 3D view of the flight zone (three.js, vendored): floor grid, zone box, drones as glowing
 // spheres coloured by state, their trails, height markers, the commanded path and formation
-// targets, with an orbit camera. World frame of SwarmPaint: x right, y away from the operator,
+// targets, the path a suggested shape would become (dashed, with its name), with an orbit camera. World frame of SwarmPaint: x right, y away from the operator,
 // z up; three.js is y-up, so world (x, y, z) is drawn at (x, z, -y).
 
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
-import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR } from "./palette.js";
+import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR, SUGGESTION_COLOUR } from "./palette.js";
 
 const TRAIL_LEN = 160;
 const MAX_TRAILS = 64;
@@ -75,6 +75,8 @@ export class SceneView {
     this.airborne = [];
     this.pathKey = "";
     this.pathLine = null;
+    this.previewKey = "";
+    this.preview = null;
     this.frames = 0;
     this.tmp = new THREE.Vector3();
     this.matrix = new THREE.Matrix4();
@@ -211,6 +213,7 @@ export class SceneView {
     this.airborne = snapshot.drones?.airborne || [];
     this.emergency = String(snapshot.phase || "").toLowerCase() === "emergency";
     this.updatePath(snapshot.path?.processed_m || []);
+    this.updatePreview(snapshot.path?.suggestion);
     this.updateTargets(snapshot.targets_m || []);
     this.pushTrail();
   }
@@ -225,6 +228,37 @@ export class SceneView {
     const tube = new THREE.TubeGeometry(curve, Math.min(600, points.length * 3), 0.012, 6, false);
     this.pathLine = new THREE.Mesh(tube, new THREE.MeshBasicMaterial({ color: "#38bdf8", transparent: true, opacity: 0.75 }));
     this.scene.add(this.pathLine);
+  }
+
+  // The processed path the drawing would become with the suggested shape taken: a dashed line
+  // with the shape's name above its highest point.
+  updatePreview(suggestion) {
+    const points = suggestion?.preview_m || [];
+    const key = points.length ? `${suggestion.label}:${points.length}:${points[0].join(",")}:${points[points.length - 1].join(",")}` : "";
+    if (key === this.previewKey) return;
+    this.previewKey = key;
+    if (this.preview) {
+      this.scene.remove(this.preview);
+      this.preview.traverse((o) => { o.geometry?.dispose(); o.material?.map?.dispose(); o.material?.dispose(); });
+      this.preview = null;
+    }
+    if (points.length < 2) return;
+    const group = new THREE.Group();
+    const geom = new THREE.BufferGeometry().setFromPoints(points.map((p) => toThree(p, new THREE.Vector3())));
+    const line = new THREE.Line(geom, new THREE.LineDashedMaterial({ color: SUGGESTION_COLOUR, dashSize: 0.06, gapSize: 0.035, transparent: true, opacity: 0.95 }));
+    line.computeLineDistances();
+    group.add(line);
+    const top = points.reduce((a, b) => (b[2] > a[2] ? b : a));
+    const label = textSprite(`${suggestion.label}?`, SUGGESTION_COLOUR);
+    label.position.copy(toThree(top, new THREE.Vector3())).add(new THREE.Vector3(0, 0.16, 0));
+    group.add(label);
+    this.preview = group;
+    this.scene.add(group);
+  }
+
+  previewPoints() {
+    const line = this.preview?.children.find((o) => o.isLine);
+    return line ? line.geometry.attributes.position.count : 0;
   }
 
   updateTargets(targets) {

@@ -1,0 +1,152 @@
+"""Shape assist on the operator screen, in Chromium, on the real pipeline.
+
+A wobbly square drawn with the mouse on the camera view (a slow drift off its sides, as a hand
+drifts, and a little tremor) gets the fitted square suggested: drawn dashed over the stroke with its
+name, as a dashed path in the 3D view, and with the answers and their keys and gestures. Accepted,
+the real session flies it, and the real fleet follows the fitted square; kept, the stroke as drawn.
+The runtime, session, fleet and quadrotor simulator run as in ``test_ui_end_to_end``; every wait
+is on a condition of the page or the published snapshots.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from test_ui_end_to_end import _distance_to_polyline, _take_off, live_pipeline
+
+from swarmpaint.config import Config
+from swarmpaint.trajectory.processing import screen_to_world
+
+pytestmark = pytest.mark.browser
+
+CORNERS_PX = np.array([[160, 120], [480, 120], [480, 360], [160, 360], [160, 120]], float)
+"""320 x 240 px on the 640 x 480 camera view: a 1 m square in the 2 m zone."""
+LIME = (163, 230, 53)
+"""The suggestion's colour on the canvas (``SUGGESTION_COLOUR``, #a3e635)."""
+
+
+def _wobbly_square_px(n: int = 240) -> np.ndarray:
+    """``n`` points around :data:`CORNERS_PX` with a slow 10 px drift and a 1.5 px tremor."""
+    u = np.linspace(0.0, 4.0, n)
+    k = np.minimum(u.astype(int), 3)
+    f = u - k
+    on = CORNERS_PX[k] + (CORNERS_PX[k + 1] - CORNERS_PX[k]) * f[:, None]
+    drift = 10.0 * np.column_stack([np.sin(0.9 * u + 0.3), np.cos(0.7 * u)])
+    tremor = 1.5 * np.column_stack([np.sin(2 * np.pi * 2.2 * u), np.cos(2 * np.pi * 1.9 * u)])
+    drawn: np.ndarray = on + drift + tremor
+    return drawn
+
+
+def _draw(page: Any, points_px: np.ndarray) -> None:
+    box = page.locator("#camera").bounding_box()
+
+    def at(p: np.ndarray) -> tuple[float, float]:
+        return box["x"] + p[0] / 640 * box["width"], box["y"] + p[1] / 480 * box["height"]
+
+    page.mouse.move(*at(points_px[0]))
+    page.mouse.down()
+    for p in points_px[1:]:
+        page.mouse.move(*at(p))
+    page.mouse.up()
+
+
+def _suggestion(page: Any) -> dict[str, Any]:
+    page.wait_for_function("!!(window.swarmpaint.lastSnapshot.path || {}).suggestion")
+    suggestion: dict[str, Any] = page.evaluate("window.swarmpaint.lastSnapshot.path.suggestion")
+    return suggestion
+
+
+def _lime_pixels_along(page: Any, a: list[float], b: list[float]) -> int:
+    """How many of 40 canvas pixels along the segment a..b [px] are the suggestion's colour."""
+    return int(
+        page.evaluate(
+            """([a, b, lime]) => {
+              const c = document.getElementById("camera").getContext("2d");
+              let hits = 0;
+              for (let k = 0; k < 40; k++) {
+                const x = Math.round(a[0] + (b[0] - a[0]) * (k + 0.5) / 40);
+                const y = Math.round(a[1] + (b[1] - a[1]) * (k + 0.5) / 40);
+                const [r, g, bl] = c.getImageData(x, y, 1, 1).data;
+                if (Math.abs(r - lime[0]) + Math.abs(g - lime[1]) + Math.abs(bl - lime[2]) < 60) hits++;
+              }
+              return hits;
+            }""",
+            [a, b, list(LIME)],
+        )
+    )
+
+
+def test_a_wobbly_square_shows_the_fitted_square_and_is_flown_once_accepted(
+    page: Any, artifacts_dir: Path
+) -> None:
+    cfg = Config()
+    with live_pipeline() as (server, publisher):
+        page.goto(server.url)
+        _take_off(page)
+        _draw(page, _wobbly_square_px())
+        s = _suggestion(page)
+        assert s["kind"] == "polygon"
+        assert s["source"] == "mouse"
+        assert len(s["corners_px"]) == 4
+        assert page.locator("#mode").inner_text() == "DRAW"
+        assert page.evaluate("window.swarmpaint.lastSnapshot.phase") == "hovering"
+        # the overlay: the answers with their keys and gestures, the shape drawn on the canvas
+        # along each side between its corners, its path in the 3D view
+        assist = page.locator("#assist")
+        assert assist.is_visible()
+        assert page.locator("#assist-title").inner_text().startswith(s["label"].upper())
+        assert page.locator("#accept-gesture").inner_text() == "OR FOUR"
+        assert page.locator("#keep-gesture").inner_text() == "OR ROCK"
+        corners = s["corners_px"]
+        for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
+            assert _lime_pixels_along(page, a, b) >= 15, (a, b)
+        page.wait_for_function("window.swarmpaint.previewPoints() > 20")
+        page.screenshot(path=str(artifacts_dir / "ui_shape_suggested.png"))
+        page.locator("#camera").screenshot(
+            path=str(artifacts_dir / "ui_shape_suggested_camera.png")
+        )
+        preview_m = np.asarray(s["preview_m"])
+
+        page.keyboard.press("a")
+        page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
+        assert not assist.is_visible()
+        page.wait_for_function("window.swarmpaint.lastSnapshot.path.shapes[0] === 'polygon'")
+        page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'hovering'")
+    flown = publisher.during("following_path")
+    path_m = flown[-1][1]
+    np.testing.assert_allclose(path_m, preview_m, atol=1e-9)
+    # the flown path is the fitted square (not the wobbly stroke): on its outline in metres,
+    # every corner a right angle
+    square_m = screen_to_world(np.asarray(s["points_px"]), None, cfg.screen, cfg.zone)
+    assert _distance_to_polyline(path_m, square_m).max() < 1e-6
+    corners_m = screen_to_world(np.asarray(corners), None, cfg.screen, cfg.zone)
+    sides = np.diff(np.vstack([corners_m, corners_m[:1]]), axis=0)
+    np.testing.assert_allclose(
+        np.einsum("ij,ij->i", sides, np.roll(sides, -1, axis=0)), 0, atol=1e-6
+    )
+    # and the swarm followed it: centroid near the path, each corner reached
+    centroids = np.array([pos.mean(axis=0) for pos, _ in flown])
+    assert np.mean(_distance_to_polyline(centroids, path_m)) < 0.1
+    reach_m = np.linalg.norm(centroids[None, :, :] - corners_m[:, None], axis=2).min(axis=1)
+    assert np.all(reach_m < 0.15), f"closest approach to each corner [m]: {reach_m}"
+
+
+def test_keep_as_drawn_flies_the_stroke_itself(page: Any, artifacts_dir: Path) -> None:
+    with live_pipeline() as (server, publisher):
+        page.goto(server.url)
+        _take_off(page)
+        _draw(page, _wobbly_square_px())
+        s = _suggestion(page)
+        page.locator("#btn-keep").click()
+        page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
+        assert not page.locator("#assist").is_visible()
+        shapes = page.evaluate("window.swarmpaint.lastSnapshot.path.shapes")
+        page.screenshot(path=str(artifacts_dir / "ui_shape_kept.png"))
+    assert shapes == [None]
+    path_m = publisher.during("following_path")[-1][1]
+    square_m = screen_to_world(np.asarray(s["points_px"]), None, Config().screen, Config().zone)
+    # the wobble is still there: the flown path leaves the fitted square by centimetres
+    assert _distance_to_polyline(path_m, square_m).max() > 0.02

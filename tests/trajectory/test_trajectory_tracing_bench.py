@@ -13,10 +13,13 @@ from swarmpaint.config import Config
 from swarmpaint.experiments.bench_tracing import fly_path, longest_trace, run_shape
 from swarmpaint.experiments.tracing_model import (
     MOUSE_MODEL,
+    TABLE_I_SHAPES,
     HandModel,
     TraceShape,
     distances_to_polyline,
+    draw_time_s,
     error_stats,
+    free_curve,
     shape_polyline,
     simulate_trace,
 )
@@ -41,16 +44,16 @@ def test_hand_model_draws_the_shape_at_30_fps_with_dropped_frames(shape: TraceSh
     assert np.all(dt > 0)
     assert np.median(dt) == pytest.approx(1 / 30, rel=0.1)
     assert dt.max() > 1.5 / 30
-    draw_time_s = HandModel().draw_time_s[list(TraceShape).index(shape)]
-    assert len(trace.t_s) < draw_time_s * 30
-    assert trace.t_s[-1] == pytest.approx(draw_time_s, abs=0.01)
+    duration_s = draw_time_s(shape, trace.true_polyline_m, HandModel())
+    assert len(trace.t_s) < duration_s * 30
+    assert trace.t_s[-1] == pytest.approx(duration_s, abs=0.5 / 30 + 0.002)  # a frame, jitter
     raw = process_path(trace.t_s, trace.points_px, None, CFG, method="none")
     stats = error_stats(raw.points_m, trace.true_polyline_m)
     assert 0.01 < stats["mean_m"] < 0.1
     assert 0.03 < stats["max_m"] < 0.3
 
 
-@pytest.mark.parametrize("shape", list(TraceShape))
+@pytest.mark.parametrize("shape", TABLE_I_SHAPES)
 def test_ours_beats_the_paper_pipeline_on_a_fixed_seed(shape: TraceShape) -> None:
     result = run_shape(shape, CFG, seed=0, trials=4, fly=0, ours=RECOMMENDED_METHOD)
     assert result["ours"]["mean_m"] < result["paper"]["mean_m"]
@@ -71,7 +74,10 @@ def test_simulated_drone_flies_the_processed_path() -> None:
 def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "tracing", "--json", "--trials", "1", "--fly", "0", "--seed", "3"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result["shapes"]) == {"square", "circle", "triangle"}
+    assert set(result["shapes"]) == {"square", "circle", "triangle", "free"}
+    assert set(result["confusion"]) == set(result["shapes"])
+    assert all(sum(row.values()) == 1 for row in result["confusion"].values())
+    assert set(result["assisted_meets_goal"]) == {"square", "circle", "triangle"}
     assert result["seed"] == 3
     assert result["ours_method"] == RECOMMENDED_METHOD
     assert result["shapes"]["circle"]["flown"] == {}
@@ -94,3 +100,64 @@ def test_mouse_model_is_steadier_than_the_hand() -> None:
     )
     assert mouse["raw"]["mean_m"] < hand["raw"]["mean_m"]
     assert mouse["samples_per_trace"] == round(5.52 * 30) + 1
+
+
+def test_the_free_curve_is_smooth_random_and_fills_the_box() -> None:
+    a = free_curve(np.random.default_rng(1), 1.0, np.array([0.0, 0.0, 1.0]))
+    b = free_curve(np.random.default_rng(2), 1.0, np.array([0.0, 0.0, 1.0]))
+    assert not np.allclose(a, b)
+    for curve in (a, b):
+        assert_allclose(curve[:, 1], 0.0)
+        assert_allclose([curve[:, 0].min(), curve[:, 0].max()], [-0.5, 0.5])
+        assert_allclose([curve[:, 2].min(), curve[:, 2].max()], [0.5, 1.5])
+        step = np.diff(curve, axis=0)
+        heading = np.unwrap(np.arctan2(step[:, 2], step[:, 0]))
+        assert np.max(np.abs(np.diff(heading))) < np.deg2rad(10.0)  # no corner between samples
+
+
+def test_a_free_curve_is_drawn_at_the_mean_speed_of_table_i() -> None:
+    model = HandModel()
+    speeds = [
+        4.0 / model.draw_time_s[0],
+        np.pi / model.draw_time_s[1],
+        (1.0 + np.sqrt(5.0)) / model.draw_time_s[2],
+    ]
+    curve = free_curve(np.random.default_rng(3), 1.0, np.zeros(3))
+    length_m = float(np.sum(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
+    assert draw_time_s(TraceShape.FREE, curve, model) == pytest.approx(
+        length_m / np.mean(speeds), rel=1e-3
+    )
+
+
+@pytest.mark.parametrize("shape", TABLE_I_SHAPES)
+def test_the_assisted_path_beats_our_smoother_on_the_paper_shapes(shape: TraceShape) -> None:
+    result = run_shape(shape, CFG, seed=0, trials=4, fly=0, ours=RECOMMENDED_METHOD)
+    assert result["recognised"][EXPECTED_KIND[shape]] == 4
+    assert result["assisted"]["mean_m"] < 0.9 * result["ours"]["mean_m"]
+    assert result["assisted"]["max_m"] < result["ours"]["max_m"]
+
+
+EXPECTED_KIND = {
+    TraceShape.SQUARE: "polygon",
+    TraceShape.CIRCLE: "circle",
+    TraceShape.TRIANGLE: "polygon",
+}
+
+
+def test_free_curves_are_not_made_worse_nor_taken_for_circles() -> None:
+    result = run_shape(TraceShape.FREE, CFG, seed=0, trials=6, fly=0, ours=RECOMMENDED_METHOD)
+    assert result["recognised"]["circle"] == result["recognised"]["ellipse"] == 0
+    assert result["recognised"]["free"] >= 5
+    assert result["assisted"]["mean_m"] <= 1.05 * result["ours"]["mean_m"]
+
+
+def test_the_text_report_has_the_assisted_row_and_the_confusion_table(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["bench", "tracing", "--trials", "1", "--fly", "0", "--seed", "3"]) == 0
+    text = capsys.readouterr().out
+    assert "assisted (shape fit)" in text
+    assert "true / recognised" in text
+    rows = [line.split() for line in text.splitlines() if line.startswith("  free ")]
+    assert len(rows) == 1
+    assert sum(int(n) for n in rows[0][1:]) == 1

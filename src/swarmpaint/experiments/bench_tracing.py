@@ -1,10 +1,15 @@
 """``swarmpaint bench tracing``: Table I of the paper (tracing accuracy) as a reproducible benchmark.
 
-For each shape (square, circle, triangle; 1 m) the hand model of :mod:`.tracing_model` draws
-``--trials`` attempts at 30 fps. Every attempt goes through the same pipeline
-(:func:`~swarmpaint.trajectory.processing.process_path`: smooth, Eq. 1, geofence, 5 cm spacing,
-timing at 0.3 m/s) with each smoother: ``none`` (the raw drawn path, only resampled), ``paper``
-(alpha-beta, 0.7) and every other method. Error against the true shape is the distance from each
+For each shape (square, circle, triangle; 1 m; and a random smooth free curve in the same box) the
+hand model of :mod:`.tracing_model` draws ``--trials`` attempts at 30 fps. Every attempt goes
+through the same pipeline (:func:`~swarmpaint.trajectory.processing.process_path`: smooth, Eq. 1,
+geofence, 5 cm spacing, timing at 0.3 m/s) with each smoother: ``none`` (the raw drawn path, only
+resampled), ``paper`` (alpha-beta, 0.7) and every other method. The *assisted* row is what the
+operator session flies when the shape assist's suggestion is taken: the stroke goes through
+:func:`~swarmpaint.session.shape_assist.fit_shape` (:func:`~swarmpaint.trajectory.shapes.fit_stroke`
+in the flight plane, default configuration); a recognised shape is flown as fitted (the pipeline
+without smoothing), a free curve as drawn with our smoother. The kinds it recognised, per true
+shape, make the confusion table. Error against the true shape is the distance from each
 path point to the nearest point of the true polyline; per attempt its max, mean and RMS, averaged
 over attempts (the paper averages its participants' attempts the same way). Then a simulated
 Crazyflie (:class:`~swarmpaint.vehicles.simulator.QuadrotorSimulator` driven by
@@ -30,19 +35,23 @@ import numpy.typing as npt
 from swarmpaint.config import Config, number_type
 from swarmpaint.experiments.tracing_model import (
     INPUT_MODELS,
+    TABLE_I_SHAPES,
     HandModel,
     Trace,
     TraceShape,
     error_stats,
     simulate_trace,
 )
+from swarmpaint.session.shape_assist import fit_shape
 from swarmpaint.swarm.fleet import Fleet, FleetPhase
 from swarmpaint.trajectory.processing import (
     METHODS,
     RECOMMENDED_METHOD,
+    arc_length,
     process_path,
     resample_uniform,
 )
+from swarmpaint.trajectory.shapes import ShapeKind
 from swarmpaint.trajectory.types import MAX_PATH_POINTS, TimedPath
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
@@ -51,6 +60,8 @@ DESCRIPTION = "Table I: tracing error of raw, paper and our smoothing, and of th
 METRICS = ("max_m", "mean_m", "rmse_m")
 FLIGHT_SPACING_M = 0.01
 """The flown track is resampled at this arc-length step before scoring, like the drawn paths."""
+ASSIST_GOAL_M = 0.031
+"""Mean error the assisted path should reach on Table I's shapes: the paper's mouse (Table I)."""
 TIMING_REPEATS = 5
 """Runs of each smoother on the longest path; the fastest is reported (the least disturbed)."""
 
@@ -123,6 +134,31 @@ def _score_trace(trace: Trace, cfg: Config, ours: str) -> dict[str, dict[str, fl
     return scores
 
 
+def assisted_path(trace: Trace, cfg: Config, ours: str) -> tuple[TimedPath, str]:
+    """The path flown when the shape assist's suggestion for the stroke is taken, and the kind
+    recognised (``free`` when no shape is suggested: the stroke is flown with ``ours``)."""
+    shape = fit_shape(trace.points_px, cfg)
+    if shape is None:
+        path = process_path(trace.t_s, trace.points_px, None, cfg, method=ours)
+        return path, ShapeKind.FREE.value
+    points = shape.points_px
+    t_s = arc_length(points) / cfg.trajectory.speed_mps  # any increasing time: flown unsmoothed
+    path = process_path(t_s, points, None, cfg, method=ours, stroke_starts=[0], exact_starts=[0])
+    return path, shape.kind.value
+
+
+def _score_assisted(
+    traces: list[Trace], cfg: Config, ours: str
+) -> tuple[dict[str, float], dict[str, int]]:
+    """Mean error of the assisted paths and how often each kind was recognised."""
+    stats, kinds = [], dict.fromkeys((k.value for k in ShapeKind), 0)
+    for trace in traces:
+        path, kind = assisted_path(trace, cfg, ours)
+        stats.append(error_stats(path.points_m, trace.true_polyline_m))
+        kinds[kind] += 1
+    return _mean_stats(stats), kinds
+
+
 def _score_flight(trace: Trace, cfg: Config, method: str, seed: int) -> dict[str, float]:
     path = process_path(trace.t_s, trace.points_px, None, cfg, method=method)
     flown = resample_uniform(fly_path(path, cfg, seed), FLIGHT_SPACING_M)
@@ -143,6 +179,7 @@ def run_shape(
     traces = [simulate_trace(shape, cfg, rng, model) for _ in range(trials)]
     per_trace = [_score_trace(tr, cfg, ours) for tr in traces]
     methods = {m: _mean_stats([s[m] for s in per_trace]) for m in per_trace[0]}
+    assisted, recognised = _score_assisted(traces, cfg, ours)
     flown = (
         {
             who: _mean_stats(
@@ -157,6 +194,8 @@ def run_shape(
         "raw": methods["none"],
         "paper": methods["paper"],
         "ours": methods[ours],
+        "assisted": assisted,
+        "recognised": recognised,
         "methods": methods,
         "flown": flown,
         "ratio_ours_paper": {k: methods[ours][k] / methods["paper"][k] for k in METRICS},
@@ -210,9 +249,28 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "ours_beats_paper_mean_and_max_everywhere": all(
             s["ours"][k] < s["paper"][k] for s in shapes.values() for k in ("mean_m", "max_m")
         ),
+        "confusion": {name: s["recognised"] for name, s in shapes.items()},
+        "assist_goal_m": ASSIST_GOAL_M,
+        "assisted_meets_goal": {
+            shape.value: shapes[shape.value]["assisted"]["mean_m"] <= ASSIST_GOAL_M
+            for shape in TABLE_I_SHAPES
+        },
+        "free_assisted_vs_best_smoother": _free_vs_best(shapes[TraceShape.FREE.value]),
         "processing_samples": MAX_PATH_POINTS,
         "processing_ms": processing_ms(cfg, longest_trace(cfg, int(args.seed), model)),
         "wall_s": time.perf_counter() - start,
+    }
+
+
+def _free_vs_best(free: dict[str, Any]) -> dict[str, Any]:
+    """The assisted mean error on free curves against the best smoother's (ratio <= 1: no worse)."""
+    best = min(free["methods"], key=lambda m: free["methods"][m]["mean_m"])
+    best_m = free["methods"][best]["mean_m"]
+    return {
+        "best_smoother": best,
+        "best_mean_m": best_m,
+        "assisted_mean_m": free["assisted"]["mean_m"],
+        "ratio": free["assisted"]["mean_m"] / best_m,
     }
 
 
@@ -237,6 +295,7 @@ def format_text(result: dict[str, Any]) -> str:
         ("raw (resampled only)", "raw"),
         ("paper (alpha-beta 0.7)", "paper"),
         (f"ours ({ours})", "ours"),
+        ("assisted (shape fit)", "assisted"),
     ]
     for label, key in rows:
         lines.append(
@@ -275,8 +334,29 @@ def format_text(result: dict[str, Any]) -> str:
         f"{result['ours_beats_paper_mean_everywhere']}; mean and max: "
         f"{result['ours_beats_paper_mean_and_max_everywhere']}  ({result['wall_s']:.1f} s)"
     )
+    lines += ["", *_confusion_lines(result)]
     lines.append(
         f"processing {result['processing_samples']} samples [ms, best of {TIMING_REPEATS}]: "
         + ", ".join(f"{m} {ms:.1f}" for m, ms in result["processing_ms"].items())
     )
     return "\n".join(lines)
+
+
+def _confusion_lines(result: dict[str, Any]) -> list[str]:
+    """The confusion table (attempts per true shape and recognised kind) and the goals."""
+    kinds = [k.value for k in ShapeKind]
+    lines = [
+        f"shape assist: recognised kind per true shape ({result['trials']} attempts each)",
+        f"  {'true / recognised':20}" + "".join(f"{k:>9}" for k in kinds),
+    ]
+    for name, counts in result["confusion"].items():
+        lines.append(f"  {name:20}" + "".join(f"{counts[k]:9d}" for k in kinds))
+    goal = result["assisted_meets_goal"]
+    free = result["free_assisted_vs_best_smoother"]
+    lines += [
+        f"assisted mean error <= {100 * result['assist_goal_m']:.1f} cm (the paper's mouse): "
+        + ", ".join(f"{name} {ok}" for name, ok in goal.items()),
+        f"free curves: assisted {100 * free['assisted_mean_m']:.2f} cm vs the best smoother "
+        f"({free['best_smoother']}) {100 * free['best_mean_m']:.2f} cm, ratio {free['ratio']:.3f}",
+    ]
+    return lines

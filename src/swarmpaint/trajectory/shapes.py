@@ -66,7 +66,6 @@ MIN_ARC_DEG = 30.0
 """An open circle fit sweeping less than this is a line, not an arc."""
 ROUND_RATIO = 0.8
 """An ellipse whose minor / major axis ratio is above this is a circle."""
-AXIS_SNAP = True
 PRUNE_RISE = 1.15
 """A corner stays when removing it would raise the polygon's RMS error by more than this factor."""
 EQUAL_SIDES = 0.1
@@ -76,7 +75,9 @@ CORNER_GAP = 0.12
 GRID_TOLERANCE = 0.15
 """Sizes within this fraction of the grid step of a multiple of it snap to that multiple."""
 DENSE_STEPS = 720
-"""Samples of a fitted outline along its length (closed shapes) or per unit of stroke size."""
+"""The returned outline has points at most the stroke's size over this apart."""
+CURVE_STEPS = 256
+"""Segments of a fitted circle or ellipse (an arc: its share of them) while fitting."""
 
 
 class ShapeKind(StrEnum):
@@ -158,13 +159,13 @@ def fit_stroke(
     best = _choose(_candidates(u, ctx))
     if best is None:
         return _free(stroke, closed)
-    outline = _oriented(best.outline, best.closed, stroke)
+    outline = _oriented(_densify(best.outline, ctx.step), best.closed, stroke)
     return ShapeFit(
         kind=best.kind,
         points=outline,
         corners=_in_travel_order(best.corners, outline),
         closed=best.closed,
-        rms_error=float(np.sqrt(np.mean(distances_to_polyline(stroke, outline) ** 2))),
+        rms_error=float(np.sqrt(np.mean(distances_to_polyline(stroke, best.outline) ** 2))),
     )
 
 
@@ -213,10 +214,18 @@ def _resampled(stroke: FloatArray, n: int = SAMPLES) -> FloatArray:
     """``n`` samples of the lightly smoothed stroke at equal steps of the arc length of a more
     smoothed copy: jitter where the pen moves slowly (at corners) does not lengthen the stroke
     there, so the samples are equally spaced along the shape that was meant."""
-    light = _smoothed(stroke, SMOOTH_FRACTION)
-    s = arc_lengths(_smoothed(stroke, LENGTH_SMOOTH_FRACTION))
+    return _uniform(
+        _smoothed(stroke, SMOOTH_FRACTION),
+        n,
+        arc_lengths(_smoothed(stroke, LENGTH_SMOOTH_FRACTION)),
+    )
+
+
+def _uniform(points: FloatArray, n: int, lengths: FloatArray | None = None) -> FloatArray:
+    """``n`` points at equal steps of ``lengths`` (default: the arc length of ``points``)."""
+    s = arc_lengths(points) if lengths is None else lengths
     keep = np.concatenate([[True], np.diff(s) > 0])
-    p, s = light[keep], s[keep]
+    p, s = points[keep], s[keep]
     if len(p) < 2:
         return np.asarray(p, dtype=np.float64)
     targets = np.linspace(0.0, s[-1], n)
@@ -253,9 +262,7 @@ def _relative_error(u: FloatArray, outline: FloatArray, size: float) -> float:
     Both ways, so that an outline which runs where nothing was drawn (a corner shooting past the
     stroke, an arc too long) costs as much as a stroke the outline misses."""
     there = np.sqrt(np.mean(distances_to_polyline(u, outline) ** 2))
-    back = np.sqrt(
-        np.mean(distances_to_polyline(outline[:: max(1, len(outline) // SAMPLES)], u) ** 2)
-    )
+    back = np.sqrt(np.mean(distances_to_polyline(_uniform(outline, len(u)), u) ** 2))
     return float(max(there, back) / size)
 
 
@@ -344,7 +351,7 @@ def _fit_line(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, Floa
     half = 0.5 * snap_to_grid(abs(t1 - t0), ctx.grid) * (1.0 if t1 >= t0 else -1.0)
     mid = 0.5 * (t0 + t1)
     ends = centre + np.outer([mid - half, mid + half], direction)
-    return ShapeKind.LINE, _densify(ends, ctx.step), np.zeros((0, 2))
+    return ShapeKind.LINE, ends, np.zeros((0, 2))
 
 
 def fit_circle(u: FloatArray) -> tuple[FloatArray, float]:
@@ -372,7 +379,7 @@ def _fit_circle_closed(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatAr
     if radius > 2.0 * ctx.size:
         raise _NoFitError
     radius = snap_to_grid(radius, ctx.grid)
-    a = np.linspace(0.0, 2.0 * np.pi, DENSE_STEPS + 1)
+    a = np.linspace(0.0, 2.0 * np.pi, CURVE_STEPS + 1)
     outline = centre + radius * _unit(a)
     outline[-1] = outline[0]
     return ShapeKind.CIRCLE, outline, np.zeros((0, 2))
@@ -388,7 +395,7 @@ def _fit_arc(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, Float
     if abs(sweep) < np.deg2rad(MIN_ARC_DEG) or abs(sweep) > 2.0 * np.pi:
         raise _NoFitError
     radius = snap_to_grid(radius, ctx.grid)
-    steps = max(8, int(np.ceil(abs(sweep) * radius / ctx.step)))
+    steps = max(8, int(np.ceil(abs(sweep) / (2.0 * np.pi) * CURVE_STEPS)))
     outline = centre + radius * _unit(np.linspace(angles[0], angles[-1], steps + 1))
     return ShapeKind.ARC, outline, np.zeros((0, 2))
 
@@ -452,7 +459,7 @@ def _fit_ellipse(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, F
     if b / a > ROUND_RATIO or a > 2.0 * ctx.size:
         raise _NoFitError
     a, b = snap_to_grid(a, ctx.grid), snap_to_grid(b, ctx.grid)
-    t = np.linspace(0.0, 2.0 * np.pi, DENSE_STEPS + 1)
+    t = np.linspace(0.0, 2.0 * np.pi, CURVE_STEPS + 1)
     axes = _unit(angle)
     normal = np.array([-axes[1], axes[0]])
     outline = centre + np.outer(a * np.cos(t), axes) + np.outer(b * np.sin(t), normal)
@@ -497,8 +504,8 @@ def _fit_polygon(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, F
     if _corner_gap(vertices, u, ctx.closed) > CORNER_GAP:
         raise _NoFitError  # a corner where nothing was drawn: a smooth bend, not a corner
     if ctx.closed:
-        return ShapeKind.POLYGON, _densify(np.vstack([vertices, vertices[:1]]), ctx.step), vertices
-    return ShapeKind.POLYGON, _densify(vertices, ctx.step), vertices[1:-1]
+        return ShapeKind.POLYGON, np.vstack([vertices, vertices[:1]]), vertices
+    return ShapeKind.POLYGON, vertices, vertices[1:-1]
 
 
 def _sides(u: FloatArray, corners: npt.NDArray[np.intp], closed: bool) -> list[FloatArray]:
@@ -603,29 +610,21 @@ def _parallel_neighbours(directions: FloatArray, closed: bool) -> int | None:
 def _snap_right_angles(
     directions: FloatArray, sides: list[FloatArray], closed: bool, snap_rad: float
 ) -> FloatArray:
-    """Sides joined by corners within ``snap_rad`` of 90 degrees share one orientation.
+    """Side directions [rad] with corners within ``snap_rad`` of 90 degrees made right angles,
+    and sides within ``snap_rad`` of horizontal / vertical made so.
 
-    That orientation (modulo 90 degrees) is the length-weighted circular mean of the sides'
-    directions, made horizontal / vertical when within ``snap_rad`` of it (:func:`axis_snapped`).
+    Sides joined by such corners share one orientation modulo 90 degrees, the length-weighted
+    circular mean of their directions; a side with no right angle at either end is a group of
+    its own. A group's orientation within ``snap_rad`` of upright becomes upright
+    (:func:`axis_snapped`): a rectangle drawn nearly upright becomes upright, a triangle's nearly
+    level base level. (Turning the whole triangle with its base instead, measured on
+    ``swarmpaint bench tracing``, is worse: the base's tilt is drift that the other sides do not
+    share.)
     """
-    k = len(directions)
-    group = list(range(k))
-
-    def root(i: int) -> int:
-        while group[i] != i:
-            i = group[i]
-        return i
-
-    for j in range(k if closed else k - 1):
-        nxt = (j + 1) % k
-        d = (directions[nxt] - directions[j]) % np.pi
-        if abs(d - np.pi / 2.0) <= snap_rad:
-            group[root(nxt)] = root(j)
-    out = directions.copy()
+    groups = _right_angle_groups(directions, closed, snap_rad)
     weights = np.array([arc_lengths(s)[-1] for s in sides])
-    roots = np.array([root(i) for i in range(k)])
-    for g in set(roots.tolist()):
-        members = np.flatnonzero(roots == g)
+    out = directions.copy()
+    for members in groups:
         z = np.sum(weights[members] * np.exp(4j * directions[members]))
         theta = axis_snapped(float(np.angle(z)) / 4.0, snap_rad)
         quarter = np.round((directions[members] - theta) / (np.pi / 2.0))
@@ -633,10 +632,31 @@ def _snap_right_angles(
     return out
 
 
+def _right_angle_groups(
+    directions: FloatArray, closed: bool, snap_rad: float
+) -> list[npt.NDArray[np.intp]]:
+    """Indices of the sides joined by corners within ``snap_rad`` of 90 degrees, group by group."""
+    k = len(directions)
+    parent = list(range(k))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for j in range(k if closed else k - 1):
+        nxt = (j + 1) % k
+        d = (directions[nxt] - directions[j]) % np.pi
+        if abs(d - np.pi / 2.0) <= snap_rad:
+            parent[root(nxt)] = root(j)
+    roots = np.array([root(i) for i in range(k)])
+    return [np.flatnonzero(roots == r) for r in dict.fromkeys(roots.tolist())]
+
+
 def axis_snapped(angle: float, snap_rad: float) -> float:
     """``angle`` [rad], or the nearest multiple of 90 degrees when within ``snap_rad`` of it."""
     nearest = round(angle / (np.pi / 2.0)) * np.pi / 2.0
-    return nearest if abs(angle - nearest) <= snap_rad and AXIS_SNAP else angle
+    return nearest if abs(angle - nearest) <= snap_rad else angle
 
 
 def _intersections(normals: FloatArray, offsets: FloatArray, closed: bool) -> FloatArray:

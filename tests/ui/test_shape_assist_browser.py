@@ -4,6 +4,8 @@ A wobbly square drawn with the mouse on the camera view (a slow drift off its si
 drifts, and a little tremor) gets the fitted square suggested: drawn dashed over the stroke with its
 name, as a dashed path in the 3D view, and with the answers and their keys and gestures. Accepted,
 the real session flies it, and the real fleet follows the fitted square; kept, the stroke as drawn.
+The same square drawn by a hand (synthetic landmarks through the shipped gesture classifier, as in
+the demo) is suggested, accepted with the four gesture and flown.
 The runtime, session, fleet and quadrotor simulator run as in ``test_ui_end_to_end``; every wait
 is on a condition of the page or the published snapshots.
 """
@@ -15,10 +17,18 @@ from typing import Any
 
 import numpy as np
 import pytest
-from test_ui_end_to_end import _distance_to_polyline, _take_off, live_pipeline
+from test_ui_end_to_end import (
+    RecordingPublisher,
+    _distance_to_polyline,
+    _fast_clock,
+    _take_off,
+    live_pipeline,
+)
 
 from swarmpaint.config import Config
+from swarmpaint.gestures.types import Gesture
 from swarmpaint.trajectory.processing import screen_to_world
+from swarmpaint.ui.server import OperatorServer
 
 pytestmark = pytest.mark.browser
 
@@ -28,9 +38,10 @@ LIME = (163, 230, 53)
 """The suggestion's colour on the canvas (``SUGGESTION_COLOUR``, #a3e635)."""
 
 
-def _wobbly_square_px(n: int = 240) -> np.ndarray:
-    """``n`` points around :data:`CORNERS_PX` with a slow 10 px drift and a 1.5 px tremor."""
-    u = np.linspace(0.0, 4.0, n)
+def _wobbly_square_px(n: int = 240, u: np.ndarray | None = None) -> np.ndarray:
+    """``n`` points around :data:`CORNERS_PX` with a slow 10 px drift and a 1.5 px tremor
+    (or the points at sides drawn ``u`` 0..4)."""
+    u = np.linspace(0.0, 4.0, n) if u is None else np.asarray(u, dtype=float)
     k = np.minimum(u.astype(int), 3)
     f = u - k
     on = CORNERS_PX[k] + (CORNERS_PX[k + 1] - CORNERS_PX[k]) * f[:, None]
@@ -54,7 +65,7 @@ def _draw(page: Any, points_px: np.ndarray) -> None:
 
 
 def _suggestion(page: Any) -> dict[str, Any]:
-    page.wait_for_function("!!(window.swarmpaint.lastSnapshot.path || {}).suggestion")
+    page.wait_for_function("!!window.swarmpaint.lastSnapshot?.path?.suggestion")
     suggestion: dict[str, Any] = page.evaluate("window.swarmpaint.lastSnapshot.path.suggestion")
     return suggestion
 
@@ -150,3 +161,80 @@ def test_keep_as_drawn_flies_the_stroke_itself(page: Any, artifacts_dir: Path) -
     square_m = screen_to_world(np.asarray(s["points_px"]), None, Config().screen, Config().zone)
     # the wobble is still there: the flown path leaves the fitted square by centimetres
     assert _distance_to_polyline(path_m, square_m).max() > 0.02
+
+
+def _hand_script() -> list[Any]:
+    """Take off, drawing mode, the wobbly square drawn by hand in 7 s, pen up, four (accept),
+    okay (fly), watch it flown, land: a scripted synthetic hand, as the demo's."""
+    demo = pytest.importorskip("swarmpaint.experiments.make_demo_recording")
+
+    def tip(u: float) -> Any:
+        side = min(max((u - 0.05) / 0.9, 0.0), 1.0) * 4.0
+        x, y = _wobbly_square_px(u=np.array([side]))[0]
+        return demo.HandAt(tip_px=(float(x), float(y)))
+
+    end = tip(1.0)
+    segment = demo.Segment
+    return demo.render(
+        [
+            segment("no hand", 1.0, None),
+            segment("take off", 1.8, Gesture.THUMBS_UP),
+            segment("swarm climbs", 3.5, None),
+            segment("drawing mode", 1.2, Gesture.ONE),
+            segment("release", 0.8, Gesture.TWO, lambda u: tip(0.0)),
+            segment("draw the square", 7.0, Gesture.ONE, tip),
+            segment("pen up: the square is suggested", 4.0, Gesture.TWO, lambda u: end),
+            segment("accept (four)", 1.0, Gesture.FOUR, lambda u: end),
+            segment("fly (okay)", 1.2, Gesture.OKAY),
+            segment("watch", 20.0, Gesture.FIVE),
+            segment("land", 2.4, Gesture.THUMBS_UP),
+            segment("swarm lands", 4.0, None),
+        ]
+    )
+
+
+def test_a_square_drawn_by_hand_is_suggested_accepted_with_four_and_flown(
+    page: Any, artifacts_dir: Path
+) -> None:
+    import threading
+
+    operator_runs = pytest.importorskip("swarmpaint.app.operator_runs")
+    frames = _hand_script()
+    results: list[Any] = []
+    with OperatorServer(port=0) as server:
+        publisher = RecordingPublisher(server)
+        page.goto(server.url)
+        page.wait_for_function("window.swarmpaint.connected")
+
+        def run() -> None:
+            results.append(
+                operator_runs.run_recording(Config(), frames, _fast_clock(), publisher=publisher)
+            )
+
+        thread = threading.Thread(target=run, daemon=True)
+        thread.start()
+        s = _suggestion(page)
+        assert page.locator("#assist").is_visible()
+        page.screenshot(path=str(artifacts_dir / "ui_shape_suggested_by_hand.png"))
+        page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
+        assert page.evaluate("window.swarmpaint.lastSnapshot.path.shapes") == ["polygon"]
+        page.wait_for_function(
+            "window.swarmpaint.lastSnapshot.mode === 'landed' && "
+            "window.swarmpaint.lastSnapshot.status.airborne === 0"
+        )
+        thread.join(60)
+    assert s["source"] == "hand"
+    assert len(s["corners_px"]) == 4
+    commands = [(c.name, c.source) for c in results[0].commands]
+    assert commands[3:6] == [
+        ("pen_up", "gesture"),
+        ("accept_shape", "gesture"),
+        ("fly_path", "gesture"),
+    ]
+    flown = publisher.during("following_path")
+    path_m = flown[-1][1]
+    cfg = Config()
+    square_m = screen_to_world(np.asarray(s["points_px"]), None, cfg.screen, cfg.zone)
+    assert _distance_to_polyline(path_m, square_m).max() < 1e-6
+    centroids = np.array([pos.mean(axis=0) for pos, _ in flown])
+    assert np.mean(_distance_to_polyline(centroids, path_m)) < 0.1

@@ -20,6 +20,7 @@ const debug = {
   results: [],
   calibration: null,
   calibrationSeen: [],
+  suggestionsSeen: [],
   dronePositions: () => [],
   previewPoints: () => 0,
   send: (action) => send(action),
@@ -337,6 +338,7 @@ function renderAssist(s) {
   const sug = s.path?.suggestion;
   $("assist").hidden = !sug;
   if (!sug) return;
+  if (debug.suggestionsSeen.at(-1) !== sug) debug.suggestionsSeen = [...debug.suggestionsSeen.slice(-9), sug];
   const mouse = sug.source === "mouse"; // a mouse stroke is flown once answered
   $("assist-title").textContent = `${pretty(sug.label || sug.kind)}?`;
   $("btn-accept").firstChild.textContent = mouse ? "Fly shape " : "Take shape ";

@@ -545,3 +545,12 @@ def test_simplify_keeps_corners_and_stays_within_its_tolerance():
     thin = simplify(circle, 0.25)
     assert len(thin) < 80
     assert distances_to_polyline(circle, thin).max() <= 0.25 + 1e-9
+
+
+def test_an_answer_gesture_taken_by_another_draw_command_is_refused_by_name():
+    from swarmpaint.errors import ConfigError
+    from swarmpaint.session import GestureMap
+
+    cfg = Config().replace("session", draw_accept_shape="okay")
+    with pytest.raises(ConfigError, match=r"session\.draw_accept_shape = 'okay' is also"):
+        GestureMap(cfg)

@@ -57,7 +57,13 @@ from swarmpaint.gestures.pose import HandPose
 from swarmpaint.gestures.types import Gesture, GestureEstimate
 from swarmpaint.session.formation_control import FormationPose, HandFormationMapper
 from swarmpaint.session.modes import AIRBORNE_MODES, Command, GestureMap, Mode
-from swarmpaint.session.shape_assist import FittedShape, ShapeSuggestion, StillPen, fit_shape
+from swarmpaint.session.shape_assist import (
+    FittedShape,
+    ShapeSuggestion,
+    StillPen,
+    fit_shape,
+    on_screen,
+)
 from swarmpaint.swarm.formations import Shape
 from swarmpaint.swarm.safety import outside_geofence
 from swarmpaint.trajectory.editing import DrawnPath
@@ -330,8 +336,7 @@ class OperatorSession:
         return self._assist_stroke("hand") if ended else []
 
     def _on_screen(self, point_px: FloatArray) -> FloatArray:
-        size = np.array([self.cfg.screen.width_px, self.cfg.screen.height_px], dtype=float)
-        return np.clip(point_px, 0.0, size)
+        return on_screen(point_px, self.cfg)
 
     # -- the fleet and the hand -----------------------------------------------------------
 

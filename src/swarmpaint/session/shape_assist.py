@@ -100,14 +100,14 @@ def fit_shape(points_px: npt.ArrayLike, cfg: Config) -> FittedShape | None:
     )
     if fit.kind == ShapeKind.FREE:
         return None
-    dense_px = _on_screen(_to_screen(fit.points, cfg), cfg)
+    dense_px = on_screen(_to_screen(fit.points, cfg), cfg)
     if _unchanged(stroke, dense_px):
         return None
     return FittedShape(
         kind=fit.kind,
         label=shape_label(fit),
         points_px=simplify(dense_px, SIMPLIFY_PX),
-        corners_px=_on_screen(_to_screen(fit.corners, cfg), cfg),
+        corners_px=on_screen(_to_screen(fit.corners, cfg), cfg),
         closed=fit.closed,
         rms_error_m=fit.rms_error,
     )
@@ -179,7 +179,8 @@ def _to_screen(plane_m: FloatArray, cfg: Config) -> FloatArray:
     return world_to_screen(world, cfg.screen, cfg.zone)[0]
 
 
-def _on_screen(points_px: FloatArray, cfg: Config) -> FloatArray:
+def on_screen(points_px: FloatArray, cfg: Config) -> FloatArray:
+    """Points ``(..., 2)`` [px] clipped onto the ``screen.width_px`` x ``screen.height_px`` screen."""
     size = np.array([cfg.screen.width_px, cfg.screen.height_px], dtype=np.float64)
     clipped: FloatArray = np.clip(points_px, 0.0, size)
     return clipped

@@ -24,9 +24,11 @@ from test_ui_end_to_end import (
     _take_off,
     live_pipeline,
 )
+from test_ui_layout import VIEWPORTS, busy_snapshot
 
 from swarmpaint.config import Config
 from swarmpaint.gestures.types import Gesture
+from swarmpaint.session.shape_assist import ShapeSuggestion, fit_shape
 from swarmpaint.trajectory.processing import screen_to_world
 from swarmpaint.ui.server import OperatorServer
 
@@ -238,3 +240,63 @@ def test_a_square_drawn_by_hand_is_suggested_accepted_with_four_and_flown(
     assert _distance_to_polyline(path_m, square_m).max() < 1e-6
     centroids = np.array([pos.mean(axis=0) for pos, _ in flown])
     assert np.mean(_distance_to_polyline(centroids, path_m)) < 0.1
+
+
+@pytest.mark.parametrize(("width", "height", "mobile"), VIEWPORTS, ids=lambda v: str(v))
+def test_the_answers_fit_on_the_camera_view_at_every_window_size(
+    browser: Any, width: int, height: int, mobile: bool, artifacts_dir: Path
+) -> None:
+    """With every panel full, the suggestion bar lies on the camera view, both answers can be
+    hit, and the emergency button is still in view and uncovered."""
+    shape = fit_shape(_wobbly_square_px(), Config())
+    assert shape is not None
+    snapshot = busy_snapshot()
+    snapshot["path"] = {
+        "strokes_px": [_wobbly_square_px().tolist()],
+        "shapes": [None],
+        "processed_m": [],
+        "suggestion": ShapeSuggestion(shape, 0, 1, "hand", None).as_dict(),
+    }
+    snapshot["gesture_map"] = [
+        *snapshot["gesture_map"],
+        {"mode": "draw", "gesture": "four", "command": "accept_shape", "hold_s": 0.2},
+        {"mode": "draw", "gesture": "rock", "command": "keep_stroke", "hold_s": 0.2},
+    ]
+    context = browser.new_context(
+        viewport={"width": width, "height": height}, is_mobile=mobile, has_touch=mobile
+    )
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    try:
+        with OperatorServer(port=0) as server:
+            server.publish(snapshot)
+            page.goto(server.url)
+            page.wait_for_function("window.swarmpaint.suggestionsSeen.length > 0")
+            page.wait_for_function("window.swarmpaint.frames > 3")
+            camera = page.locator("#camera").bounding_box()
+            bar = page.locator("#assist").bounding_box()
+            assert camera is not None
+            assert bar is not None
+            assert bar["x"] >= camera["x"] - 0.5
+            assert bar["y"] >= camera["y"] - 0.5
+            assert bar["x"] + bar["width"] <= camera["x"] + camera["width"] + 0.5
+            assert bar["y"] + bar["height"] <= camera["y"] + camera["height"] + 0.5
+            assert bar["height"] < 0.5 * camera["height"], "the bar hides the drawing"
+            for button in ("#btn-accept", "#btn-keep", "#btn-emergency"):
+                box = page.locator(button).bounding_box()
+                assert box is not None
+                assert box["y"] + box["height"] <= height
+                assert box["x"] + box["width"] <= width
+                hit = page.evaluate(
+                    "([sel, x, y]) => document.elementFromPoint(x, y)?.closest(sel) !== null",
+                    [button, box["x"] + box["width"] / 2, box["y"] + box["height"] / 2],
+                )
+                assert hit, f"something covers {button}"
+            if (width, height) == (390, 844):
+                page.locator("#camera").screenshot(
+                    path=str(artifacts_dir / "ui_shape_suggested_390x844.png")
+                )
+            assert errors == []
+    finally:
+        context.close()

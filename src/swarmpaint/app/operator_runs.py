@@ -22,10 +22,10 @@ import logging
 import math
 import threading
 import webbrowser
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -41,6 +41,7 @@ from swarmpaint.app.runtime import (
     stop_on_signals,
     summary_line,
 )
+from swarmpaint.app.ticks import TickListener
 from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.experiments.plots import write_plots
@@ -52,6 +53,9 @@ from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.trajectory.processing import resample_uniform, screen_to_world
 from swarmpaint.vehicles.backends import make_backend
 from swarmpaint.vehicles.clock import Clock, SimClock, WallClock
+
+if TYPE_CHECKING:
+    from swarmpaint.app.recordings.writer import LiveOptions
 
 log = logging.getLogger(__name__)
 
@@ -72,11 +76,14 @@ def run_recording(
     clock: Clock,
     publisher: Publisher | None = None,
     keep_running: bool = False,
+    listeners: Sequence[TickListener] = (),
 ) -> RunResult:
-    """Replay ``frames`` through the pipeline; stop when done (or never, ``keep_running``)."""
+    """Replay ``frames`` through the pipeline; stop when done (or never, ``keep_running``).
+
+    ``listeners`` get every tick (the ``--record`` / ``--foxglove`` writer)."""
     feed = ScheduledFrames(frames, start_s=LEAD_IN_S)
     with make_fleet(cfg) as fleet:
-        runtime = Runtime(cfg, fleet, feed, clock, publisher=publisher)
+        runtime = Runtime(cfg, fleet, feed, clock, publisher=publisher, listeners=listeners)
         until = None if keep_running else _finished(feed)
         limit = None if keep_running else feed.end_s + 120.0
         return runtime.run(until=until, max_duration_s=limit)
@@ -90,15 +97,29 @@ def _finished(feed: ScheduledFrames) -> Callable[[Runtime], bool]:
     return done
 
 
-def run_demo_headless(cfg: Config, recording: str | Path, out_dir: str | Path) -> dict[str, Any]:
-    """The demo without a browser: writes ``out_dir/report.json`` and PNG plots; returns the report."""
+def run_demo_headless(
+    cfg: Config,
+    recording: str | Path,
+    out_dir: str | Path,
+    *,
+    record: str | Path | None = None,
+    live: LiveOptions | None = None,
+    announce: Callable[[str], None] = log.info,
+) -> dict[str, Any]:
+    """The demo without a browser: writes ``out_dir/report.json`` and PNG plots; returns the report.
+
+    ``record``: also write the session to this MCAP file; ``live``: serve it to Foxglove.
+    """
+    from swarmpaint.app.recordings.recorder import recording_listeners
+
     meta, frames = read_recording(recording, cfg.recording)
-    with stop_on_signals():
-        result = run_recording(cfg, frames, SimClock())
+    run_meta = {"source": "demo", "recording": str(recording), "recording_meta": meta}
+    with stop_on_signals(), recording_listeners(cfg, record, live, run_meta, announce) as tell:
+        result = run_recording(cfg, frames, SimClock(), listeners=tell)
     report = demo_report(result, cfg, meta)
     out = Path(out_dir)
-    record = result.recorder.finish()
-    report["plots"] = [p.name for p in write_plots(record, out, cfg.swarm.r0_m)]
+    mission = result.recorder.finish()
+    report["plots"] = [p.name for p in write_plots(mission, out, cfg.swarm.r0_m)]
     write_report(out / "report.json", report)
     return report
 
@@ -202,6 +223,7 @@ def serve(
     *,
     announce: Callable[[str], None],
     record: str | Path | None = None,
+    live: LiveOptions | None = None,
 ) -> int:
     """Run at wall-clock pace with the operator screen until interrupted (Ctrl-C, SIGTERM, SIGHUP).
 
@@ -209,23 +231,40 @@ def serve(
     a camera the page still offers mouse drawing and the buttons. ``announce`` tells the user
     the page's address, camera problems and, once the fleet has landed, how the run went (the
     commands pass ``print``). ``record``: save the live session's landmark stream (every tracked
-    frame, no images) to this recording file. ``camera_index`` may also be a video file's path.
+    frame, no images) to this recording file; a ``.mcap`` name records the whole session
+    instead (:mod:`swarmpaint.app.recordings`). ``live`` serves the session to Foxglove.
+    ``camera_index`` may also be a video file's path.
     """
+    from swarmpaint.app.recordings.recorder import recording_listeners
     from swarmpaint.ui.server import OperatorServer
 
     preflight(cfg)
-    with stop_on_signals(), OperatorServer(cfg.ui.host, port, cfg.ui.token) as server:
+    mcap = record if record is not None and is_mcap(record) else None
+    landmarks = None if mcap is not None else record
+    meta = {"source": "demo" if frames is not None else "camera", "camera": str(camera_index)}
+    with (
+        stop_on_signals(),
+        OperatorServer(cfg.ui.host, port, cfg.ui.token) as server,
+        recording_listeners(cfg, mcap, live, meta, announce) as tell,
+    ):
         for line in server.announcement():
             announce(line)
         if open_browser:
             webbrowser.open(server.url)
         clock = WallClock()
         if frames is not None:
-            result = run_recording(cfg, frames, clock, publisher=server, keep_running=True)
+            result = run_recording(
+                cfg, frames, clock, publisher=server, keep_running=True, listeners=tell
+            )
         else:
-            result = _serve_camera(cfg, camera_index or 0, clock, server, announce, record)
+            result = _serve_camera(cfg, camera_index or 0, clock, server, announce, landmarks, tell)
         announce(summary_line(result))
     return 0
+
+
+def is_mcap(path: str | Path) -> bool:
+    """True when ``path`` names an MCAP session recording (``.mcap``), not a landmark one."""
+    return Path(path).suffix.lower() == ".mcap"
 
 
 def preflight(cfg: Config) -> None:
@@ -243,6 +282,7 @@ def _serve_camera(
     server: Publisher,
     announce: Callable[[str], None],
     record: str | Path | None = None,
+    listeners: Sequence[TickListener] = (),
 ) -> RunResult:
     writer = None
     if record is not None:
@@ -268,7 +308,14 @@ def _serve_camera(
     try:
         with make_fleet(cfg) as fleet:
             runtime = Runtime(
-                cfg, fleet, feed, clock, publisher=server, camera_warning=warning, drops=drops
+                cfg,
+                fleet,
+                feed,
+                clock,
+                publisher=server,
+                camera_warning=warning,
+                drops=drops,
+                listeners=listeners,
             )
             result = runtime.run()
     finally:

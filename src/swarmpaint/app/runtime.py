@@ -13,7 +13,10 @@ and simulation), here one loop ticking at ``swarm.control_rate_hz``. Each tick:
    gesture commands the swarm; an accepted model is swapped in at the start of a tick, see
    :mod:`swarmpaint.app.live_calibration`);
 4. step the fleet (controller + vehicle backend) by one control period;
-5. publish a snapshot to the operator screen at ``publish_hz``.
+5. publish a snapshot to the operator screen at ``publish_hz``;
+6. hand a :class:`~swarmpaint.app.ticks.TickRecord` of the tick (frames consumed, gesture
+   outputs, actions, command outcomes, fleet state) to every listener (``--record``,
+   ``--foxglove``: :mod:`swarmpaint.app.recordings`).
 
 Time comes from an injected clock (:mod:`swarmpaint.vehicles.clock`): ``SimClock`` runs as fast
 as the CPU allows (tests, ``--headless``), ``WallClock`` follows real time (live runs).
@@ -50,6 +53,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.app.live_calibration import LiveCalibration
+from swarmpaint.app.ticks import CommandOutcome, GestureOutput, TickListener, TickRecord
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.report import MissionRecorder, Running
@@ -354,7 +358,8 @@ class Runtime:
     """One operator session over one fleet, fed by ``feed``, paced by ``clock``.
 
     ``model`` is the gesture classifier (default: the shipped one); ``publisher`` the operator
-    screen (optional); ``camera_warning`` a function giving a warning to show (e.g. no camera).
+    screen (optional); ``camera_warning`` a function giving a warning to show (e.g. no camera);
+    ``listeners`` get every tick's :class:`~swarmpaint.app.ticks.TickRecord`.
     """
 
     def __init__(
@@ -368,6 +373,7 @@ class Runtime:
         publish_hz: float = 20.0,
         camera_warning: Callable[[], str | None] = lambda: None,
         drops: FrameDrops | None = None,
+        listeners: Sequence[TickListener] = (),
     ) -> None:
         self.cfg = cfg
         self.fleet = fleet
@@ -386,6 +392,8 @@ class Runtime:
         """Loop time of the latest tick [s] (the clock's time axis)."""
         self.calibration: LiveCalibration | None = None
         """The operator screen's calibration, from its start until its panel is closed."""
+        self.listeners = tuple(listeners)
+        self._gesture_outputs: list[GestureOutput] = []
 
     def run(
         self,
@@ -440,6 +448,8 @@ class Runtime:
         assert session is not None
         fired: list[Command] = []
         self.t_s = t_s
+        notice = session.notice
+        self._gesture_outputs = []
         self._calibration_boundary(t_s)
         frames = self.feed.poll(t_s)
         for frame in frames:
@@ -447,10 +457,22 @@ class Runtime:
         session.camera_ok = t_s - self._last_frame_s < CAMERA_LOST_S
         if not frames:
             fired += self._between_frames(t_s)
-        if self.publisher is not None:
-            for action in self.publisher.actions():
-                fired += self._apply(action)
+        actions = [] if self.publisher is None else self.publisher.actions()
+        for action in actions:
+            fired += self._apply(action)
         state = self.fleet.step(self._dt_s)
+        if self.listeners:
+            self._tell(
+                TickRecord(
+                    t_s,
+                    tuple(frames),
+                    tuple(self._gesture_outputs),
+                    tuple(actions),
+                    self._outcomes(fired, notice),
+                    state,
+                    str(session.mode),
+                )
+            )
         self.recorder.record(state)
         self._note_formation()
         if self.publisher is not None and t_s + 1e-9 >= self._next_publish_s:
@@ -477,6 +499,17 @@ class Runtime:
             return self._calibration_frame(frame, obs)
         estimate = None if obs is None else classify(obs, self.cfg.gestures, self.model)
         stable = self.stabilizer.update(estimate, t_s)
+        if self.listeners:
+            self._gesture_outputs.append(
+                GestureOutput(
+                    t_s,
+                    str(estimate.gesture) if estimate is not None else "none",
+                    float(estimate.confidence) if estimate is not None else 0.0,
+                    str(stable.gesture),
+                    float(stable.held_s),
+                    obs is not None,
+                )
+            )
         screen = self.cfg.screen
         pose = None if obs is None else hand_pose(obs, screen.width_px, screen.height_px)
         self.last_frame = frame
@@ -492,6 +525,20 @@ class Runtime:
             return self.session.advance(t_s)
         stable = self.stabilizer.update(None, max(t_s, self._last_frame_s))
         return self.session.update(stable, None, t_s)
+
+    def _outcomes(self, fired: list[Command], notice: Any) -> tuple[CommandOutcome, ...]:
+        """This tick's executed commands, and the session's notice if a new one was raised."""
+        assert self.session is not None
+        out = [CommandOutcome(c.t_s, c.name, c.source, str(c.mode), "executed") for c in fired]
+        new = self.session.notice
+        if new is not None and new is not notice:
+            mode = str(self.session.mode)
+            out.append(CommandOutcome(new.t_s, new.command, "session", mode, new.kind, new.text))
+        return tuple(out)
+
+    def _tell(self, record: TickRecord) -> None:
+        for listener in self.listeners:
+            listener.on_tick(record)
 
     # -- calibration to the operator (the Calibrate button) ---------------------------------
 

@@ -14,6 +14,7 @@ import json
 from typing import Any
 
 from swarmpaint import config
+from swarmpaint.app.commands.replay import add_record_arguments, check_mcap_output, live_options
 from swarmpaint.config import cli_type, number_type
 from swarmpaint.errors import ConfigError
 from swarmpaint.files import check_output_dir, check_output_file
@@ -41,6 +42,7 @@ def register(sub: Any) -> None:
     )
     add_screen_arguments(p)
     add_backend_arguments(p)
+    add_record_arguments(p, "also record the whole session to this MCAP file (docs/recordings.md)")
     p.set_defaults(func=_run)
 
 
@@ -132,15 +134,27 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     cfg = load_config(args)
     recording = args.recording or bundled_demo_path()
+    check_mcap_output(args.record)
+    live = live_options(args)
     if args.headless:
         check_output_dir(args.out, "report folder")
-        report = run_demo_headless(cfg, recording, args.out)
+        report = run_demo_headless(
+            cfg, recording, args.out, record=args.record, live=live, announce=print
+        )
         print(json.dumps({k: report[k] for k in _SUMMARY}, indent=2))
         print(f"report: {args.out}/report.json, plots: {', '.join(report['plots'])}")
         return 0 if _ok(report, args.recording is None) else 1
     _, frames = read_recording(recording, cfg.recording)
     port = cfg.ui.port if args.port is None else args.port
-    return serve(cfg, port, not args.no_browser, frames=frames, announce=print)
+    return serve(
+        cfg,
+        port,
+        not args.no_browser,
+        frames=frames,
+        announce=print,
+        record=args.record,
+        live=live,
+    )
 
 
 _SUMMARY = (

@@ -4,7 +4,8 @@ Webcam -> MediaPipe hand tracker -> gesture classifier -> stabilizer -> operator
 simulated swarm, with the operator screen in the browser. Without a camera the page says so and
 still offers mouse drawing and the take-off / land / emergency buttons. ``--record FILE`` saves
 the session's landmark stream (every tracked frame, no images), line by line as it comes, for
-``swarmpaint demo --recording FILE`` to replay. ``--camera FILE`` plays a video file as the
+``swarmpaint demo --recording FILE`` to replay; ``--record FILE.mcap`` records the whole session
+instead (docs/recordings.md), ``--foxglove`` serves it live to Foxglove. ``--camera FILE`` plays a video file as the
 camera (its end counts as a lost camera). Ctrl-C, SIGTERM and SIGHUP land the swarm, close the
 recording and print how the run went.
 """
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmpaint.app.commands.demo import add_backend_arguments, add_screen_arguments, load_config
+from swarmpaint.app.commands.replay import add_record_arguments, live_options
 from swarmpaint.config import cli_type, number_type
 from swarmpaint.files import check_output_file
 
@@ -44,10 +46,12 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--record",
         metavar="FILE",
-        help="save the session's hand landmarks to this recording (.jsonl or .jsonl.gz)",
+        help="save the session's hand landmarks to this recording (.jsonl or .jsonl.gz), or the "
+        "whole session to an MCAP file (.mcap)",
     )
     add_screen_arguments(p)
     add_backend_arguments(p)
+    add_record_arguments(p, None)
     p.set_defaults(func=_run)
 
 
@@ -77,4 +81,5 @@ def _run(args: argparse.Namespace) -> int:
         camera_index=args.camera,
         announce=print,
         record=args.record,
+        live=live_options(args),
     )

@@ -183,8 +183,9 @@ class VehicleConfig:
     emergency_speed_mps: float = param(0.8, unit="m/s", lo=0.1, hi=5.0, doc="emergency descent")
     backend: str = param(
         "simulator",
-        choices=("simulator", "crazyflie"),
-        doc="what flies: the quadrotor simulator or Crazyflies over cflib ([crazyflie] uris)",
+        choices=("simulator", "crazyflie", "bus"),
+        doc="what flies: the quadrotor simulator, Crazyflies over cflib ([crazyflie] uris), or the "
+        "drones of node processes on the bus ([bus])",
     )
 
 
@@ -229,6 +230,29 @@ class CrazyflieConfig:
         "",
         doc="folder where cflib keeps the drones' log and parameter tables, so links connect "
         "faster; '' = the user cache folder ($XDG_CACHE_HOME or ~/.cache)/swarmpaint/crazyflie",
+    )
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """Processes on several machines over Eclipse Zenoh (docs/several-machines.md)."""
+
+    swarm: str = param("default", doc="swarm name: key expressions live under swarmpaint/<swarm>/")
+    endpoint: str = param(
+        "tcp/127.0.0.1:7447",
+        doc="where the flight process listens and nodes connect (loopback unless you widen it)",
+    )
+    node_timeout_s: float = param(
+        0.5, unit="s", lo=0.05, hi=60.0, doc="flight: a node silent this long has lost its drones"
+    )
+    hold_after_s: float = param(
+        0.5, unit="s", lo=0.05, hi=60.0, doc="node: no setpoints this long: hover where they are"
+    )
+    land_after_s: float = param(
+        5.0, unit="s", lo=0.1, hi=600.0, doc="node: no setpoints this long: land"
+    )
+    discover_timeout_s: float = param(
+        20.0, unit="s", lo=0.5, hi=600.0, doc="flight: longest wait for nodes to cover every drone"
     )
 
 
@@ -444,6 +468,7 @@ class Config:
     recording: RecordingConfig = field(default_factory=RecordingConfig)
     crazyflie: CrazyflieConfig = field(default_factory=CrazyflieConfig)
     mocap: MocapConfig = field(default_factory=MocapConfig)
+    bus: BusConfig = field(default_factory=BusConfig)
 
     def replace(self, section: str, **changes: Any) -> Config:
         """A copy with fields of one section changed, validated like a loaded file."""

@@ -1,4 +1,4 @@
-"""The backend that ``vehicle.backend`` names: the quadrotor simulator or Crazyflies over cflib.
+"""The backend that ``vehicle.backend`` names: the simulator, Crazyflies over cflib, or the bus.
 
 The one place above which nothing learns what a URI is: commands build their backend here, and the
 fleet, the session and the mission run unchanged on either.
@@ -36,4 +36,13 @@ def make_backend(
         from swarmpaint.vehicles.crazyflie import CrazyflieBackend  # loads cflib
 
         return CrazyflieBackend(cfg)
+    if cfg.vehicle.backend == "bus":
+        from swarmpaint.bus.backend import BusBackend  # loads zenoh
+
+        if n != cfg.swarm.n_drones:
+            raise ConfigError(
+                f"{n} drones asked for, but swarm.n_drones = {cfg.swarm.n_drones}: the nodes on "
+                "the bus serve swarm.n_drones drones; set --drones to match"
+            )
+        return BusBackend(cfg)
     return QuadrotorSimulator(n, cfg.vehicle, cfg.zone, seed=seed, clock=clock)

@@ -73,10 +73,11 @@ def add_backend_arguments(p: argparse.ArgumentParser, choose: bool = True) -> No
     if choose:
         p.add_argument(
             "--backend",
-            choices=("simulator", "crazyflie"),
-            help="what flies: the simulator or Crazyflies (default: vehicle.backend, the "
-            "simulator)",
+            choices=("simulator", "crazyflie", "bus"),
+            help="what flies: the simulator, Crazyflies, or the drones of `swarmpaint node` "
+            "processes on the bus (default: vehicle.backend, the simulator)",
         )
+        add_bus_arguments(p)
     p.add_argument(
         "--uris",
         nargs="+",
@@ -86,8 +87,23 @@ def add_backend_arguments(p: argparse.ArgumentParser, choose: bool = True) -> No
     )
 
 
+def add_bus_arguments(p: argparse.ArgumentParser) -> None:
+    """``--endpoint`` (``bus.endpoint``) and ``--swarm`` (``bus.swarm``)."""
+    p.add_argument(
+        "--endpoint",
+        metavar="ENDPOINT",
+        help="the bus's Zenoh endpoint, e.g. tcp/192.168.1.5:7447 (default: bus.endpoint, "
+        "tcp/127.0.0.1:7447)",
+    )
+    p.add_argument("--swarm", metavar="NAME", help="swarm name on the bus (default: bus.swarm)")
+
+
 def _apply_backend(cfg: config.Config, args: argparse.Namespace) -> config.Config:
-    """``--backend`` and ``--uris`` applied; with Crazyflies, one drone per URI."""
+    """``--backend``, ``--uris``, ``--endpoint`` and ``--swarm`` applied; with Crazyflies, one
+    drone per URI."""
+    bus = {k: getattr(args, k) for k in ("endpoint", "swarm") if getattr(args, k, None)}
+    if bus:
+        cfg = cfg.replace("bus", **bus)
     if getattr(args, "uris", None):
         cfg = cfg.replace("crazyflie", uris=list(args.uris))
         cfg = cfg.replace("vehicle", backend=getattr(args, "backend", None) or "crazyflie")

@@ -93,7 +93,7 @@ def _print_summary(report: dict[str, Any], files: list[Path]) -> None:
     sep = report["min_separation_m"]
     print(
         f"fly {report['shape']}: {report['drones']} drones, {report['duration_s']:.1f} s "
-        f"{'flown' if report['backend'] == 'crazyflie' else 'simulated'} "
+        f"{'simulated' if report['backend'] == 'simulator' else 'flown'} "
         f"({report['real_time_factor']:.1f}x real time), zone "
         f"{report['zone_size_m'][0]:g} x {report['zone_size_m'][1]:g} x {report['zone_size_m'][2]:g} m"
     )

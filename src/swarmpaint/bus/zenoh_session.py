@@ -1,0 +1,87 @@
+"""Opening a Zenoh session the SwarmPaint way, and the key expressions of one swarm.
+
+Peer mode, multicast scouting off: a process either listens on ``bus.endpoint`` (the flight
+process) or connects to it (nodes, retrying until it appears), so nothing listens beyond the
+endpoint you choose; the default endpoint is on loopback. A lab network, TLS and access control
+are set up by widening the endpoint and passing a Zenoh configuration file
+(docs/several-machines.md).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from typing import Any
+
+from swarmpaint.errors import ConfigError, DeviceError
+
+ROOT = "swarmpaint"
+_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+def check_name(name: str, what: str) -> str:
+    """``name`` when it can be one chunk of a key expression; ConfigError otherwise."""
+    if not _NAME.match(name):
+        raise ConfigError(f"{what} {name!r}: use 1-64 letters, digits, '-' or '_'")
+    return name
+
+
+def setpoints_key(swarm: str, node: str) -> str:
+    """Where the flight process sends a node its drones' setpoints."""
+    return f"{ROOT}/{swarm}/node/{node}/setpoints"
+
+
+def state_key(swarm: str, node: str) -> str:
+    """Where a node publishes its drones' state."""
+    return f"{ROOT}/{swarm}/node/{node}/state"
+
+
+def stop_key(swarm: str) -> str:
+    """Where the flight process tells every node to stop its motors now."""
+    return f"{ROOT}/{swarm}/stop"
+
+
+def node_token_key(swarm: str, node: str, offset: int, count: int) -> str:
+    """A node's liveliness token: it names the swarm-wide drones the node owns."""
+    return f"{ROOT}/{swarm}/alive/node/{node}/{offset}/{count}"
+
+
+def node_tokens(swarm: str) -> str:
+    """Every node token of a swarm."""
+    return f"{ROOT}/{swarm}/alive/node/**"
+
+
+def flight_token_key(swarm: str) -> str:
+    """The flight process's liveliness token."""
+    return f"{ROOT}/{swarm}/alive/flight"
+
+
+def parse_node_token(key: str) -> tuple[str, int, int] | None:
+    """(node, offset, count) of a node token key, or None for another key."""
+    parts = key.split("/")
+    if len(parts) != 7 or parts[2:4] != ["alive", "node"]:
+        return None
+    try:
+        return parts[4], int(parts[5]), int(parts[6])
+    except ValueError:
+        return None
+
+
+def open_session(endpoint: str, listen: bool) -> Any:
+    """A Zenoh peer session that listens on ``endpoint`` (``listen``) or connects to it."""
+    import zenoh
+
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    listening = [endpoint] if listen else []
+    config.insert_json5("listen/endpoints", json.dumps(listening))
+    config.insert_json5("connect/endpoints", json.dumps([] if listen else [endpoint]))
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as exc:
+        role = "listen on" if listen else "connect to"
+        raise DeviceError(
+            f"cannot {role} the bus at {endpoint}: {exc}; check bus.endpoint (--endpoint), "
+            "and that no other flight process listens there"
+        ) from exc

@@ -1,0 +1,92 @@
+"""Bus messages: encode/decode round trips, malformed messages refused, out-of-order setpoints dropped."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from swarmpaint.bus import messages
+from swarmpaint.bus.node import _Latest
+from swarmpaint.errors import InputDataError
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@settings(max_examples=50, deadline=None)
+@given(n=st.integers(0, 40), data=st.data())
+def test_setpoints_and_state_round_trip(n: int, data: st.DataObject) -> None:
+    p = data.draw(arrays(np.float64, (n, 3), elements=finite))
+    v = data.draw(arrays(np.float64, (n, 3), elements=finite))
+    a = data.draw(arrays(np.bool_, (n,)))
+    w = data.draw(arrays(np.bool_, (n,)))
+    problems = data.draw(st.lists(st.text(max_size=20), max_size=3))
+    sp = messages.decode_setpoints(
+        messages.encode_setpoints(messages.Setpoints(7, 1.5, 3, p, v, a))
+    )
+    assert (sp.seq, sp.t_s, sp.offset) == (7, 1.5, 3)
+    np.testing.assert_array_equal(sp.positions_m, p)
+    np.testing.assert_array_equal(sp.velocities_mps, v)
+    np.testing.assert_array_equal(sp.active, a)
+    st_msg = messages.decode_state(
+        messages.encode_state(messages.State(9, 2.0, 0, p, v, a, w, problems))
+    )
+    np.testing.assert_array_equal(st_msg.withdrawn, w)
+    np.testing.assert_array_equal(st_msg.airborne, a)
+    assert st_msg.problems == problems
+
+
+@pytest.mark.parametrize(
+    ("payload", "match"),
+    [
+        (b"", "shorter than its header"),
+        (b"XXXX" + bytes(40), "not b'SPB1'"),
+        (
+            messages.encode_setpoints(
+                messages.Setpoints(1, 0.0, 0, np.zeros((2, 3)), np.zeros((2, 3)), np.ones(2, bool))
+            )[:-3],
+            "needs",
+        ),
+        (messages.encode_stop(1, 0.0), "expected a setpoints message"),
+        (
+            messages.encode_setpoints(
+                messages.Setpoints(
+                    1, 0.0, 0, np.full((1, 3), np.nan), np.zeros((1, 3)), np.ones(1, bool)
+                )
+            ),
+            "NaN",
+        ),
+    ],
+)
+def test_malformed_setpoints_are_refused(payload: bytes, match: str) -> None:
+    with pytest.raises(InputDataError, match=match):
+        messages.decode_setpoints(payload)
+
+
+def test_a_node_applies_only_newer_setpoints_for_its_own_drones() -> None:
+    now = [0.0]
+    latest = _Latest(offset=2, count=2, monotonic=lambda: now[0])
+
+    def send(seq: int, offset: int = 2, n: int = 2, x: float = 0.0) -> None:
+        p = np.full((n, 3), x)
+        latest.on_setpoints(
+            messages.encode_setpoints(
+                messages.Setpoints(seq, 0.0, offset, p, p * 0, np.ones(n, bool))
+            )
+        )
+
+    send(5, x=1.0)
+    send(4, x=2.0)  # out of order: dropped
+    send(6, offset=0, x=3.0)  # another node's drones
+    send(7, n=3, x=4.0)
+    latest.on_setpoints(b"garbage")
+    now[0] = 0.25
+    msg, age_s = latest.get()
+    assert msg is not None
+    assert msg.seq == 5
+    assert msg.positions_m[0, 0] == 1.0
+    assert age_s == 0.25
+    c = latest.counters
+    assert (c.applied, c.out_of_order, c.foreign, c.malformed) == (1, 1, 2, 1)

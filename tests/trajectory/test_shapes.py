@@ -161,7 +161,9 @@ def test_the_fit_keeps_the_start_and_the_direction_of_travel(
     stroke = _placed(np.vstack([loop, loop[:1]]), placement)
     fit = fit_stroke(stroke)
     size = _size(stroke)
-    assert np.linalg.norm(fit.points[0] - stroke[0]) < TOLERANCE * size
+    nearest = float(np.min(np.linalg.norm(fit.points - stroke[0], axis=1)))
+    assert np.linalg.norm(fit.points[0] - stroke[0]) == pytest.approx(nearest, abs=1e-3 * size)
+    assert nearest < 0.1 * size  # snapping a side upright moves the shape a little at most
     assert_allclose(fit.points[-1], fit.points[0])
     assert np.sign(_signed_area(fit.points)) == np.sign(_signed_area(stroke))
     # every corner, in the fit's order, is met in that order along the stroke

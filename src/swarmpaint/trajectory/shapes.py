@@ -31,6 +31,7 @@ The method, step by step:
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -137,6 +138,7 @@ class _Candidate:
     corners: FloatArray
     closed: bool
     rel_error: float
+    fitter: _Fitter
 
 
 def fit_stroke(
@@ -155,18 +157,36 @@ def fit_stroke(
     if size <= 0.0:
         return _free(stroke, closed=False)
     closed = _is_closed(u)
-    ctx = _Context(size, closed, float(np.deg2rad(snap_angle_deg)), float(grid))
-    best = _choose(_candidates(u, ctx))
+    samples, at = _timed_samples(stroke, len(u))
+    drawn = _Context(size, closed, 0.0, 0.0, samples, at)
+    best = _choose(_candidates(u, drawn))
     if best is None:
         return _free(stroke, closed)
-    outline = _oriented(_densify(best.outline, ctx.step), best.closed, stroke)
+    ctx = dataclasses.replace(drawn, snap_rad=float(np.deg2rad(snap_angle_deg)), grid=float(grid))
+    outline, corners = _snapped(best, u, ctx)
+    points_out = _oriented(_densify(outline, ctx.step), best.closed, stroke)
     return ShapeFit(
         kind=best.kind,
-        points=outline,
-        corners=_in_travel_order(best.corners, outline),
+        points=points_out,
+        corners=_in_travel_order(corners, points_out),
         closed=best.closed,
-        rms_error=float(np.sqrt(np.mean(distances_to_polyline(stroke, best.outline) ** 2))),
+        rms_error=float(np.sqrt(np.mean(distances_to_polyline(stroke, outline) ** 2))),
     )
+
+
+def _snapped(best: _Candidate, u: FloatArray, ctx: _Context) -> tuple[FloatArray, FloatArray]:
+    """The recognised model fitted again with the snapping asked for (outline, corners).
+
+    Recognition sees the shape as drawn: snapping is what the operator asked to be done to the
+    shape, and must not make a recognised shape free. Should the snapped fit not hold (a snapped
+    corner now off the stroke), the drawn fit stands."""
+    if ctx.snap_rad <= 0.0 and ctx.grid <= 0.0:
+        return best.outline, best.corners
+    try:
+        kind, outline, corners = best.fitter(u, ctx)
+    except _NoFitError:
+        return best.outline, best.corners
+    return (outline, corners) if kind is best.kind else (best.outline, best.corners)
 
 
 def _validated(points: npt.ArrayLike) -> FloatArray:
@@ -208,6 +228,13 @@ def _smoothed(stroke: FloatArray, fraction: float) -> FloatArray:
     tail = 2.0 * stroke[-1] - stroke[-2 : -k - 2 : -1]
     padded = np.concatenate([head, stroke, tail])
     return np.asarray(gaussian_filter1d(padded, sigma, axis=0)[k:-k], dtype=np.float64)
+
+
+def _timed_samples(stroke: FloatArray, n: int) -> tuple[FloatArray, FloatArray]:
+    """The lightly smoothed samples and their places along the ``n`` samples of :func:`_resampled`."""
+    s = arc_lengths(_smoothed(stroke, LENGTH_SMOOTH_FRACTION))
+    at = s / s[-1] * (n - 1) if s[-1] > 0 else np.zeros_like(s)
+    return _smoothed(stroke, SMOOTH_FRACTION), at
 
 
 def _resampled(stroke: FloatArray, n: int = SAMPLES) -> FloatArray:
@@ -275,6 +302,11 @@ class _Context:
     closed: bool
     snap_rad: float
     grid: float
+    samples: FloatArray
+    """The stroke's own samples, lightly smoothed: one per frame or pointer event, so each is an
+    equal share of the drawing time, and a drift (slow in time) is averaged best over them."""
+    at: FloatArray
+    """Where each of :attr:`samples` lies along the stroke, as a fractional index of ``u``."""
 
     @property
     def step(self) -> float:
@@ -298,7 +330,7 @@ def _candidates(u: FloatArray, ctx: _Context) -> list[_Candidate]:
         except _NoFitError:
             continue
         error = _relative_error(u, outline, ctx.size)
-        out.append(_Candidate(kind, outline, corners, ctx.closed, error))
+        out.append(_Candidate(kind, outline, corners, ctx.closed, error, fitter))
     return out
 
 
@@ -375,7 +407,7 @@ def fit_circle(u: FloatArray) -> tuple[FloatArray, float]:
 
 
 def _fit_circle_closed(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
-    centre, radius = fit_circle(u)
+    centre, radius = fit_circle(ctx.samples)
     if radius > 2.0 * ctx.size:
         raise _NoFitError
     radius = snap_to_grid(radius, ctx.grid)
@@ -386,7 +418,7 @@ def _fit_circle_closed(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatAr
 
 
 def _fit_arc(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
-    centre, radius = fit_circle(u)
+    centre, radius = fit_circle(ctx.samples)
     if radius > 2.0 * ctx.size:
         raise _NoFitError
     rel = u - centre
@@ -455,7 +487,7 @@ def _conic_to_ellipse(coef: FloatArray) -> FloatArray:
 
 
 def _fit_ellipse(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
-    centre, a, b, angle = fit_ellipse(u)
+    centre, a, b, angle = fit_ellipse(ctx.samples)
     if b / a > ROUND_RATIO or a > 2.0 * ctx.size:
         raise _NoFitError
     a, b = snap_to_grid(a, ctx.grid), snap_to_grid(b, ctx.grid)
@@ -500,7 +532,7 @@ def find_corners(u: FloatArray, closed: bool) -> npt.NDArray[np.intp]:
 
 
 def _fit_polygon(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
-    vertices = fit_polygon(u, ctx.closed, ctx.snap_rad, ctx.grid)
+    vertices = fit_polygon(u, ctx)
     if _corner_gap(vertices, u, ctx.closed) > CORNER_GAP:
         raise _NoFitError  # a corner where nothing was drawn: a smooth bend, not a corner
     if ctx.closed:
@@ -508,18 +540,18 @@ def _fit_polygon(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, F
     return ShapeKind.POLYGON, vertices, vertices[1:-1]
 
 
-def _sides(u: FloatArray, corners: npt.NDArray[np.intp], closed: bool) -> list[FloatArray]:
-    """The samples of each side, from corner to corner (both included: a drawn corner is rounded,
-    and its samples still say where the two sides run)."""
-    if closed:
-        loop = np.concatenate([u[:-1], u[:-1]])
-        n = len(u) - 1
+def _sides(ctx: _Context, corners: npt.NDArray[np.intp], n: int) -> list[FloatArray]:
+    """The stroke's samples on each side, from corner to corner (both included: a drawn corner is
+    rounded, and its samples still say where the two sides run); ``n`` samples in ``u``."""
+    at = ctx.at
+    if ctx.closed:
+        bounds = list(zip(corners, np.roll(corners, -1), strict=True))
         return [
-            loop[int(a) : (int(b) if b > a else int(b) + n) + 1]
-            for a, b in zip(corners, np.roll(corners, -1), strict=True)
+            ctx.samples[(at >= a) & (at <= b) if b > a else (at >= a) | (at <= b)]
+            for a, b in bounds
         ]
-    edges = [0, *(int(c) for c in corners), len(u) - 1]
-    return [u[a : b + 1] for a, b in itertools.pairwise(edges)]
+    edges = [0, *(int(c) for c in corners), n - 1]
+    return [ctx.samples[(at >= a) & (at <= b)] for a, b in itertools.pairwise(edges)]
 
 
 def _line_direction(side: FloatArray) -> float:
@@ -527,7 +559,7 @@ def _line_direction(side: FloatArray) -> float:
     return float(np.arctan2(v[1], v[0]))
 
 
-def fit_polygon(u: FloatArray, closed: bool, snap_rad: float, grid: float) -> FloatArray:
+def fit_polygon(u: FloatArray, ctx: _Context) -> FloatArray:
     """Vertices of the polygon (closed: its corners) or polyline (open: ends and corners) of ``u``.
 
     Starts from the turning-angle corners (:func:`find_corners`) and drops, one at a time, the
@@ -535,14 +567,15 @@ def fit_polygon(u: FloatArray, closed: bool, snap_rad: float, grid: float) -> Fl
     :data:`PRUNE_RISE` (a wobble of the drift, not a corner). Raises :class:`_NoFitError` when
     ``u`` has too few or too many corners for a polygon.
     """
+    closed = ctx.closed
     corners = find_corners(u, closed)
-    vertices = _polygon_through(u, corners, closed, snap_rad)
+    vertices = _polygon_through(u, corners, ctx)
     error = _polyline_rms(u, vertices, closed)
     while len(corners) > (3 if closed else 1):
         trials = []
         for i in range(len(corners)):
             try:
-                fewer = _polygon_through(u, np.delete(corners, i), closed, snap_rad)
+                fewer = _polygon_through(u, np.delete(corners, i), ctx)
             except _NoFitError:
                 continue
             trials.append((_polyline_rms(u, fewer, closed), i, fewer))
@@ -550,7 +583,7 @@ def fit_polygon(u: FloatArray, closed: bool, snap_rad: float, grid: float) -> Fl
             break
         error, i, vertices = min(trials, key=lambda t: t[0])
         corners = np.delete(corners, i)
-    return _regularised(vertices, closed, grid)
+    return _regularised(vertices, closed, ctx.grid)
 
 
 def _corner_gap(vertices: FloatArray, u: FloatArray, closed: bool) -> float:
@@ -572,14 +605,13 @@ def _polyline_rms(u: FloatArray, vertices: FloatArray, closed: bool) -> float:
     return float(np.sqrt(np.mean(distances_to_polyline(u, loop) ** 2)))
 
 
-def _polygon_through(
-    u: FloatArray, corners: npt.NDArray[np.intp], closed: bool, snap_rad: float
-) -> FloatArray:
+def _polygon_through(u: FloatArray, corners: npt.NDArray[np.intp], ctx: _Context) -> FloatArray:
     """Vertices of the polygon with one least-squares side between each pair of corners."""
+    closed = ctx.closed
     while True:
         if len(corners) < (3 if closed else 1) or len(corners) > MAX_CORNERS:
             raise _NoFitError
-        sides = _sides(u, corners, closed)
+        sides = _sides(ctx, corners, len(u))
         if min(len(s) for s in sides) < 2:
             raise _NoFitError
         directions = np.array([_line_direction(s) for s in sides])
@@ -587,7 +619,7 @@ def _polygon_through(
         if weak is None:
             break
         corners = np.delete(corners, weak)
-    directions = _snap_right_angles(directions, sides, closed, snap_rad)
+    directions = _snap_right_angles(directions, sides, closed, ctx.snap_rad)
     normals = _unit(directions + np.pi / 2.0)
     offsets = np.array([float(np.mean(s @ nrm)) for s, nrm in zip(sides, normals, strict=True)])
     vertices = _intersections(normals, offsets, closed)
@@ -622,7 +654,7 @@ def _snap_right_angles(
     share.)
     """
     groups = _right_angle_groups(directions, closed, snap_rad)
-    weights = np.array([arc_lengths(s)[-1] for s in sides])
+    weights = np.array([float(len(s)) for s in sides])  # time spent drawing each side
     out = directions.copy()
     for members in groups:
         z = np.sum(weights[members] * np.exp(4j * directions[members]))

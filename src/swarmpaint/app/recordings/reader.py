@@ -118,6 +118,7 @@ class _ReadState:
         self.truncated = False
         self.error = ""
         self.good_offset = 0
+        self.complete = False
         self.end_ns: int | None = None
 
     def take(self, record: Any) -> None:
@@ -135,9 +136,11 @@ class _ReadState:
         elif isinstance(record, Message):
             self._take_message(record)
         elif isinstance(record, Footer):
-            self.good_offset = -1  # complete: set to the size at the end
+            self.complete = True
 
     def _take_channel(self, channel: Channel) -> None:
+        if self.metadata is None:  # SwarmPaint writes its metadata before any channel
+            raise _not_ours(self.path)
         self.channels[channel.id] = channel
         spec = CHANNELS.get(channel.topic)
         if spec is None:
@@ -179,7 +182,7 @@ class _ReadState:
             messages=self.messages,
             counts=self.counts,
             truncated=self.truncated,
-            bytes_read=size if self.good_offset < 0 else self.good_offset,
+            bytes_read=size if self.complete else self.good_offset,
             size_bytes=size,
             end_s=end_s,
         )
@@ -192,16 +195,20 @@ class _ReadState:
                 f"{self.good_offset} bytes are whole): nothing to replay"
             )
         if metadata is None or metadata.get("format") != FORMAT_NAME:
-            raise InputDataError(
-                f"{self.path} is an MCAP file but not a SwarmPaint recording (no '{METADATA_NAME}'"
-                f" metadata of format {FORMAT_NAME})"
-            )
+            raise _not_ours(self.path)
         if metadata.get("format_version") != str(FORMAT_VERSION):
             raise InputDataError(
                 f"{self.path}: recording format version {metadata.get('format_version')}, this "
                 f"SwarmPaint reads version {FORMAT_VERSION}"
             )
         return metadata
+
+
+def _not_ours(path: Path) -> InputDataError:
+    return InputDataError(
+        f"{path} is an MCAP file but not a SwarmPaint recording (no '{METADATA_NAME}' metadata "
+        f"of format {FORMAT_NAME} before its channels)"
+    )
 
 
 def _json(path: Path, metadata: dict[str, str], key: str) -> dict[str, Any]:

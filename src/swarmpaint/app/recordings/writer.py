@@ -7,8 +7,8 @@ server, or both, so the file and the live view carry the same channels.
 
 The MCAP file grows as ``NAME.partial`` (:class:`swarmpaint.files.PartialFile`) and gets its
 name when closed. The writer finishes a chunk and hands it to the operating system whenever the
-loop time has advanced :data:`FLUSH_S` since the last flush, so a crash (even SIGKILL) loses at
-most that much: the reader (:mod:`~swarmpaint.app.recordings.reader`) reads a cut file up to
+first message of a loop time :data:`FLUSH_S` after the last flush comes (so a chunk holds whole
+ticks), and a crash (even SIGKILL) loses at most about that much: the reader (:mod:`~swarmpaint.app.recordings.reader`) reads a cut file up to
 its last complete chunk. The MCAP log time of a message is ``start_unix_ns`` (metadata) plus
 its loop time; each payload keeps the loop time itself, bit for bit.
 
@@ -186,11 +186,12 @@ class SessionWriter:
         Also updates the views it feeds (the scene, the log) and flushes the file when due.
         """
         spec = spec_of(topic)
+        data = spec.dumps(message)
+        self._maybe_flush(t_s)
         t_ns = self.log_time_ns(t_s)
-        self._channels[topic].log(spec.dumps(message), log_time=t_ns)
+        self._channels[topic].log(data, log_time=t_ns)
         self.count += 1
         self._feed_views(topic, t_s, t_ns, message)
-        self._maybe_flush(t_s)
 
     def _feed_views(self, topic: str, t_s: float, t_ns: int, message: Any) -> None:
         if topic == TOPIC_HANDS:
@@ -208,6 +209,8 @@ class SessionWriter:
             self._scene_channel.log(self._scene.scene(message, t_ns), log_time=t_ns)
 
     def _maybe_flush(self, t_s: float) -> None:
+        """Flush what came before ``t_s`` once :attr:`flush_s` has passed: a chunk holds whole
+        ticks (every message of a time), so a cut file ends at a tick boundary."""
         if self._mcap is None:
             return
         if self._last_flush_s is None:

@@ -1,0 +1,230 @@
+"""Session recordings in MCAP: written by a real demo run, read back, cut, replayed, converted."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from swarmpaint import __version__
+from swarmpaint.app.cli import main
+from swarmpaint.app.recordings.messages import (
+    CHANNELS,
+    TOPIC_ACTIONS,
+    TOPIC_COMMANDS,
+    TOPIC_FLEET,
+    TOPIC_GESTURES,
+    TOPIC_HANDS,
+    VERSION_KEY,
+)
+from swarmpaint.app.recordings.reader import SessionRecording, read_session
+from swarmpaint.app.recordings.replay import compare, from_landmarks, replay_config, rerun
+from swarmpaint.app.recordings.writer import FLUSH_S, METADATA_NAME, TOPIC_LOG, TOPIC_SCENE
+from swarmpaint.config import Config, to_dict
+from swarmpaint.errors import InputDataError
+from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS, bundled_demo_path
+from swarmpaint.vehicles.clock import SimClock
+
+DT_S = 1.0 / Config().swarm.control_rate_hz
+
+
+@pytest.fixture(scope="module")
+def demo_mcap(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The bundled demo run headless with ``--record``: a complete session recording."""
+    out = tmp_path_factory.mktemp("demo")
+    status = main(["demo", "--headless", "--out", str(out), "--record", str(out / "demo.mcap")])
+    assert status == 0
+    return out / "demo.mcap"
+
+
+@pytest.fixture(scope="module")
+def demo(demo_mcap: Path) -> SessionRecording:
+    return read_session(demo_mcap)
+
+
+def test_a_demo_recording_holds_every_stage_and_the_configuration(
+    demo_mcap: Path, demo: SessionRecording
+) -> None:
+    report = json.loads((demo_mcap.parent / "report.json").read_text(encoding="utf-8"))
+    assert not demo.truncated
+    assert demo.bytes_read == demo.size_bytes == demo_mcap.stat().st_size
+    assert not demo_mcap.with_name("demo.mcap.partial").exists()
+    ticks = round(demo.end_s / DT_S) + 1  # one fleet state a tick, the first at 0 s
+    assert demo.end_s == pytest.approx(report["duration_s"])
+    assert demo.counts[TOPIC_FLEET] == ticks
+    assert demo.counts[TOPIC_HANDS] == demo.counts[TOPIC_GESTURES] == report["frames"]
+    assert [c.name for c in demo.of(TOPIC_COMMANDS)] == list(DEMO_COMMANDS)
+    assert all(c.accepted for c in demo.of(TOPIC_COMMANDS))
+    assert demo.counts[TOPIC_LOG] == len(DEMO_COMMANDS)
+    assert demo.counts[TOPIC_SCENE] == pytest.approx(ticks * 20 / 50, abs=2)
+    assert demo.metadata["swarmpaint_version"] == __version__
+    assert json.loads(demo.metadata["config"]) == json.loads(json.dumps(to_dict(Config())))
+    assert demo.config == Config()
+    states = demo.of(TOPIC_FLEET)
+    assert min(s.min_separation_m for s in states) == pytest.approx(
+        report["min_separation_m"], abs=1e-4
+    )
+
+
+def test_every_channel_declares_its_schema_and_version(demo_mcap: Path) -> None:
+    with demo_mcap.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    by_topic = {c.topic: c for c in summary.channels.values()}
+    assert set(CHANNELS) - set(by_topic) == {TOPIC_ACTIONS}  # no operator action in the demo
+    for topic in set(CHANNELS) & set(by_topic):
+        spec, channel = CHANNELS[topic], by_topic[topic]
+        assert channel.message_encoding == "json"
+        assert channel.metadata[VERSION_KEY] == str(spec.version)
+        schema = summary.schemas[channel.schema_id]
+        assert (schema.name, schema.encoding) == (spec.schema_name, "jsonschema")
+        assert json.loads(schema.data)["required"] == sorted(spec.properties)
+    assert summary.schemas[by_topic[TOPIC_SCENE].schema_id].name == "foxglove.SceneUpdate"
+    assert summary.schemas[by_topic[TOPIC_LOG].schema_id].name == "foxglove.Log"
+
+
+def test_replaying_the_recording_reproduces_its_commands_phases_and_flight(
+    demo: SessionRecording,
+) -> None:
+    cfg = replay_config(demo)
+    run = rerun(demo, cfg, SimClock())
+    comparison = compare(demo, run)
+    assert comparison.commands_match
+    assert comparison.phases_match
+    assert comparison.max_time_shift_s == 0.0
+    assert comparison.recorded_phases[:3] == ["landed", "taking_off", "hovering"]
+    assert run.trace.phases == [str(s.phase) for s in demo.of(TOPIC_FLEET)]
+    assert run.result.frames == demo.counts[TOPIC_HANDS]
+
+
+def test_a_recording_cut_anywhere_replays_up_to_its_last_complete_chunk(
+    demo_mcap: Path, demo: SessionRecording, tmp_path: Path
+) -> None:
+    data = demo_mcap.read_bytes()
+    with demo_mcap.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    start_ns = int(demo.metadata["start_unix_ns"])
+    spans_s = [(c.message_end_time - c.message_start_time) / 1e9 for c in chunks]
+    assert max(spans_s) <= FLUSH_S + DT_S  # a crash loses at most about a second
+    for fraction in (0.23, 0.5, 0.81):
+        cut = int(len(data) * fraction)
+        whole = [c for c in chunks if c.chunk_start_offset + c.chunk_length <= cut]
+        path = tmp_path / f"cut{fraction}.mcap"
+        path.write_bytes(data[:cut])
+        recording = read_session(path)
+        assert recording.truncated
+        assert "cut off" in recording.describe()
+        assert recording.end_s == pytest.approx((whole[-1].message_end_time - start_ns) / 1e9)
+        assert recording.bytes_read <= cut
+        assert recording.counts[TOPIC_FLEET] == pytest.approx(recording.end_s / DT_S + 1)
+        run = rerun(recording, replay_config(recording), SimClock())
+        comparison = compare(recording, run)
+        assert comparison.commands_match
+        assert comparison.phases_match
+        assert run.result.duration_s == pytest.approx(recording.end_s + DT_S)
+        assert len(comparison.recorded) == sum(
+            c.t_s <= recording.end_s for c in demo.of(TOPIC_COMMANDS)
+        )
+
+
+def test_the_cli_says_how_much_of_a_cut_recording_it_replayed(
+    demo_mcap: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(demo_mcap.read_bytes()[: demo_mcap.stat().st_size // 3])
+    assert main(["replay", str(cut), "--headless", "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert "the file is cut off" in out
+    assert "commands: " in out
+    assert "the same" in out
+    report = json.loads((tmp_path / "r" / "report.json").read_text(encoding="utf-8"))
+    assert report["replay"]["truncated"] is True
+    assert report["replay"]["commands_match"] is True
+
+
+def _foreign_mcap(path: Path, version: str, with_metadata: bool) -> Path:
+    """An MCAP file written by the plain ``mcap`` library, as another program would."""
+    with path.open("wb") as fh:
+        writer = Writer(fh)
+        writer.start()
+        if with_metadata:
+            cfg = json.dumps(to_dict(Config()))
+            meta = {"format": "swarmpaint-session", "format_version": "1", "config": cfg}
+            writer.add_metadata(METADATA_NAME, {**meta, "start_unix_ns": "0", "meta": "{}"})
+        schema = writer.register_schema("swarmpaint.FleetState", "jsonschema", b"{}")
+        channel = writer.register_channel(TOPIC_FLEET, "json", schema, {VERSION_KEY: version})
+        writer.add_message(channel, 0, b"{}", 0)
+        writer.finish()
+    return path
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"hello, not a recording\n", "is not an MCAP file"),
+        (b"", "is not an MCAP file"),
+        (b"\x89MCAP0\r\n\x01", "cut off inside its header"),
+        (b"\x1f\x8b\x08\x00", "is a landmark recording"),
+        ("foreign", "not a SwarmPaint recording"),
+        ("version 2", "holds swarmpaint.FleetState version 2; this SwarmPaint reads"),
+    ],
+)
+def test_a_bad_file_is_one_clear_error_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: bytes | str, message: str
+) -> None:
+    path = tmp_path / "bad.mcap"
+    if content == "foreign":
+        _foreign_mcap(path, "1", with_metadata=False)
+    elif content == "version 2":
+        _foreign_mcap(path, "2", with_metadata=True)
+    else:
+        assert isinstance(content, bytes)
+        path.write_bytes(content)
+    with pytest.raises(InputDataError, match=message):
+        read_session(path)
+    assert main(["replay", str(path), "--headless", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert message in err[0]
+    assert err[0].startswith("swarmpaint replay: error:")
+
+
+def test_record_refuses_a_name_that_is_not_mcap(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    assert (
+        main(["demo", "--headless", "--out", str(out), "--record", str(tmp_path / "x.json")]) == 2
+    )
+
+
+def test_the_converted_demo_recording_is_the_demo_run_frame_for_frame(
+    demo: SessionRecording, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    converted = tmp_path / "demo.mcap"
+    assert main(["replay", "--convert", str(bundled_demo_path()), "--out", str(converted)]) == 0
+    recording = read_session(converted)
+    assert recording.meta["source"] == "landmarks"
+    ours, theirs = recording.of(TOPIC_HANDS), demo.of(TOPIC_HANDS)
+    assert [h.tick_s for h in ours] == [h.tick_s for h in theirs]
+    for a, b in zip(ours, theirs, strict=True):
+        assert a.frame.timestamp_s == b.frame.timestamp_s
+        assert len(a.frame.hands) == len(b.frame.hands)
+        for ha, hb in zip(a.frame.hands, b.frame.hands, strict=True):
+            np.testing.assert_array_equal(ha.landmarks_norm, hb.landmarks_norm)
+    capsys.readouterr()
+    out = tmp_path / "r"
+    assert main(["replay", str(converted), "--headless", "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    assert report["command_names"] == list(DEMO_COMMANDS)
+    assert report["replay"]["recorded_commands"] == []
+
+
+def test_a_landmark_recording_replays_as_the_demo_runs_it() -> None:
+    recording = from_landmarks(bundled_demo_path(), Config())
+    run = rerun(recording, Config(), SimClock())
+    assert [c.name for c in run.trace.outcomes if c.accepted] == list(DEMO_COMMANDS)

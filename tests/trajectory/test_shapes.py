@@ -317,3 +317,23 @@ def test_a_stroke_that_does_not_move_is_free() -> None:
     fit = fit_stroke([[3.0, 4.0]] * 5)
     assert fit.kind is ShapeKind.FREE
     assert_allclose(fit.points, [[3.0, 4.0]] * 5)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), min_size=2, max_size=40
+    )
+)
+def test_any_few_points_give_a_fit_never_an_error(points: list[tuple[float, float]]) -> None:
+    fit = fit_stroke(points)
+    assert fit.kind in ShapeKind
+    assert np.all(np.isfinite(fit.points))
+    assert len(fit.points) >= 1
+    assert np.isfinite(fit.rms_error)
+
+
+def test_a_two_point_stroke_is_a_line() -> None:
+    fit = fit_stroke([[100.0, 100.0], [300.0, 100.0]])
+    assert fit.kind is ShapeKind.LINE
+    assert_allclose(fit.points[[0, -1]], [[100.0, 100.0], [300.0, 100.0]], atol=1e-9)

@@ -53,6 +53,8 @@ SMOOTH_FRACTION = 0.01
 """Gaussian width, as a fraction of the stroke's samples, of the smoothing before the fit."""
 LENGTH_SMOOTH_FRACTION = 0.03
 """The same for the copy whose arc length spaces the samples (:func:`_resampled`)."""
+MIN_TIMED_SAMPLES = 32
+"""Fewest samples of a stroke that the models are fitted to directly (:func:`_timed_samples`)."""
 CLOSED_GAP = 0.15
 """A stroke is closed when its end is at most this fraction of its length from its start."""
 CORNER_SPAN = 0.06
@@ -157,7 +159,7 @@ def fit_stroke(
     if size <= 0.0:
         return _free(stroke, closed=False)
     closed = _is_closed(u)
-    samples, at = _timed_samples(stroke, len(u))
+    samples, at = _timed_samples(stroke, u)
     drawn = _Context(size, closed, 0.0, 0.0, samples, at)
     best = _choose(_candidates(u, drawn))
     if best is None:
@@ -230,11 +232,15 @@ def _smoothed(stroke: FloatArray, fraction: float) -> FloatArray:
     return np.asarray(gaussian_filter1d(padded, sigma, axis=0)[k:-k], dtype=np.float64)
 
 
-def _timed_samples(stroke: FloatArray, n: int) -> tuple[FloatArray, FloatArray]:
-    """The lightly smoothed samples and their places along the ``n`` samples of :func:`_resampled`."""
+def _timed_samples(stroke: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The lightly smoothed samples and their places along ``u`` (:func:`_resampled`).
+
+    A stroke of fewer than :data:`MIN_TIMED_SAMPLES` samples (a mouse line of two clicks) says
+    nothing about time: its equal arc-length samples ``u`` stand in for it."""
     s = arc_lengths(_smoothed(stroke, LENGTH_SMOOTH_FRACTION))
-    at = s / s[-1] * (n - 1) if s[-1] > 0 else np.zeros_like(s)
-    return _smoothed(stroke, SMOOTH_FRACTION), at
+    if len(stroke) < MIN_TIMED_SAMPLES or s[-1] <= 0.0:
+        return u, np.arange(len(u), dtype=np.float64)
+    return _smoothed(stroke, SMOOTH_FRACTION), s / s[-1] * (len(u) - 1)
 
 
 def _resampled(stroke: FloatArray, n: int = SAMPLES) -> FloatArray:

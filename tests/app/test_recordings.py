@@ -160,7 +160,7 @@ def _foreign_mcap(path: Path, version: str, with_metadata: bool) -> Path:
         schema = writer.register_schema("swarmpaint.FleetState", "jsonschema", b"{}")
         channel = writer.register_channel(TOPIC_FLEET, "json", schema, {VERSION_KEY: version})
         writer.add_message(channel, 0, b"{}", 0)
-        writer.finish()
+        writer.finish()  # type: ignore[no-untyped-call]
     return path
 
 

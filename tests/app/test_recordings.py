@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,11 +23,19 @@ from swarmpaint.app.recordings.messages import (
     VERSION_KEY,
 )
 from swarmpaint.app.recordings.reader import SessionRecording, read_session
-from swarmpaint.app.recordings.replay import compare, from_landmarks, replay_config, rerun
+from swarmpaint.app.recordings.replay import (
+    ScaledClock,
+    compare,
+    from_landmarks,
+    play_fleet,
+    replay_config,
+    rerun,
+)
 from swarmpaint.app.recordings.writer import FLUSH_S, METADATA_NAME, TOPIC_LOG, TOPIC_SCENE
 from swarmpaint.config import Config, to_dict
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS, bundled_demo_path
+from swarmpaint.ui.protocol import encode_snapshot
 from swarmpaint.vehicles.clock import SimClock
 
 DT_S = 1.0 / Config().swarm.control_rate_hz
@@ -228,3 +237,39 @@ def test_a_landmark_recording_replays_as_the_demo_runs_it() -> None:
     recording = from_landmarks(bundled_demo_path(), Config())
     run = rerun(recording, Config(), SimClock())
     assert [c.name for c in run.trace.outcomes if c.accepted] == list(DEMO_COMMANDS)
+
+
+class Screen:
+    """The operator screen's side as a list: every snapshot it was sent, encoded as the page gets it."""
+
+    def __init__(self) -> None:
+        self.snapshots: list[dict[str, Any]] = []
+
+    def publish(self, snapshot: dict[str, Any]) -> None:
+        self.snapshots.append(json.loads(encode_snapshot(snapshot)))
+
+    def actions(self) -> list[dict[str, Any]]:
+        return []
+
+
+def test_fleet_playback_shows_the_recorded_flight_on_the_operator_screen(
+    demo: SessionRecording,
+) -> None:
+    screen = Screen()
+    clock = SimClock()
+    shown = play_fleet(demo, screen, ScaledClock(4.0, clock))
+    assert shown == len(screen.snapshots) == pytest.approx(demo.end_s * 20 + 1, abs=1)
+    assert clock.now_s() == pytest.approx(demo.end_s / 4.0)
+    states = {round(s.time_s, 6): s for s in demo.of(TOPIC_FLEET)}
+    for snap in screen.snapshots[::50]:
+        state = states[round(snap["t_s"], 6)]
+        np.testing.assert_allclose(snap["drones"]["positions_m"], state.positions_m)
+        assert snap["phase"] == str(state.phase)
+    modes = [s["mode"] for s in screen.snapshots]
+    assert [m for i, m in enumerate(modes) if i == 0 or m != modes[i - 1]] == [
+        "landed", "taking_off", "hover", "draw", "fly_path", "hover", "formation", "hover",
+        "landing", "landed",
+    ]  # fmt: skip
+    flying = [s for s in screen.snapshots if s["phase"] == "following_path"]
+    assert flying
+    assert all(s["path"]["processed_m"] for s in flying)

@@ -17,6 +17,7 @@ topic                     schema                     one message per
 ``/swarmpaint/actions``   ``swarmpaint.Action``      operator-screen action applied
 ``/swarmpaint/fleet``     ``swarmpaint.FleetState``  control tick (fleet after the step)
 ``/swarmpaint/path``      ``swarmpaint.Path``        change of the path the fleet follows
+``/swarmpaint/mode``      ``swarmpaint.Mode``        change of the session's mode
 ========================  =========================  ===================================
 """
 
@@ -49,6 +50,7 @@ TOPIC_COMMANDS = "/swarmpaint/commands"
 TOPIC_ACTIONS = "/swarmpaint/actions"
 TOPIC_FLEET = "/swarmpaint/fleet"
 TOPIC_PATH = "/swarmpaint/path"
+TOPIC_MODE = "/swarmpaint/mode"
 
 PHASES = tuple(str(p) for p in FleetPhase)
 """Fleet phases in the order of ``FleetState.phase_index`` (a plottable number)."""
@@ -78,6 +80,14 @@ class PathMessage:
     t_s: float
     version: int
     path: TimedPath | None
+
+
+@dataclass(frozen=True)
+class ModeChange:
+    """The session's mode from loop time ``t_s`` on (by a command, or by the fleet)."""
+
+    t_s: float
+    mode: str
 
 
 @dataclass(frozen=True)
@@ -348,6 +358,15 @@ CHANNELS: dict[str, ChannelSpec] = {
             },
             _encode_path,
             _decode_path,
+            "t_s",
+        ),
+        ChannelSpec(
+            TOPIC_MODE,
+            "swarmpaint.Mode",
+            1,
+            {"t_s": _NUM, "mode": _STR},
+            asdict,
+            lambda v: ModeChange(float(v["t_s"]), str(v["mode"])),
             "t_s",
         ),
     )

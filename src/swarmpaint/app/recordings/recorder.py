@@ -2,7 +2,7 @@
 
 A :class:`~swarmpaint.app.ticks.TickListener` of :class:`~swarmpaint.app.runtime.Runtime`:
 each tick it writes the frames consumed, the gesture outputs, the operator actions, the command
-outcomes, the path when it changed and the fleet state, all stamped with the tick's loop time
+outcomes, the path and the session mode when they changed and the fleet state, all stamped with the tick's loop time
 (so the file's messages are in loop-time order). A frame that cannot be encoded (non-finite
 landmarks, which the pipeline drops too) is counted in :attr:`SessionRecorder.skipped_frames`.
 """
@@ -21,8 +21,10 @@ from swarmpaint.app.recordings.messages import (
     TOPIC_FLEET,
     TOPIC_GESTURES,
     TOPIC_HANDS,
+    TOPIC_MODE,
     TOPIC_PATH,
     HandFrame,
+    ModeChange,
     OperatorAction,
     PathMessage,
 )
@@ -43,6 +45,7 @@ class SessionRecorder:
         self.skipped_frames = 0
         self._path: TimedPath | None = None
         self._path_version = 0
+        self._mode: str | None = None
 
     def on_tick(self, tick: TickRecord) -> None:
         """Write one tick."""
@@ -63,6 +66,9 @@ class SessionRecorder:
             self._path = tick.state.path
             self._path_version += 1
             write(TOPIC_PATH, t_s, PathMessage(t_s, self._path_version, self._path))
+        if tick.mode != self._mode:
+            self._mode = tick.mode
+            write(TOPIC_MODE, t_s, ModeChange(t_s, tick.mode))
         write(TOPIC_FLEET, t_s, tick.state)
 
 

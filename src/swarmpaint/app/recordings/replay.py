@@ -33,8 +33,10 @@ from swarmpaint.app.recordings.messages import (
     TOPIC_COMMANDS,
     TOPIC_FLEET,
     TOPIC_HANDS,
+    TOPIC_MODE,
     TOPIC_PATH,
     HandFrame,
+    ModeChange,
     OperatorAction,
     PathMessage,
 )
@@ -350,21 +352,14 @@ def play_fleet(
     path being flown; nothing is simulated, so any ``clock`` speed shows the same flight.
     """
     states: list[FleetState] = recording.of(TOPIC_FLEET)
-    commands: list[CommandOutcome] = recording.of(TOPIC_COMMANDS)
-    paths: list[PathMessage] = recording.of(TOPIC_PATH)
-    cfg = recording.config
-    fleet = RecordedFleet(states[0]) if states else None
-    session = OperatorSession(cfg, fleet)  # type: ignore[arg-type]
+    if not states:
+        return 0
+    session = OperatorSession(recording.config, RecordedFleet(states[0]))
+    events = _Events(recording, session)
     shown, next_s = 0, -math.inf
-    c = p = 0
     for state in states:
         t_s = state.time_s
-        while c < len(commands) and commands[c].t_s <= t_s + _EPS_S:
-            _note(session, commands[c])
-            c += 1
-        while p < len(paths) and paths[p].t_s <= t_s + _EPS_S:
-            session.processed_path = paths[p].path
-            p += 1
+        events.until(t_s)
         if t_s + _EPS_S < next_s:
             continue
         next_s = max(next_s + 1.0 / publish_hz, t_s)
@@ -377,7 +372,23 @@ def play_fleet(
     return shown
 
 
-def _note(session: OperatorSession, outcome: CommandOutcome) -> None:
-    session.mode = Mode(outcome.mode)
-    text = _command_line(outcome) if outcome.accepted else str(outcome.reason)
-    session.events.append(f"{outcome.t_s:.1f} s {text}")
+class _Events:
+    """The recorded commands, modes and paths, applied to a session up to a loop time."""
+
+    def __init__(self, recording: SessionRecording, session: OperatorSession) -> None:
+        self.session = session
+        self.commands: list[CommandOutcome] = list(recording.of(TOPIC_COMMANDS))
+        self.modes: list[ModeChange] = list(recording.of(TOPIC_MODE))
+        self.paths: list[PathMessage] = list(recording.of(TOPIC_PATH))
+
+    def until(self, t_s: float) -> None:
+        """Apply everything recorded up to ``t_s``."""
+        session = self.session
+        while self.commands and self.commands[0].t_s <= t_s + _EPS_S:
+            c = self.commands.pop(0)
+            text = _command_line(c) if c.accepted else str(c.reason)
+            session.events.append(f"{c.t_s:.1f} s {text}")
+        while self.modes and self.modes[0].t_s <= t_s + _EPS_S:
+            session.mode = Mode(self.modes.pop(0).mode)
+        while self.paths and self.paths[0].t_s <= t_s + _EPS_S:
+            session.processed_path = self.paths.pop(0).path

@@ -115,12 +115,16 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _load(path: str) -> Any:
+    """An MCAP recording (by its content, so a crash's ``NAME.mcap.partial`` reads too), else a
+    landmark recording."""
     from swarmpaint import config
     from swarmpaint.app.operator_runs import is_mcap
-    from swarmpaint.app.recordings.reader import read_session
+    from swarmpaint.app.recordings.reader import MCAP_MAGIC, read_session
     from swarmpaint.app.recordings.replay import from_landmarks
 
-    recording = read_session(path) if is_mcap(path) else from_landmarks(path, config.Config())
+    with Path(path).open("rb") as fh:
+        mcap = fh.read(len(MCAP_MAGIC)) == MCAP_MAGIC or is_mcap(path)
+    recording = read_session(path) if mcap else from_landmarks(path, config.Config())
     print(recording.describe())
     return recording
 

@@ -10,6 +10,7 @@ from numpy.testing import assert_allclose
 
 from swarmpaint.app.cli import main
 from swarmpaint.config import Config
+from swarmpaint.experiments import template_recogniser
 from swarmpaint.experiments.bench_tracing import fly_path, longest_trace, run_shape
 from swarmpaint.experiments.tracing_model import (
     MOUSE_MODEL,
@@ -78,6 +79,9 @@ def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert set(result["confusion"]) == set(result["shapes"])
     assert all(sum(row.values()) == 1 for row in result["confusion"].values())
     assert set(result["assisted_meets_goal"]) == {"square", "circle", "triangle"}
+    named = result["shapes"]["square"]["template_named"]
+    assert set(named) == {"free", "square", "circle", "triangle"}
+    assert sum(named.values()) == 1
     assert result["seed"] == 3
     assert result["ours_method"] == RECOMMENDED_METHOD
     assert result["shapes"]["circle"]["flown"] == {}
@@ -135,6 +139,9 @@ def test_the_assisted_path_beats_our_smoother_on_the_paper_shapes(shape: TraceSh
     assert result["recognised"][EXPECTED_KIND[shape]] == 4
     assert result["assisted"]["mean_m"] < 0.9 * result["ours"]["mean_m"]
     assert result["assisted"]["max_m"] < result["ours"]["max_m"]
+    # the true shape, placed by least squares, is the bound: the fit comes within 20 % of it
+    assert result["true_shape_fit"]["mean_m"] < result["ours"]["mean_m"]
+    assert result["assisted"]["mean_m"] < 1.2 * result["true_shape_fit"]["mean_m"]
 
 
 EXPECTED_KIND = {
@@ -159,5 +166,21 @@ def test_the_text_report_has_the_assisted_row_and_the_confusion_table(
     assert "assisted (shape fit)" in text
     assert "true / recognised" in text
     rows = [line.split() for line in text.splitlines() if line.startswith("  free ")]
-    assert len(rows) == 1
-    assert sum(int(n) for n in rows[0][1:]) == 1
+    assert [len(r) for r in rows] == [7, 5]  # the fitter's kinds, then the template names
+    assert all(sum(int(n) for n in r[1:]) == 1 for r in rows)
+
+
+def test_the_template_recogniser_names_clean_shapes_and_rejects_a_free_curve() -> None:
+    known = template_recogniser.templates(
+        {s.value: shape_polyline(s, 1.0, np.zeros(3))[:, [0, 2]] for s in TABLE_I_SHAPES}
+    )
+    for shape in TABLE_I_SHAPES:
+        clean = shape_polyline(shape, 1.0, np.zeros(3))[:, [0, 2]]
+        turned = np.roll(clean[:-1], 7, axis=0)[::-1] * [1.3, 0.8] + [2.0, -1.0]
+        name, score = template_recogniser.recognise(np.vstack([turned, turned[:1]]), known)
+        assert name == shape.value
+        assert score > template_recogniser.ACCEPT_SCORE
+    wave = free_curve(np.random.default_rng(0), 1.0, np.zeros(3))[:, [0, 2]]
+    assert template_recogniser.recognise(wave, known)[0] == "free"
+    box = template_recogniser.place_in_box(np.array([[0.0, 0.0], [1.0, 2.0]]), wave)
+    assert_allclose(box, [[-0.5, -0.5], [0.5, 0.5]])

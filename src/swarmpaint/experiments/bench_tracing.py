@@ -31,8 +31,10 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy.optimize import least_squares
 
 from swarmpaint.config import Config, number_type
+from swarmpaint.experiments import template_recogniser
 from swarmpaint.experiments.tracing_model import (
     INPUT_MODELS,
     TABLE_I_SHAPES,
@@ -40,6 +42,7 @@ from swarmpaint.experiments.tracing_model import (
     Trace,
     TraceShape,
     error_stats,
+    shape_polyline,
     simulate_trace,
 )
 from swarmpaint.session.shape_assist import fit_shape
@@ -50,8 +53,10 @@ from swarmpaint.trajectory.processing import (
     arc_length,
     process_path,
     resample_uniform,
+    screen_to_world,
+    world_to_screen,
 )
-from swarmpaint.trajectory.shapes import ShapeKind
+from swarmpaint.trajectory.shapes import ShapeKind, distances_to_polyline
 from swarmpaint.trajectory.types import MAX_PATH_POINTS, TimedPath
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
@@ -60,6 +65,8 @@ DESCRIPTION = "Table I: tracing error of raw, paper and our smoothing, and of th
 METRICS = ("max_m", "mean_m", "rmse_m")
 FLIGHT_SPACING_M = 0.01
 """The flown track is resampled at this arc-length step before scoring, like the drawn paths."""
+BOUND_SAMPLES = 200
+"""Samples of the stroke and of the true shape in the least-squares fit of the bound row."""
 ASSIST_GOAL_M = 0.031
 """Mean error the assisted path should reach on Table I's shapes: the paper's mouse (Table I)."""
 TIMING_REPEATS = 5
@@ -141,17 +148,70 @@ def assisted_path(trace: Trace, cfg: Config, ours: str) -> tuple[TimedPath, str]
     if shape is None:
         path = process_path(trace.t_s, trace.points_px, None, cfg, method=ours)
         return path, ShapeKind.FREE.value
-    points = shape.points_px
-    t_s = arc_length(points) / cfg.trajectory.speed_mps  # any increasing time: flown unsmoothed
-    path = process_path(t_s, points, None, cfg, method=ours, stroke_starts=[0], exact_starts=[0])
-    return path, shape.kind.value
+    return _flown_exact_px(shape.points_px, cfg), shape.kind.value
+
+
+def _plane(trace: Trace, cfg: Config) -> npt.NDArray[np.float64]:
+    """The stroke in the flight plane: x and z [m] by Eq. 1."""
+    return np.asarray(screen_to_world(trace.points_px, None, cfg.screen, cfg.zone)[:, [0, 2]])
+
+
+def _flown_exact(plane_m: npt.NDArray[np.float64], cfg: Config) -> TimedPath:
+    """A shape in the flight plane ``(m, 2)`` [m] through the pipeline unsmoothed, as the session
+    flies a fitted stroke."""
+    world = np.column_stack([plane_m[:, 0], np.zeros(len(plane_m)), plane_m[:, 1]])
+    return _flown_exact_px(world_to_screen(world, cfg.screen, cfg.zone)[0], cfg)
+
+
+def _flown_exact_px(points_px: npt.NDArray[np.float64], cfg: Config) -> TimedPath:
+    t_s = arc_length(points_px) / cfg.trajectory.speed_mps  # any increasing time: not smoothed
+    return process_path(t_s, points_px, None, cfg, stroke_starts=[0], exact_starts=[0])
+
+
+def template_path(
+    trace: Trace, cfg: Config, ours: str, known: list[template_recogniser.Template]
+) -> tuple[TimedPath, str]:
+    """The $1-style baseline: the template's shape named for the stroke, stretched onto the
+    stroke's bounding box; a stroke named ``free`` is flown with ``ours``."""
+    stroke = _plane(trace, cfg)
+    name, _ = template_recogniser.recognise(stroke, known)
+    if name == ShapeKind.FREE.value:
+        return process_path(trace.t_s, trace.points_px, None, cfg, method=ours), name
+    ideal = shape_polyline(TraceShape(name), 1.0, np.zeros(3))[:, [0, 2]]
+    return _flown_exact(template_recogniser.place_in_box(ideal, stroke), cfg), name
+
+
+def _templates() -> list[template_recogniser.Template]:
+    return template_recogniser.templates(
+        {s.value: shape_polyline(s, 1.0, np.zeros(3))[:, [0, 2]] for s in TABLE_I_SHAPES}
+    )
+
+
+def true_shape_path(trace: Trace, cfg: Config) -> TimedPath:
+    """The true shape moved, turned and scaled onto the stroke by least squares, then flown.
+
+    The bound of any shape assist that keeps the drawn position, size and orientation: it knows
+    the shape meant and fits only where the hand put it (4 parameters, in the flight plane)."""
+    stroke = _plane(trace, cfg)
+    stroke = stroke[np.linspace(0, len(stroke) - 1, BOUND_SAMPLES).astype(int)]
+    true = trace.true_polyline_m[:, [0, 2]]
+    true = true[np.unique(np.linspace(0, len(true) - 1, BOUND_SAMPLES).astype(int))]
+    centre = true.mean(axis=0)
+
+    def placed(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        c, s = np.cos(p[1]), np.sin(p[1])
+        return np.asarray(p[0] * (true - centre) @ np.array([[c, s], [-s, c]]) + centre + p[2:])
+
+    fit = least_squares(lambda p: distances_to_polyline(stroke, placed(p)), [1.0, 0.0, 0.0, 0.0])
+    return _flown_exact(placed(fit.x), cfg)
 
 
 def _score_assisted(
     traces: list[Trace], cfg: Config, ours: str
 ) -> tuple[dict[str, float], dict[str, int]]:
     """Mean error of the assisted paths and how often each kind was recognised."""
-    stats, kinds = [], dict.fromkeys((k.value for k in ShapeKind), 0)
+    stats: list[dict[str, float]] = []
+    kinds = dict.fromkeys((k.value for k in ShapeKind), 0)
     for trace in traces:
         path, kind = assisted_path(trace, cfg, ours)
         stats.append(error_stats(path.points_m, trace.true_polyline_m))
@@ -180,6 +240,14 @@ def run_shape(
     per_trace = [_score_trace(tr, cfg, ours) for tr in traces]
     methods = {m: _mean_stats([s[m] for s in per_trace]) for m in per_trace[0]}
     assisted, recognised = _score_assisted(traces, cfg, ours)
+    bound = _mean_stats(
+        [error_stats(true_shape_path(tr, cfg).points_m, tr.true_polyline_m) for tr in traces]
+    )
+    known = _templates()
+    by_template = [template_path(tr, cfg, ours, known) for tr in traces]
+    template_named = dict.fromkeys(("free", *(s.value for s in TABLE_I_SHAPES)), 0)
+    for _, name in by_template:
+        template_named[name] += 1
     flown = (
         {
             who: _mean_stats(
@@ -195,6 +263,14 @@ def run_shape(
         "paper": methods["paper"],
         "ours": methods[ours],
         "assisted": assisted,
+        "true_shape_fit": bound,
+        "template": _mean_stats(
+            [
+                error_stats(p.points_m, tr.true_polyline_m)
+                for (p, _), tr in zip(by_template, traces, strict=True)
+            ]
+        ),
+        "template_named": template_named,
         "recognised": recognised,
         "methods": methods,
         "flown": flown,
@@ -296,6 +372,8 @@ def format_text(result: dict[str, Any]) -> str:
         ("paper (alpha-beta 0.7)", "paper"),
         (f"ours ({ours})", "ours"),
         ("assisted (shape fit)", "assisted"),
+        ("bound: true shape fit", "true_shape_fit"),
+        ("$1 template + box", "template"),
     ]
     for label, key in rows:
         lines.append(
@@ -351,6 +429,13 @@ def _confusion_lines(result: dict[str, Any]) -> list[str]:
     ]
     for name, counts in result["confusion"].items():
         lines.append(f"  {name:20}" + "".join(f"{counts[k]:9d}" for k in kinds))
+    names = list(next(iter(result["shapes"].values()))["template_named"])
+    lines += [
+        f"$1 template recogniser (score >= {template_recogniser.ACCEPT_SCORE}), named:",
+        f"  {'true / named':20}" + "".join(f"{k:>9}" for k in names),
+    ]
+    for name, s in result["shapes"].items():
+        lines.append(f"  {name:20}" + "".join(f"{s['template_named'][k]:9d}" for k in names))
     goal = result["assisted_meets_goal"]
     free = result["free_assisted_vs_best_smoother"]
     lines += [

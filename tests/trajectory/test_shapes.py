@@ -320,11 +320,7 @@ def test_a_stroke_that_does_not_move_is_free() -> None:
 
 
 @settings(max_examples=150, deadline=None)
-@given(
-    st.lists(
-        st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), min_size=2, max_size=40
-    )
-)
+@given(st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), min_size=2, max_size=40))
 def test_any_few_points_give_a_fit_never_an_error(points: list[tuple[float, float]]) -> None:
     fit = fit_stroke(points)
     assert fit.kind in ShapeKind

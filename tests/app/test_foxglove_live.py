@@ -37,6 +37,7 @@ from swarmpaint.app.recordings.writer import (
     SessionWriter,
 )
 from swarmpaint.config import Config
+from swarmpaint.errors import OutputError
 from swarmpaint.experiments.make_demo_recording import bundled_demo_path
 from swarmpaint.files import PARTIAL_SUFFIX
 from swarmpaint.vehicles.clock import SimClock
@@ -188,3 +189,59 @@ def test_a_killed_demo_leaves_a_recording_that_replays_up_to_a_second_before_the
     assert [c.name for c in comparison.recorded][:2] == ["take_off", "draw_mode"]
     assert comparison.recorded_phases == ["landed", "taking_off", "hovering"]
     assert run.result.frames == len(recording.of("/swarmpaint/hands"))
+
+
+def test_a_live_run_stopped_by_sigterm_names_its_recording_and_it_replays(
+    tmp_path: Path, fixtures_dir: Path
+) -> None:
+    """``run --camera VIDEO --record FILE.mcap``: real MediaPipe tracking of a real hand video."""
+    video = fixtures_dir / "video" / "asl_hand.25fps.mp4"
+    record = tmp_path / "live.mcap"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    command = [sys.executable, "-m", "swarmpaint.app.cli", "run", "--camera", str(video)]
+    command += ["--no-browser", "--port", "0", "--record", str(record)]
+    process = subprocess.Popen(
+        command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    lines: list[str] = []
+    try:
+        assert process.stdout is not None
+        for line in process.stdout:
+            lines.append(line)
+            ended = re.search(r"video \S+ ended after (\d+) frames", line)
+            if ended:
+                tracked = int(ended.group(1))
+                process.send_signal(signal.SIGTERM)
+                break
+        lines += process.stdout.readlines()
+        assert process.wait(timeout=TIMEOUT_S) == 0, "".join(lines)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert any(f"to {record}" in line for line in lines), "".join(lines)
+    assert not record.with_name(record.name + PARTIAL_SUFFIX).exists()
+    recording = read_session(record)
+    assert not recording.truncated
+    assert recording.meta["source"] == "camera"
+    hands = recording.of("/swarmpaint/hands")
+    assert 0 < len(hands) <= tracked
+    assert sum(1 for h in hands if h.frame.hands) > len(hands) // 2
+    assert recording.counts["/swarmpaint/gestures"] == len(hands)
+    run = rerun(recording, replay_config(recording), SimClock())
+    comparison = compare(recording, run)
+    assert comparison.commands_match
+    assert comparison.phases_match
+    assert run.result.frames == len(hands)
+
+
+def test_a_taken_foxglove_port_is_one_clear_error() -> None:
+    first = SessionWriter(Config(), live=LiveOptions(port=0)).open()
+    try:
+        port = first.server.port
+        with pytest.raises(
+            OutputError, match=f"cannot serve Foxglove on 127.0.0.1:{port}.*another"
+        ):
+            SessionWriter(Config(), live=LiveOptions(port=port)).open()
+    finally:
+        first.close()

@@ -438,6 +438,7 @@ class Runtime:
         self._dt_s = 1.0 / self.cfg.swarm.control_rate_hz
         self._t0_s = self.clock.now_s()
         self._last_frame_s = -math.inf
+        self._pipeline_s = -math.inf
         self._next_publish_s = self._t0_s
         self._frames = 0
         self._formation_motion = FormationMotion()
@@ -493,7 +494,7 @@ class Runtime:
     def _on_frame(self, frame: Frame) -> list[Command]:
         assert self.session is not None
         check_hands(frame)
-        t_s = frame.timestamp_s
+        t_s = self._pipeline_time(frame.timestamp_s)
         obs = pick_hand(frame)
         if self._calibrating:
             return self._calibration_frame(frame, obs)
@@ -516,8 +517,19 @@ class Runtime:
         self._last_frame_s = t_s
         return self.session.update(stable, pose, t_s, raw=estimate)
 
+    def _pipeline_time(self, t_s: float) -> float:
+        """``t_s``, or the latest time the stabilizer and the session were given if later.
+
+        A live frame is stamped when captured and reaches the loop after tracking; the loop may
+        meanwhile have moved the hand-lost clock on to a tick's time. The late frame then counts
+        at that time instead of going back in time (which the stabilizer refuses).
+        """
+        self._pipeline_s = max(self._pipeline_s, t_s)
+        return self._pipeline_s
+
     def _between_frames(self, t_s: float) -> list[Command]:
         assert self.session is not None
+        self._pipeline_time(t_s)
         if t_s - self._last_frame_s < self.cfg.gestures.hand_lost_s:
             return self.session.advance(t_s)
         if self.calibration is not None and self.calibration.recording:
@@ -617,7 +629,7 @@ class Runtime:
         """A frame while calibrating: its hand is recorded; the session sees no gesture."""
         assert self.session is not None
         assert self.calibration is not None
-        t_s = frame.timestamp_s
+        t_s = self._pipeline_time(frame.timestamp_s)
         self.calibration.feed(t_s, None if obs is None else obs.landmarks_px)
         self.last_frame = frame
         self._last_frame_s = t_s

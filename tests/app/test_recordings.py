@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
@@ -35,6 +39,7 @@ from swarmpaint.app.recordings.writer import FLUSH_S, METADATA_NAME, TOPIC_LOG, 
 from swarmpaint.config import Config, to_dict
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS, bundled_demo_path
+from swarmpaint.swarm.fleet import FleetPhase, FleetState
 from swarmpaint.ui.protocol import encode_snapshot
 from swarmpaint.vehicles.clock import SimClock
 
@@ -273,3 +278,77 @@ def test_fleet_playback_shows_the_recorded_flight_on_the_operator_screen(
     flying = [s for s in screen.snapshots if s["phase"] == "following_path"]
     assert flying
     assert all(s["path"]["processed_m"] for s in flying)
+
+
+def test_the_cli_replays_on_the_operator_screen_and_plays_the_fleet_back(
+    demo_mcap: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    screen = ["--speed", "1000", "--no-browser", "--port", "0"]
+    assert main(["replay", str(demo_mcap), *screen]) == 0
+    out = capsys.readouterr().out
+    assert "commands: 11 recorded, 11 re-run: the same" in out
+    assert main(["replay", str(demo_mcap), "--fleet-only", *screen]) == 0
+    shown = round(read_session(demo_mcap).end_s * 20) + 1  # the screen's 20 Hz
+    assert f"played {shown} fleet states at 1000 x" in capsys.readouterr().out
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    cut=st.floats(0.0, 1.0),
+    flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(1, 255)), max_size=3),
+)
+def test_a_cut_or_damaged_file_reads_as_far_as_it_is_whole_or_is_one_error(
+    demo_mcap: Path, tmp_path: Path, cut: float, flips: list[tuple[float, int]]
+) -> None:
+    data = bytearray(demo_mcap.read_bytes()[: int(demo_mcap.stat().st_size * cut)])
+    for where, xor in flips:
+        if data:
+            data[min(int(where * len(data)), len(data) - 1)] ^= xor
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(data))
+    problem: InputDataError | None = None
+    try:
+        recording = read_session(path)
+    except InputDataError as exc:
+        problem = exc
+    if problem is not None:  # one line naming the file
+        assert str(problem).startswith(str(path))
+        assert "\n" not in str(problem)
+        return
+    assert recording.bytes_read <= len(data)
+    assert recording.truncated or (not flips and cut == 1.0) or recording.bytes_read == len(data)
+    assert recording.counts.get(TOPIC_FLEET, 0) <= 3200
+
+
+@given(
+    positions=arrays(np.float64, (4, 3), elements=st.floats(-50, 50)),
+    velocities=arrays(np.float64, (4, 3), elements=st.floats(-5, 5)),
+    separation=st.one_of(st.floats(0.0, 100.0), st.just(math.inf)),
+)
+def test_fleet_state_round_trips_to_micrometres(
+    positions: np.ndarray, velocities: np.ndarray, separation: float
+) -> None:
+    state = FleetState(
+        time_s=1.25,
+        phase=FleetPhase.FORMATION,
+        positions_m=positions,
+        velocities_mps=velocities,
+        goals_m=positions[::-1].copy(),
+        airborne=np.array([True, False, True, True]),
+        min_separation_m=separation,
+        path=None,
+        path_progress=0.5,
+    )
+    spec = CHANNELS[TOPIC_FLEET]
+    back = spec.loads(spec.dumps(state))
+    np.testing.assert_allclose(back.positions_m, positions, atol=5e-7, rtol=0)
+    np.testing.assert_allclose(back.velocities_mps, velocities, atol=5e-7, rtol=0)
+    np.testing.assert_array_equal(back.airborne, state.airborne)
+    assert (
+        back.min_separation_m == pytest.approx(separation)
+        if math.isfinite(separation)
+        else math.isinf(back.min_separation_m)
+    )
+    assert back.phase == FleetPhase.FORMATION

@@ -333,3 +333,21 @@ def test_a_two_point_stroke_is_a_line() -> None:
     fit = fit_stroke([[100.0, 100.0], [300.0, 100.0]])
     assert fit.kind is ShapeKind.LINE
     assert_allclose(fit.points[[0, -1]], [[100.0, 100.0], [300.0, 100.0]], atol=1e-9)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    angles=st.lists(st.floats(0.0, 2 * np.pi), min_size=3, max_size=8, unique=True),
+    snap_deg=st.floats(0.0, 45.0),
+    grid=st.sampled_from([0.0, 0.1, 0.5]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_any_polygon_with_any_snapping_gives_a_fit(
+    angles: list[float], snap_deg: float, grid: float, seed: int
+) -> None:
+    a = np.sort(np.asarray(angles))
+    corners = np.column_stack([np.cos(a), np.sin(a)])
+    fit = fit_stroke(_noisy(_polygon_stroke(corners), seed), snap_angle_deg=snap_deg, grid=grid)
+    assert np.all(np.isfinite(fit.points))
+    if fit.closed and fit.kind is not ShapeKind.FREE:
+        assert_allclose(fit.points[-1], fit.points[0])

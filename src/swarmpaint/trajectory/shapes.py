@@ -705,6 +705,8 @@ def _intersections(normals: FloatArray, offsets: FloatArray, closed: bool) -> Fl
     for j in pairs:
         nxt = (j + 1) % k
         a = np.vstack([normals[j], normals[nxt]])
+        if abs(np.linalg.det(a)) < 1e-9:
+            raise _NoFitError  # neighbours made parallel (by snapping): they meet nowhere
         out.append(np.linalg.solve(a, np.array([offsets[j], offsets[nxt]])))
     pts = np.asarray(out, dtype=np.float64)
     return np.roll(pts, 1, axis=0) if closed else pts

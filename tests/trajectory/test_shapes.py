@@ -351,3 +351,19 @@ def test_any_polygon_with_any_snapping_gives_a_fit(
     assert np.all(np.isfinite(fit.points))
     if fit.closed and fit.kind is not ShapeKind.FREE:
         assert_allclose(fit.points[-1], fit.points[0])
+
+
+@pytest.mark.parametrize(
+    "points",
+    [
+        [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]],
+        [[0.0, 0.0], [1.0, 0.0], [1.0, 1e-9], [0.0, 0.0]],
+        np.column_stack([np.r_[np.linspace(0, 1, 100), np.linspace(1, 0, 100)], np.zeros(200)]),
+        np.column_stack([np.r_[np.linspace(0, 1, 100), np.linspace(1, 0, 100)]] * 2),
+    ],
+    ids=["there-and-back", "sliver", "line-out-and-back", "diagonal-out-and-back"],
+)
+def test_a_degenerate_closed_stroke_gives_a_fit(points: npt.ArrayLike) -> None:
+    fit = fit_stroke(points)
+    assert np.all(np.isfinite(fit.points))
+    assert fit.kind not in (ShapeKind.CIRCLE, ShapeKind.ELLIPSE)

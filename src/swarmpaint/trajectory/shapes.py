@@ -184,11 +184,26 @@ def _snapped(best: _Candidate, u: FloatArray, ctx: _Context) -> tuple[FloatArray
     corner now off the stroke), the drawn fit stands."""
     if ctx.snap_rad <= 0.0 and ctx.grid <= 0.0:
         return best.outline, best.corners
-    try:
-        kind, outline, corners = best.fitter(u, ctx)
-    except _NoFitError:
+    fitted = _attempt(best.fitter, u, ctx)
+    if fitted is None or fitted[0] is not best.kind:
         return best.outline, best.corners
-    return (outline, corners) if kind is best.kind else (best.outline, best.corners)
+    return fitted[1], fitted[2]
+
+
+def _attempt(
+    fitter: _Fitter, u: FloatArray, ctx: _Context
+) -> tuple[ShapeKind, FloatArray, FloatArray] | None:
+    """``fitter``'s model of ``u``, or None where the model does not apply: the fitter says so
+    (:class:`_NoFitError`), its linear algebra breaks down on a degenerate stroke (all samples on
+    one line: a singular system; a least-squares start that is not finite), or the outline it
+    gives is not finite. The one place where a model's failure means "not this model"."""
+    try:
+        kind, outline, corners = fitter(u, ctx)
+    except (_NoFitError, np.linalg.LinAlgError, ValueError):
+        return None
+    if not (np.all(np.isfinite(outline)) and np.all(np.isfinite(corners))):
+        return None
+    return kind, outline, corners
 
 
 def _validated(points: npt.ArrayLike) -> FloatArray:
@@ -331,10 +346,10 @@ def _candidates(u: FloatArray, ctx: _Context) -> list[_Candidate]:
         fitters = [_fit_line, _fit_arc, _fit_polygon]
     out = []
     for fitter in fitters:
-        try:
-            kind, outline, corners = fitter(u, ctx)
-        except _NoFitError:
+        fitted = _attempt(fitter, u, ctx)
+        if fitted is None:
             continue
+        kind, outline, corners = fitted
         error = _relative_error(u, outline, ctx.size)
         out.append(_Candidate(kind, outline, corners, ctx.closed, error, fitter))
     return out

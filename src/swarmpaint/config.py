@@ -254,6 +254,13 @@ class BusConfig:
     discover_timeout_s: float = param(
         20.0, unit="s", lo=0.5, hi=600.0, doc="flight: longest wait for nodes to cover every drone"
     )
+    operator_timeout_s: float = param(
+        0.5, unit="s", lo=0.05, hi=60.0, doc="flight: the flying operator silent this long: hover"
+    )
+    operator: str = param(
+        "", doc="this process is an operator on the bus with this name ('' = fly in-process)"
+    )
+    takeover: bool = param(False, doc="operator: take the swarm over from another operator")
 
 
 MOCAP_TYPES = (

@@ -66,7 +66,12 @@ SETTLE_S = 1.0
 
 
 def make_fleet(cfg: Config) -> Fleet:
-    """A fleet of ``cfg.swarm.n_drones`` drones of ``vehicle.backend`` (not opened yet)."""
+    """A fleet of ``cfg.swarm.n_drones`` drones of ``vehicle.backend`` (not opened yet), or, for an
+    operator on the bus (``bus.operator``), the flight process's fleet."""
+    if cfg.bus.operator:
+        from swarmpaint.bus.remote import RemoteFleet  # loads zenoh
+
+        return RemoteFleet(cfg)  # type: ignore[return-value]  # the same calls as Fleet
     return Fleet(make_backend(cfg), cfg)
 
 

@@ -92,6 +92,12 @@ class BusBackend:
         return False
 
     @property
+    def session(self) -> Any:
+        """The Zenoh session listening on ``bus.endpoint`` (after :meth:`open`), which the flight
+        process also serves its operators on."""
+        return self._session
+
+    @property
     def nodes(self) -> dict[str, tuple[int, int, bool]]:
         """Each node's (offset, count, alive)."""
         with self._lock:

@@ -41,6 +41,21 @@ def stop_key(swarm: str) -> str:
     return f"{ROOT}/{swarm}/stop"
 
 
+def command_key(swarm: str) -> str:
+    """Where operators send fleet commands (Zenoh queries) to the flight process."""
+    return f"{ROOT}/{swarm}/flight/command"
+
+
+def fleet_state_key(swarm: str) -> str:
+    """Where the flight process publishes the fleet state each tick."""
+    return f"{ROOT}/{swarm}/flight/state"
+
+
+def heartbeat_key(swarm: str) -> str:
+    """Where operators say, each tick, that they are still there."""
+    return f"{ROOT}/{swarm}/operator/heartbeat"
+
+
 def node_token_key(swarm: str, node: str, offset: int, count: int) -> str:
     """A node's liveliness token: it names the swarm-wide drones the node owns."""
     return f"{ROOT}/{swarm}/alive/node/{node}/{offset}/{count}"

@@ -1,0 +1,244 @@
+"""The flight process: one fleet, commanded by an operator over the bus, its state published each tick.
+
+``swarmpaint flight`` owns the :class:`~swarmpaint.swarm.fleet.Fleet` (over the simulator, the
+nodes on the bus, or Crazyflies) and steps it at ``swarm.control_rate_hz``. Operators send fleet
+calls as Zenoh queries (:mod:`.fleet_codec`); each is run between two ticks and answered accepted,
+or refused with the reason, as the session sees in one process. Rules:
+
+- the first operator to command the swarm flies it; another is refused unless it asks to take
+  over (``--takeover``);
+- commands from one operator whose sequence number does not grow are late: refused, not applied;
+- when the operator flying the swarm is silent for ``bus.operator_timeout_s`` (its process died,
+  or its link stalls) the swarm hovers, and a new command (or a take-over) resumes control.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarmpaint.bus import fleet_codec
+from swarmpaint.bus.zenoh_session import (
+    check_name,
+    command_key,
+    fleet_state_key,
+    flight_token_key,
+    heartbeat_key,
+    open_session,
+)
+from swarmpaint.config import Config
+from swarmpaint.errors import InputDataError, SwarmPaintError
+from swarmpaint.swarm.fleet import Fleet, FleetPhase
+
+log = logging.getLogger(__name__)
+
+FLYING = (
+    FleetPhase.TAKING_OFF,
+    FleetPhase.FOLLOWING_PATH,
+    FleetPhase.FORMATION,
+    FleetPhase.HOVERING,
+)
+PATH_EVERY_TICKS = 50
+"""The current path rides along with the fleet state at least this often (once a second)."""
+ANSWER_TIMEOUT_S = 5.0
+
+
+@dataclass
+class _Job:
+    command: dict[str, Any]
+    done: threading.Event = field(default_factory=threading.Event)
+    error: str | None = None
+
+
+class FlightServer:
+    """Serves ``fleet`` (opened by the caller) to operators on ``cfg.bus``."""
+
+    def __init__(
+        self,
+        cfg: Config,
+        fleet: Fleet,
+        session: Any = None,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._cfg = cfg
+        self._fleet = fleet
+        self._swarm = check_name(cfg.bus.swarm, "bus.swarm")
+        self._session = session
+        self._own_session = session is None
+        self._monotonic = monotonic
+        self._jobs: queue.Queue[_Job] = queue.Queue()
+        self._lock = threading.Lock()
+        self._owner: str | None = None
+        self._last_seq: dict[str, int] = {}
+        self._heard_s = -np.inf
+        self._held = False
+        self._seq = 0
+        self._path_version = 0
+        self._path: object = None
+
+    @property
+    def owner(self) -> str | None:
+        """The operator flying the swarm now."""
+        with self._lock:
+            return self._owner
+
+    def run(self, stop: threading.Event) -> None:
+        """Step the fleet and serve commands until ``stop`` is set."""
+        if self._own_session:
+            self._session = open_session(self._cfg.bus.endpoint, listen=True)
+        handles = [
+            self._session.declare_queryable(command_key(self._swarm), self._on_query),
+            self._session.declare_subscriber(heartbeat_key(self._swarm), self._on_heartbeat),
+        ]
+        if self._own_session:
+            handles.append(self._session.liveliness().declare_token(flight_token_key(self._swarm)))
+        publisher = self._session.declare_publisher(fleet_state_key(self._swarm))
+        dt_s = 1.0 / self._cfg.swarm.control_rate_hz
+        try:
+            while not stop.is_set():
+                self._run_jobs()
+                self._watch_operator()
+                state = self._fleet.step(dt_s)
+                self._publish(publisher, state)
+        finally:
+            for handle in handles:
+                handle.undeclare()
+            publisher.undeclare()
+            self._refuse_waiting("the flight process is stopping")
+            if self._own_session:
+                self._session.close()
+
+    def _publish(self, publisher: Any, state: Any) -> None:
+        if state.path is not self._path:
+            self._path, self._path_version = state.path, self._path_version + 1
+            with_path = True
+        else:
+            with_path = self._seq % PATH_EVERY_TICKS == 0
+        self._seq += 1
+        publisher.put(
+            fleet_codec.encode_fleet_state(
+                state,
+                self._seq,
+                self._monotonic(),
+                self._fleet.is_idle,
+                self._path_version,
+                with_path,
+            )
+        )
+
+    def _on_heartbeat(self, sample: Any) -> None:
+        name = sample.payload.to_bytes().decode("utf-8", "replace")
+        with self._lock:
+            if name == self._owner:
+                self._heard_s = self._monotonic()
+
+    def _on_query(self, query: Any) -> None:
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            command = fleet_codec.decode_command(payload)
+            error = self._admit(command)
+        except InputDataError as exc:
+            command, error = {}, str(exc)
+        if error is None:
+            job = _Job(command)
+            self._jobs.put(job)
+            if not job.done.wait(ANSWER_TIMEOUT_S):
+                job.error = "the flight process did not run the command in time"
+            error = job.error
+        answer = {"ok": True} if error is None else {"ok": False, "error": error}
+        query.reply(command_key(self._swarm), json.dumps(answer).encode("utf-8"))
+
+    def _admit(self, command: dict[str, Any]) -> str | None:
+        """Why ``command`` may not run (ownership, order), or None; takes ownership as asked."""
+        name, seq = command["operator"], command["seq"]
+        with self._lock:
+            if seq <= self._last_seq.get(name, 0):
+                return f"late command {command['name']} (sequence {seq}) from {name}: not applied"
+            self._last_seq[name] = seq
+            if self._owner not in (None, name) and not command.get("takeover"):
+                return (
+                    f"the swarm is flown by operator {self._owner!r}; start with --takeover to "
+                    "take over"
+                )
+            if self._owner != name:
+                log.warning("operator %s now flies the swarm", name)
+            self._owner = name
+            self._heard_s = self._monotonic()
+            self._held = False
+        return None
+
+    def _run_jobs(self) -> None:
+        while True:
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                self._execute(job.command)
+            except SwarmPaintError as exc:
+                job.error = str(exc)
+            except Exception as exc:  # a bug must not stop the flight loop: refuse, log, go on
+                log.exception("fleet command %s failed", job.command.get("name"))
+                job.error = f"{type(exc).__name__}: {exc}"
+            job.done.set()
+
+    def _execute(self, command: dict[str, Any]) -> None:
+        name, args = command["name"], command.get("args", {})
+        fleet = self._fleet
+        if name == "heartbeat":
+            return
+        if name in ("land", "hover", "emergency_land"):
+            getattr(fleet, name)()
+        elif name == "take_off":
+            fleet.take_off(args.get("height_m"))
+        elif name == "follow_path":
+            path = fleet_codec.path_from_json(args.get("path"))
+            if path is None:
+                raise InputDataError("follow_path needs a path")
+            fleet.follow_path(
+                path, args.get("shape"), args.get("spacing_m"), args.get("rotation_rad", 0.0)
+            )
+        elif name == "go_to_formation":
+            fleet.go_to_formation(
+                args["shape"],
+                args["center_m"],
+                args.get("spacing_m"),
+                args.get("rotation_rad", 0.0),
+            )
+        elif name == "set_formation_pose":
+            fleet.set_formation_pose(
+                args["center_m"],
+                args.get("spacing_m"),
+                args.get("rotation_rad", 0.0),
+                args.get("shape"),
+            )
+
+    def _watch_operator(self) -> None:
+        """Hover once when the flying operator is silent for ``bus.operator_timeout_s``."""
+        with self._lock:
+            silent_s = self._monotonic() - self._heard_s
+            owner, held = self._owner, self._held
+        if owner is None or held or silent_s <= self._cfg.bus.operator_timeout_s:
+            return
+        if self._fleet.phase in FLYING:
+            log.warning("operator %s silent for %.2f s: the swarm hovers", owner, silent_s)
+            self._fleet.hover()
+        with self._lock:
+            self._held = True
+
+    def _refuse_waiting(self, why: str) -> None:
+        while True:
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                return
+            job.error = why
+            job.done.set()

@@ -1,0 +1,167 @@
+"""Operator, flight and nodes as separate processes on 127.0.0.1, over the real Zenoh bus."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmpaint.bus import fleet_codec
+from swarmpaint.bus.remote import RemoteFleet
+from swarmpaint.bus.zenoh_session import command_key, open_session
+from swarmpaint.config import Config
+from swarmpaint.errors import FlightError
+from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS
+from swarmpaint.swarm.fleet import FleetPhase
+from swarmpaint.trajectory.types import TimedPath
+
+pytestmark = pytest.mark.slow
+
+CLI = [sys.executable, "-m", "swarmpaint.app.cli"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def bus(tmp_path: Path) -> tuple[Path, Config]:
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    path = tmp_path / "bus.toml"
+    path.write_text(f'[bus]\nendpoint = "{endpoint}"\n', encoding="utf-8")
+    return path, Config().replace("bus", endpoint=endpoint)
+
+
+@contextmanager
+def processes(*argvs: list[str]) -> Iterator[list[subprocess.Popen[str]]]:
+    children = [subprocess.Popen([*CLI, *a], stderr=subprocess.PIPE, text=True) for a in argvs]
+    try:
+        yield children
+    finally:
+        for child in children:
+            if child.poll() is None:
+                child.send_signal(signal.SIGTERM)
+        for child in children:
+            try:
+                child.wait(timeout=90)
+            except subprocess.TimeoutExpired:
+                child.kill()
+
+
+def _wait(done: Callable[[], bool], timeout_s: float = 30.0) -> None:
+    tick = threading.Event()
+    for _ in range(round(timeout_s / 0.02)):
+        if done():
+            return
+        tick.wait(0.02)
+    raise AssertionError(f"not done within {timeout_s} s")
+
+
+def _operator(cfg: Config, name: str, takeover: bool = False) -> RemoteFleet:
+    return RemoteFleet(cfg.replace("bus", operator=name, takeover=takeover))
+
+
+def test_operator_flight_and_two_nodes_fly_the_demo_as_one_process_does(
+    bus: tuple[Path, Config], tmp_path: Path
+) -> None:
+    path, _ = bus
+    conf = ["--config", str(path)]
+    with processes(
+        ["flight", "--backend", "bus", *conf],
+        ["node", "--name", "a", "--offset", "0", "--drones", "2", "--swarm-size", "3", *conf],
+        ["node", "--name", "b", "--offset", "2", "--drones", "1", "--swarm-size", "3", *conf],
+    ):
+        operator = subprocess.run(
+            [*CLI, "operator", "--headless", "--out", str(tmp_path / "op"), *conf],
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
+    assert operator.returncode == 0, operator.stderr[-2000:]
+    report = json.loads((tmp_path / "op" / "report.json").read_text(encoding="utf-8"))
+    assert report["command_names"] == list(DEMO_COMMANDS)
+    assert set(report["phases_completed"]) >= {
+        "take_off",
+        "draw",
+        "fly_path",
+        "formation",
+        "hand_control",
+        "land",
+    }
+    assert report["separation_violations"] == 0
+    assert report["geofence_violations"] == 0
+
+
+def test_a_silent_operator_leaves_the_swarm_hovering(bus: tuple[Path, Config]) -> None:
+    path, cfg = bus
+    with processes(["flight", "--config", str(path)]):
+        fleet = _operator(cfg, "alice")
+        fleet.open()
+        fleet.take_off()
+        _wait(lambda: fleet.step(0.02).phase is FleetPhase.HOVERING and fleet.is_idle)
+        points = [[0.0, -0.4, 1.0], [0.0, 0.4, 1.0]]
+        fleet.follow_path(TimedPath(np.array([0.0, 8.0]), np.array(points)), shape="line")
+        _wait(lambda: fleet.step(0.02).phase is FleetPhase.FOLLOWING_PATH)
+        # alice's process hangs: no heartbeat, no command; the flight holds the swarm
+        _wait(lambda: fleet.state.phase is FleetPhase.HOVERING)
+        assert fleet.state.airborne.all()
+        fleet.close()  # alice is back and leaves: the swarm lands
+
+
+def test_a_second_operator_is_refused_unless_it_takes_over(bus: tuple[Path, Config]) -> None:
+    path, cfg = bus
+    with processes(["flight", "--config", str(path)]):
+        alice, bob, carol = (
+            _operator(cfg, "alice"),
+            _operator(cfg, "bob"),
+            _operator(cfg, "carol", True),
+        )
+        for fleet in (alice, bob, carol):
+            fleet.open()
+        alice.take_off()
+        with pytest.raises(FlightError, match="the swarm is flown by operator 'alice'"):
+            bob.land()
+        carol.hover()
+        with pytest.raises(FlightError, match="the swarm is flown by operator 'carol'"):
+            alice.land()
+        carol.land()
+        _wait(lambda: carol.step(0.02).phase is FleetPhase.LANDED, 60.0)
+        for fleet in (alice, bob, carol):
+            fleet.close()
+
+
+def test_late_and_malformed_commands_are_refused_not_applied(bus: tuple[Path, Config]) -> None:
+    path, cfg = bus
+    with processes(["flight", "--config", str(path)]):
+        fleet = _operator(cfg, "alice")
+        fleet.open()
+        session = open_session(cfg.bus.endpoint, listen=False)
+        try:
+
+            def ask(payload: bytes) -> dict[str, object]:
+                for reply in session.get(command_key("default"), payload=payload, timeout=5.0):
+                    if reply.ok is not None:
+                        return dict(json.loads(reply.ok.payload.to_bytes()))
+                raise AssertionError("no answer")
+
+            assert ask(fleet_codec.encode_command("dave", 5, "take_off", {}, False)) == {"ok": True}
+            late = ask(fleet_codec.encode_command("dave", 4, "land", {}, False))
+            assert late["ok"] is False
+            assert "late command land (sequence 4) from dave" in str(late["error"])
+            assert "unknown fleet command" in str(ask(b'{"v": 1, "name": "explode"}')["error"])
+            assert "not JSON" in str(ask(b"\xff\xfe")["error"])
+            _wait(lambda: fleet.state.phase in (FleetPhase.TAKING_OFF, FleetPhase.HOVERING))
+        finally:
+            session.close()
+            fleet.close()

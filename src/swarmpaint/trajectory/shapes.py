@@ -7,26 +7,34 @@ or metres) and returns a :class:`ShapeFit`: a line, a polyline or polygon with i
 circle, an ellipse, an arc, or the free curve itself when no model fits. Every threshold is
 relative to the stroke's own size, so the answer does not depend on its units.
 
-The method, step by step:
+The method, step by step (the Trajectory page of the documentation has the measurements):
 
-1. the stroke is resampled at :data:`SAMPLES` equal arc-length steps (so slow, dense stretches do
-   not weigh more) and called *closed* when the gap from its end to its start is at most
-   :data:`CLOSED_GAP` of its length;
-2. candidate models are fitted to it by least squares: a total-least-squares line; a circle
-   (algebraic Kasa fit refined by a geometric fit, :func:`scipy.optimize.least_squares`), used as
-   a circle when closed and an arc when open; an ellipse (Fitzgibbon's direct least-squares conic,
-   in Halir & Flusser's stable form, refined geometrically); a polygon or polyline whose corners are
-   the peaks of the turning angle over chords of :data:`CORNER_SPAN` of the length, with one
-   total-least-squares line per side and each corner where two neighbouring sides meet. Corners
-   within ``snap_angle_deg`` of 90 degrees are made right angles: the sides they join share one
-   orientation (the length-weighted circular mean of their directions modulo 90 degrees), each
-   side keeps its own least-squares offset;
-3. each candidate's error is the RMS distance of the resampled stroke to the fitted outline
-   divided by the stroke's size (its bounding-box diagonal); the candidate with the smallest error
-   times its complexity weight (:data:`WEIGHTS`) wins if that error is below its kind's limit
-   (:data:`LIMITS`), else the stroke is :attr:`ShapeKind.FREE`;
-4. sizes snap to a grid when asked (``grid`` > 0) and the outline is sampled densely, in the
-   stroke's direction of travel, from the point of the outline nearest the stroke's start.
+1. the stroke is smoothed lightly (:data:`SMOOTH_FRACTION` of its samples) and resampled at
+   :data:`SAMPLES` equal steps of the arc length of a more smoothed copy, so that jitter where the
+   pen is slow (at corners) does not lengthen it there; it is *closed* when the gap from its end
+   to its start is at most :data:`CLOSED_GAP` of its length;
+2. candidate models are fitted by least squares to the stroke's own samples (one per frame or
+   pointer event, so each is an equal share of the drawing time, over which a drift averages out
+   best): a total-least-squares line; a circle (Kasa's algebraic fit refined by a geometric fit,
+   :func:`scipy.optimize.least_squares`), a circle when closed and an arc when open; an ellipse
+   (Fitzgibbon's direct least-squares conic in Halir & Flusser's stable form, refined
+   geometrically); a polygon or polyline whose corners are the peaks of the turning angle over
+   chords of :data:`CORNER_SPAN` of the length, pruned while a corner saves less than
+   :data:`PRUNE_RISE` of the error, with one total-least-squares line per side and each corner
+   where two neighbouring sides meet, and no corner farther than :data:`CORNER_GAP` of its
+   shorter side from the stroke;
+3. each candidate's error is the larger of the RMS distances stroke to outline and outline to
+   stroke, over the stroke's size (its bounding-box diagonal); the candidate with the smallest
+   error times its complexity weight (:data:`WEIGHTS`) wins if that error is under its limit
+   (:data:`LIMITS`, :data:`POLYLINE_LIMIT`), else the stroke is :attr:`ShapeKind.FREE`;
+4. the winning model is fitted again with the snapping asked for: corners within
+   ``snap_angle_deg`` of 90 degrees become right angles (the sides they join share one
+   orientation, the length-weighted circular mean of their directions modulo 90 degrees, each
+   side keeping its own least-squares offset), an orientation that close to level or upright
+   becomes so, a near-square rectangle (:data:`EQUAL_SIDES`) a square, and sizes snap to the
+   ``grid``; recognition sees the shape as drawn, so snapping never makes a shape free;
+5. the outline is sampled densely, in the stroke's direction of travel, from its point nearest
+   the stroke's start.
 """
 
 from __future__ import annotations
@@ -553,7 +561,7 @@ def find_corners(u: FloatArray, closed: bool) -> npt.NDArray[np.intp]:
 
 
 def _fit_polygon(u: FloatArray, ctx: _Context) -> tuple[ShapeKind, FloatArray, FloatArray]:
-    vertices = fit_polygon(u, ctx)
+    vertices = _polygon_vertices(u, ctx)
     if _corner_gap(vertices, u, ctx.closed) > CORNER_GAP:
         raise _NoFitError  # a corner where nothing was drawn: a smooth bend, not a corner
     if ctx.closed:
@@ -580,7 +588,7 @@ def _line_direction(side: FloatArray) -> float:
     return float(np.arctan2(v[1], v[0]))
 
 
-def fit_polygon(u: FloatArray, ctx: _Context) -> FloatArray:
+def _polygon_vertices(u: FloatArray, ctx: _Context) -> FloatArray:
     """Vertices of the polygon (closed: its corners) or polyline (open: ends and corners) of ``u``.
 
     Starts from the turning-angle corners (:func:`find_corners`) and drops, one at a time, the

@@ -165,3 +165,19 @@ def test_late_and_malformed_commands_are_refused_not_applied(bus: tuple[Path, Co
         finally:
             session.close()
             fleet.close()
+
+
+def test_the_bus_benchmark_times_commands_and_fans_state_out() -> None:
+    import argparse
+
+    from swarmpaint.experiments import bench_bus
+
+    result = bench_bus.run(argparse.Namespace(commands=5, sizes="10", seconds=1.0, config=None))
+    latency = result["command_latency"]
+    assert latency["commands"] == 5
+    assert 0 < latency["median_ms"] <= latency["p99_ms"]
+    (row,) = result["fan_out"]
+    assert row["drones"] == 10
+    assert row["bytes_per_message"] == 29 + 50 * 10 + 2  # header, 6 floats + 2 flags each, "[]"
+    assert row["state_messages_per_s"] > 0
+    assert "state fan-out" in bench_bus.format_text(result)

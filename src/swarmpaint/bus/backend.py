@@ -80,6 +80,10 @@ class BusBackend:
         self._next_tick_s = 0.0
         self.dropped = 0
         """State messages dropped (malformed or out of order)."""
+        self.received = 0
+        """State messages applied."""
+        self.received_bytes = 0
+        """Bytes of the state messages applied."""
 
     @property
     def n_drones(self) -> int:
@@ -252,6 +256,8 @@ class BusBackend:
                 self._monotonic(),
                 tuple(msg.problems),
             )
+            self.received += 1
+            self.received_bytes += len(payload)
             rows = slice(view.offset, view.offset + count)
             self._p[rows], self._v[rows] = msg.positions_m, msg.velocities_mps
             self._airborne[rows], self._withdrawn[rows] = msg.airborne, msg.withdrawn

@@ -1,0 +1,180 @@
+"""``swarmpaint bench bus``: the Zenoh bus between processes on this machine, measured in one run.
+
+1. **Command latency.** A ``swarmpaint flight`` process (simulated swarm) and this process as its
+   operator: each fleet command (``hover`` on a hovering swarm) is a Zenoh query to the flight
+   process, run between two of its control ticks and answered; the latency is from the query to
+   its answer (so it includes the wait for the flight's next tick, up to one control period).
+2. **State fan-out.** For each size in ``--sizes``, one ``swarmpaint node`` process serves that
+   many simulated drones and this process flies them as a :class:`BusBackend`, streaming
+   setpoints at ``swarm.control_rate_hz`` for ``--seconds``: state messages received per second
+   (the node's rate is the control rate when it keeps up), megabytes per second, and the share of
+   ticks on time on this side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmpaint.config import Config, load, number_type
+from swarmpaint.errors import ConfigError
+from swarmpaint.files import write_text
+
+DESCRIPTION = "the bus across processes: command latency, state fan-out for 100-10 000 drones"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--commands``, ``--sizes``, ``--seconds``, ``--config``."""
+    parser.add_argument(
+        "--commands", type=number_type(int, 5, 100000), default=200, help="commands timed (200)"
+    )
+    parser.add_argument(
+        "--sizes",
+        default="100,1000,10000",
+        help="drones per node, comma-separated (100,1000,10000)",
+    )
+    parser.add_argument(
+        "--seconds", type=number_type(float, 1.0, 600.0, "s"), default=5.0, help="per size (5)"
+    )
+    parser.add_argument("--config", metavar="FILE", help="TOML configuration file")
+
+
+def _free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+@contextmanager
+def _child(argv: list[str], config_text: str) -> Iterator[Path]:
+    """A ``swarmpaint`` child process with its own configuration file; yields that file."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = write_text(Path(folder) / "bus.toml", config_text, "benchmark configuration")
+        child = subprocess.Popen(
+            [sys.executable, "-m", "swarmpaint.app.cli", *argv, "--config", str(path)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            yield path
+        finally:
+            child.terminate()
+            child.wait(timeout=60)
+
+
+def command_latency_s(cfg: Config, commands: int) -> np.ndarray:
+    """Latencies [s] of ``commands`` hover commands to a flight process (module doc, 1.)."""
+    from swarmpaint.bus.remote import RemoteFleet
+
+    endpoint = _free_endpoint()
+    text = f'[bus]\nendpoint = "{endpoint}"\n'
+    with _child(["flight"], text):
+        fleet = RemoteFleet(cfg.replace("bus", endpoint=endpoint, operator="bench"))
+        fleet.open()
+        try:
+            fleet.take_off()
+            latencies = []
+            for _ in range(commands):
+                fleet.step(1.0 / cfg.swarm.control_rate_hz)
+                started = time.perf_counter()
+                fleet.hover()
+                latencies.append(time.perf_counter() - started)
+        finally:
+            fleet.close()
+    return np.array(latencies)
+
+
+def fan_out(cfg: Config, n: int, seconds: float) -> dict[str, Any]:
+    """State from one node of ``n`` drones to this process (module doc, 2.)."""
+    from swarmpaint.bus.backend import BusBackend
+
+    endpoint = _free_endpoint()
+    side_m = math.ceil(math.sqrt(n)) * cfg.vehicle.floor_spacing_m + 1.0
+    text = (
+        f"[zone]\nsize_x_m = {side_m}\nsize_y_m = {side_m}\n[swarm]\nn_drones = {n}\n"
+        f'[bus]\nendpoint = "{endpoint}"\n'
+    )
+    flying = cfg.replace("zone", size_x_m=side_m, size_y_m=side_m).replace("swarm", n_drones=n)
+    flying = flying.replace("bus", endpoint=endpoint, discover_timeout_s=120.0)
+    with _child(["node", "--name", "bench", "--drones", str(n)], text):
+        backend = BusBackend(flying)
+        backend.open()
+        try:
+            hold = backend.state().positions_m
+            rest, idle = np.zeros_like(hold), np.zeros(n, dtype=bool)
+            period_s = 1.0 / cfg.swarm.control_rate_hz
+            ticks = round(seconds * cfg.swarm.control_rate_hz)
+            start_count, start_bytes = backend.received, backend.received_bytes
+            started = time.perf_counter()
+            late = 0
+            for k in range(ticks):
+                late += time.perf_counter() - (started + k * period_s) > period_s
+                backend.send_setpoints(hold, rest, idle)
+                backend.advance(period_s)
+            elapsed_s = time.perf_counter() - started
+            count = backend.received - start_count
+            size = backend.received_bytes - start_bytes
+        finally:
+            backend.close()
+    return {
+        "drones": n,
+        "state_messages_per_s": round(count / elapsed_s, 1),
+        "megabytes_per_s": round(size / elapsed_s / 1e6, 3),
+        "bytes_per_message": round(size / max(count, 1)),
+        "ticks_on_time": round(1.0 - late / ticks, 4),
+    }
+
+
+def _sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        sizes = []
+    if not sizes or min(sizes) < 1 or max(sizes) > 100000:
+        raise ConfigError(f"--sizes {text!r}: expected drone counts 1-100000, e.g. 100,1000")
+    return sizes
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Both measurements (module docstring)."""
+    cfg = load(args.config)
+    sizes = _sizes(args.sizes)
+    latency_s = command_latency_s(cfg, args.commands)
+    return {
+        "control_rate_hz": cfg.swarm.control_rate_hz,
+        "command_latency": {
+            "commands": int(latency_s.size),
+            "median_ms": round(float(np.median(latency_s)) * 1e3, 2),
+            "p99_ms": round(float(np.percentile(latency_s, 99)) * 1e3, 2),
+        },
+        "fan_out": [fan_out(cfg, n, args.seconds) for n in sizes],
+    }
+
+
+def format_text(result: dict[str, Any]) -> str:
+    """The figures as lines of text."""
+    c = result["command_latency"]
+    lines = [
+        "Zenoh bus between processes on this machine",
+        f"  command operator -> flight -> answer: median {c['median_ms']} ms, p99 {c['p99_ms']} ms "
+        f"({c['commands']} commands; includes the wait for the flight's next tick)",
+        f"  state fan-out, one node -> flight, at {result['control_rate_hz']:g} Hz:",
+    ]
+    for row in result["fan_out"]:
+        lines.append(
+            f"    {row['drones']:6d} drones: {row['state_messages_per_s']} messages/s, "
+            f"{row['megabytes_per_s']} MB/s ({row['bytes_per_message']} B each), "
+            f"{100 * row['ticks_on_time']:.1f} % of ticks on time"
+        )
+    return "\n".join(lines)

@@ -60,6 +60,7 @@ nav:
       - Operator screen: operator-screen.md
       - Configuration: configuration.md
       - Flying real Crazyflies: crazyflie.md
+      - Several machines: several-machines.md
       - Recordings: recordings.md
   - How it works:
       - Hand tracking: hand-tracking.md

@@ -261,6 +261,9 @@ class BusConfig:
         "", doc="this process is an operator on the bus with this name ('' = fly in-process)"
     )
     takeover: bool = param(False, doc="operator: take the swarm over from another operator")
+    zenoh_config: str = param(
+        "", doc="a Zenoh configuration file (JSON5) to start from: TLS, access control, ..."
+    )
 
 
 MOCAP_TYPES = (

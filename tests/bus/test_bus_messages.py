@@ -90,3 +90,23 @@ def test_a_node_applies_only_newer_setpoints_for_its_own_drones() -> None:
     assert age_s == 0.25
     c = latest.counters
     assert (c.applied, c.out_of_order, c.foreign, c.malformed) == (1, 1, 2, 1)
+
+
+def test_a_zenoh_configuration_file_is_the_base_and_a_bad_one_is_named(tmp_path: object) -> None:
+    from pathlib import Path
+
+    from swarmpaint.bus.zenoh_session import open_session
+    from swarmpaint.config import BusConfig
+    from swarmpaint.errors import ConfigError
+
+    folder = Path(str(tmp_path))
+    good = folder / "zenoh.json5"
+    good.write_text('{ "scouting": { "gossip": { "enabled": true } } }', encoding="utf-8")
+    session = open_session(
+        BusConfig(endpoint="tcp/127.0.0.1:0", zenoh_config=str(good)), listen=True
+    )
+    session.close()
+    bad = folder / "bad.json5"
+    bad.write_text("{ not json5 ", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"bus\.zenoh_config = .*bad\.json5.* cannot be read"):
+        open_session(BusConfig(zenoh_config=str(bad)), listen=True)

@@ -146,7 +146,7 @@ def test_late_and_malformed_commands_are_refused_not_applied(bus: tuple[Path, Co
     with processes(["flight", "--config", str(path)]):
         fleet = _operator(cfg, "alice")
         fleet.open()
-        session = open_session(cfg.bus.endpoint, listen=False)
+        session = open_session(cfg.bus, listen=False)
         try:
 
             def ask(payload: bytes) -> dict[str, object]:

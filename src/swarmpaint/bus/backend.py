@@ -111,7 +111,7 @@ class BusBackend:
         """Listen on the bus and wait for nodes covering every drone; DeviceError naming the
         drones no node serves (or served twice) after ``bus.discover_timeout_s``."""
         bus = self._cfg.bus
-        self._session = open_session(bus.endpoint, listen=True)
+        self._session = open_session(bus, listen=True)
         try:
             liveliness = self._session.liveliness()
             self._handles = [

@@ -93,7 +93,7 @@ class FlightServer:
     def run(self, stop: threading.Event) -> None:
         """Step the fleet and serve commands until ``stop`` is set."""
         if self._own_session:
-            self._session = open_session(self._cfg.bus.endpoint, listen=True)
+            self._session = open_session(self._cfg.bus, listen=True)
         handles = [
             self._session.declare_queryable(command_key(self._swarm), self._on_query),
             self._session.declare_subscriber(heartbeat_key(self._swarm), self._on_heartbeat),

@@ -122,7 +122,7 @@ class Node:
         """Serve until ``stop`` is set, then land what flies and close."""
         bus = self._cfg.bus
         n = self._backend.n_drones
-        session = open_session(bus.endpoint, listen=False)
+        session = open_session(bus, listen=False)
         try:
             subscriber = session.declare_subscriber(
                 setpoints_key(self._swarm, self._name),

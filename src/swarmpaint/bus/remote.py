@@ -70,7 +70,7 @@ class RemoteFleet:
     def open(self) -> None:
         """Join the bus and wait for the flight process's first fleet state."""
         bus = self._cfg.bus
-        self._session = open_session(bus.endpoint, listen=False)
+        self._session = open_session(bus, listen=False)
         self._handles = [
             self._session.declare_subscriber(fleet_state_key(self._swarm), self._on_state)
         ]

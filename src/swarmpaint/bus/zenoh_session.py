@@ -13,6 +13,7 @@ import json
 import re
 from typing import Any
 
+from swarmpaint.config import BusConfig
 from swarmpaint.errors import ConfigError, DeviceError
 
 ROOT = "swarmpaint"
@@ -82,15 +83,22 @@ def parse_node_token(key: str) -> tuple[str, int, int] | None:
         return None
 
 
-def open_session(endpoint: str, listen: bool) -> Any:
-    """A Zenoh peer session that listens on ``endpoint`` (``listen``) or connects to it."""
+def open_session(bus: BusConfig, listen: bool) -> Any:
+    """A Zenoh peer session that listens on ``bus.endpoint`` (``listen``) or connects to it.
+
+    ``bus.zenoh_config`` names a Zenoh configuration file (JSON5) to start from: TLS certificates,
+    access control, ...; the mode, scouting and endpoints are then set as above.
+    """
     import zenoh
 
-    config = zenoh.Config()
+    try:
+        config = zenoh.Config.from_file(bus.zenoh_config) if bus.zenoh_config else zenoh.Config()
+    except zenoh.ZError as exc:
+        raise ConfigError(f"bus.zenoh_config = {bus.zenoh_config!r} cannot be read: {exc}") from exc
+    endpoint = bus.endpoint
     config.insert_json5("mode", '"peer"')
     config.insert_json5("scouting/multicast/enabled", "false")
-    listening = [endpoint] if listen else []
-    config.insert_json5("listen/endpoints", json.dumps(listening))
+    config.insert_json5("listen/endpoints", json.dumps([endpoint] if listen else []))
     config.insert_json5("connect/endpoints", json.dumps([] if listen else [endpoint]))
     try:
         return zenoh.open(config)

@@ -185,7 +185,7 @@ def _hand_script() -> list[Any]:
             segment("drawing mode", 1.2, Gesture.ONE),
             segment("release", 0.8, Gesture.TWO, lambda u: tip(0.0)),
             segment("draw the square", 7.0, Gesture.ONE, tip),
-            segment("pen up: the square is suggested", 4.0, Gesture.TWO, lambda u: end),
+            segment("pen up: the square is suggested", 8.0, Gesture.TWO, lambda u: end),
             segment("accept (four)", 1.0, Gesture.FOUR, lambda u: end),
             segment("fly (okay)", 1.2, Gesture.OKAY),
             segment("watch", 20.0, Gesture.FIVE),
@@ -215,8 +215,12 @@ def test_a_square_drawn_by_hand_is_suggested_accepted_with_four_and_flown(
 
         thread = threading.Thread(target=run, daemon=True)
         thread.start()
-        s = _suggestion(page)
-        assert page.locator("#assist").is_visible()
+        # shown while the replay runs on: the bar and the suggestion checked in one page turn
+        page.wait_for_function(
+            "!!window.swarmpaint.lastSnapshot?.path?.suggestion && "
+            "!document.getElementById('assist').hidden"
+        )
+        s = page.evaluate("window.swarmpaint.suggestionsSeen.at(-1)")
         page.screenshot(path=str(artifacts_dir / "ui_shape_suggested_by_hand.png"))
         page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
         assert page.evaluate("window.swarmpaint.lastSnapshot.path.shapes") == ["polygon"]

@@ -367,3 +367,18 @@ def test_a_degenerate_closed_stroke_gives_a_fit(points: npt.ArrayLike) -> None:
     fit = fit_stroke(points)
     assert np.all(np.isfinite(fit.points))
     assert fit.kind not in (ShapeKind.CIRCLE, ShapeKind.ELLIPSE)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"snap_angle_deg": -1.0}, "snap_angle_deg = -1.0"),
+        ({"snap_angle_deg": 60.0}, "0 to 45 degrees"),
+        ({"snap_angle_deg": float("nan")}, "snap_angle_deg = nan"),
+        ({"grid": -0.5}, "grid = -0.5"),
+        ({"grid": float("inf")}, "grid = inf"),
+    ],
+)
+def test_bad_options_raise_input_data_error(options: dict[str, float], message: str) -> None:
+    with pytest.raises(InputDataError, match=message):
+        fit_stroke(_polygon_stroke(SQUARE), **options)

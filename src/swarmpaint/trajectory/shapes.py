@@ -52,6 +52,7 @@ from scipy.optimize import least_squares
 from scipy.signal import find_peaks
 
 from swarmpaint.errors import InputDataError
+from swarmpaint.trajectory.filters import arc_length
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -162,6 +163,7 @@ def fit_stroke(
     points.
     """
     stroke = _validated(points)
+    _check_options(snap_angle_deg, grid)
     u = _resampled(stroke)
     size = float(np.linalg.norm(np.ptp(u, axis=0))) if len(u) > 1 else 0.0
     if size <= 0.0:
@@ -229,14 +231,17 @@ def _validated(points: npt.ArrayLike) -> FloatArray:
     return p
 
 
+def _check_options(snap_angle_deg: float, grid: float) -> None:
+    if not 0.0 <= snap_angle_deg <= 45.0:
+        raise InputDataError(
+            f"snap_angle_deg = {snap_angle_deg}: snap corners within 0 to 45 degrees of a right angle"
+        )
+    if not 0.0 <= grid < np.inf:
+        raise InputDataError(f"grid = {grid}: give a grid step >= 0 (0: no size snapping)")
+
+
 def _free(stroke: FloatArray, closed: bool) -> ShapeFit:
     return ShapeFit(ShapeKind.FREE, stroke.copy(), np.zeros((0, 2)), closed, 0.0)
-
-
-def arc_lengths(points: FloatArray) -> FloatArray:
-    """Cumulative length ``(n,)`` along a polyline ``(n, k)``, 0 at the first point."""
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(steps)])
 
 
 def _smoothed(stroke: FloatArray, fraction: float) -> FloatArray:
@@ -260,7 +265,7 @@ def _timed_samples(stroke: FloatArray, u: FloatArray) -> tuple[FloatArray, Float
 
     A stroke of fewer than :data:`MIN_TIMED_SAMPLES` samples (a mouse line of two clicks) says
     nothing about time: its equal arc-length samples ``u`` stand in for it."""
-    s = arc_lengths(_smoothed(stroke, LENGTH_SMOOTH_FRACTION))
+    s = arc_length(_smoothed(stroke, LENGTH_SMOOTH_FRACTION))
     if len(stroke) < MIN_TIMED_SAMPLES or s[-1] <= 0.0:
         return u, np.arange(len(u), dtype=np.float64)
     return _smoothed(stroke, SMOOTH_FRACTION), s / s[-1] * (len(u) - 1)
@@ -273,13 +278,13 @@ def _resampled(stroke: FloatArray, n: int = SAMPLES) -> FloatArray:
     return _uniform(
         _smoothed(stroke, SMOOTH_FRACTION),
         n,
-        arc_lengths(_smoothed(stroke, LENGTH_SMOOTH_FRACTION)),
+        arc_length(_smoothed(stroke, LENGTH_SMOOTH_FRACTION)),
     )
 
 
 def _uniform(points: FloatArray, n: int, lengths: FloatArray | None = None) -> FloatArray:
     """``n`` points at equal steps of ``lengths`` (default: the arc length of ``points``)."""
-    s = arc_lengths(points) if lengths is None else lengths
+    s = arc_length(points) if lengths is None else lengths
     keep = np.concatenate([[True], np.diff(s) > 0])
     p, s = points[keep], s[keep]
     if len(p) < 2:
@@ -289,7 +294,7 @@ def _uniform(points: FloatArray, n: int, lengths: FloatArray | None = None) -> F
 
 
 def _is_closed(u: FloatArray) -> bool:
-    length = arc_lengths(u)[-1]
+    length = arc_length(u)[-1]
     return bool(np.linalg.norm(u[-1] - u[0]) <= CLOSED_GAP * length)
 
 

@@ -23,6 +23,8 @@ from swarmpaint.errors import FlightError
 from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS
 from swarmpaint.swarm.fleet import FleetPhase
 from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.vehicles.emulator import CrazyflieEmulator
+from swarmpaint.vehicles.layout import floor_grid
 
 pytestmark = pytest.mark.slow
 
@@ -39,7 +41,10 @@ def _free_port() -> int:
 def bus(tmp_path: Path) -> tuple[Path, Config]:
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     path = tmp_path / "bus.toml"
-    path.write_text(f'[bus]\nendpoint = "{endpoint}"\n', encoding="utf-8")
+    toc = tmp_path / "toc"  # cflib's table cache, not the user's
+    path.write_text(
+        f'[bus]\nendpoint = "{endpoint}"\n[crazyflie]\ntoc_cache_dir = "{toc}"\n', encoding="utf-8"
+    )
     return path, Config().replace("bus", endpoint=endpoint)
 
 
@@ -75,12 +80,18 @@ def _operator(cfg: Config, name: str, takeover: bool = False) -> RemoteFleet:
 def test_operator_flight_and_two_nodes_fly_the_demo_as_one_process_does(
     bus: tuple[Path, Config], tmp_path: Path
 ) -> None:
-    path, _ = bus
+    """Node a flies two simulated drones, node b one emulated Crazyflie over cflib and udp."""
+    path, cfg = bus
     conf = ["--config", str(path)]
-    with processes(
-        ["flight", "--backend", "bus", *conf],
-        ["node", "--name", "a", "--offset", "0", "--drones", "2", "--swarm-size", "3", *conf],
-        ["node", "--name", "b", "--offset", "2", "--drones", "1", "--swarm-size", "3", *conf],
+    grid = floor_grid(3, cfg.zone, cfg.vehicle.floor_spacing_m)
+    emulator = CrazyflieEmulator(1, cfg, base_port=0, start_positions_m=grid[2:])
+    with (
+        emulator,
+        processes(
+            ["flight", "--backend", "bus", *conf],
+            ["node", "--name", "a", "--offset", "0", "--drones", "2", "--swarm-size", "3", *conf],
+            ["node", "--name", "b", "--offset", "2", "--uris", *emulator.uris, *conf],
+        ),
     ):
         operator = subprocess.run(
             [*CLI, "operator", "--headless", "--out", str(tmp_path / "op"), *conf],
@@ -88,6 +99,8 @@ def test_operator_flight_and_two_nodes_fly_the_demo_as_one_process_does(
             text=True,
             timeout=240,
         )
+        assert emulator.stats(0).setpoints > 1000  # the Crazyflie flew the demo
+        assert emulator.true_state().positions_m[0, 2] < 0.05
     assert operator.returncode == 0, operator.stderr[-2000:]
     report = json.loads((tmp_path / "op" / "report.json").read_text(encoding="utf-8"))
     assert report["command_names"] == list(DEMO_COMMANDS)

@@ -13,6 +13,7 @@ import json
 from typing import Any
 
 from swarmpaint.app.commands.demo import add_bus_arguments, add_screen_arguments, load_config
+from swarmpaint.app.commands.replay import add_record_arguments, check_mcap_output, live_options
 from swarmpaint.config import number_type
 from swarmpaint.files import check_output_dir
 
@@ -38,6 +39,7 @@ def register(sub: Any) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML configuration file")
     add_screen_arguments(p)
     add_bus_arguments(p)
+    add_record_arguments(p, "record this operator's whole session to an MCAP file")
     p.set_defaults(func=_run)
 
 
@@ -48,14 +50,28 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = load_config(args).replace("bus", operator=args.name, takeover=args.takeover)
     port = cfg.ui.port if args.port is None else args.port
+    check_mcap_output(args.record)
+    live = live_options(args)
     if args.camera is not None:
-        return serve(cfg, port, not args.no_browser, camera_index=args.camera, announce=print)
+        return serve(
+            cfg,
+            port,
+            not args.no_browser,
+            camera_index=args.camera,
+            announce=print,
+            record=args.record,
+            live=live,
+        )
     recording = args.recording or bundled_demo_path()
     if args.headless:
         check_output_dir(args.out, "report folder")
-        report = run_demo_headless(cfg, recording, args.out, announce=print)
+        report = run_demo_headless(
+            cfg, recording, args.out, record=args.record, live=live, announce=print
+        )
         keys = ("command_names", "phases_completed", "separation_violations", "geofence_violations")
         print(json.dumps({k: report[k] for k in keys}, indent=2))
         return 0
     _, frames = read_recording(recording, cfg.recording)
-    return serve(cfg, port, not args.no_browser, frames=frames, announce=print)
+    return serve(
+        cfg, port, not args.no_browser, frames=frames, announce=print, record=args.record, live=live
+    )

@@ -101,12 +101,13 @@ def fit_shape(points_px: npt.ArrayLike, cfg: Config) -> FittedShape | None:
     if fit.kind == ShapeKind.FREE:
         return None
     dense_px = on_screen(_to_screen(fit.points, cfg), cfg)
-    if _unchanged(stroke, dense_px):
+    shape_px = simplify(dense_px, SIMPLIFY_PX)
+    if _unchanged(stroke, shape_px, dense_px):
         return None
     return FittedShape(
         kind=fit.kind,
         label=shape_label(fit),
-        points_px=simplify(dense_px, SIMPLIFY_PX),
+        points_px=shape_px,
         corners_px=on_screen(_to_screen(fit.corners, cfg), cfg),
         closed=fit.closed,
         rms_error_m=fit.rms_error,
@@ -159,10 +160,15 @@ def simplify(points: FloatArray, tolerance: float) -> FloatArray:
     return kept
 
 
-def _unchanged(stroke_px: FloatArray, shape_px: FloatArray) -> bool:
-    """True when the stroke and the shape lie within :data:`UNCHANGED_PX` of each other."""
+def _unchanged(stroke_px: FloatArray, shape_px: FloatArray, dense_px: FloatArray) -> bool:
+    """True when the stroke and the shape lie within :data:`UNCHANGED_PX` of each other.
+
+    The stroke is measured against the thinned shape (within :data:`SIMPLIFY_PX` of the dense
+    one, and a few vertices: fast), and only a stroke that is near gets the dense shape measured
+    against it.
+    """
     near = float(np.max(distances_to_polyline(stroke_px, shape_px))) <= UNCHANGED_PX
-    return near and float(np.max(distances_to_polyline(shape_px, stroke_px))) <= UNCHANGED_PX
+    return near and float(np.max(distances_to_polyline(dense_px, stroke_px))) <= UNCHANGED_PX
 
 
 def _to_plane(points_px: FloatArray, cfg: Config) -> FloatArray:

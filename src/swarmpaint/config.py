@@ -720,6 +720,27 @@ def _crazyflie_problems(cfg: Config) -> Iterator[str]:
         yield "mocap.type = 'mock' needs mocap.mock_rigid_bodies, e.g. 'cf1(0,0,0,1,0,0,0)'"
 
 
+_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
+_BUS_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+def _bus_problems(cfg: Config) -> Iterator[str]:
+    bus = cfg.bus
+    if not _ENDPOINT.match(bus.endpoint):
+        yield (
+            f"bus.endpoint = {_short(bus.endpoint)} is not a Zenoh endpoint: write it as "
+            "PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447 (tcp, udp, tls, quic, ws)"
+        )
+    for name, value in (("bus.swarm", bus.swarm), ("bus.operator", bus.operator)):
+        if value and not _BUS_NAME.match(value):
+            yield f"{name} = {_short(value)}: use 1-64 letters, digits, '-' or '_'"
+    if bus.land_after_s <= bus.hold_after_s:
+        yield (
+            f"bus.land_after_s = {bus.land_after_s} must exceed bus.hold_after_s = "
+            f"{bus.hold_after_s}: a node hovers first, then lands"
+        )
+
+
 _CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (
     _geometry_problems,
     _swarm_problems,
@@ -727,6 +748,7 @@ _CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (
     _gesture_problems,
     _ui_problems,
     _crazyflie_problems,
+    _bus_problems,
 )
 """The cross-field rules; each yields one line per broken rule, naming the fields."""
 

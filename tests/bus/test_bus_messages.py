@@ -110,3 +110,22 @@ def test_a_zenoh_configuration_file_is_the_base_and_a_bad_one_is_named(tmp_path:
     bad.write_text("{ not json5 ", encoding="utf-8")
     with pytest.raises(ConfigError, match=r"bus\.zenoh_config = .*bad\.json5.* cannot be read"):
         open_session(BusConfig(zenoh_config=str(bad)), listen=True)
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"endpoint": "nonsense"}, r"bus\.endpoint = 'nonsense' is not a Zenoh endpoint"),
+        ({"swarm": "a/b"}, r"bus\.swarm = 'a/b': use 1-64 letters"),
+        ({"operator": "al ice"}, r"bus\.operator = 'al ice'"),
+        ({"hold_after_s": 2.0, "land_after_s": 1.0}, r"bus\.land_after_s = 1\.0 must exceed"),
+    ],
+)
+def test_bad_bus_settings_are_refused_when_the_configuration_loads(
+    changes: dict[str, object], match: str
+) -> None:
+    from swarmpaint.config import Config
+    from swarmpaint.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        Config().replace("bus", **changes)

@@ -96,15 +96,27 @@ def open_session(bus: BusConfig, listen: bool) -> Any:
     except zenoh.ZError as exc:
         raise ConfigError(f"bus.zenoh_config = {bus.zenoh_config!r} cannot be read: {exc}") from exc
     endpoint = bus.endpoint
-    config.insert_json5("mode", '"peer"')
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("listen/endpoints", json.dumps([endpoint] if listen else []))
-    config.insert_json5("connect/endpoints", json.dumps([] if listen else [endpoint]))
+    try:
+        config.insert_json5("mode", '"peer"')
+        config.insert_json5("scouting/multicast/enabled", "false")
+        config.insert_json5("listen/endpoints", json.dumps([endpoint] if listen else []))
+        config.insert_json5("connect/endpoints", json.dumps([] if listen else [endpoint]))
+    except zenoh.ZError as exc:
+        raise ConfigError(
+            f"bus.endpoint = {endpoint!r} is not a Zenoh endpoint ({_short(exc)}); write it as "
+            "PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447"
+        ) from None
     try:
         return zenoh.open(config)
     except zenoh.ZError as exc:
         role = "listen on" if listen else "connect to"
         raise DeviceError(
-            f"cannot {role} the bus at {endpoint}: {exc}; check bus.endpoint (--endpoint), "
-            "and that no other flight process listens there"
-        ) from exc
+            f"cannot {role} the bus at {endpoint}: {_short(exc)}; check bus.endpoint "
+            "(--endpoint), and that no other flight process listens there"
+        ) from None
+
+
+def _short(exc: Exception) -> str:
+    """Zenoh's error text without its source locations (`` at /path/file.rs:61.``)."""
+    text = re.sub(r" at \S+\.rs:\d+\.?", "", str(exc))
+    return text.strip().rstrip(".")

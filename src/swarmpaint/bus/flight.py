@@ -33,6 +33,7 @@ from swarmpaint.bus.zenoh_session import (
     flight_token_key,
     heartbeat_key,
     open_session,
+    operator_tokens,
 )
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError, SwarmPaintError
@@ -97,6 +98,9 @@ class FlightServer:
         handles = [
             self._session.declare_queryable(command_key(self._swarm), self._on_query),
             self._session.declare_subscriber(heartbeat_key(self._swarm), self._on_heartbeat),
+            self._session.liveliness().declare_subscriber(
+                operator_tokens(self._swarm), self._on_operator_token
+            ),
         ]
         if self._own_session:
             handles.append(self._session.liveliness().declare_token(flight_token_key(self._swarm)))
@@ -139,6 +143,16 @@ class FlightServer:
         with self._lock:
             if name == self._owner:
                 self._heard_s = self._monotonic()
+
+    def _on_operator_token(self, sample: Any) -> None:
+        """The flying operator's token went away (its process ended): hover at the next tick."""
+        import zenoh
+
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        if sample.kind == zenoh.SampleKind.DELETE:
+            with self._lock:
+                if name == self._owner:
+                    self._heard_s = -np.inf
 
     def _on_query(self, query: Any) -> None:
         payload = query.payload.to_bytes() if query.payload is not None else b""

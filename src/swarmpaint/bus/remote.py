@@ -25,6 +25,7 @@ from swarmpaint.bus.zenoh_session import (
     fleet_state_key,
     heartbeat_key,
     open_session,
+    operator_token_key,
 )
 from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, FlightError, InputDataError
@@ -72,7 +73,8 @@ class RemoteFleet:
         bus = self._cfg.bus
         self._session = open_session(bus, listen=False)
         self._handles = [
-            self._session.declare_subscriber(fleet_state_key(self._swarm), self._on_state)
+            self._session.declare_subscriber(fleet_state_key(self._swarm), self._on_state),
+            self._session.liveliness().declare_token(operator_token_key(self._swarm, self._name)),
         ]
         with self._lock:
             found = self._lock.wait_for(lambda: self._state is not None, bus.discover_timeout_s)

@@ -57,6 +57,16 @@ def heartbeat_key(swarm: str) -> str:
     return f"{ROOT}/{swarm}/operator/heartbeat"
 
 
+def operator_token_key(swarm: str, operator: str) -> str:
+    """An operator's liveliness token."""
+    return f"{ROOT}/{swarm}/alive/operator/{operator}"
+
+
+def operator_tokens(swarm: str) -> str:
+    """Every operator token of a swarm."""
+    return f"{ROOT}/{swarm}/alive/operator/*"
+
+
 def node_token_key(swarm: str, node: str, offset: int, count: int) -> str:
     """A node's liveliness token: it names the swarm-wide drones the node owns."""
     return f"{ROOT}/{swarm}/alive/node/{node}/{offset}/{count}"

@@ -456,7 +456,11 @@ def test_fit_shape_works_in_metres_so_a_screen_square_is_a_flown_rectangle():
     shape = fit_shape(screen_square + wobble, cfg)
     assert shape is not None
     assert shape.label == "rectangle"  # 240 x 240 px is 0.75 m x 1.0 m
-    assert fit_shape(np.array([[100.0, 100.0], [300.0, 100.0]]), cfg) is None  # already ideal
+    assert not shape.changes_nothing
+    ideal = fit_shape(np.array([[100.0, 100.0], [300.0, 100.0]]), cfg)
+    assert ideal is not None
+    assert str(ideal.kind) == "line"
+    assert ideal.changes_nothing  # already ideal: nothing to ask
 
 
 @settings(max_examples=60, deadline=None)

@@ -609,7 +609,7 @@ class OperatorSession:
         index = len(self.path.strokes) - 1
         _, points_px, _ = self.path.stroke_arrays(index)
         shape = None if self.path.shapes[index] else fit_shape(points_px, self.cfg)
-        if shape is None:
+        if shape is None or shape.changes_nothing:
             return []
         if assist == "automatic":
             self._put_in(index, shape)

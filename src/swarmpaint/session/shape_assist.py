@@ -10,8 +10,9 @@ pixels: the screen's pixels are not square in metres (640 x 480 px over a 2 m x 
 circle, a right angle or a grid step in pixels would not be one in flight. The fitted outline is
 then mapped back to pixels, clipped to the screen and thinned to the vertices that matter
 (:func:`simplify`, within :data:`SIMPLIFY_PX`): a square is its corners, a circle some fifty
-points. No suggestion is made for a free curve, nor for a fit that would change nothing one could
-see (within :data:`UNCHANGED_PX` of the stroke everywhere, e.g. a ruler-straight mouse line).
+points. A free curve has no shape; a fit that would change nothing one could see (within
+:data:`UNCHANGED_PX` of the stroke everywhere, e.g. a ruler-straight mouse line) says so
+(:attr:`FittedShape.changes_nothing`), and the session does not ask about it.
 """
 
 from __future__ import annotations
@@ -56,6 +57,9 @@ class FittedShape:
     closed: bool
     rms_error_m: float
     """RMS distance of the stroke to the shape in the flight plane [m]."""
+    changes_nothing: bool = False
+    """The shape and the stroke lie within :data:`UNCHANGED_PX` of each other: taking it would
+    change nothing one could see, so it is not worth a question."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ class ShapeSuggestion:
 
 
 def fit_shape(points_px: npt.ArrayLike, cfg: Config) -> FittedShape | None:
-    """The shape meant by one stroke ``(n, 2)`` [px], or None (free curve, or nothing to change)."""
+    """The shape meant by one stroke ``(n, 2)`` [px], or None for a free curve."""
     stroke = np.asarray(points_px, dtype=np.float64)
     if len(stroke) < 2:
         return None
@@ -102,8 +106,6 @@ def fit_shape(points_px: npt.ArrayLike, cfg: Config) -> FittedShape | None:
         return None
     dense_px = on_screen(_to_screen(fit.points, cfg), cfg)
     shape_px = simplify(dense_px, SIMPLIFY_PX)
-    if _unchanged(stroke, shape_px, dense_px):
-        return None
     return FittedShape(
         kind=fit.kind,
         label=shape_label(fit),
@@ -111,6 +113,7 @@ def fit_shape(points_px: npt.ArrayLike, cfg: Config) -> FittedShape | None:
         corners_px=on_screen(_to_screen(fit.corners, cfg), cfg),
         closed=fit.closed,
         rms_error_m=fit.rms_error,
+        changes_nothing=_unchanged(stroke, shape_px, dense_px),
     )
 
 

@@ -16,7 +16,9 @@ ALLOWED: dict[str, set[str]] = {
     "swarm": BASE | {"trajectory", "vehicles"},
     "gestures": BASE | {"perception"},
     "session": BASE | {"gestures", "perception", "trajectory", "swarm", "vehicles"},
-    "experiments": BASE | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session"},
+    "bus": BASE | {"trajectory", "swarm", "vehicles"},
+    "experiments": BASE
+    | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session", "bus"},
     "ui": BASE | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session"},
 }
 

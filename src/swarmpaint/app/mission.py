@@ -16,13 +16,13 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint import config
+from swarmpaint.app.backends import make_backend
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError
 from swarmpaint.experiments.report import MissionRecord, MissionRecorder
 from swarmpaint.swarm.fleet import Fleet, FleetPhase, FleetState
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.trajectory.types import TimedPath
-from swarmpaint.vehicles.backends import make_backend
 from swarmpaint.vehicles.layout import floor_grid
 
 FloatArray = npt.NDArray[np.float64]

@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from swarmpaint.app.backends import make_backend
 from swarmpaint.app.runtime import (
     FrameDrops,
     Publisher,
@@ -51,7 +52,6 @@ from swarmpaint.perception.types import Frame
 from swarmpaint.session import Mode
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.trajectory.processing import resample_uniform, screen_to_world
-from swarmpaint.vehicles.backends import make_backend
 from swarmpaint.vehicles.clock import Clock, SimClock, WallClock
 
 if TYPE_CHECKING:

@@ -34,10 +34,10 @@ def register(sub: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from swarmpaint.app.backends import make_backend
     from swarmpaint.app.runtime import stop_on_signals
     from swarmpaint.bus.flight import FlightServer
     from swarmpaint.swarm.fleet import Fleet
-    from swarmpaint.vehicles.backends import make_backend
 
     cfg = load_config(args)
     backend = make_backend(cfg)

@@ -1,7 +1,7 @@
 """The backend that ``vehicle.backend`` names: the simulator, Crazyflies over cflib, or the bus.
 
-The one place above which nothing learns what a URI is: commands build their backend here, and the
-fleet, the session and the mission run unchanged on either.
+Commands build their backend here (the app stage, since the bus backend sits above the vehicles),
+and the fleet, the session and the mission run unchanged on any of them.
 """
 
 from __future__ import annotations

@@ -143,12 +143,13 @@ def _score_trace(trace: Trace, cfg: Config, ours: str) -> dict[str, dict[str, fl
 
 def assisted_path(trace: Trace, cfg: Config, ours: str) -> tuple[TimedPath, str]:
     """The path flown when the shape assist's suggestion for the stroke is taken, and the kind
-    recognised (``free`` when no shape is suggested: the stroke is flown with ``ours``)."""
+    recognised (``free`` when no shape is found). As in the session, a stroke with no shape, or
+    whose shape changes nothing visible, is flown as drawn with ``ours``."""
     shape = fit_shape(trace.points_px, cfg)
-    if shape is None:
-        path = process_path(trace.t_s, trace.points_px, None, cfg, method=ours)
-        return path, ShapeKind.FREE.value
-    return _flown_exact_px(shape.points_px, cfg), shape.kind.value
+    kind = ShapeKind.FREE.value if shape is None else shape.kind.value
+    if shape is None or shape.changes_nothing:
+        return process_path(trace.t_s, trace.points_px, None, cfg, method=ours), kind
+    return _flown_exact_px(shape.points_px, cfg), kind
 
 
 def _plane(trace: Trace, cfg: Config) -> npt.NDArray[np.float64]:

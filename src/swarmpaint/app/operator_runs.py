@@ -246,7 +246,9 @@ def serve(
     preflight(cfg)
     mcap = record if record is not None and is_mcap(record) else None
     landmarks = None if mcap is not None else record
-    meta = {"source": "demo" if frames is not None else "camera", "camera": str(camera_index)}
+    meta = (
+        {"source": "demo"} if frames is not None else {"source": "camera", "camera": camera_index}
+    )
     with (
         stop_on_signals(),
         OperatorServer(cfg.ui.host, port, cfg.ui.token) as server,

@@ -17,12 +17,22 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Iterator
+from contextlib import AbstractContextManager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from swarmpaint.config import number_type
 from swarmpaint.errors import InputDataError
 from swarmpaint.files import check_input_file, check_output_dir, check_output_file
+
+if TYPE_CHECKING:  # the pipeline loads only when a command runs
+    from swarmpaint.app.recordings.reader import SessionRecording
+    from swarmpaint.app.recordings.replay import Comparison, Rerun
+    from swarmpaint.app.recordings.writer import LiveOptions
+    from swarmpaint.app.ticks import TickListener
+    from swarmpaint.config import Config
+    from swarmpaint.ui.server import OperatorServer
 
 DEFAULT_FOXGLOVE_PORT = 8766
 
@@ -77,7 +87,7 @@ def add_record_arguments(p: argparse.ArgumentParser, record_help: str | None) ->
     )
 
 
-def live_options(args: argparse.Namespace) -> Any:
+def live_options(args: argparse.Namespace) -> LiveOptions | None:
     """The :class:`~swarmpaint.app.recordings.writer.LiveOptions` of ``--foxglove``, or None."""
     if not getattr(args, "foxglove", False):
         return None
@@ -114,7 +124,7 @@ def _run(args: argparse.Namespace) -> int:
     return _rerun(args, recording)
 
 
-def _load(path: str) -> Any:
+def _load(path: str) -> SessionRecording:
     """An MCAP recording (by its content, so a crash's ``NAME.mcap.partial`` reads too), else a
     landmark recording."""
     from swarmpaint import config
@@ -129,7 +139,7 @@ def _load(path: str) -> Any:
     return recording
 
 
-def _convert(args: argparse.Namespace, cfg: Any) -> int:
+def _convert(args: argparse.Namespace, cfg: Config) -> int:
     from swarmpaint.app.recordings.replay import convert
 
     if args.out is None:
@@ -140,7 +150,7 @@ def _convert(args: argparse.Namespace, cfg: Any) -> int:
     return 0
 
 
-def _rerun(args: argparse.Namespace, recording: Any) -> int:
+def _rerun(args: argparse.Namespace, recording: SessionRecording) -> int:
     from swarmpaint.app.recordings.recorder import recording_listeners
     from swarmpaint.app.recordings.replay import compare, replay_config
 
@@ -161,7 +171,9 @@ def _rerun(args: argparse.Namespace, recording: Any) -> int:
     return 0 if comparison.commands_match or not comparison.recorded else 1
 
 
-def _headless(recording: Any, cfg: Any, listeners: tuple[Any, ...]) -> Any:
+def _headless(
+    recording: SessionRecording, cfg: Config, listeners: tuple[TickListener, ...]
+) -> Rerun:
     from swarmpaint.app.recordings.replay import rerun
     from swarmpaint.app.runtime import stop_on_signals
     from swarmpaint.vehicles.clock import SimClock
@@ -171,15 +183,18 @@ def _headless(recording: Any, cfg: Any, listeners: tuple[Any, ...]) -> Any:
 
 
 def _on_screen(
-    args: argparse.Namespace, recording: Any, cfg: Any, listeners: tuple[Any, ...]
-) -> Any:
+    args: argparse.Namespace,
+    recording: SessionRecording,
+    cfg: Config,
+    listeners: tuple[TickListener, ...],
+) -> Rerun:
     from swarmpaint.app.recordings.replay import ScaledClock, rerun
 
     with _screen(args, cfg) as server:
         return rerun(recording, cfg, ScaledClock(args.speed), screen=server, listeners=listeners)
 
 
-def _screen(args: argparse.Namespace, cfg: Any) -> Any:
+def _screen(args: argparse.Namespace, cfg: Config) -> AbstractContextManager[OperatorServer]:
     """The operator screen, started and announced (a context manager)."""
     import contextlib
     import webbrowser
@@ -188,7 +203,7 @@ def _screen(args: argparse.Namespace, cfg: Any) -> Any:
     from swarmpaint.ui.server import OperatorServer
 
     @contextlib.contextmanager
-    def screen() -> Any:
+    def screen() -> Iterator[OperatorServer]:
         port = cfg.ui.port if args.port is None else args.port
         with stop_on_signals(), OperatorServer(cfg.ui.host, port, cfg.ui.token) as server:
             for line in server.announcement():
@@ -200,7 +215,7 @@ def _screen(args: argparse.Namespace, cfg: Any) -> Any:
     return screen()
 
 
-def _play_fleet(args: argparse.Namespace, recording: Any) -> int:
+def _play_fleet(args: argparse.Namespace, recording: SessionRecording) -> int:
     from swarmpaint.app.recordings.replay import ScaledClock, play_fleet
 
     with _screen(args, recording.config) as server:
@@ -213,7 +228,9 @@ def _play_fleet(args: argparse.Namespace, recording: Any) -> int:
     return 0
 
 
-def _write_report(out: str, recording: Any, cfg: Any, run: Any, comparison: Any) -> None:
+def _write_report(
+    out: str, recording: SessionRecording, cfg: Config, run: Rerun, comparison: Comparison
+) -> None:
     from swarmpaint.app.operator_runs import demo_report
     from swarmpaint.experiments.plots import write_plots
     from swarmpaint.experiments.report import write_report

@@ -40,6 +40,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from swarmpaint.app.runtime import pick_hand
 from swarmpaint.app.ticks import CommandOutcome
 from swarmpaint.config import Config
 from swarmpaint.perception.types import Frame
@@ -123,11 +124,12 @@ class SceneBuilder:
         self._fence_edges = box_edges(np.asarray(fence_lo), np.asarray(fence_hi))
 
     def take_frame(self, frame: Frame) -> None:
-        """Keep the operator's hand of ``frame`` (the first hand; none: no hand drawn)."""
-        if not frame.hands:
+        """Keep the operator's hand of ``frame`` (the one the pipeline picks; none: no hand)."""
+        hand = pick_hand(frame) if frame.hands else None
+        if hand is None:
             self.hand = None
             return
-        lm = np.asarray(frame.hands[0].landmarks_norm, dtype=np.float64)
+        lm = np.asarray(hand.landmarks_norm, dtype=np.float64)
         if not np.all(np.isfinite(lm)):
             return
         zone = self.cfg.zone

@@ -21,6 +21,7 @@ import contextlib
 import json
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -88,7 +89,7 @@ class SessionWriter:
         live: LiveOptions | None = None,
         flush_s: float = FLUSH_S,
         view_hz: float = VIEW_HZ,
-        clock_ns: Any = time.time_ns,
+        clock_ns: Callable[[], int] = time.time_ns,
     ) -> None:
         self.cfg = cfg
         self.path = None if path is None else Path(path)

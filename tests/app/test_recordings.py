@@ -236,6 +236,8 @@ def test_the_converted_demo_recording_is_the_demo_run_frame_for_frame(
     report = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert report["command_names"] == list(DEMO_COMMANDS)
     assert report["replay"]["recorded_commands"] == []
+    assert main(["replay", str(converted), "--fleet-only", "--no-browser", "--port", "0"]) == 2
+    assert "holds no fleet state to play back" in capsys.readouterr().err
 
 
 def test_a_landmark_recording_replays_as_the_demo_runs_it() -> None:

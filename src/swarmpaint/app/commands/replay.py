@@ -216,8 +216,14 @@ def _screen(args: argparse.Namespace, cfg: Config) -> AbstractContextManager[Ope
 
 
 def _play_fleet(args: argparse.Namespace, recording: SessionRecording) -> int:
+    from swarmpaint.app.recordings.messages import TOPIC_FLEET
     from swarmpaint.app.recordings.replay import ScaledClock, play_fleet
 
+    if not recording.of(TOPIC_FLEET):
+        raise InputDataError(
+            f"{recording.path} holds no fleet state to play back (a converted landmark "
+            "recording?): re-run it without --fleet-only"
+        )
     with _screen(args, recording.config) as server:
         try:
             shown = play_fleet(recording, server, ScaledClock(args.speed))

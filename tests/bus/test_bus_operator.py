@@ -93,8 +93,10 @@ def test_operator_flight_and_two_nodes_fly_the_demo_as_one_process_does(
             ["node", "--name", "b", "--offset", "2", "--uris", *emulator.uris, *conf],
         ),
     ):
+        session = tmp_path / "operator.mcap"
+        record = ["--record", str(session)]
         operator = subprocess.run(
-            [*CLI, "operator", "--headless", "--out", str(tmp_path / "op"), *conf],
+            [*CLI, "operator", "--headless", "--out", str(tmp_path / "op"), *conf, *record],
             capture_output=True,
             text=True,
             timeout=240,
@@ -114,6 +116,14 @@ def test_operator_flight_and_two_nodes_fly_the_demo_as_one_process_does(
     }
     assert report["separation_violations"] == 0
     assert report["geofence_violations"] == 0
+    # the operator's recording re-runs in one process to the same commands
+    replay = subprocess.run(
+        [*CLI, "replay", str(session), "--headless", "--out", str(tmp_path / "replay")],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert replay.returncode == 0, replay.stdout[-2000:] + replay.stderr[-2000:]
 
 
 def test_a_silent_operator_leaves_the_swarm_hovering(bus: tuple[Path, Config]) -> None:

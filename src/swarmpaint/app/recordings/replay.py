@@ -143,8 +143,9 @@ class ScaledClock:
 
 
 def replay_config(recording: SessionRecording, model: str | None = None) -> Config:
-    """The recorded configuration flying the simulator, with ``model`` as classifier if given."""
-    cfg = recording.config.replace("vehicle", backend="simulator")
+    """The recorded configuration flying the simulator in this process (an operator's session on
+    the bus too), with ``model`` as classifier if given."""
+    cfg = recording.config.replace("vehicle", backend="simulator").replace("bus", operator="")
     return cfg if model is None else cfg.replace("gestures", model=model)
 
 

@@ -204,3 +204,37 @@ def test_the_bus_benchmark_times_commands_and_fans_state_out() -> None:
     assert row["bytes_per_message"] == 29 + 50 * 10 + 2  # header, 6 floats + 2 flags each, "[]"
     assert row["state_messages_per_s"] > 0
     assert "state fan-out" in bench_bus.format_text(result)
+
+
+def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
+    bus: tuple[Path, Config], tmp_path: Path
+) -> None:
+    from swarmpaint.app.recordings.messages import TOPIC_FLEET, TOPIC_PATH
+    from swarmpaint.app.recordings.reader import read_session
+
+    path, cfg = bus
+    out = tmp_path / "bus.mcap"
+    with processes(["flight", "--config", str(path)]):
+        recorder = subprocess.Popen(
+            [*CLI, "record", "--out", str(out), "--seconds", "10", "--config", str(path)],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        fleet = _operator(cfg, "alice")
+        fleet.open()
+        fleet.take_off()
+        points = np.array([[0.0, -0.4, 1.0], [0.0, 0.4, 1.0]])
+        _wait(lambda: fleet.step(0.02).phase is FleetPhase.HOVERING and fleet.is_idle)
+        fleet.follow_path(TimedPath(np.array([0.0, 3.0]), points), shape="line")
+        stdout, _ = recorder.communicate(timeout=60)
+        fleet.close()
+    assert recorder.returncode == 0
+    assert f"to {out}" in stdout
+    recording = read_session(out)
+    states = recording.of(TOPIC_FLEET)
+    assert len(states) >= 400  # 10 s of fleet time at 50 Hz, less a few dropped
+    times = [s.time_s for s in states]
+    assert times == sorted(times)
+    assert {s.phase for s in states} >= {FleetPhase.TAKING_OFF, FleetPhase.FOLLOWING_PATH}
+    flown = [p.path for p in recording.of(TOPIC_PATH) if p.path is not None]
+    np.testing.assert_allclose(flown[-1].points_m[[0, -1]], points)

@@ -208,7 +208,8 @@ def _attempt(
     one line: a singular system; a least-squares start that is not finite), or the outline it
     gives is not finite. The one place where a model's failure means "not this model"."""
     try:
-        kind, outline, corners = fitter(u, ctx)
+        with np.errstate(invalid="ignore", divide="ignore"):  # a degenerate stroke's NaN: no fit
+            kind, outline, corners = fitter(u, ctx)
     except (_NoFitError, np.linalg.LinAlgError, ValueError):
         return None
     if not (np.all(np.isfinite(outline)) and np.all(np.isfinite(corners))):

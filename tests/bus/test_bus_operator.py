@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -31,15 +30,8 @@ pytestmark = pytest.mark.slow
 CLI = [sys.executable, "-m", "swarmpaint.app.cli"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture
-def bus(tmp_path: Path) -> tuple[Path, Config]:
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+def bus(tmp_path: Path, endpoint: str) -> tuple[Path, Config]:
     path = tmp_path / "bus.toml"
     toc = tmp_path / "toc"  # cflib's table cache, not the user's
     path.write_text(

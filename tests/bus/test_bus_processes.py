@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -31,15 +30,8 @@ pytestmark = pytest.mark.slow
 DT_S = 0.02
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture
-def config_file(tmp_path: Path) -> tuple[Path, Config]:
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+def config_file(tmp_path: Path, endpoint: str) -> tuple[Path, Config]:
     text = (
         "[zone]\nsize_x_m = 4.0\nsize_y_m = 4.0\n[swarm]\nn_drones = 6\n"
         f'[bus]\nendpoint = "{endpoint}"\nland_after_s = 2.0\n'

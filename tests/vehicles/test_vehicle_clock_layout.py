@@ -62,3 +62,21 @@ def test_floor_grid_is_spaced_on_the_floor_inside_the_geofence(
 def test_floor_grid_too_small_zone_names_the_fix() -> None:
     with pytest.raises(ConfigError, match="enlarge zone"):
         floor_grid(100, ZoneConfig(), 0.5)
+
+
+def test_a_tick_pacer_waits_one_period_and_never_bursts_after_a_late_tick() -> None:
+    from swarmpaint.vehicles.clock import SimClock, TickPacer
+
+    clock = SimClock(10.0)
+    pacer = TickPacer(clock)
+    pacer.wait(0.02)
+    assert clock.now_s() == pytest.approx(10.02)
+    clock.wait_until(10.5)  # the loop was late by many ticks
+    pacer.wait(0.02)
+    assert clock.now_s() == pytest.approx(10.5)  # goes on from now, no catching up
+    pacer.wait(0.02)
+    assert clock.now_s() == pytest.approx(10.52)
+    clock.wait_until(11.0)
+    pacer.restart()
+    pacer.wait(0.1)
+    assert clock.now_s() == pytest.approx(11.1)

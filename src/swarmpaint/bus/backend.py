@@ -34,7 +34,7 @@ from swarmpaint.bus.zenoh_session import (
 from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleState, check_setpoints
-from swarmpaint.vehicles.clock import Clock, WallClock
+from swarmpaint.vehicles.clock import Clock, TickPacer, WallClock
 
 log = logging.getLogger(__name__)
 
@@ -77,7 +77,7 @@ class BusBackend:
         self._handles: list[Any] = []
         self._publishers: dict[str, Any] = {}
         self._seq = 0
-        self._next_tick_s = 0.0
+        self._pacer = TickPacer(self._clock)
         self.dropped = 0
         """State messages dropped (malformed or out of order)."""
         self.received = 0
@@ -132,7 +132,7 @@ class BusBackend:
         except BaseException:
             self.close()
             raise
-        self._next_tick_s = self._clock.now_s()
+        self._pacer.restart()
 
     def problems(self) -> list[str]:
         """The nodes' own pre-flight problems, and nodes that stopped answering."""
@@ -178,8 +178,7 @@ class BusBackend:
 
     def advance(self, dt_s: float) -> None:
         """Wait for the next control tick (never bursts to catch up)."""
-        self._next_tick_s = max(self._next_tick_s + dt_s, self._clock.now_s())
-        self._clock.wait_until(self._next_tick_s)
+        self._pacer.wait(dt_s)
 
     def stop_motors(self) -> None:
         """Every node cuts its motors now."""

@@ -31,7 +31,7 @@ from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, FlightError, InputDataError
 from swarmpaint.swarm.fleet import FleetPhase, FleetState
 from swarmpaint.trajectory.types import TimedPath
-from swarmpaint.vehicles.clock import Clock, WallClock
+from swarmpaint.vehicles.clock import Clock, TickPacer, WallClock
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +62,7 @@ class RemoteFleet:
         self._seq = 0
         self._session: Any = None
         self._handles: list[Any] = []
-        self._next_tick_s = 0.0
+        self._pacer = TickPacer(self._clock)
         self.dropped = 0
         """Fleet states dropped (malformed or out of order)."""
 
@@ -84,7 +84,7 @@ class RemoteFleet:
                 f"no flight process answers for swarm {self._swarm!r} on {bus.endpoint} within "
                 f"{bus.discover_timeout_s:g} s: start `swarmpaint flight` (same --endpoint, --swarm)"
             )
-        self._next_tick_s = self._clock.now_s()
+        self._pacer.restart()
 
     def close(self) -> None:
         """Leave the bus; an airborne swarm is asked to land first."""
@@ -135,8 +135,7 @@ class RemoteFleet:
     def step(self, dt_s: float) -> FleetState:
         """Say the operator is here, wait one tick, return the newest fleet state."""
         self._session.put(heartbeat_key(self._swarm), self._name.encode("utf-8"))
-        self._next_tick_s = max(self._next_tick_s + dt_s, self._clock.now_s())
-        self._clock.wait_until(self._next_tick_s)
+        self._pacer.wait(dt_s)
         return self.state
 
     def take_off(self, height_m: float | None = None) -> None:

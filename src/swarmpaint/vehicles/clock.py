@@ -61,3 +61,22 @@ class WallClock:
         remaining_s = t_s - self.now_s()
         if remaining_s > 0:
             self._sleep(remaining_s)
+
+
+class TickPacer:
+    """Successive control ticks on ``clock``: each :meth:`wait` returns ``dt_s`` after the last
+    tick, or at once when that time has passed, without bursting to catch up (a late radio or bus
+    loop goes on from now instead of sending several ticks at once)."""
+
+    def __init__(self, clock: Clock) -> None:
+        self._clock = clock
+        self._next_s = clock.now_s()
+
+    def restart(self) -> None:
+        """The next tick counts from now."""
+        self._next_s = self._clock.now_s()
+
+    def wait(self, dt_s: float) -> None:
+        """Wait for the next tick, ``dt_s`` after the last one."""
+        self._next_s = max(self._next_s + dt_s, self._clock.now_s())
+        self._clock.wait_until(self._next_s)

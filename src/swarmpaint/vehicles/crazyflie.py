@@ -40,7 +40,7 @@ import numpy as np
 from swarmpaint.config import CONTROLLERS, ESTIMATORS, Config
 from swarmpaint.errors import ConfigError, DeviceError
 from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleState, check_setpoints
-from swarmpaint.vehicles.clock import Clock, WallClock
+from swarmpaint.vehicles.clock import Clock, TickPacer, WallClock
 from swarmpaint.vehicles.mocap import MocapStream, body_names
 
 log = logging.getLogger(__name__)
@@ -156,7 +156,7 @@ class CrazyflieBackend:
         self._cfs: list[Any] = []
         self._info: list[DroneInfo] = []
         self._mocap: MocapStream | None = None
-        self._next_tick_s = 0.0
+        self._pacer = TickPacer(self._clock)
         self._is_open = False
 
     @property
@@ -207,7 +207,7 @@ class CrazyflieBackend:
         except BaseException:
             self._close_links()
             raise
-        self._next_tick_s = self._clock.now_s()
+        self._pacer.restart()
         self._is_open = True
 
     def problems(self) -> list[str]:
@@ -274,8 +274,7 @@ class CrazyflieBackend:
 
     def advance(self, dt_s: float) -> None:
         """Wait for the next control tick on the clock (never bursts to catch up when late)."""
-        self._next_tick_s = max(self._next_tick_s + dt_s, self._clock.now_s())
-        self._clock.wait_until(self._next_tick_s)
+        self._pacer.wait(dt_s)
 
     def stop_motors(self) -> None:
         """Emergency stop of every drone still reachable: motors off at once."""

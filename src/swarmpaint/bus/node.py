@@ -224,9 +224,8 @@ class Node:
             self._backend.advance(dt_s)
             self._publish(publisher, [])
         state = self._backend.state()
-        self._backend.send_setpoints(
-            state.positions_m, state.velocities_mps, state.airborne & False
-        )
+        motors_off = np.zeros(state.n_drones, dtype=bool)
+        self._backend.send_setpoints(state.positions_m, state.velocities_mps, motors_off)
 
     def _publish(self, publisher: object, problems: list[str]) -> None:
         state = self._backend.state()

@@ -176,6 +176,8 @@ def test_late_and_malformed_commands_are_refused_not_applied(bus: tuple[Path, Co
             assert "late command land (sequence 4) from dave" in str(late["error"])
             assert "unknown fleet command" in str(ask(b'{"v": 1, "name": "explode"}')["error"])
             assert "not JSON" in str(ask(b"\xff\xfe")["error"])
+            bad = ask(fleet_codec.encode_command("dave", 6, "go_to_formation", {}, False))
+            assert "go_to_formation has malformed args: KeyError('shape')" in str(bad["error"])
             _wait(lambda: fleet.state.phase in (FleetPhase.TAKING_OFF, FleetPhase.HOVERING))
         finally:
             session.close()

@@ -199,6 +199,8 @@ class FlightServer:
                 self._execute(job.command)
             except SwarmPaintError as exc:
                 job.error = str(exc)
+            except (KeyError, TypeError, ValueError) as exc:  # a command's args of the wrong form
+                job.error = f"fleet command {job.command.get('name')} has malformed args: {exc!r}"
             except Exception as exc:  # a bug must not stop the flight loop: refuse, log, go on
                 log.exception("fleet command %s failed", job.command.get("name"))
                 job.error = f"{type(exc).__name__}: {exc}"

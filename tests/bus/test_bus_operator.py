@@ -193,6 +193,9 @@ def test_the_bus_benchmark_times_commands_and_fans_state_out() -> None:
     latency = result["command_latency"]
     assert latency["commands"] == 5
     assert 0 < latency["median_ms"] <= latency["p99_ms"]
+    # the node's first setpoints after a command were computed after the flight ran it
+    assert 0 < latency["to_node_median_ms"] <= latency["to_node_p99_ms"]
+    assert "operator -> flight -> node" in bench_bus.format_text(result)
     (row,) = result["fan_out"]
     assert row["drones"] == 10
     assert row["bytes_per_message"] == 29 + 50 * 10 + 2  # header, 6 floats + 2 flags each, "[]"

@@ -2,7 +2,8 @@
 
 ``swarmpaint flight`` owns the :class:`~swarmpaint.swarm.fleet.Fleet` (over the simulator, the
 nodes on the bus, or Crazyflies) and steps it at ``swarm.control_rate_hz``. Operators send fleet
-calls as Zenoh queries (:mod:`.fleet_codec`); each is run between two ticks and answered accepted,
+calls as Zenoh queries (:mod:`.fleet_codec`); each is run between two ticks and answered accepted
+(with ``applied_s``, this process's monotonic clock when it ran: setpoints stamped later reflect it),
 or refused with the reason, as the session sees in one process. Rules:
 
 - the first operator to command the swarm flies it; another is refused unless it asks to take
@@ -57,6 +58,8 @@ class _Job:
     command: dict[str, Any]
     done: threading.Event = field(default_factory=threading.Event)
     error: str | None = None
+    applied_s: float = float("nan")
+    """The flight's monotonic clock when the command ran (setpoints stamped later reflect it)."""
 
 
 class FlightServer:
@@ -161,13 +164,15 @@ class FlightServer:
             error = self._admit(command)
         except InputDataError as exc:
             command, error = {}, str(exc)
+        answer: dict[str, Any] = {"ok": False, "error": error}
         if error is None:
             job = _Job(command)
             self._jobs.put(job)
             if not job.done.wait(ANSWER_TIMEOUT_S):
                 job.error = "the flight process did not run the command in time"
-            error = job.error
-        answer = {"ok": True} if error is None else {"ok": False, "error": error}
+            answer = {"ok": True, "applied_s": job.applied_s}
+            if job.error is not None:
+                answer = {"ok": False, "error": job.error}
         query.reply(command_key(self._swarm), json.dumps(answer).encode("utf-8"))
 
     def _admit(self, command: dict[str, Any]) -> str | None:
@@ -204,6 +209,7 @@ class FlightServer:
             except Exception as exc:  # a bug must not stop the flight loop: refuse, log, go on
                 log.exception("fleet command %s failed", job.command.get("name"))
                 job.error = f"{type(exc).__name__}: {exc}"
+            job.applied_s = self._monotonic()
             job.done.set()
 
     def _execute(self, command: dict[str, Any]) -> None:

@@ -65,6 +65,9 @@ class RemoteFleet:
         self._pacer = TickPacer(self._clock)
         self.dropped = 0
         """Fleet states dropped (malformed or out of order)."""
+        self.applied_s = float("nan")
+        """The flight process's monotonic clock when it ran the last accepted command [s]: its
+        setpoints to the nodes stamped later reflect that command."""
 
     # the fleet API --------------------------------------------------------------------------
 
@@ -220,6 +223,8 @@ class RemoteFleet:
             except (UnicodeDecodeError, json.JSONDecodeError):
                 continue
             if answer.get("ok"):
+                applied = answer.get("applied_s")
+                self.applied_s = float(applied) if isinstance(applied, int | float) else np.nan
                 return
             raise FlightError(str(answer.get("error", "refused by the flight process")))
         raise DeviceError(

@@ -18,8 +18,9 @@ ALLOWED: dict[str, set[str]] = {
     "session": BASE | {"gestures", "perception", "trajectory", "swarm", "vehicles"},
     "bus": BASE | {"trajectory", "swarm", "vehicles"},
     "experiments": BASE
-    | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session", "bus"},
-    "ui": BASE | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session"},
+    | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session", "bus", "study"},
+    "ui": BASE | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session", "study"},
+    "study": BASE | {"gestures", "perception", "trajectory", "swarm", "vehicles", "session"},
 }
 
 

@@ -12,7 +12,10 @@ Actions (page -> server) are checked against the closed set of the operator scre
 take off, land, emergency land, and the mouse-drawn path that the paper uses as the baseline input;
 the answers to a shape suggestion, accept the fitted shape or keep the stroke as drawn; calibrating
 the gesture model to the operator, with the command gestures to record) and
-normalized, so that the session layer only ever sees well-formed actions. Every incoming
+normalized, so that the session layer only ever sees well-formed actions. A user study (issue 11)
+adds :data:`STUDY_ACTION_TYPES`: start the next trial, and the answers to a questionnaire, checked
+here for shape and size only (their content is checked against the questionnaire where the study
+consumes them); they are refused unless the server's snapshots carry a study. Every incoming
 WebSocket message, whatever its bytes, gets exactly one reply from :func:`reply_to`: an
 ``action_result`` with ``ok`` true, or ``ok`` false and a one-line ``reason``. The work per message
 is bounded: at most :data:`MAX_MESSAGE_BYTES`, integers of at most :data:`MAX_INT_DIGITS` digits,
@@ -42,6 +45,12 @@ ACTION_TYPES: tuple[str, ...] = (
     "accept_shape",
     "keep_stroke",
 )
+STUDY_ACTION_TYPES: tuple[str, ...] = ("study_answers", "study_next")
+"""Actions of a running user study, refused outside study mode (see :func:`reply_to`)."""
+MAX_STUDY_TEXT_CHARS = 2000
+"""Longest text in a study action (a comment, a condition id, an answer id) [characters]."""
+MAX_STUDY_ENTRIES = 64
+"""Most entries in the answers object and in each questionnaire's object of answers."""
 ACK = {"type": "ack"}
 """A page's acknowledgement of one snapshot (flow control; never queued as an action)."""
 MAX_UNACKED = 1
@@ -155,29 +164,42 @@ def validate_action(message: Any) -> dict[str, Any]:
     kind = message.get("type") if isinstance(message, dict) else None
     if kind == ACK["type"]:
         return dict(ACK)
-    if not isinstance(kind, str) or kind not in ACTION_TYPES:
+    if not isinstance(kind, str) or kind not in ACTION_TYPES + STUDY_ACTION_TYPES:
         shown = _short(kind) if isinstance(message, dict) else type(message).__name__
         raise InputDataError(
-            f"unknown action {shown}; expected an object with type one of {', '.join(ACTION_TYPES)}"
+            f"unknown action {shown}; expected an object with type one of "
+            f"{', '.join(ACTION_TYPES + STUDY_ACTION_TYPES)}"
         )
     if kind == "mouse_path":
         return {"type": "mouse_path", "points_px": _path_points(message.get("points_px"))}
     if kind == "calibrate":
         return {"type": "calibrate", "gestures": _calibration_gestures(message.get("gestures"))}
+    if kind == "study_answers":
+        return {
+            "type": kind,
+            "condition": _study_text(message.get("condition"), "study_answers.condition"),
+            "answers": _study_answers(message.get("answers")),
+        }
     return {"type": kind}
 
 
 def reply_to(
-    text: str | None, data: bytes | None
+    text: str | None, data: bytes | None, study_running: bool = False
 ) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """The reply to one WebSocket message and the action it carries (None when refused).
 
     Never raises for any message content: every malformed message gets ``ok: false`` and a
     one-line reason of at most :data:`MAX_REASON_CHARS` characters. An acknowledgement gets no
-    reply (``None, ACK``): the next snapshot answers it.
+    reply (``None, ACK``): the next snapshot answers it. Study actions are refused unless
+    ``study_running`` (the latest snapshot's ``study`` is not null).
     """
     try:
         action = validate_action(decode_message(text, data))
+        if action["type"] in STUDY_ACTION_TYPES and not study_running:
+            raise InputDataError(
+                f"no study is running: {action['type']} is accepted only in study mode "
+                "(swarmpaint study run)"
+            )
     except InputDataError as exc:
         reason = str(exc)
         if len(reason) > MAX_REASON_CHARS:
@@ -229,3 +251,57 @@ def _path_points(points: Any) -> list[list[float]]:
         raise InputDataError("mouse_path.points_px times t_s must not decrease")
     result: list[list[float]] = arr.tolist()
     return result
+
+
+def _study_text(value: Any, where: str, empty: bool = False) -> str:
+    """A string of at most :data:`MAX_STUDY_TEXT_CHARS` characters (non-empty unless ``empty``)."""
+    if not isinstance(value, str) or not (value or empty):
+        raise InputDataError(f"{where} must be non-empty text, got {_short(value)}")
+    if len(value) > MAX_STUDY_TEXT_CHARS:
+        raise InputDataError(
+            f"{where} is {len(value)} characters long; at most {MAX_STUDY_TEXT_CHARS} allowed"
+        )
+    return value
+
+
+def _study_answers(answers: Any) -> dict[str, Any]:
+    """``study_answers.answers``: an object of questionnaire ids to text or to an object of
+    answer ids to numbers (ratings) or text (choices); numbers become floats."""
+    where = "study_answers.answers"
+    entries = _study_object(answers, where)
+    out: dict[str, Any] = {}
+    for key, value in entries.items():
+        inner = f"{where}.{_study_text(key, f'{where} key')[:40]}"
+        if isinstance(value, str):
+            out[key] = _study_text(value, inner, empty=True)
+        elif isinstance(value, dict):
+            out[key] = {
+                _study_text(k, f"{inner} key"): _study_value(v, f"{inner}.{k[:40]}")
+                for k, v in _study_object(value, inner).items()
+            }
+        else:
+            raise InputDataError(
+                f"{inner} must be text or an object of answers, got {_short(value)}"
+            )
+    return out
+
+
+def _study_object(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise InputDataError(f"{where} must be an object, got {_short(value)}")
+    if len(value) > MAX_STUDY_ENTRIES:
+        raise InputDataError(
+            f"{where} holds {len(value)} entries; at most {MAX_STUDY_ENTRIES} allowed"
+        )
+    return value
+
+
+def _study_value(value: Any, where: str) -> float | str:
+    """One answer: a finite number (as a float) or a non-empty string."""
+    if isinstance(value, str):
+        return _study_text(value, where)
+    if type(value) is not int and type(value) is not float:
+        raise InputDataError(f"{where} must be a number or text, got {_short(value)}")
+    if not math.isfinite(value):
+        raise InputDataError(f"{where} must be a finite number")
+    return float(value)

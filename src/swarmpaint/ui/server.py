@@ -198,6 +198,7 @@ class OperatorServer:
         self._path_version = 0
         self._path_json = "null"
         self._published = 0
+        self._study_running = False
         self._actions: collections.deque[dict[str, Any]] = collections.deque(
             maxlen=MAX_QUEUED_ACTIONS
         )
@@ -316,10 +317,12 @@ class OperatorServer:
         """Send ``snapshot`` to every page (thread-safe; pages only get the newest one).
 
         Its ``path`` goes to each page only when it differs from the last one published; the
-        snapshot text carries ``path_version`` instead.
+        snapshot text carries ``path_version`` instead. Study actions are accepted while the
+        newest snapshot's ``study`` is not null (a user study is running).
         """
         path = snapshot.get("path")
         with self._lock:
+            self._study_running = snapshot.get("study") is not None
             if not same_value(path, self._path):
                 self._path = path
                 self._path_version += 1
@@ -471,7 +474,9 @@ class OperatorServer:
         if parser is None:
             return
         loop = asyncio.get_running_loop()
-        reply, action = await loop.run_in_executor(parser, reply_to, text, data)
+        with self._lock:
+            study_running = self._study_running
+        reply, action = await loop.run_in_executor(parser, reply_to, text, data, study_running)
         if action == ACK or reply is None:
             link.acknowledged()
             return

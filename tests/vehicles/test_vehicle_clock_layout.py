@@ -80,3 +80,21 @@ def test_a_tick_pacer_waits_one_period_and_never_bursts_after_a_late_tick() -> N
     pacer.restart()
     pacer.wait(0.1)
     assert clock.now_s() == pytest.approx(11.1)
+
+
+def test_tick_lateness_counts_only_the_ticks_a_stall_delayed() -> None:
+    from swarmpaint.vehicles.clock import LATE_TICK_PERIODS, SimClock, TickPacer, tick_lateness_s
+
+    clock = SimClock()
+    pacer = TickPacer(clock)
+    starts = []
+    for k in range(50):
+        starts.append(clock.now_s())
+        if k == 10:
+            clock.wait_until(clock.now_s() + 0.3)  # one tick's work stalls for 15 periods
+        pacer.wait(0.02)
+    late = tick_lateness_s(starts, 0.02)
+    assert late[0] == 0.0
+    on_time = late < LATE_TICK_PERIODS * 0.02
+    assert list(np.flatnonzero(~on_time)) == [11]  # the pacer went on from the stall
+    assert late[11] == pytest.approx(0.3 - 0.02)

@@ -14,7 +14,7 @@
    many simulated drones and this process flies them as a :class:`BusBackend`, streaming
    setpoints at ``swarm.control_rate_hz`` for ``--seconds``: state messages received per second
    (the node's rate is the control rate when it keeps up), megabytes per second, and the share of
-   ticks on time on this side.
+   ticks on time on this side (:func:`~swarmpaint.vehicles.clock.tick_lateness_s`).
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ import numpy as np
 from swarmpaint.config import Config, load, number_type
 from swarmpaint.errors import ConfigError, DeviceError
 from swarmpaint.files import write_text
+from swarmpaint.vehicles.clock import LATE_TICK_PERIODS, tick_lateness_s
 
 GOLDEN_FRACTION = 0.6180339887
 """Commands are sent at k * this fraction of a tick after the operator's own tick (mod 1): both
@@ -175,13 +176,13 @@ def fan_out(cfg: Config, n: int, seconds: float) -> dict[str, Any]:
             period_s = 1.0 / cfg.swarm.control_rate_hz
             ticks = round(seconds * cfg.swarm.control_rate_hz)
             start_count, start_bytes = backend.received, backend.received_bytes
-            started = time.perf_counter()
-            late = 0
+            starts_s = np.zeros(ticks)
             for k in range(ticks):
-                late += time.perf_counter() - (started + k * period_s) > period_s
+                starts_s[k] = time.perf_counter()
                 backend.send_setpoints(hold, rest, idle)
                 backend.advance(period_s)
-            elapsed_s = time.perf_counter() - started
+            elapsed_s = time.perf_counter() - starts_s[0]
+            late_s = tick_lateness_s(starts_s, period_s)
             count = backend.received - start_count
             size = backend.received_bytes - start_bytes
         finally:
@@ -191,7 +192,7 @@ def fan_out(cfg: Config, n: int, seconds: float) -> dict[str, Any]:
         "state_messages_per_s": round(count / elapsed_s, 1),
         "megabytes_per_s": round(size / elapsed_s / 1e6, 3),
         "bytes_per_message": round(size / max(count, 1)),
-        "ticks_on_time": round(1.0 - late / ticks, 4),
+        "ticks_on_time": round(float(np.mean(late_s < LATE_TICK_PERIODS * period_s)), 4),
     }
 
 

@@ -9,8 +9,9 @@ would, and the real cflib talks to it over udp on this machine.
    firmware's handling, the wait for the next log period, downlink. Median and p99.
 2. **Streaming capacity.** For each size in ``--sizes``, the :class:`CrazyflieBackend` streams one
    setpoint per drone per tick at ``swarm.control_rate_hz`` for ``--seconds``. A size keeps up when
-   at least 98 % of the ticks start within one period of their schedule and no drone is lost (a
-   state log older than ``crazyflie.link_timeout_s``); the largest size that keeps up is reported.
+   at least 98 % of the ticks are on time (:func:`~swarmpaint.vehicles.clock.tick_lateness_s`)
+   and no drone is lost (a state log older than ``crazyflie.link_timeout_s``); the largest size
+   that keeps up is reported.
    Both processes share this machine's cores, so the figure is a floor for a radio setup.
 """
 
@@ -34,13 +35,14 @@ import numpy as np
 from swarmpaint.config import Config, load, number_type
 from swarmpaint.errors import DeviceError
 from swarmpaint.files import write_text
+from swarmpaint.vehicles.clock import LATE_TICK_PERIODS, tick_lateness_s
 from swarmpaint.vehicles.crazyflie import CrazyflieBackend, init_drivers, stop_link_statistics
 
 DESCRIPTION = (
     "Crazyflie link over the emulator: setpoint-to-state round trip, drones streamed at 50 Hz"
 )
 ON_TIME_SHARE = 0.98
-"""A size keeps up when at least this share of its ticks start within one period of schedule."""
+"""A size keeps up when at least this share of its ticks are on time."""
 MARKER_STEP_M = 0.001
 """Each round-trip setpoint's target x is this much past the previous one [m]."""
 _LOG_PERIOD_MS = 10
@@ -162,16 +164,16 @@ def stream(cfg: Config, uris: list[str], seconds: float, side_m: float) -> dict[
         velocities = np.zeros_like(hold)
         active = np.ones(len(uris), dtype=bool)
         ticks = round(seconds * rate_hz)
-        late_s = np.zeros(ticks)
-        start_s = time.perf_counter()
+        starts_s = np.zeros(ticks)
         for k in range(ticks):
-            late_s[k] = time.perf_counter() - (start_s + k * period_s)
+            starts_s[k] = time.perf_counter()
             backend.send_setpoints(hold, velocities, active)
             backend.advance(period_s)
+        late_s = tick_lateness_s(starts_s, period_s)
         state = backend.state()
         backend.send_setpoints(hold, velocities, ~active)
     lost = 0 if state.withdrawn is None else int(state.withdrawn.sum())
-    on_time = float(np.mean(late_s < period_s))
+    on_time = float(np.mean(late_s < LATE_TICK_PERIODS * period_s))
     return {
         "drones": len(uris),
         "ticks": ticks,

@@ -10,6 +10,9 @@ import time
 from collections.abc import Callable
 from typing import Protocol
 
+import numpy as np
+import numpy.typing as npt
+
 
 class Clock(Protocol):
     """A source of time that a backend waits on."""
@@ -80,3 +83,17 @@ class TickPacer:
         """Wait for the next tick, ``dt_s`` after the last one."""
         self._next_s = max(self._next_s + dt_s, self._clock.now_s())
         self._clock.wait_until(self._next_s)
+
+
+LATE_TICK_PERIODS = 0.5
+"""A tick that begins this many periods or more after it was due is late (benchmarks' "on time")."""
+
+
+def tick_lateness_s(starts_s: npt.ArrayLike, period_s: float) -> npt.NDArray[np.float64]:
+    """How late [s] each tick began against :class:`TickPacer`'s schedule: tick k is due one
+    period after tick k-1 began (the pacer does not catch up, so one stall makes only the ticks it
+    delayed late, not every tick after it); the first tick is never late."""
+    starts = np.asarray(starts_s, dtype=np.float64)
+    late = np.zeros(starts.shape)
+    late[1:] = np.diff(starts) - period_s
+    return late

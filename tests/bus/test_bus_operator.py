@@ -170,7 +170,9 @@ def test_late_and_malformed_commands_are_refused_not_applied(bus: tuple[Path, Co
                         return dict(json.loads(reply.ok.payload.to_bytes()))
                 raise AssertionError("no answer")
 
-            assert ask(fleet_codec.encode_command("dave", 5, "take_off", {}, False)) == {"ok": True}
+            took_off = ask(fleet_codec.encode_command("dave", 5, "take_off", {}, False))
+            assert took_off["ok"] is True
+            assert isinstance(took_off["applied_s"], float)  # the flight's clock when it ran
             late = ask(fleet_codec.encode_command("dave", 4, "land", {}, False))
             assert late["ok"] is False
             assert "late command land (sequence 4) from dave" in str(late["error"])

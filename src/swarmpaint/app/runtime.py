@@ -666,6 +666,7 @@ class Runtime:
         snap["status"]["dropped_frames"] = self.drops.count
         calibration = self.calibration
         snap["calibration"] = None if calibration is None else calibration.snapshot(self.t_s)
+        snap["study"] = None  # study mode: app.study_runs.StudyPublisher fills it in
         return snap
 
     def _camera(self) -> dict[str, Any]:

@@ -57,6 +57,8 @@ SIMULATION_SEED = 11
 """Seed of the simulated people (with each participant's order index)."""
 BLOCK_LIMIT_S = 3600.0
 """Longest loop time one condition may take in a headless run [s]."""
+HEADLESS_PUBLISH_HZ = 1.0
+"""Snapshots a headless run builds per second (nobody looks; the participant reads the block)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -248,7 +250,8 @@ class _Runner:
             return block.finished and rt.session.mode == Mode.LANDED
 
         with make_fleet(cfg) as fleet:
-            runtime = Runtime(cfg, fleet, feed, clock, publisher=publisher)
+            hz = HEADLESS_PUBLISH_HZ if server is None else 20.0
+            runtime = Runtime(cfg, fleet, feed, clock, publisher=publisher, publish_hz=hz)
             limit = BLOCK_LIMIT_S if self.headless else None
             result = runtime.run(until=until, max_duration_s=limit)
         if result.stopped_by is None and not block.finished:

@@ -173,6 +173,7 @@ class ConditionBlock:
         self._start_asked = False
         self._questionnaire: dict[str, Any] | None = None
         self._landing = False
+        self._shown_cache: dict[int, tuple[list[Any] | None, list[Any] | None]] = {}
 
     @classmethod
     def for_questionnaire(cls, condition_id: str, **kwargs: Any) -> ConditionBlock:
@@ -439,15 +440,22 @@ class ConditionBlock:
 
     # -- the screen --------------------------------------------------------------------------
 
+    def _shown(self, trial: PlannedTrial) -> tuple[list[Any] | None, list[Any] | None]:
+        """The pattern or the targets of ``trial`` for the screen (computed once a trial)."""
+        if trial.index not in self._shown_cache:
+            if trial.task.kind == "tracing":
+                shown = (ground_truth(self.study, trial).round(4).tolist(), None)
+            else:
+                shown = (None, targets_for(trial, self.cfg).round(4).tolist())
+            self._shown_cache = {trial.index: shown}
+        return self._shown_cache[trial.index]
+
     def snapshot(self) -> dict[str, Any]:
         """The snapshot's ``study`` block (the study contract)."""
         trial = self.current or (self.trials[-1] if self.trials else None)
         pattern = targets = None
         if trial is not None and self.state in ("ready", "running"):
-            if trial.task.kind == "tracing":
-                pattern = ground_truth(self.study, trial).round(4).tolist()
-            else:
-                targets = targets_for(trial, self.cfg).round(4).tolist()
+            pattern, targets = self._shown(trial)
         return {
             "participant": self.participant_id,
             "condition": None if self.condition is None else self.condition.id,

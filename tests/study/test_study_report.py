@@ -1,0 +1,436 @@
+"""The study report: tables, statistics and figures from a study database with known numbers."""
+
+from __future__ import annotations
+
+import itertools
+import re
+import sqlite3
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.stats
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarmpaint.errors import InputDataError
+from swarmpaint.experiments.tracing_model import TraceShape, shape_polyline
+from swarmpaint.study import stats
+from swarmpaint.study.report import read_study, write_report
+
+DDL = """
+CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE participant (id TEXT PRIMARY KEY, order_index INTEGER NOT NULL,
+  simulated INTEGER NOT NULL DEFAULT 0, created_utc TEXT NOT NULL);
+CREATE TABLE session (id INTEGER PRIMARY KEY, participant_id TEXT NOT NULL REFERENCES participant(id),
+  started_utc TEXT NOT NULL, ended_utc TEXT,
+  status TEXT NOT NULL CHECK (status IN ('running','finished','interrupted')), recording TEXT);
+CREATE TABLE trial (id INTEGER PRIMARY KEY, session_id INTEGER NOT NULL REFERENCES session(id),
+  participant_id TEXT NOT NULL REFERENCES participant(id), condition TEXT NOT NULL,
+  input TEXT NOT NULL CHECK (input IN ('hand','mouse')),
+  control_mode TEXT NOT NULL CHECK (control_mode IN ('drawing','formation')),
+  shape_assist TEXT NOT NULL DEFAULT 'off',
+  task TEXT NOT NULL CHECK (task IN ('tracing','targeting')), item TEXT NOT NULL, repetition INTEGER NOT NULL,
+  time_s REAL NOT NULL, max_error_m REAL, mean_error_m REAL, rmse_m REAL, centroid_error_m REAL,
+  completed INTEGER NOT NULL DEFAULT 1, kept INTEGER NOT NULL DEFAULT 1, finished_utc TEXT NOT NULL,
+  UNIQUE (participant_id, condition, task, item, repetition));
+CREATE TABLE trial_drone (trial_id INTEGER NOT NULL REFERENCES trial(id), drone INTEGER NOT NULL,
+  error_m REAL NOT NULL, PRIMARY KEY (trial_id, drone));
+CREATE TABLE trial_stream (trial_id INTEGER NOT NULL REFERENCES trial(id), kind TEXT NOT NULL
+  CHECK (kind IN ('ground_truth','raw','processed','flown','targets','final','centroid_track')),
+  points BLOB NOT NULL, PRIMARY KEY (trial_id, kind));
+CREATE TABLE answer (participant_id TEXT NOT NULL REFERENCES participant(id), condition TEXT NOT NULL,
+  questionnaire TEXT NOT NULL, item TEXT NOT NULL, value REAL, text TEXT, answered_utc TEXT NOT NULL,
+  PRIMARY KEY (participant_id, condition, questionnaire, item));
+PRAGMA user_version = 1;
+"""
+
+STUDY_TOML = """
+name = "known"
+[questionnaire]
+scale = "likert7"
+[[conditions]]
+id = "hand-drawing"
+input = "hand"
+control_mode = "drawing"
+[[conditions]]
+id = "mouse-drawing"
+input = "mouse"
+control_mode = "drawing"
+[[conditions]]
+id = "hand-formation"
+input = "hand"
+control_mode = "formation"
+[[tasks]]
+kind = "tracing"
+conditions = ["hand-drawing", "mouse-drawing"]
+items = ["square", "circle", "triangle"]
+[[tasks]]
+kind = "targeting"
+conditions = ["hand-formation"]
+items = ["line", "triangle"]
+"""
+NOW = "2026-01-01T00:00:00Z"
+SHAPES = ("square", "circle", "triangle")
+PATTERNS = ("line", "triangle")
+TRACING = {"hand-drawing": "hand", "mouse-drawing": "mouse"}
+LIKERT = (*stats.TLX_SUBSCALES, "intuitiveness")
+FORMATION_TARGETS_M = {
+    "line": np.array([[-0.5, 0.6, 0.0], [0.0, 0.3, 0.0], [0.5, 0.0, 0.0]]),
+    "triangle": np.array([[-0.4, 0.0, 0.0], [0.0, 0.6, 0.0], [0.4, 0.0, 0.0]]),
+}
+
+
+@dataclass
+class Trial:
+    participant: str
+    condition: str
+    task: str
+    item: str
+    repetition: int
+    time_s: float
+    mean_error_m: float
+    max_error_m: float
+    rmse_m: float | None = None
+    centroid_error_m: float | None = None
+    kept: bool = True
+    drones_m: list[float] = field(default_factory=list)
+
+
+def traced_m(shape: str, error_m: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The ground truth of ``shape`` (1 m, x-z plane, centre 1 m up) and a smooth trace of it
+    that wanders about ``error_m`` from it, both (n, 3)."""
+    truth = shape_polyline(TraceShape(shape), 1.0, np.array([0.0, 0.0, 1.0]))
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(truth, axis=0), axis=1))])
+    u = np.linspace(0.0, s[-1], 200)
+    dense = np.column_stack([np.interp(u, s, truth[:, k]) for k in range(3)])
+    phase = rng.uniform(0, 2 * np.pi, (2, 3))
+    wobble = np.sin(np.outer(u, [3.0, 5.0, 7.0]) + phase[:, None, :]).sum(axis=2) / 3.0
+    dense[:, 0] += error_m * 1.4 * wobble[0]
+    dense[:, 2] += error_m * 1.4 * wobble[1]
+    return truth, dense
+
+
+def blob(points_m: np.ndarray) -> bytes:
+    rows = np.column_stack([np.full(len(points_m), np.nan), points_m])
+    return rows.astype("<f8").tobytes()
+
+
+def build_db(
+    path: Path, trials: list[Trial], answers: list[tuple[str, str, str, str, float | None, str | None]],
+    *, version: int = 1, participants: list[str] | None = None,
+) -> Path:  # fmt: skip
+    rng = np.random.default_rng(7)
+    conn = sqlite3.connect(path)
+    conn.executescript(DDL.replace("user_version = 1", f"user_version = {version}"))
+    conn.executemany(
+        "INSERT INTO meta VALUES (?, ?)",
+        [("name", "known"), ("study_toml", STUDY_TOML), ("schema", "1")],
+    )
+    people = participants or sorted({t.participant for t in trials} | {a[0] for a in answers})
+    for k, p in enumerate(people):
+        conn.execute("INSERT INTO participant VALUES (?, ?, 1, ?)", (p, k, NOW))
+        conn.execute(
+            "INSERT INTO session (participant_id, started_utc, status) VALUES (?, ?, 'finished')",
+            (p, NOW),
+        )
+    sessions = dict(conn.execute("SELECT participant_id, id FROM session"))
+    for t in trials:
+        cur = conn.execute(
+            "INSERT INTO trial (session_id, participant_id, condition, input, control_mode, task, item, "
+            "repetition, time_s, max_error_m, mean_error_m, rmse_m, centroid_error_m, kept, finished_utc) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (sessions[t.participant], t.participant, t.condition, TRACING.get(t.condition, "hand"),
+             "drawing" if t.task == "tracing" else "formation", t.task, t.item, t.repetition, t.time_s,
+             t.max_error_m, t.mean_error_m, t.rmse_m, t.centroid_error_m, int(t.kept), NOW),
+        )  # fmt: skip
+        trial_id = cur.lastrowid
+        if t.task == "tracing":
+            truth, flown = traced_m(t.item, t.mean_error_m, rng)
+            streams = {"ground_truth": truth, "flown": flown}
+        else:
+            targets = FORMATION_TARGETS_M[t.item]
+            angle = rng.uniform(0, 2 * np.pi, 3)
+            final = (
+                targets
+                + np.column_stack([np.cos(angle), np.sin(angle), np.zeros(3)]) * np.c_[t.drones_m]
+            )
+            bend = np.sin(np.linspace(0, np.pi, 30))[:, None] * [0.2, 0.0, 0.0]
+            track = np.linspace([0.0, -0.8, 0.0], final.mean(axis=0), 30) + bend
+            streams = {"targets": targets, "final": final, "centroid_track": track}
+            conn.executemany(
+                "INSERT INTO trial_drone VALUES (?, ?, ?)",
+                [(trial_id, d, e) for d, e in enumerate(t.drones_m)],
+            )
+        conn.executemany(
+            "INSERT INTO trial_stream VALUES (?, ?, ?)",
+            [(trial_id, k, blob(v)) for k, v in streams.items()],
+        )
+    conn.executemany(
+        "INSERT INTO answer VALUES (?, ?, ?, ?, ?, ?, ?)", [(*a, NOW) for a in answers]
+    )
+    conn.commit()
+    conn.close()
+    return path
+
+
+def known_study(
+    n_people: int = 4, heavy_tails: bool = False
+) -> tuple[list[Trial], list[tuple[str, str, str, str, float | None, str | None]]]:
+    """Trials and answers with fixed random numbers: 3 kept and 1 dropped trial per cell."""
+    rng = np.random.default_rng(42)
+    trials: list[Trial] = []
+    people = [f"P{k + 1}" for k in range(n_people)]
+    for p, (cond, inp), (s, shape) in itertools.product(people, TRACING.items(), enumerate(SHAPES)):
+        base = (0.05 if inp == "hand" else 0.03) + 0.005 * s
+        for rep in range(1, 5):
+            noise = rng.normal(0.0, 0.006)
+            if heavy_tails and rep == 2 and s == 0:
+                noise += 0.25  # one wild attempt a person: far from normal residuals
+            mean = abs(base + noise) + 0.001
+            trials.append(Trial(p, cond, "tracing", shape, rep, 12.0 + 3 * (inp == "hand") + rng.normal(0, 1),
+                                mean, 2.8 * mean, rmse_m=1.3 * mean, kept=rep <= 3))  # fmt: skip
+    for p, pattern, rep in itertools.product(people, PATTERNS, (1, 2)):
+        drones = list(np.abs(rng.normal([0.08, 0.05, 0.09], 0.02)))
+        trials.append(Trial(p, "hand-formation", "targeting", pattern, rep, 40 + rng.normal(0, 3),
+                            float(np.mean(drones)), max(drones), centroid_error_m=float(abs(rng.normal(0.05, 0.02))),
+                            drones_m=drones))  # fmt: skip
+    answers = []
+    for k, p in enumerate(people):
+        for cond in ("hand-drawing", "mouse-drawing", "hand-formation"):
+            for item in LIKERT:
+                q = "likert" if item == "intuitiveness" else "tlx"
+                value = float(1 + (k + LIKERT.index(item) + (cond == "hand-drawing") * 2) % 7)
+                answers.append((p, cond, q, item, value, None))
+        answers.append(
+            (p, "*", "preference", "prefer", None, "hand-drawing" if k % 3 else "mouse-drawing")
+        )
+    return trials, answers
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path], list[Trial]]:
+    tmp = tmp_path_factory.mktemp("report")
+    trials, answers = known_study()
+    db = build_db(tmp / "study.sqlite", trials, answers)
+    return tmp / "out", write_report(db, tmp / "out"), trials
+
+
+def _md_table(text: str, caption: str) -> dict[str, list[str]]:
+    """Rows of the Markdown table after ``caption``: first cell -> the other cells."""
+    block = text.split(f"**{caption}", 1)[1].split("\n\n", 1)[1]
+    rows = {}
+    for line in block.splitlines():
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_table_i_holds_the_means_of_the_kept_trials(
+    report: tuple[Path, list[Path], list[Trial]],
+) -> None:
+    out, _, trials = report
+    rows = _md_table((out / "table1.md").read_text(), "Tracing")
+    assert rows[""] == [f"{s.capitalize()} {i}" for s in SHAPES for i in ("H", "M")]
+    for name, attr in (("Max error, m", "max_error_m"), ("Mean error, m", "mean_error_m"),
+                       ("RMSE, m", "rmse_m"), ("Time, s", "time_s")):  # fmt: skip
+        expected = [
+            np.mean([getattr(t, attr) for t in trials if t.kept and t.item == s and t.condition == c])
+            for s in SHAPES for c in TRACING
+        ]  # fmt: skip
+        assert [float(v) for v in rows[name]] == pytest.approx(expected, abs=0.005 + 1e-9)
+
+
+def test_table_ii_holds_drone_formation_and_centroid_errors_in_cm(
+    report: tuple[Path, list[Path], list[Trial]],
+) -> None:
+    out, _, trials = report
+    rows = _md_table((out / "table2.md").read_text(), "Targeting")
+    for k, pattern in enumerate(PATTERNS):
+        mine = [t for t in trials if t.task == "targeting" and t.item == pattern]
+        for d in range(3):
+            assert float(rows[f"Drone {d + 1} mean error, cm"][k]) == pytest.approx(
+                100 * np.mean([t.drones_m[d] for t in mine]), abs=0.051
+            )
+        assert float(rows["Formation mean error, cm"][k]) == pytest.approx(
+            100 * np.mean([t.mean_error_m for t in mine]), abs=0.051
+        )
+        centroid = [t.centroid_error_m for t in mine]
+        assert float(rows["Mean formation centroid error, cm"][k]) == pytest.approx(
+            100 * np.mean(centroid), abs=0.051
+        )
+        assert float(rows["Max formation centroid error, cm"][k]) == pytest.approx(
+            100 * np.max(centroid), abs=0.051
+        )
+        assert float(rows["Time, s"][k]) == pytest.approx(
+            np.mean([t.time_s for t in mine]), abs=0.051
+        )
+
+
+def test_the_latex_tables_have_the_paper_layout(
+    report: tuple[Path, list[Path], list[Trial]],
+) -> None:
+    out, _, _ = report
+    tex = (out / "table1.tex").read_text()
+    assert "\\multicolumn{2}{c|}{Square}" in tex
+    assert tex.count("\\multicolumn{1}{c|}{H}") == 3
+    assert "Mean error, m &" in tex
+    assert "\\label{tab:error}" in tex
+    assert "Target pattern" in (out / "table2.tex").read_text()
+
+
+def test_the_one_way_anova_matches_scipy(report: tuple[Path, list[Path], list[Trial]]) -> None:
+    out, _, trials = report
+    text = (out / "statistics.md").read_text()
+    for cond in TRACING:
+        groups = [
+            [t.mean_error_m for t in trials if t.kept and t.condition == cond and t.item == s]
+            for s in SHAPES
+        ]
+        f, p = scipy.stats.f_oneway(*groups)
+        line = next(x for x in text.splitlines() if f"tracing mean_error_m by item ({cond})" in x)
+        assert "one-way ANOVA" in line
+        assert f"F(2, 33) = {f:.3g}" in line
+        assert _p_of(line) == pytest.approx(p, abs=0.001)
+
+
+def _p_of(line: str) -> float:
+    """The p of the test (not of the normality check) in a statistics line; 0 for p < 0.001."""
+    match = re.search(r"= [-0-9.e+]+, p ([=<]) ([0-9.]+)", line)
+    assert match, line
+    return 0.0 if match.group(1) == "<" else float(match.group(2))
+
+
+def test_repeated_measures_anova_over_input_and_its_effect_size(
+    report: tuple[Path, list[Path], list[Trial]],
+) -> None:
+    out, _, trials = report
+    line = next(x for x in (out / "statistics.md").read_text().splitlines()
+                if "tracing time_s by condition (all items)" in x)  # fmt: skip
+    people = sorted({t.participant for t in trials})
+    means = np.array([[np.mean([t.time_s for t in trials if t.kept and t.task == "tracing" and t.participant == p and t.condition == c])
+                       for c in TRACING] for p in people])  # fmt: skip
+    t_stat, p_value = scipy.stats.ttest_rel(means[:, 0], means[:, 1])
+    assert "repeated-measures ANOVA" in line
+    assert f"F(1, 3) = {t_stat**2:.3g}" in line
+    assert _p_of(line) == pytest.approx(p_value, abs=0.001)
+    eta = float(re.search(r"partial η² = ([0-9.]+)", line).group(1))  # type: ignore[union-attr]
+    assert eta == pytest.approx(t_stat**2 / (t_stat**2 + 3), abs=0.001)
+
+
+def test_heavy_tailed_errors_get_the_rank_test_and_the_reason(tmp_path: Path) -> None:
+    trials, answers = known_study(n_people=6, heavy_tails=True)
+    write_report(
+        build_db(tmp_path / "s.sqlite", trials, answers), tmp_path / "out", with_figures=False
+    )
+    text = (tmp_path / "out" / "statistics.md").read_text()
+    line = next(x for x in text.splitlines() if "tracing mean_error_m by item (hand-drawing)" in x)
+    groups = [
+        [t.mean_error_m for t in trials if t.kept and t.condition == "hand-drawing" and t.item == s]
+        for s in SHAPES
+    ]
+    assert (
+        scipy.stats.shapiro(np.concatenate([np.subtract(g, np.mean(g)) for g in groups])).pvalue
+        < 0.05
+    )
+    h, p = scipy.stats.kruskal(*groups)
+    assert "Kruskal-Wallis H" in line
+    assert "fail Shapiro-Wilk" in line
+    assert f"H(2) = {h:.3g}" in line
+    assert _p_of(line) == pytest.approx(p, abs=0.001)
+
+
+def test_likert_answers_get_the_signed_rank_test_and_the_chi_squares(
+    report: tuple[Path, list[Path], list[Trial]],
+) -> None:
+    out, _, _ = report
+    text = (out / "statistics.md").read_text()
+    line = next(x for x in text.splitlines() if "likert intuitiveness by condition (tracing)" in x)
+    assert "Wilcoxon signed-rank" in line
+    assert "ordinal" in line
+    assert "chi-square goodness of fit" in text
+    assert "| mental vs physical (hand-drawing) |" in text
+
+
+def test_one_participant_says_what_it_cannot_compute(tmp_path: Path) -> None:
+    trials, answers = known_study(n_people=1)
+    paths = write_report(build_db(tmp_path / "one.sqlite", trials, answers), tmp_path / "out")
+    text = (tmp_path / "out" / "statistics.md").read_text()
+    assert "needs ≥ 2 participants" in text
+    assert "one participant (P1)" in text
+    assert "F(" not in text
+    assert "H(" not in text
+    assert {p.name for p in paths} >= {"table1.md", "table2.md", "report.md", "statistics.md"}
+
+
+def test_a_wrong_schema_version_is_one_clear_line(tmp_path: Path) -> None:
+    trials, answers = known_study(n_people=1)
+    db = build_db(tmp_path / "v2.sqlite", trials, answers, version=2)
+    with pytest.raises(
+        InputDataError, match=r"schema version 2, this SwarmPaint reads version 1"
+    ) as err:
+        write_report(db, tmp_path / "out")
+    assert "\n" not in str(err.value)
+    not_sqlite = tmp_path / "text.sqlite"
+    not_sqlite.write_text("hello, not a database\n" * 50)
+    with pytest.raises(InputDataError, match="not a readable study database"):
+        read_study(not_sqlite)
+
+
+def test_the_figures_exist_as_png_and_svg(report: tuple[Path, list[Path], list[Trial]]) -> None:
+    out, paths, _ = report
+    names = {p.name for p in paths if p.parent.name == "figures"}
+    for stem in (
+        "tracing_paths",
+        "targeting_line",
+        "targeting_triangle",
+        "errors_tracing",
+        "errors_targeting",
+        "likert",
+    ):
+        assert {f"{stem}.png", f"{stem}.svg"} <= names
+    for p in paths:
+        assert p.stat().st_size > 0
+        if p.suffix == ".png":
+            assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        if p.suffix == ".svg":
+            assert "<svg" in p.read_text()[:1000]
+    assert "![" in (out / "report.md").read_text()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=2, max_size=30))
+def test_the_confidence_interval_contains_the_mean(values: list[float]) -> None:
+    ci = stats.mean_ci(values)
+    assert ci is not None
+    mean = float(np.mean(values))
+    slack = 1e-9 * max(1.0, abs(mean))
+    assert ci[0] <= mean + slack
+    assert mean - slack <= ci[1]
+
+
+@given(st.lists(st.integers(0, 100), min_size=6, max_size=6), st.floats(0.5, 10.0))
+def test_weighted_tlx_equals_raw_tlx_when_all_weights_are_equal(
+    ratings: list[int], weight: float
+) -> None:
+    named = dict(zip(stats.TLX_SUBSCALES, map(float, ratings), strict=True))
+    equal = dict.fromkeys(stats.TLX_SUBSCALES, weight)
+    assert stats.weighted_tlx(named, equal) == pytest.approx(stats.raw_tlx(named))
+
+
+def test_tlx_weights_count_the_chosen_subscales() -> None:
+    choices = {pair: pair.split("|")[0] for pair in stats.TLX_PAIRS}
+    weights = stats.tlx_weights(choices)
+    assert weights == {
+        "mental": 5,
+        "physical": 4,
+        "temporal": 3,
+        "performance": 2,
+        "effort": 1,
+        "frustration": 0,
+    }
+    ratings = dict(zip(stats.TLX_SUBSCALES, [6.0, 5, 4, 3, 2, 1], strict=True))
+    assert stats.weighted_tlx(ratings, weights) == pytest.approx((30 + 20 + 12 + 6 + 2) / 15)

@@ -1,0 +1,184 @@
+"""Whole study sessions: simulated participants through the real pipeline, headless, via the CLI.
+
+A 2-participant study runs end to end (``swarmpaint study run --simulate --headless``); a run
+killed with SIGINT after its first stored trial keeps it, and running the participant again
+resumes with the trials left.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from swarmpaint.app.cli import main
+from swarmpaint.study.db import StudyDB
+from swarmpaint.study.scoring import pattern_polyline, tracing_score
+from swarmpaint.study.studyfile import load_study, plan
+
+pytestmark = pytest.mark.slow
+
+STUDY = """
+name = "ci"
+keep_best = 1
+[[conditions]]
+id = "hand-drawing"
+input = "hand"
+control_mode = "drawing"
+[[conditions]]
+id = "mouse-drawing"
+input = "mouse"
+control_mode = "drawing"
+[[conditions]]
+id = "hand-formation"
+input = "hand"
+control_mode = "formation"
+[[tasks]]
+kind = "tracing"
+conditions = ["hand-drawing"]
+items = ["triangle"]
+[[tasks]]
+kind = "tracing"
+conditions = ["mouse-drawing"]
+items = ["triangle"]
+repetitions = 2
+[[tasks]]
+kind = "targeting"
+conditions = ["hand-formation"]
+items = ["line"]
+"""
+
+
+def test_a_simulated_study_of_two_participants_runs_headless_through_the_cli(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "ci.toml"
+    path.write_text(STUDY, encoding="utf-8")
+    for pid in ("P01", "P02"):
+        argv = [
+            "study",
+            "run",
+            "--study",
+            str(path),
+            "--participant",
+            pid,
+            "--simulate",
+            "--headless",
+        ]
+        assert main(argv) == 0
+    assert "finished: 4 trials stored this session, 0 left" in capsys.readouterr().out
+    study = load_study(path)
+    with StudyDB(tmp_path / "ci.sqlite") as db:
+        trials = db.trials()
+        assert Counter(t["participant_id"] for t in trials) == {"P01": 4, "P02": 4}
+        assert all(t["completed"] == 1 for t in trials)
+        for pid, index in (("P01", 0), ("P02", 1)):
+            mine = [t for t in trials if t["participant_id"] == pid]
+            planned = [(p.condition.id, p.item, p.repetition) for p in plan(study, index)]
+            assert [(t["condition"], t["item"], t["repetition"]) for t in mine] == planned
+            mouse = [t for t in mine if t["condition"] == "mouse-drawing"]
+            best = min(mouse, key=lambda t: t["mean_error_m"])
+            assert [t["kept"] for t in mouse] == [int(t is best) for t in mouse]
+            assert db.sessions(pid)[-1][1] == "finished"
+            answered = db.answered(pid)
+            assert {c for c, kind in answered if kind == "tlx"} == set(study.condition_ids)
+            assert ("*", "preference") in answered
+        for t in trials:
+            if t["task"] == "tracing":
+                _check_tracing(db, t)
+            else:
+                _check_targeting(db, t)
+    assert [t["condition"] for t in trials[:4]] != [
+        t["condition"] for t in trials[4:]
+    ]  # counterbalanced
+
+
+def _check_tracing(db: StudyDB, t: dict[str, Any]) -> None:
+    """The stored score is the flown path's, recomputed here from the stored stream."""
+    flown = db.stream(int(t["id"]), "flown")
+    truth = db.stream(int(t["id"]), "ground_truth")
+    raw = db.stream(int(t["id"]), "raw")
+    assert flown is not None
+    assert truth is not None
+    assert raw is not None
+    np.testing.assert_allclose(truth[:, 1:], pattern_polyline("triangle"))
+    again = tracing_score(flown[:, 1:], truth[:, 1:], 0.0)
+    assert t["mean_error_m"] == pytest.approx(again.mean_error_m)
+    assert t["max_error_m"] == pytest.approx(again.max_error_m)
+    assert 0.005 < float(t["mean_error_m"]) < 0.15
+    assert t["time_s"] == pytest.approx(raw[-1, 0] - raw[0, 0])
+    low = 2.0 if t["input"] == "mouse" else 6.0
+    assert low < float(t["time_s"]) < 30.0
+
+
+def _check_targeting(db: StudyDB, t: dict[str, Any]) -> None:
+    final = db.stream(int(t["id"]), "final")
+    targets = db.stream(int(t["id"]), "targets")
+    assert final is not None
+    assert targets is not None
+    errors = [
+        e
+        for (e,) in db.conn.execute(
+            "SELECT error_m FROM trial_drone WHERE trial_id = ? ORDER BY drone", (t["id"],)
+        )
+    ]
+    assert len(errors) == 3
+    assert t["mean_error_m"] == pytest.approx(np.mean(errors))
+    centroid = np.linalg.norm(final[:, 1:3].mean(axis=0) - targets[:, 1:3].mean(axis=0))
+    assert t["centroid_error_m"] == pytest.approx(centroid)
+    assert float(t["mean_error_m"]) < 0.3  # the hand put it there
+    assert np.all(targets[:, 3] == 0.0)  # on the floor
+
+
+RESUME_STUDY = """
+name = "resume"
+keep_best = 0
+[[conditions]]
+id = "mouse-drawing"
+input = "mouse"
+control_mode = "drawing"
+[[tasks]]
+kind = "tracing"
+conditions = ["mouse-drawing"]
+items = ["triangle"]
+repetitions = 3
+"""
+
+
+def test_a_run_stopped_by_sigint_keeps_its_trials_and_resumes(tmp_path: Path) -> None:
+    path = tmp_path / "resume.toml"
+    path.write_text(RESUME_STUDY, encoding="utf-8")
+    argv = [sys.executable, "-m", "swarmpaint.app.cli", "-v", "study", "run", "--study", str(path),
+            "--participant", "P09", "--simulate", "--headless"]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(
+        argv, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
+    )
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if "study trial stored" in line:
+            proc.send_signal(signal.SIGINT)
+            break
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out
+    assert "stopped by SIGINT" in out
+    with StudyDB(tmp_path / "resume.sqlite") as db:
+        kept = db.trials("P09")
+        assert 1 <= len(kept) < 3
+        assert [s for _, s in db.sessions("P09")] == ["interrupted"]
+    again = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300, check=False)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert f"{len(kept)} of 3 trials done, {3 - len(kept)} to run" in again.stdout
+    with StudyDB(tmp_path / "resume.sqlite") as db:
+        trials = db.trials("P09")
+        assert [t["repetition"] for t in trials] == [1, 2, 3]
+        assert trials[: len(kept)] == kept  # the first session's trials, untouched
+        assert [s for _, s in db.sessions("P09")] == ["interrupted", "finished"]
+        assert {c for c, kind in db.answered("P09") if kind == "tlx"} == {"mouse-drawing"}

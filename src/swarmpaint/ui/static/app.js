@@ -1,10 +1,12 @@
 // The SwarmPaint operator screen: connects to the operator server over a WebSocket, renders each
 // snapshot (camera view, gesture state, gesture map, 3D flight zone, status, a shape suggested by
-// shape assist), and sends operator actions (buttons, keyboard shortcuts, mouse-drawn paths, the
-// answers to a suggestion). Reconnects by itself.
+// shape assist, a user study's bar and questionnaire), and sends operator actions (buttons,
+// keyboard shortcuts, mouse-drawn paths, the answers to a suggestion or a questionnaire).
+// Reconnects by itself.
 
 import { CameraView } from "./camera_view.js";
 import { SceneView } from "./scene3d.js";
+import { StudyPanel } from "./study.js";
 
 const $ = (id) => document.getElementById(id);
 const DEFAULT_SAFETY_M = 0.3;
@@ -23,11 +25,13 @@ const debug = {
   suggestionsSeen: [],
   dronePositions: () => [],
   previewPoints: () => 0,
+  studyScene: () => null,
   send: (action) => send(action),
 };
 window.swarmpaint = debug;
 
 let ws = null;
+let awaiting = []; // types of the actions sent on this socket, not answered yet (answered in order)
 let retryMs = 250;
 let toastTimer = 0;
 
@@ -58,6 +62,7 @@ function connect() {
   ws = new WebSocket(socketUrl());
   ws.onopen = () => {
     retryMs = 250;
+    awaiting = [];
     drawnPath = { version: 0, path: EMPTY_PATH };
     debug.connected = true;
     debug.connections++;
@@ -94,11 +99,13 @@ function send(action) {
   }
   ws.send(JSON.stringify(action));
   debug.sent.push(action.type);
+  awaiting.push(action.type);
   return true;
 }
 
 function onResult(msg) {
   debug.results.push(msg);
+  study.onResult(msg, awaiting.shift());
   if (!msg.ok) toast(msg.reason, true);
   else if (msg.action === "mouse_path") toast("path sent");
   else if (msg.action === "emergency_land") toast("EMERGENCY LAND sent", true);
@@ -113,12 +120,15 @@ function toast(text, error = false) {
   toastTimer = setTimeout(() => { el.hidden = true; }, 2200);
 }
 
+const study = new StudyPanel(send);
+debug.study = study.debug;
 const camera = new CameraView($("camera"), (points) => send({ type: "mouse_path", points_px: points }));
 let scene = null;
 try {
   scene = new SceneView($("scene"));
   debug.dronePositions = () => scene.dronePositions();
   debug.previewPoints = () => scene.previewPoints();
+  debug.studyScene = () => scene.studyInfo();
 } catch (err) {
   $("scene").textContent = "3D view unavailable: " + err.message;
 }
@@ -136,6 +146,7 @@ function onSnapshot(s) {
   renderEvents(s.events || []);
   renderCalibration(s);
   renderAssist(s);
+  study.update(s);
   renderNotice(s.notice);
 }
 
@@ -372,6 +383,7 @@ $("btn-calib-cancel").addEventListener("click", () => { act("cancel_calibration"
 const KEYS = { t: "take_off", l: "land", e: "emergency_land", " ": "emergency_land", c: "clear_path", a: "accept_shape", k: "keep_stroke" };
 window.addEventListener("keydown", (ev) => {
   if (ev.ctrlKey || ev.metaKey || ev.altKey || ev.repeat) return;
+  if (study.onKey(ev)) return;
   if (ev.key === "Escape" && !$("calib").hidden) {
     ev.preventDefault();
     act("cancel_calibration");
@@ -382,7 +394,7 @@ window.addEventListener("keydown", (ev) => {
   ev.preventDefault();
   act(type);
 });
-window.addEventListener("keyup", (ev) => { if (ev.key === " ") ev.preventDefault(); });
+window.addEventListener("keyup", (ev) => { if (ev.key === " " && !study.inForm(ev)) ev.preventDefault(); });
 
 function frame(now) {
   camera.draw(now);

@@ -5,6 +5,7 @@
 // the paper's baseline input.
 
 import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR, SUGGESTION_COLOUR } from "./palette.js";
+import { PATTERN_COLOUR } from "./study.js";
 
 const BONES = [
   [0, 1], [1, 2], [2, 3], [3, 4],
@@ -19,7 +20,7 @@ const FITTED_COLOUR = "#d9f99d"; // a fitted shape put in the drawn path
 const MAX_PATH_POINTS = 5000; // the server refuses longer paths (swarmpaint.ui.protocol)
 
 // At most `max` of the points, evenly spread, first and last kept.
-function thinned(points, max) {
+export function thinned(points, max) {
   if (points.length <= max) return points;
   const step = (points.length - 1) / (max - 1);
   return Array.from({ length: max }, (_, k) => points[Math.round(k * step)]);
@@ -131,6 +132,7 @@ export class CameraView {
     this.drawBackground(ctx, w, h);
     const snap = this.snapshot;
     if (snap) {
+      this.drawPattern(ctx, snap.study?.pattern_m || []);
       const strokes = snap.path?.strokes_px || [];
       const shapes = snap.path?.shapes || [];
       this.drawStrokes(ctx, strokes.filter((_, i) => !shapes[i]), "#f8fafc", 3, [8, 6]);
@@ -170,6 +172,15 @@ export class CameraView {
     ctx.textAlign = "center";
     const hasHands = (this.snapshot?.camera?.hands || []).length > 0;
     ctx.fillText(hasHands ? "landmarks only (no camera image)" : "no camera image", w / 2, h * 0.08);
+  }
+
+  // A user study's ground-truth pattern [world m], under the strokes so the trace shows on top;
+  // the canvas's data-pattern-points says how many points were drawn.
+  drawPattern(ctx, pattern_m) {
+    this.canvas.dataset.patternPoints = String(pattern_m.length);
+    if (pattern_m.length < 2) return;
+    const points = pattern_m.map((p) => this.worldToScreen(p));
+    this.drawStrokes(ctx, [points], PATTERN_COLOUR, 3 * (this.widthPx / 640), [], 6);
   }
 
   drawStrokes(ctx, strokes, colour, width, dash, glow = 0) {

@@ -1,13 +1,19 @@
 // 3D view of the flight zone (three.js, vendored): floor grid, zone box, drones as glowing
 // spheres coloured by state, their trails, height markers, the commanded path and formation
-// targets, the path a suggested shape would become (dashed, with its name), with an orbit camera. World frame of SwarmPaint: x right, y away from the operator,
-// z up; three.js is y-up, so world (x, y, z) is drawn at (x, z, -y).
+// targets, the path a suggested shape would become (dashed, with its name), a user study's
+// ground-truth pattern (a red tube) and targets on the floor (red stars), with an orbit camera.
+// World frame of SwarmPaint: x right, y away from the operator, z up; three.js is y-up, so world
+// (x, y, z) is drawn at (x, z, -y).
 
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR, SUGGESTION_COLOUR } from "./palette.js";
+import { thinned } from "./camera_view.js";
+import { PATTERN_COLOUR } from "./study.js";
 
 const TRAIL_LEN = 160;
+const MAX_PATTERN_POINTS = 400;
+const STAR_RADIUS_M = 0.09;
 const MAX_TRAILS = 64;
 const LANDED = new THREE.Color(LANDED_COLOUR);
 const EMERGENCY = new THREE.Color(EMERGENCY_COLOUR);
@@ -33,6 +39,37 @@ function glowTexture() {
   g.fillStyle = grad;
   g.fillRect(0, 0, 64, 64);
   return new THREE.CanvasTexture(c);
+}
+
+// A polyline as a curve through its points at even steps of the curve parameter (not of arc
+// length), so a tube with one segment per edge keeps the pattern's corners sharp.
+class PolylineCurve extends THREE.Curve {
+  constructor(points) {
+    super();
+    this.points = points;
+  }
+
+  getPoint(t, out = new THREE.Vector3()) {
+    const n = this.points.length - 1;
+    const x = Math.min(n, Math.max(0, t * n));
+    const i = Math.min(n - 1, Math.floor(x));
+    return out.copy(this.points[i]).lerp(this.points[i + 1], x - i);
+  }
+
+  getPointAt(u, out) { return this.getPoint(u, out); }
+  getTangentAt(u, out) { return this.getTangent(u, out); }
+}
+
+// A five-pointed star lying flat (three.js x-z plane), for a target on the floor.
+function floorStar(radius) {
+  const shape = new THREE.Shape();
+  for (let k = 0; k < 10; k++) {
+    const r = k % 2 ? radius * 0.45 : radius;
+    const a = (Math.PI / 5) * k - Math.PI / 2;
+    if (k === 0) shape.moveTo(r * Math.cos(a), r * Math.sin(a));
+    else shape.lineTo(r * Math.cos(a), r * Math.sin(a));
+  }
+  return new THREE.ShapeGeometry(shape).rotateX(-Math.PI / 2);
 }
 
 function textSprite(text, colour) {
@@ -77,6 +114,9 @@ export class SceneView {
     this.pathLine = null;
     this.previewKey = "";
     this.preview = null;
+    this.studyKey = "";
+    this.study = new THREE.Group();
+    this.scene.add(this.study);
     this.frames = 0;
     this.tmp = new THREE.Vector3();
     this.matrix = new THREE.Matrix4();
@@ -215,6 +255,7 @@ export class SceneView {
     this.updatePath(snapshot.path?.processed_m || []);
     this.updatePreview(snapshot.path?.suggestion);
     this.updateTargets(snapshot.targets_m || []);
+    this.updateStudy(snapshot.study);
     this.pushTrail();
   }
 
@@ -254,6 +295,40 @@ export class SceneView {
     group.add(label);
     this.preview = group;
     this.scene.add(group);
+  }
+
+  // A user study's ground truth: the pattern to trace as a red tube, the targets as red stars
+  // with a ring on the floor (rebuilt only when they change).
+  updateStudy(study) {
+    const pattern = study?.pattern_m || [];
+    const targets = study?.targets_m || [];
+    const key = JSON.stringify([pattern.length, pattern[0], pattern.at(-1), targets]);
+    if (key === this.studyKey) return;
+    this.studyKey = key;
+    this.study.traverse((o) => { o.geometry?.dispose(); o.material?.dispose(); });
+    this.study.clear();
+    const red = new THREE.MeshBasicMaterial({ color: PATTERN_COLOUR, transparent: true, opacity: 0.9 });
+    if (pattern.length >= 2) {
+      const points = thinned(pattern, MAX_PATTERN_POINTS).map((p) => toThree(p, new THREE.Vector3()));
+      const tube = new THREE.TubeGeometry(new PolylineCurve(points), points.length - 1, 0.01, 6, false);
+      this.study.add(new THREE.Mesh(tube, red));
+    }
+    const star = floorStar(STAR_RADIUS_M);
+    const ring = new THREE.RingGeometry(STAR_RADIUS_M * 1.25, STAR_RADIUS_M * 1.45, 32).rotateX(-Math.PI / 2);
+    for (const t of targets) {
+      const at = toThree([t[0], t[1], 0], new THREE.Vector3()).setY(0.004);
+      for (const geom of [star, ring]) {
+        const mesh = new THREE.Mesh(geom, red);
+        mesh.position.copy(at);
+        this.study.add(mesh);
+      }
+    }
+  }
+
+  studyInfo() {
+    const tube = this.study.children.find((o) => o.geometry?.type === "TubeGeometry");
+    const stars = this.study.children.filter((o) => o.geometry?.type === "ShapeGeometry");
+    return { patternSegments: tube ? tube.geometry.parameters.tubularSegments : 0, targets: stars.map((o) => [o.position.x, -o.position.z]) };
   }
 
   previewPoints() {

@@ -1,6 +1,6 @@
 """A vectorized quadrotor simulator: the first :class:`VehicleBackend` (paper III.E).
 
-Model, per drone, integrated for all drones at once (structure of arrays, no per-drone loop) at a
+Model, per drone, integrated for all drones by one compiled loop (structure of arrays) at a
 fixed physics step ``1 / VehicleConfig.physics_rate_hz``:
 
 - a discrete PID (integrating only within 0.1 m of the target, against wind-up) maps the target position (plus feed-forward velocity) to a wanted acceleration
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -170,10 +171,8 @@ class QuadrotorSimulator:
             raise InputDataError(f"advance needs a finite dt_s >= 0, got {dt_s}")
         target_steps = round((self.time_s + dt_s) / self.dt_s)
         if target_steps > self._steps:
-            feed_forward = self._feed_forward()
-            for _ in range(target_steps - self._steps):
-                self._physics_step(feed_forward)
-                self._steps += 1
+            self._physics_steps(target_steps - self._steps)
+            self._steps = target_steps
         self._clock.wait_until(self._clock_origin_s + self.time_s)
 
     def _feed_forward(self) -> FloatArray:
@@ -183,69 +182,39 @@ class QuadrotorSimulator:
         feed_forward[:, 2] += GRAVITY_MPS2
         return feed_forward
 
-    def _physics_step(self, feed_forward: FloatArray) -> None:
-        """One physics step of every drone; whole-array operations, in place where possible."""
+    def _physics_steps(self, steps: int) -> None:
+        """``steps`` physics steps of every drone (:func:`_physics_kernel`)."""
         cfg, dt = self._vehicle, self.dt_s
-        idle = None if np.all(self._active) else ~self._active
-        force = self._wanted_force(feed_forward)
-        att_cmd = _attitude_from_force(force)
-        if idle is not None:
-            att_cmd[idle] = 0.0
-        att_cmd -= self._att
-        att_cmd *= dt / (cfg.attitude_tau_s + dt)
-        self._att += att_cmd
-        axis = _body_z(self._att)
-        thrust = np.einsum("ij,ij->i", force, axis)
-        np.clip(thrust, 0.0, cfg.thrust_to_weight * GRAVITY_MPS2, out=thrust)
-        if idle is not None:
-            thrust[idle] = 0.0
-        self._thrust = thrust
-        accel = axis
-        accel *= thrust[:, None]
-        accel[:, 2] -= GRAVITY_MPS2
-        accel -= cfg.drag_coeff_per_s * self._v
-        if cfg.disturbance_mps2 > 0:
-            accel += (
-                self._rng.normal(0.0, cfg.disturbance_mps2, accel.shape) * ~self._on_floor[:, None]
-            )
-        self._integrate(accel, dt)
-
-    def _wanted_force(self, feed_forward: FloatArray) -> FloatArray:
-        """Specific force [m/s^2] the PID asks for, ``(n, 3)``, tilt-limited."""
-        cfg, dt = self._vehicle, self.dt_s
-        error = self._target_p - self._p
-        near = np.abs(error) < _INTEGRATE_WITHIN_M
-        grounded = ~(self._active & ~self._on_floor)
-        if np.any(grounded):
-            near[grounded] = False
-        self._integral += error * near * dt
-        lim = cfg.integral_limit_m_s
-        np.clip(self._integral, -lim, lim, out=self._integral)
-        force = error
-        force *= cfg.kp_per_s2
-        force -= cfg.kd_per_s * self._v
-        force += cfg.ki_per_s3 * self._integral
-        force += feed_forward
-        np.maximum(force[:, 2], _MIN_LIFT_FRACTION * GRAVITY_MPS2, out=force[:, 2])
-        horizontal = np.sqrt(force[:, 0] ** 2 + force[:, 1] ** 2)
-        allowed = force[:, 2] * np.tan(np.radians(cfg.max_tilt_deg))
-        scale = np.minimum(1.0, allowed / np.maximum(horizontal, 1e-12))
-        force[:, 0] *= scale
-        force[:, 1] *= scale
-        return force
-
-    def _integrate(self, accel: FloatArray, dt: float) -> None:
-        """Semi-implicit Euler with floor contact: no sinking, no sliding on the floor."""
-        accel *= dt
-        self._v += accel
-        p = self._v * dt
-        p += self._p
-        floor = p[:, 2] <= 0.0
-        if np.any(floor):
-            p[floor, :2] = np.where(self._on_floor[floor, None], self._p[floor, :2], p[floor, :2])
-            p[floor, 2] = 0.0
-            self._v[floor] = 0.0
-        self._p, self._on_floor = p, floor
+        gusts = (
+            self._rng.normal(0.0, cfg.disturbance_mps2, (steps, self._n, 3))
+            if cfg.disturbance_mps2 > 0
+            else np.zeros((steps, 0, 3))
+        )
+        _physics_kernel(
+            self._p,
+            self._v,
+            self._att,
+            self._integral,
+            self._on_floor,
+            self._thrust,
+            self._target_p,
+            self._feed_forward(),
+            self._active,
+            gusts,
+            np.array(
+                [
+                    dt,
+                    cfg.kp_per_s2,
+                    cfg.kd_per_s,
+                    cfg.ki_per_s3,
+                    cfg.integral_limit_m_s,
+                    np.tan(np.radians(cfg.max_tilt_deg)),
+                    dt / (cfg.attitude_tau_s + dt),
+                    cfg.thrust_to_weight * GRAVITY_MPS2,
+                    cfg.drag_coeff_per_s,
+                ]
+            ),
+        )
 
     def _start_positions(self) -> FloatArray:
         if self._start is None:
@@ -264,19 +233,72 @@ class QuadrotorSimulator:
             raise DeviceError("the simulator is not open: call open() or use it in a with block")
 
 
-def _attitude_from_force(force: FloatArray) -> FloatArray:
-    """Roll and pitch ``(n, 2)`` whose body z axis points along ``force`` (yaw 0)."""
-    att = np.empty((force.shape[0], 2))
-    np.arctan2(-force[:, 1], np.sqrt(force[:, 0] ** 2 + force[:, 2] ** 2), out=att[:, 0])
-    np.arctan2(force[:, 0], force[:, 2], out=att[:, 1])
-    return att
+@numba.njit(cache=True)
+def _physics_kernel(
+    p: FloatArray,
+    v: FloatArray,
+    att: FloatArray,
+    integral: FloatArray,
+    on_floor: BoolArray,
+    thrust: FloatArray,
+    target_p: FloatArray,
+    feed_forward: FloatArray,
+    active: BoolArray,
+    gusts: FloatArray,
+    gains: FloatArray,
+) -> None:
+    """Physics steps of every drone, in place (the model of the module docstring).
 
-
-def _body_z(att: FloatArray) -> FloatArray:
-    """Body z axis in the world frame ``(n, 3)`` for roll, pitch ``(n, 2)`` and yaw 0."""
-    cos, sin = np.cos(att), np.sin(att)
-    axis = np.empty((att.shape[0], 3))
-    np.multiply(sin[:, 1], cos[:, 0], out=axis[:, 0])
-    np.negative(sin[:, 0], out=axis[:, 1])
-    np.multiply(cos[:, 1], cos[:, 0], out=axis[:, 2])
-    return axis
+    Compiled by numba (a whole-array numpy step made a temporary array per operation and took
+    twice as long); each drone runs its steps in turn. The arrays are the simulator's state, ``gusts`` ``(steps, n, 3)``
+    (``(steps, 0, 3)`` for none) the random accelerations of each step, ``gains`` dt, kp, kd, ki,
+    integral limit, tan(max tilt), attitude lag factor dt / (tau + dt), largest specific thrust
+    and drag."""
+    dt, kp, kd, ki, lim = gains[0], gains[1], gains[2], gains[3], gains[4]
+    tan_tilt, lag, max_thrust, drag = gains[5], gains[6], gains[7], gains[8]
+    gusty = gusts.shape[1] > 0
+    for i in range(p.shape[0]):
+        for step in range(gusts.shape[0]):
+            if active[i] and not on_floor[i]:  # the PID integrates only in flight
+                for k in range(3):
+                    error = target_p[i, k] - p[i, k]
+                    if abs(error) < _INTEGRATE_WITHIN_M:
+                        integral[i, k] = min(max(integral[i, k] + error * dt, -lim), lim)
+            e = (target_p[i, 0] - p[i, 0], target_p[i, 1] - p[i, 1], target_p[i, 2] - p[i, 2])
+            fx = kp * e[0] - kd * v[i, 0] + ki * integral[i, 0] + feed_forward[i, 0]
+            fy = kp * e[1] - kd * v[i, 1] + ki * integral[i, 1] + feed_forward[i, 1]
+            fz = kp * e[2] - kd * v[i, 2] + ki * integral[i, 2] + feed_forward[i, 2]
+            fz = max(fz, _MIN_LIFT_FRACTION * GRAVITY_MPS2)
+            scale = min(1.0, fz * tan_tilt / max(np.sqrt(fx**2 + fy**2), 1e-12))
+            fx *= scale
+            fy *= scale
+            roll_cmd, pitch_cmd = 0.0, 0.0
+            if active[i]:
+                roll_cmd = np.arctan2(-fy, np.sqrt(fx**2 + fz**2))
+                pitch_cmd = np.arctan2(fx, fz)
+            att[i, 0] += (roll_cmd - att[i, 0]) * lag
+            att[i, 1] += (pitch_cmd - att[i, 1]) * lag
+            c_roll = np.cos(att[i, 0])
+            axis = (np.sin(att[i, 1]) * c_roll, -np.sin(att[i, 0]), np.cos(att[i, 1]) * c_roll)
+            f = fx * axis[0] + fy * axis[1] + fz * axis[2]
+            f = min(max(f, 0.0), max_thrust) if active[i] else 0.0
+            thrust[i] = f
+            for k in range(3):
+                accel = axis[k] * f
+                if k == 2:
+                    accel -= GRAVITY_MPS2
+                accel -= drag * v[i, k]
+                if gusty and not on_floor[i]:
+                    accel += gusts[step, i, k]
+                v[i, k] += accel * dt
+            if p[i, 2] + v[i, 2] * dt <= 0.0:  # the floor: no sinking, no sliding once on it
+                if not on_floor[i]:
+                    p[i, 0] += v[i, 0] * dt
+                    p[i, 1] += v[i, 1] * dt
+                p[i, 2] = 0.0
+                v[i, 0], v[i, 1], v[i, 2] = 0.0, 0.0, 0.0
+                on_floor[i] = True
+            else:
+                for k in range(3):
+                    p[i, k] += v[i, k] * dt
+                on_floor[i] = False

@@ -18,12 +18,16 @@ from typing import Any
 import numpy as np
 import pytest
 
+from swarmpaint import config
+from swarmpaint.app.backends import make_backend
 from swarmpaint.app.cli import main
+from swarmpaint.app.study_runs import StudyPublisher
+from swarmpaint.session import OperatorSession
 from swarmpaint.study.db import StudyDB
 from swarmpaint.study.scoring import pattern_polyline, tracing_score
-from swarmpaint.study.studyfile import load_study, plan
-
-pytestmark = pytest.mark.slow
+from swarmpaint.study.studyfile import bundled_study_text, load_study, parse_study, plan
+from swarmpaint.study.trials import ConditionBlock
+from swarmpaint.swarm.fleet import Fleet
 
 STUDY = """
 name = "ci"
@@ -56,6 +60,7 @@ items = ["line"]
 """
 
 
+@pytest.mark.slow
 def test_a_simulated_study_of_two_participants_runs_headless_through_the_cli(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -152,6 +157,7 @@ repetitions = 3
 """
 
 
+@pytest.mark.slow
 def test_a_run_stopped_by_sigint_keeps_its_trials_and_resumes(tmp_path: Path) -> None:
     path = tmp_path / "resume.toml"
     path.write_text(RESUME_STUDY, encoding="utf-8")
@@ -182,3 +188,67 @@ def test_a_run_stopped_by_sigint_keeps_its_trials_and_resumes(tmp_path: Path) ->
         assert trials[: len(kept)] == kept  # the first session's trials, untouched
         assert [s for _, s in db.sessions("P09")] == ["interrupted", "finished"]
         assert {c for c, kind in db.answered("P09") if kind == "tlx"} == {"mouse-drawing"}
+
+
+class _Page:
+    """The operator screen's side: what was published, and actions to hand over."""
+
+    def __init__(self, actions: list[dict[str, Any]]) -> None:
+        self.sent = actions
+        self.published: list[dict[str, Any]] = []
+
+    def publish(self, snapshot: dict[str, Any]) -> None:
+        self.published.append(snapshot)
+
+    def actions(self) -> list[dict[str, Any]]:
+        out, self.sent = self.sent, []
+        return out
+
+
+def test_the_study_block_publishes_the_contract_and_takes_the_questionnaire(tmp_path: Path) -> None:
+    cfg = config.Config()
+    study = parse_study(bundled_study_text())
+    last = plan(study, 0)[-1].condition.id
+    with StudyDB(tmp_path / "s.sqlite") as db, Fleet(make_backend(cfg), cfg) as fleet:
+        db.bind_study(study.name, study.text)
+        db.participant("P01")
+        session_id = db.start_session("P01")
+        block = ConditionBlock.for_questionnaire(
+            last, study=study, cfg=cfg, db=db, session_id=session_id, participant_id="P01",
+            plan_size=34, is_last=True,
+        )  # fmt: skip
+        session = OperatorSession(cfg, fleet)
+        answers = {"type": "study_answers", "condition": last, "answers": {"tlx": {"mental": 9}}}
+        page = _Page([answers, {"type": "take_off"}])
+        screen = StudyPublisher(block, page, None)
+        block.step(0.0, session, fleet.state)
+        assert screen.actions() == [{"type": "take_off"}]  # the session's actions pass through
+        block.step(0.1, session, fleet.state)
+        snap: dict[str, Any] = {"t_s": 0.1}
+        screen.publish(snap)
+        shown = page.published[-1]["study"]
+        assert set(shown) == {
+            "participant", "condition", "input", "task", "item", "trial", "trials", "state",
+            "message", "pattern_m", "targets_m", "last_score", "questionnaire",
+        }  # fmt: skip
+        assert shown["state"] == "questionnaire"
+        assert "mental" in shown["message"]  # the refusal of the bad answer, for the page
+        q = shown["questionnaire"]
+        assert q["condition"] == last
+        assert q["preference"] == study.condition_ids
+        tlx = {i["id"]: 4 for i in q["items"] if i["questionnaire"] == "tlx"}
+        good = {
+            "tlx": tlx,
+            "likert": {"intuitiveness": 6},
+            "preference": "hand-drawing",
+            "comments": "ok",
+        }
+        block.handle({"type": "study_answers", "condition": last, "answers": good})
+        block.step(0.2, session, fleet.state)
+        assert block.finished
+        rows = db.conn.execute(
+            "SELECT condition, questionnaire, item FROM answer ORDER BY 2, 3"
+        ).fetchall()
+        assert ("*", "preference", "prefer") in rows
+        assert ("*", "comments", "text") in rows
+        assert sum(1 for c, k, _ in rows if c == last and k == "tlx") == 6

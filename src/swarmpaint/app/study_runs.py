@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import signal
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -274,3 +277,68 @@ class _NoFrames:
     def poll(self, t_s: float) -> list[Any]:
         """Nothing."""
         return []
+
+
+def run_simulated_study(
+    study_path: Path,
+    db_path: Path,
+    participant_ids: list[str],
+    *,
+    jobs: int = 1,
+    config_path: str | None = None,
+    announce: Callable[[str], None] = log.info,
+) -> int:
+    """Simulated participants of the study file at ``study_path``, ``jobs`` at a time, headless.
+
+    Each participant is one ``swarmpaint study run --simulate --headless`` process (so a
+    stopped demo resumes like any session); they are registered here first, in order, so their
+    order indices (and Latin-square rows) do not depend on which process starts first. Returns
+    0, or 130 when a signal stopped it (the running participants are stopped with SIGINT and
+    keep their finished trials).
+    """
+    from swarmpaint.study.studyfile import load_study
+
+    study = load_study(study_path)
+    with StudyDB(db_path) as db:
+        db.bind_study(study.name, study.text)
+        for pid in participant_ids:
+            db.participant(pid, simulated=True)
+    command = [sys.executable, "-m", "swarmpaint.app.cli", "study", "run", "--study", str(study_path),
+               "--db", str(db_path), "--simulate", "--headless"]  # fmt: skip
+    if config_path is not None:
+        command += ["--config", config_path]
+    waiting, running = list(participant_ids), list[subprocess.Popen[bytes]]()
+    status = 0
+    try:
+        with stop_on_signals():
+            while running or (waiting and status == 0):
+                while waiting and status == 0 and len(running) < max(jobs, 1):
+                    pid = waiting.pop(0)
+                    announce(f"participant {pid}: started")
+                    running.append(subprocess.Popen([*command, "--participant", pid]))
+                done = _wait_any(running)
+                running.remove(done)
+                status = status or done.returncode
+    except KeyboardInterrupt:
+        _stop(running)
+        return 130
+    return status
+
+
+def _stop(procs: list[subprocess.Popen[bytes]]) -> None:
+    """SIGINT to each process (it stores what it finished and marks its session), then wait."""
+    for proc in procs:
+        proc.send_signal(signal.SIGINT)
+    for proc in procs:
+        proc.wait()
+
+
+def _wait_any(procs: list[subprocess.Popen[bytes]]) -> subprocess.Popen[bytes]:
+    """The first of ``procs`` to end (each is polled in turn, a second at most)."""
+    while True:
+        for proc in procs:
+            try:
+                proc.wait(timeout=1.0 / len(procs))
+            except subprocess.TimeoutExpired:
+                continue
+            return proc

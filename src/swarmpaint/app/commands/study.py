@@ -14,12 +14,13 @@ docs/user-study.md walks through a session.
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 from typing import Any
 
 from swarmpaint import config
 from swarmpaint.config import number_type
-from swarmpaint.files import check_input_file, check_output_dir, check_output_file
+from swarmpaint.files import check_input_file, check_output_dir, check_output_file, write_text
 
 
 def register(sub: Any) -> None:
@@ -50,6 +51,12 @@ def register(sub: Any) -> None:
     )
     demo.add_argument(
         "--participants", type=number_type(int, 1, 100), default=6, metavar="N", help="default 6"
+    )
+    demo.add_argument(
+        "--jobs",
+        type=number_type(int, 1, 64),
+        metavar="N",
+        help="participants run at a time (default: one per CPU core)",
     )
     demo.add_argument("--config", metavar="FILE", help="TOML configuration file")
     demo.set_defaults(func=_demo)
@@ -92,21 +99,24 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from swarmpaint.app.study_runs import run_participant
+    from swarmpaint.app.study_runs import run_simulated_study
     from swarmpaint.study.report import write_report
-    from swarmpaint.study.studyfile import bundled_study_text, parse_study
+    from swarmpaint.study.studyfile import bundled_study_text
 
     out = check_output_dir(args.out, "demo folder")
     db = check_output_file(out / "paper.sqlite", "study database")
-    cfg = config.load(args.config)
-    study = parse_study(bundled_study_text(), source="the bundled paper.toml", cfg=cfg)
-    for k in range(1, args.participants + 1):
-        outcome = run_participant(
-            study, db, f"S{k:02d}", cfg, simulate=True, headless=True, announce=print
-        )
-        if outcome.stopped_by:
-            print(f"stopped by {outcome.stopped_by}; run the demo again to resume")
-            return 130
+    study_file = out / "paper.toml"
+    if not study_file.exists():  # a demo stopped part-way resumes with the file it began with
+        write_text(study_file, bundled_study_text(), "study file")
+    ids = [f"S{k:02d}" for k in range(1, args.participants + 1)]
+    jobs = args.jobs or min(len(ids), os.cpu_count() or 1)
+    print(f"{len(ids)} simulated participants of {study_file}, {jobs} at a time")
+    status = run_simulated_study(
+        study_file, db, ids, jobs=jobs, config_path=args.config, announce=print
+    )
+    if status != 0:
+        print(f"stopped (status {status}); run the same command again to resume")
+        return status
     for path in write_report(db, out / "report"):
         print(f"wrote {path}")
     return 0

@@ -17,34 +17,8 @@ from hypothesis import strategies as st
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.tracing_model import TraceShape, shape_polyline
 from swarmpaint.study import stats
+from swarmpaint.study.db import StudyDB, TrialRecord
 from swarmpaint.study.report import read_study, write_report
-
-DDL = """
-CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE participant (id TEXT PRIMARY KEY, order_index INTEGER NOT NULL,
-  simulated INTEGER NOT NULL DEFAULT 0, created_utc TEXT NOT NULL);
-CREATE TABLE session (id INTEGER PRIMARY KEY, participant_id TEXT NOT NULL REFERENCES participant(id),
-  started_utc TEXT NOT NULL, ended_utc TEXT,
-  status TEXT NOT NULL CHECK (status IN ('running','finished','interrupted')), recording TEXT);
-CREATE TABLE trial (id INTEGER PRIMARY KEY, session_id INTEGER NOT NULL REFERENCES session(id),
-  participant_id TEXT NOT NULL REFERENCES participant(id), condition TEXT NOT NULL,
-  input TEXT NOT NULL CHECK (input IN ('hand','mouse')),
-  control_mode TEXT NOT NULL CHECK (control_mode IN ('drawing','formation')),
-  shape_assist TEXT NOT NULL DEFAULT 'off',
-  task TEXT NOT NULL CHECK (task IN ('tracing','targeting')), item TEXT NOT NULL, repetition INTEGER NOT NULL,
-  time_s REAL NOT NULL, max_error_m REAL, mean_error_m REAL, rmse_m REAL, centroid_error_m REAL,
-  completed INTEGER NOT NULL DEFAULT 1, kept INTEGER NOT NULL DEFAULT 1, finished_utc TEXT NOT NULL,
-  UNIQUE (participant_id, condition, task, item, repetition));
-CREATE TABLE trial_drone (trial_id INTEGER NOT NULL REFERENCES trial(id), drone INTEGER NOT NULL,
-  error_m REAL NOT NULL, PRIMARY KEY (trial_id, drone));
-CREATE TABLE trial_stream (trial_id INTEGER NOT NULL REFERENCES trial(id), kind TEXT NOT NULL
-  CHECK (kind IN ('ground_truth','raw','processed','flown','targets','final','centroid_track')),
-  points BLOB NOT NULL, PRIMARY KEY (trial_id, kind));
-CREATE TABLE answer (participant_id TEXT NOT NULL REFERENCES participant(id), condition TEXT NOT NULL,
-  questionnaire TEXT NOT NULL, item TEXT NOT NULL, value REAL, text TEXT, answered_utc TEXT NOT NULL,
-  PRIMARY KEY (participant_id, condition, questionnaire, item));
-PRAGMA user_version = 1;
-"""
 
 STUDY_TOML = """
 name = "known"
@@ -71,7 +45,6 @@ kind = "targeting"
 conditions = ["hand-formation"]
 items = ["line", "triangle"]
 """
-NOW = "2026-01-01T00:00:00Z"
 SHAPES = ("square", "circle", "triangle")
 PATTERNS = ("line", "triangle")
 TRACING = {"hand-drawing": "hand", "mouse-drawing": "mouse"}
@@ -95,6 +68,7 @@ class Trial:
     rmse_m: float | None = None
     centroid_error_m: float | None = None
     kept: bool = True
+    """Set by :func:`mark_kept`, apart from the store's own choice."""
     drones_m: list[float] = field(default_factory=list)
 
 
@@ -112,85 +86,79 @@ def traced_m(shape: str, error_m: float, rng: np.random.Generator) -> tuple[np.n
     return truth, dense
 
 
-def blob(points_m: np.ndarray) -> bytes:
-    rows = np.column_stack([np.full(len(points_m), np.nan), points_m])
-    return rows.astype("<f8").tobytes()
-
-
 def build_db(
     path: Path, trials: list[Trial], answers: list[tuple[str, str, str, str, float | None, str | None]],
-    *, version: int = 1, participants: list[str] | None = None,
 ) -> Path:  # fmt: skip
+    """A study database made through the study store's own API (it keeps each group's 3 best)."""
     rng = np.random.default_rng(7)
+    with StudyDB(path) as db:
+        db.bind_study("known", STUDY_TOML)
+        sessions = {}
+        for p in sorted({t.participant for t in trials} | {a[0] for a in answers}):
+            db.participant(p, simulated=True)
+            sessions[p] = db.start_session(p)
+        for t in trials:
+            record = TrialRecord(
+                t.participant, t.condition, TRACING.get(t.condition, "hand"),
+                "drawing" if t.task == "tracing" else "formation", "off", t.task, t.item,
+                t.repetition, t.time_s, t.max_error_m, t.mean_error_m, t.rmse_m, t.centroid_error_m,
+                drone_errors_m=tuple(t.drones_m), streams=_streams(t, rng),
+            )  # fmt: skip
+            db.add_trial(sessions[t.participant], record, keep_best=3)
+        for participant, condition, q, item, value, text in answers:
+            db.add_answers(participant, condition, [(q, item, value, text)])
+    return path
+
+
+def _streams(t: Trial, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    if t.task == "tracing":
+        truth, flown = traced_m(t.item, t.mean_error_m, rng)
+        return {"ground_truth": truth, "flown": flown}
+    targets = FORMATION_TARGETS_M[t.item]
+    angle = rng.uniform(0, 2 * np.pi, 3)
+    final = (
+        targets + np.column_stack([np.cos(angle), np.sin(angle), np.zeros(3)]) * np.c_[t.drones_m]
+    )
+    bend = np.sin(np.linspace(0, np.pi, 30))[:, None] * [0.2, 0.0, 0.0]
+    track = np.linspace([0.0, -0.8, 0.0], final.mean(axis=0), 30) + bend
+    return {"targets": targets, "final": final, "centroid_track": track}
+
+
+def set_schema_version(path: Path, version: int) -> None:
     conn = sqlite3.connect(path)
-    conn.executescript(DDL.replace("user_version = 1", f"user_version = {version}"))
-    conn.executemany(
-        "INSERT INTO meta VALUES (?, ?)",
-        [("name", "known"), ("study_toml", STUDY_TOML), ("schema", "1")],
-    )
-    people = participants or sorted({t.participant for t in trials} | {a[0] for a in answers})
-    for k, p in enumerate(people):
-        conn.execute("INSERT INTO participant VALUES (?, ?, 1, ?)", (p, k, NOW))
-        conn.execute(
-            "INSERT INTO session (participant_id, started_utc, status) VALUES (?, ?, 'finished')",
-            (p, NOW),
-        )
-    sessions = dict(conn.execute("SELECT participant_id, id FROM session"))
-    for t in trials:
-        cur = conn.execute(
-            "INSERT INTO trial (session_id, participant_id, condition, input, control_mode, task, item, "
-            "repetition, time_s, max_error_m, mean_error_m, rmse_m, centroid_error_m, kept, finished_utc) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (sessions[t.participant], t.participant, t.condition, TRACING.get(t.condition, "hand"),
-             "drawing" if t.task == "tracing" else "formation", t.task, t.item, t.repetition, t.time_s,
-             t.max_error_m, t.mean_error_m, t.rmse_m, t.centroid_error_m, int(t.kept), NOW),
-        )  # fmt: skip
-        trial_id = cur.lastrowid
-        if t.task == "tracing":
-            truth, flown = traced_m(t.item, t.mean_error_m, rng)
-            streams = {"ground_truth": truth, "flown": flown}
-        else:
-            targets = FORMATION_TARGETS_M[t.item]
-            angle = rng.uniform(0, 2 * np.pi, 3)
-            final = (
-                targets
-                + np.column_stack([np.cos(angle), np.sin(angle), np.zeros(3)]) * np.c_[t.drones_m]
-            )
-            bend = np.sin(np.linspace(0, np.pi, 30))[:, None] * [0.2, 0.0, 0.0]
-            track = np.linspace([0.0, -0.8, 0.0], final.mean(axis=0), 30) + bend
-            streams = {"targets": targets, "final": final, "centroid_track": track}
-            conn.executemany(
-                "INSERT INTO trial_drone VALUES (?, ?, ?)",
-                [(trial_id, d, e) for d, e in enumerate(t.drones_m)],
-            )
-        conn.executemany(
-            "INSERT INTO trial_stream VALUES (?, ?, ?)",
-            [(trial_id, k, blob(v)) for k, v in streams.items()],
-        )
-    conn.executemany(
-        "INSERT INTO answer VALUES (?, ?, ?, ?, ?, ?, ?)", [(*a, NOW) for a in answers]
-    )
+    conn.execute(f"PRAGMA user_version = {version}")
     conn.commit()
     conn.close()
-    return path
+
+
+def mark_kept(trials: list[Trial], keep_best: int = 3) -> None:
+    """Mark the ``keep_best`` trials of lowest mean error per participant, condition, task, item
+    (the contract's rule, computed here apart from the store)."""
+    groups: dict[tuple[str, str, str, str], list[Trial]] = {}
+    for t in trials:
+        groups.setdefault((t.participant, t.condition, t.task, t.item), []).append(t)
+    for group in groups.values():
+        best = sorted(group, key=lambda t: t.mean_error_m)[:keep_best]
+        for t in group:
+            t.kept = any(t is b for b in best)
 
 
 def known_study(
     n_people: int = 4, heavy_tails: bool = False
 ) -> tuple[list[Trial], list[tuple[str, str, str, str, float | None, str | None]]]:
-    """Trials and answers with fixed random numbers: 3 kept and 1 dropped trial per cell."""
+    """Trials and answers with fixed random numbers: 4 tracing attempts per cell (3 kept)."""
     rng = np.random.default_rng(42)
     trials: list[Trial] = []
     people = [f"P{k + 1}" for k in range(n_people)]
     for p, (cond, inp), (s, shape) in itertools.product(people, TRACING.items(), enumerate(SHAPES)):
         base = (0.05 if inp == "hand" else 0.03) + 0.005 * s
         for rep in range(1, 5):
-            noise = rng.normal(0.0, 0.006)
+            noise = rng.normal(0.0, 0.006) + (0.05 if rep == 4 else 0.0)  # the 4th: a bad try
             if heavy_tails and rep == 2 and s == 0:
                 noise += 0.25  # one wild attempt a person: far from normal residuals
             mean = abs(base + noise) + 0.001
             trials.append(Trial(p, cond, "tracing", shape, rep, 12.0 + 3 * (inp == "hand") + rng.normal(0, 1),
-                                mean, 2.8 * mean, rmse_m=1.3 * mean, kept=rep <= 3))  # fmt: skip
+                                mean, 2.8 * mean, rmse_m=1.3 * mean))  # fmt: skip
     for p, pattern, rep in itertools.product(people, PATTERNS, (1, 2)):
         drones = list(np.abs(rng.normal([0.08, 0.05, 0.09], 0.02)))
         trials.append(Trial(p, "hand-formation", "targeting", pattern, rep, 40 + rng.normal(0, 3),
@@ -206,6 +174,7 @@ def known_study(
         answers.append(
             (p, "*", "preference", "prefer", None, "hand-drawing" if k % 3 else "mouse-drawing")
         )
+    mark_kept(trials)
     return trials, answers
 
 
@@ -291,7 +260,7 @@ def test_the_one_way_anova_matches_scipy(report: tuple[Path, list[Path], list[Tr
             for s in SHAPES
         ]
         f, p = scipy.stats.f_oneway(*groups)
-        line = next(x for x in text.splitlines() if f"tracing mean_error_m by item ({cond})" in x)
+        line = next(x for x in text.splitlines() if f"tracing mean error by item ({cond})" in x)
         assert "one-way ANOVA" in line
         assert f"F(2, 33) = {f:.3g}" in line
         assert _p_of(line) == pytest.approx(p, abs=0.001)
@@ -309,7 +278,7 @@ def test_repeated_measures_anova_over_input_and_its_effect_size(
 ) -> None:
     out, _, trials = report
     line = next(x for x in (out / "statistics.md").read_text().splitlines()
-                if "tracing time_s by condition (all items)" in x)  # fmt: skip
+                if "tracing time by condition (all items)" in x)  # fmt: skip
     people = sorted({t.participant for t in trials})
     means = np.array([[np.mean([t.time_s for t in trials if t.kept and t.task == "tracing" and t.participant == p and t.condition == c])
                        for c in TRACING] for p in people])  # fmt: skip
@@ -327,7 +296,7 @@ def test_heavy_tailed_errors_get_the_rank_test_and_the_reason(tmp_path: Path) ->
         build_db(tmp_path / "s.sqlite", trials, answers), tmp_path / "out", with_figures=False
     )
     text = (tmp_path / "out" / "statistics.md").read_text()
-    line = next(x for x in text.splitlines() if "tracing mean_error_m by item (hand-drawing)" in x)
+    line = next(x for x in text.splitlines() if "tracing mean error by item (hand-drawing)" in x)
     groups = [
         [t.mean_error_m for t in trials if t.kept and t.condition == "hand-drawing" and t.item == s]
         for s in SHAPES
@@ -368,7 +337,8 @@ def test_one_participant_says_what_it_cannot_compute(tmp_path: Path) -> None:
 
 def test_a_wrong_schema_version_is_one_clear_line(tmp_path: Path) -> None:
     trials, answers = known_study(n_people=1)
-    db = build_db(tmp_path / "v2.sqlite", trials, answers, version=2)
+    db = build_db(tmp_path / "v2.sqlite", trials, answers)
+    set_schema_version(db, 2)
     with pytest.raises(
         InputDataError, match=r"schema version 2, this SwarmPaint reads version 1"
     ) as err:

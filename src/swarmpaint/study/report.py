@@ -42,6 +42,7 @@ from swarmpaint.study.stats import (
     Summary,
     TrialRecord,
     analyze,
+    metric_label,
 )
 
 SCHEMA_VERSION = 1
@@ -516,7 +517,7 @@ def _descriptive(study: StudyData, analysis: Analysis) -> list[str]:
             if cell.task != task:
                 continue
             in_cm = cell.metric.endswith("_m")
-            metric = cell.metric.removesuffix("_m") + (" [cm]" if in_cm else "")
+            metric = metric_label(task, cell.metric) + (" [cm]" if in_cm else " [s]")
             cells = _summary_cells(cell.summary, 1 if in_cm else 2, 100.0 if in_cm else 1.0)
             lines.append(_md_row([cell.item, cell.condition, metric, *cells]))
         lines.append("")

@@ -295,23 +295,23 @@ def summarize(values: Sequence[float], participants: Sequence[str]) -> Summary:
     )
 
 
-def shapiro_p(residuals: Sequence[float]) -> tuple[float | None, str]:
-    """Shapiro-Wilk p of ``residuals``, or None and why it was not checked."""
-    r = np.asarray(residuals, dtype=np.float64)
+def shapiro_p(values: Sequence[float], what: str = "residuals") -> tuple[float | None, str]:
+    """Shapiro-Wilk p of ``values`` (the ``what`` of a model), or None and why not checked."""
+    r = np.asarray(values, dtype=np.float64)
     if r.size < 3:
-        return None, "normality not checked (Shapiro-Wilk needs ≥ 3 residuals)"
+        return None, f"normality not checked (Shapiro-Wilk needs ≥ 3 {what})"
     if float(np.ptp(r)) <= 1e-12 * max(1.0, float(np.max(np.abs(r)))):
-        return None, "normality not checked (the residuals are all equal)"
+        return None, f"normality not checked (the {what} are all equal)"
     return float(scipy.stats.shapiro(r).pvalue), ""
 
 
-def _choose(normality_p: float | None, note: str) -> tuple[bool, str]:
+def _choose(normality_p: float | None, note: str, what: str = "residuals") -> tuple[bool, str]:
     """Whether to run the parametric test, and the reason given in the report."""
     if normality_p is None:
         return True, note
     if normality_p < ALPHA:
-        return False, f"the residuals fail Shapiro-Wilk (p = {normality_p:.3g} < {ALPHA})"
-    return True, f"the residuals pass Shapiro-Wilk (p = {normality_p:.3g} ≥ {ALPHA})"
+        return False, f"the {what} fail Shapiro-Wilk (p = {normality_p:.3g} < {ALPHA})"
+    return True, f"the {what} pass Shapiro-Wilk (p = {normality_p:.3g} ≥ {ALPHA})"
 
 
 def _one_way(groups: Mapping[str, Sequence[float]], n_participants: int, name: str) -> StatResult:
@@ -410,8 +410,12 @@ def _within(
     if float(np.ptp(residuals)) <= 1e-12 * max(1.0, float(np.ptp(frame["value"]))):
         reason = "no residual variance (every participant differs by the same amount): F undefined"
         return _within_rank(frame, levels, name, reason, None)
-    normality, note = shapiro_p(list(residuals))
-    parametric, reason = _choose(normality, note)
+    checked, what = list(residuals), "residuals"
+    if len(levels) == 2:  # the residuals are ± half the paired differences: test those
+        wide = frame.pivot(index="subject", columns="level", values="value")
+        checked, what = list(wide[levels[0]] - wide[levels[1]]), "paired differences"
+    normality, note = shapiro_p(checked, what)
+    parametric, reason = _choose(normality, note, what)
     if not parametric:
         return _within_rank(frame, levels, name, reason, normality)
     with warnings.catch_warnings():
@@ -638,42 +642,64 @@ def _values(trials: Iterable[TrialRecord], metric: str) -> list[float]:
     return [v for t in trials if (v := t.metric(metric)) is not None]
 
 
+def metric_label(task: str, metric: str) -> str:
+    """A metric's name in words: "mean error", "formation mean error", "drone 2 error", "time"."""
+    if metric.startswith("drone_"):
+        return f"drone {int(metric.split('_')[1]) + 1} error"
+    if task == "targeting" and metric == "mean_error_m":
+        return "formation mean error"
+    return metric.removesuffix("_m").removesuffix("_s").replace("_", " ")
+
+
 def _task_tests(study: StudyData, task: str) -> list[StatResult]:
+    """One-way ANOVAs across items per condition; comparisons of the conditions if 2+."""
     trials = [t for t in study.trials if t.task == task]
-    items = study.items(task)
-    results = []
-    for condition in study.task_conditions(task):
-        mine = [t for t in trials if t.condition == condition]
-        people = len({t.participant for t in mine})
-        metrics = ["mean_error_m"]
-        if task == "targeting":
-            metrics += [f"drone_{d}_error_m" for d in study.drones()]
-        for metric in metrics:
-            groups = {i: _values((t for t in mine if t.item == i), metric) for i in items}
-            results.append(one_way(groups, people, f"{task} {metric} by item ({condition})"))
-        if task == "targeting":
-            for item in items:
-                by_drone = {
-                    f"drone {d}": _values((t for t in mine if t.item == item), f"drone_{d}_error_m")
-                    for d in study.drones()
-                }
-                results.append(
-                    one_way(
-                        by_drone, people, f"targeting drone error by drone ({item}, {condition})"
-                    )
-                )
-    levels = study.task_conditions(task)
-    for metric in ("mean_error_m", "time_s"):
-        for item in [*items, ALL_ITEMS]:
-            cell: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
-            for t in trials:
-                value = t.metric(metric)
-                if item in (t.item, ALL_ITEMS) and value is not None:
-                    cell[t.participant][t.condition].append(value)
-            means = {p: {c: float(np.mean(v)) for c, v in row.items()} for p, row in cell.items()}
-            label = "all items" if item == ALL_ITEMS else item
-            results.append(within(means, levels, f"{task} {metric} by condition ({label})"))
+    results = [r for c in study.task_conditions(task) for r in _between_tests(study, task, c)]
+    if len(study.task_conditions(task)) >= 2:
+        for metric in ("mean_error_m", "time_s"):
+            for item in [*study.items(task), ALL_ITEMS]:
+                results.append(_condition_test(study, trials, task, metric, item))
     return results
+
+
+def _between_tests(study: StudyData, task: str, condition: str) -> list[StatResult]:
+    """As the paper: the error across the items (patterns); for targeting also per drone,
+    and the drones' errors against each other per pattern."""
+    mine = [t for t in study.trials if t.task == task and t.condition == condition]
+    people = len({t.participant for t in mine})
+    items = study.items(task)
+    metrics = ["mean_error_m"]
+    if task == "targeting":
+        metrics += [f"drone_{d}_error_m" for d in study.drones()]
+    results = []
+    for metric in metrics:
+        groups = {i: _values((t for t in mine if t.item == i), metric) for i in items}
+        name = f"{task} {metric_label(task, metric)} by item ({condition})"
+        results.append(one_way(groups, people, name))
+    if task == "targeting":
+        for item in items:
+            of_item = [t for t in mine if t.item == item]
+            by_drone = {
+                f"drone {d + 1}": _values(of_item, f"drone_{d}_error_m") for d in study.drones()
+            }
+            name = f"targeting drone error by drone ({item}, {condition})"
+            results.append(one_way(by_drone, people, name))
+    return results
+
+
+def _condition_test(
+    study: StudyData, trials: Sequence[TrialRecord], task: str, metric: str, item: str
+) -> StatResult:
+    """The conditions compared within participants on each one's mean of ``metric``."""
+    cell: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for t in trials:
+        value = t.metric(metric)
+        if item in (t.item, ALL_ITEMS) and value is not None:
+            cell[t.participant][t.condition].append(value)
+    means = {p: {c: float(np.mean(v)) for c, v in row.items()} for p, row in cell.items()}
+    label = "all items" if item == ALL_ITEMS else item
+    name = f"{task} {metric_label(task, metric)} by condition ({label})"
+    return within(means, study.task_conditions(task), name)
 
 
 def _questionnaires(
@@ -691,12 +717,14 @@ def _questionnaires(
         if per.get(c)
     ]
     groups = _comparison_groups(study, conditions)
+    notes = [] if groups or not conditions else ["questionnaires: one condition, no comparison"]
     tests = [
         within(_by_person(per, group), group, f"{q} {item} by condition ({label})", ordinal=True)
         for (q, item), per in by_item.items()
         for label, group in groups
     ]
-    tlx, scores, notes = _tlx(study, conditions, by_item)
+    tlx, scores, tlx_notes = _tlx(study, conditions, by_item)
+    notes += tlx_notes
     for kind, per_person in scores.items():
         for label, group in groups:
             tests.append(
@@ -733,7 +761,9 @@ def _comparison_groups(study: StudyData, conditions: Sequence[str]) -> list[tupl
         group = [c for c in study.task_conditions(task) if c in conditions]
         if len(group) >= 2:
             groups.append((task, group))
-    return groups or [("all conditions", list(conditions))]
+    if not groups and len(conditions) >= 2:
+        groups.append(("all conditions", list(conditions)))
+    return groups
 
 
 def _by_person(

@@ -195,7 +195,7 @@ class _Runner:
                 return self._blocks(blocks, SimClock(), None, None)
             from swarmpaint.ui.server import OperatorServer
 
-            preflight(self.cfg)
+            preflight(study_config(self.cfg, self.study, "off"))
             with OperatorServer(
                 self.cfg.ui.host, self.cfg.ui.port if port is None else port, self.cfg.ui.token
             ) as server:

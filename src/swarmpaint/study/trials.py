@@ -271,7 +271,10 @@ class ConditionBlock:
             session.request("take_off")
             self.message = "taking off"
             return
-        if session.mode not in (Mode.HOVER, Mode.DRAW) or not session.fleet.is_idle:
+        startable = {Mode.HOVER, Mode.DRAW} | (
+            {Mode.FORMATION} if trial.task.kind == "targeting" else set()
+        )
+        if session.mode not in startable or not session.fleet.is_idle:
             self.message = f"waiting for the swarm to hover ({session.mode} mode)"
             return
         session.request("clear_path")

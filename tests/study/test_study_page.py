@@ -2,8 +2,8 @@
 
 A real :class:`OperatorServer` serves the real page; the test stands in for the study run at the
 lowest layer: it publishes snapshots with a ``study`` block, drains the server's actions and
-checks the answers with :func:`validate_answers`, as the run does, publishing the refusal in the
-questionnaire's ``error`` when they are wrong. The questionnaire is filled with the keyboard and
+checks the answers with :func:`validate_answers`, as the run does, publishing the refusal as the
+study's ``message`` when they are wrong. The questionnaire is filled with the keyboard and
 the mouse. Every wait is on a page condition. Screenshots go to ``artifacts/study-*.png``.
 """
 
@@ -212,19 +212,20 @@ def test_the_questionnaire_is_filled_by_keyboard_and_mouse_and_checked(
         _study(
             "questionnaire",
             condition="mouse-drawing",
-            questionnaire={**q, "error": str(refused.value)},
+            questionnaire=q,
+            message=str(refused.value),
         )
     )
     page.wait_for_function(
-        "document.querySelector('#study-q-error').textContent.includes('frustration is missing')"
+        "document.querySelector('#study-q-message').textContent.includes('frustration is missing')"
     )
-    assert page.locator("fieldset[name='tlx.mental'] input:checked").get_attribute("value") == "3"
-
-    page.locator("fieldset[name='tlx.frustration'] label:has(input[value='4'])").click()
-    assert page.locator("#study-q-error").is_hidden(), "the refusal outlived the change"
+    assert page.locator(".q-flag").get_attribute("name") == "tlx.frustration"
     page.evaluate("document.querySelector('#study-q').scrollTo(0, 0)")
     page.wait_for_function("window.swarmpaint.frames > 5")
     page.screenshot(path=str(artifacts_dir / "study-questionnaire.png"))
+    assert page.locator("fieldset[name='tlx.mental'] input:checked").get_attribute("value") == "3"
+
+    page.locator("fieldset[name='tlx.frustration'] label:has(input[value='4'])").click()
     page.locator("#btn-study-submit").click()
     _wait_result(page, "study_answers", 2)
     (second,) = run.drain()
@@ -255,10 +256,13 @@ def test_the_questionnaire_is_filled_by_keyboard_and_mouse_and_checked(
         "document.querySelector('#study-q-error').textContent"
         ".includes('study_answers.condition must be non-empty text')"
     )
+    page.locator("fieldset[name='tlx.effort'] label:has(input[value='6'])").click()
+    assert page.locator("#study-q-error").is_hidden(), "the refusal outlived the change"
     for size in ((390, 844), (1024, 600)):
         page.set_viewport_size({"width": size[0], "height": size[1]})
         page.wait_for_function("window.swarmpaint.frames > 5")
         assert _emergency_uncovered(page), f"EMERGENCY LAND covered at {size}"
+        page.screenshot(path=str(artifacts_dir / f"study-questionnaire-{size[0]}x{size[1]}.png"))
     page.locator("#btn-emergency").click()
     _wait_result(page, "emergency_land")
 

@@ -32,12 +32,9 @@ function scoreText(score) {
   return parts.length ? "last: " + parts.map(([k, v]) => `${k} ${v}`).join(" · ") : "";
 }
 
-// A questionnaire's identity without the error shown in it: the form is rebuilt only when this
-// changes, so what the participant entered survives every snapshot.
-function formKey(q) {
-  const { error: _ignored, ...rest } = q;
-  return JSON.stringify(rest);
-}
+// A questionnaire's identity: the form is rebuilt only when it changes, so what the participant
+// entered survives every snapshot.
+function formKey(q) { return JSON.stringify(q); }
 
 export class StudyPanel {
   constructor(send) {
@@ -45,14 +42,11 @@ export class StudyPanel {
     this.study = null;
     this.formKey = "";
     this.titles = {};
-    this.refusal = "";
-    this.error = "";
-    this.dismissed = "";
     this.debug = { state: null, formsBuilt: 0, submitted: [], refusals: [] };
     $("btn-study-next").addEventListener("click", (ev) => { this.next(); ev.currentTarget.blur(); });
     $("study-form").addEventListener("submit", (ev) => { ev.preventDefault(); this.submit(); });
     // A refusal is about the answers as they were sent: it goes once the participant changes one.
-    $("study-form").addEventListener("input", () => { this.dismissed = this.errorText(); this.showError(); });
+    $("study-form").addEventListener("input", () => this.showRefusal(""));
   }
 
   update(snapshot) {
@@ -91,9 +85,8 @@ export class StudyPanel {
   // The server's answer to an action this page sent (in the order sent).
   onResult(msg, type) {
     if (type !== "study_answers" || msg.ok) return;
-    this.refusal = msg.reason;
     this.debug.refusals.push(msg.reason);
-    this.showError();
+    this.showRefusal(msg.reason);
   }
 
   next() { this.send({ type: "study_next" }); }
@@ -107,20 +100,36 @@ export class StudyPanel {
     const key = formKey(q);
     if (key !== this.formKey) {
       this.formKey = key;
-      this.refusal = "";
+      this.showRefusal("");
       this.buildForm(q);
     }
-    this.error = q.error || "";
-    this.showError();
+    // The study's word on the answers sent (e.g. which item is missing), or its prompt.
+    const message = this.study.message || "";
+    if (message !== $("study-q-message").textContent) {
+      $("study-q-message").textContent = message;
+      this.flagRow(message);
+    }
     if (opening) modal.querySelector("input, textarea, button")?.focus();
   }
 
-  errorText() { return this.refusal || this.error || ""; }
-
-  showError() {
-    const text = this.errorText() === this.dismissed ? "" : this.errorText();
+  showRefusal(text) {
     $("study-q-error").textContent = text;
     $("study-q-error").hidden = !text;
+    if (text) this.flagRow(text);
+  }
+
+  // Outline (and scroll to) the row a refusal names, e.g. "answers.tlx.frustration is missing".
+  flagRow(text) {
+    const form = $("study-form");
+    for (const row of form.querySelectorAll(".q-flag")) row.classList.remove("q-flag");
+    const named = /answers\.([a-z_]+)(?:\.(\S+))?/.exec(text);
+    if (!named) return;
+    const name = named[2] ? `${named[1]}.${named[2]}` : named[1];
+    const input = [...form.querySelectorAll("input, textarea")].find((i) => i.name === name);
+    const row = input?.closest(".q-pair, .q-item");
+    if (!row) return;
+    row.classList.add("q-flag");
+    row.scrollIntoView({ block: "nearest" });
   }
 
   buildForm(q) {
@@ -210,9 +219,7 @@ export class StudyPanel {
   submit() {
     const q = this.study?.questionnaire;
     if (!q) return;
-    this.refusal = "";
-    this.dismissed = "";
-    this.showError();
+    this.showRefusal("");
     const action = { type: "study_answers", condition: q.condition, answers: this.answers() };
     this.debug.submitted.push(action);
     this.send(action);

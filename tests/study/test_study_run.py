@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -18,12 +19,14 @@ from typing import Any
 import numpy as np
 import pytest
 
+import ui.conftest as ui_fixtures
 from swarmpaint import config
 from swarmpaint.app.backends import make_backend
 from swarmpaint.app.cli import main
-from swarmpaint.app.study_runs import StudyPublisher
+from swarmpaint.app.study_runs import StudyPublisher, run_participant
 from swarmpaint.session import OperatorSession
 from swarmpaint.study.db import StudyDB
+from swarmpaint.study.report import write_report
 from swarmpaint.study.scoring import pattern_polyline, tracing_score
 from swarmpaint.study.studyfile import bundled_study_text, load_study, parse_study, plan
 from swarmpaint.study.trials import ConditionBlock
@@ -252,3 +255,94 @@ def test_the_study_block_publishes_the_contract_and_takes_the_questionnaire(tmp_
         assert ("*", "preference", "prefer") in rows
         assert ("*", "comments", "text") in rows
         assert sum(1 for c, k, _ in rows if c == last and k == "tlx") == 6
+
+
+browser = ui_fixtures.browser
+page = ui_fixtures.page
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_the_questionnaires_are_answered_on_the_real_page_and_the_report_follows(
+    tmp_path: Path, page: Any
+) -> None:
+    """Trials headless; then the served run asks each condition's questionnaire in Chromium."""
+    path = tmp_path / "ci.toml"
+    path.write_text(STUDY, encoding="utf-8")
+    assert (
+        main(
+            [
+                "study",
+                "run",
+                "--study",
+                str(path),
+                "--participant",
+                "P01",
+                "--simulate",
+                "--headless",
+            ]
+        )
+        == 0
+    )
+    db_path = tmp_path / "ci.sqlite"
+    with StudyDB(db_path) as db, db.conn:
+        db.conn.execute("DELETE FROM answer")  # the questionnaires are left to the page
+    study = load_study(path)
+    order = list(dict.fromkeys(t.condition.id for t in plan(study, 0)))
+    lines: list[str] = []
+    errors: list[BaseException] = []
+
+    def serve() -> None:
+        try:
+            run_participant(
+                study, db_path, "P01", config.Config(), simulate=True, port=0, announce=lines.append
+            )
+        except BaseException as exc:  # reported by the test below
+            errors.append(exc)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    url = _url_from(lines, thread)
+    page.goto(url)
+    for k, cid in enumerate(order):
+        page.wait_for_function(
+            "(c) => document.querySelector('#study-condition').textContent === c"
+            " && !document.querySelector('#study-q').hidden",
+            arg=cid,
+        )
+        for item in ("mental", "physical", "temporal", "performance", "effort", "frustration"):
+            page.locator(f"fieldset[name='tlx.{item}'] label:has(input[value='{k + 2}'])").click()
+        page.locator("fieldset[name='likert.intuitiveness'] label:has(input[value='6'])").click()
+        if cid == order[-1]:
+            page.locator("label:has(input[name='preference'][value='mouse-drawing'])").click()
+        page.locator("#btn-study-submit").click()
+    thread.join(timeout=120)
+    assert not thread.is_alive()
+    assert errors == []
+    with StudyDB(db_path) as db:
+        rows = db.conn.execute(
+            "SELECT condition, questionnaire, item, value, text FROM answer"
+        ).fetchall()
+        trials = [t for t in db.trials() if t["kept"] and t["task"] == "tracing"]
+    for k, cid in enumerate(order):
+        assert {(q, v) for c, q, _, v, _ in rows if c == cid} == {("tlx", k + 2.0), ("likert", 6.0)}
+    assert ("*", "preference", "prefer", None, "mouse-drawing") in rows
+    written = write_report(db_path, tmp_path / "report")
+    table = (tmp_path / "report" / "table1.md").read_text(encoding="utf-8")
+    assert tmp_path / "report" / "table1.md" in written
+    for key, label in (("mean_error_m", "Mean error, m"), ("max_error_m", "Max error, m")):
+        by_input = {
+            i: np.mean([t[key] for t in trials if t["input"] == i]) for i in ("hand", "mouse")
+        }
+        row = next(line for line in table.splitlines() if line.startswith(f"| {label} |"))
+        assert row == f"| {label} | {by_input['hand']:.2f} | {by_input['mouse']:.2f} |"
+
+
+def _url_from(lines: list[str], thread: threading.Thread) -> str:
+    """The operator screen's address, once the served run has printed it."""
+    while thread.is_alive():
+        for line in list(lines):
+            if "http://" in line:
+                return "http://" + line.split("http://", 1)[1].split()[0]
+        thread.join(timeout=0.05)
+    raise AssertionError(f"the served run ended before serving: {lines}")

@@ -18,7 +18,7 @@ from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.tracing_model import TraceShape, shape_polyline
 from swarmpaint.study import stats
 from swarmpaint.study.db import StudyDB, TrialRecord
-from swarmpaint.study.report import read_study, write_report
+from swarmpaint.study.report import read_study, table_i, write_report
 
 STUDY_TOML = """
 name = "known"
@@ -174,6 +174,9 @@ def known_study(
         answers.append(
             (p, "*", "preference", "prefer", None, "hand-drawing" if k % 3 else "mouse-drawing")
         )
+        if k < 2:  # the first two also weigh the subscales: P1 picks a pair's first, P2 its second
+            for pair in stats.TLX_PAIRS:
+                answers.append((p, "hand-drawing", "tlx_pairs", pair, None, pair.split("|")[k]))
     mark_kept(trials)
     return trials, answers
 
@@ -198,6 +201,7 @@ def _md_table(text: str, caption: str) -> dict[str, list[str]]:
     return rows
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_table_i_holds_the_means_of_the_kept_trials(
     report: tuple[Path, list[Path], list[Trial]],
 ) -> None:
@@ -213,6 +217,7 @@ def test_table_i_holds_the_means_of_the_kept_trials(
         assert [float(v) for v in rows[name]] == pytest.approx(expected, abs=0.005 + 1e-9)
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_table_ii_holds_drone_formation_and_centroid_errors_in_cm(
     report: tuple[Path, list[Path], list[Trial]],
 ) -> None:
@@ -239,6 +244,7 @@ def test_table_ii_holds_drone_formation_and_centroid_errors_in_cm(
         )
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_the_latex_tables_have_the_paper_layout(
     report: tuple[Path, list[Path], list[Trial]],
 ) -> None:
@@ -251,6 +257,7 @@ def test_the_latex_tables_have_the_paper_layout(
     assert "Target pattern" in (out / "table2.tex").read_text()
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_the_one_way_anova_matches_scipy(report: tuple[Path, list[Path], list[Trial]]) -> None:
     out, _, trials = report
     text = (out / "statistics.md").read_text()
@@ -273,6 +280,7 @@ def _p_of(line: str) -> float:
     return 0.0 if match.group(1) == "<" else float(match.group(2))
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_repeated_measures_anova_over_input_and_its_effect_size(
     report: tuple[Path, list[Path], list[Trial]],
 ) -> None:
@@ -290,6 +298,7 @@ def test_repeated_measures_anova_over_input_and_its_effect_size(
     assert eta == pytest.approx(t_stat**2 / (t_stat**2 + 3), abs=0.001)
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_heavy_tailed_errors_get_the_rank_test_and_the_reason(tmp_path: Path) -> None:
     trials, answers = known_study(n_people=6, heavy_tails=True)
     write_report(
@@ -312,6 +321,7 @@ def test_heavy_tailed_errors_get_the_rank_test_and_the_reason(tmp_path: Path) ->
     assert _p_of(line) == pytest.approx(p, abs=0.001)
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_likert_answers_get_the_signed_rank_test_and_the_chi_squares(
     report: tuple[Path, list[Path], list[Trial]],
 ) -> None:
@@ -324,12 +334,13 @@ def test_likert_answers_get_the_signed_rank_test_and_the_chi_squares(
     assert "| mental vs physical (hand-drawing) |" in text
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_one_participant_says_what_it_cannot_compute(tmp_path: Path) -> None:
     trials, answers = known_study(n_people=1)
     paths = write_report(build_db(tmp_path / "one.sqlite", trials, answers), tmp_path / "out")
     text = (tmp_path / "out" / "statistics.md").read_text()
     assert "needs ≥ 2 participants" in text
-    assert "one participant (P1)" in text
+    assert "one participant (P1) with data" in text
     assert "F(" not in text
     assert "H(" not in text
     assert {p.name for p in paths} >= {"table1.md", "table2.md", "report.md", "statistics.md"}
@@ -350,6 +361,7 @@ def test_a_wrong_schema_version_is_one_clear_line(tmp_path: Path) -> None:
         read_study(not_sqlite)
 
 
+@pytest.mark.slow  # a whole report: about 10 s
 def test_the_figures_exist_as_png_and_svg(report: tuple[Path, list[Path], list[Trial]]) -> None:
     out, paths, _ = report
     names = {p.name for p in paths if p.parent.name == "figures"}
@@ -369,6 +381,58 @@ def test_the_figures_exist_as_png_and_svg(report: tuple[Path, list[Path], list[T
         if p.suffix == ".svg":
             assert "<svg" in p.read_text()[:1000]
     assert "![" in (out / "report.md").read_text()
+
+
+@pytest.mark.slow  # a whole report: about 10 s
+def test_raw_and_weighted_tlx_per_condition(report: tuple[Path, list[Path], list[Trial]]) -> None:
+    out, _, _ = report
+    _, answers = known_study()
+    rated = {(a[0], a[1], a[3]): a[4] for a in answers if a[2] == "tlx"}
+    weights = {"P1": [5, 4, 3, 2, 1, 0], "P2": [0, 1, 2, 3, 4, 5]}  # first / second of each pair
+    text = (out / "questionnaires.md").read_text()
+    for cond in ("hand-drawing", "mouse-drawing"):
+        raw = [
+            np.mean([rated[(p, cond, s)] for s in stats.TLX_SUBSCALES])
+            for p in ("P1", "P2", "P3", "P4")
+        ]
+        row = next(x for x in text.splitlines() if x.startswith(f"| {cond} | raw TLX |"))
+        assert row.split("|")[3:6] == [" 4 ", " 4 ", f" {np.mean(raw):.2f} "]
+        weighted = [
+            np.dot([rated[(p, cond, s)] for s in stats.TLX_SUBSCALES], weights[p]) / 15 for p in ("P1", "P2")
+        ]  # fmt: skip
+        row = next(x for x in text.splitlines() if x.startswith(f"| {cond} | weighted TLX |"))
+        assert row.split("|")[3:6] == [" 2 ", " 2 ", f" {np.mean(weighted):.2f} "]
+    assert "no weighted TLX for P3" not in text
+
+
+def test_shape_assist_conditions_are_their_own_column_group() -> None:
+    conditions = (
+        stats.Condition("hand-drawing", "hand", "drawing"),
+        stats.Condition("hand-assisted", "hand", "drawing", "automatic"),
+        stats.Condition("mouse-drawing", "mouse", "drawing"),
+    )
+    trials = tuple(
+        stats.TrialRecord(k, p, c.id, c.input, "drawing", c.shape_assist, "tracing", item, 1,
+                          10.0 + k, 0.1, 0.01 * (k % 7 + 1), 0.05, None, True, True)
+        for k, (p, c, item) in enumerate(itertools.product(("P1", "P2"), conditions, ("square", "circle")))
+    )  # fmt: skip
+    study = stats.StudyData("assist", "likert7", conditions, ("P1", "P2"), trials, ())
+    table = table_i(study, stats.analyze(study))
+    assert table.columns[:2] == [
+        ("shape assist off", "Square", "H"),
+        ("shape assist off", "Square", "M"),
+    ]
+    assert ("shape assist automatic", "Circle", "H") in table.columns
+    mean_row = dict(table.rows)["Mean error, m"]
+    square_assisted = table.columns.index(("shape assist automatic", "Square", "H"))
+    assert float(mean_row[square_assisted]) == pytest.approx(
+        np.mean(
+            [t.mean_error_m for t in trials if t.shape_assist == "automatic" and t.item == "square"]
+        ),
+        abs=0.005,
+    )  # type: ignore[misc]
+    assert "\\multicolumn{4}{c|}{shape assist off}" in table.latex()
+    assert "| shape assist automatic Square H |" in table.markdown()
 
 
 @settings(max_examples=60, deadline=None)

@@ -269,6 +269,8 @@ class Table:
 
     def markdown(self) -> str:
         """A Markdown table; a column's header joins its header path (less levels all share)."""
+        if not self.columns:
+            return f"**{self.caption}**: no kept trials.\n"
         depth = max((len(c) for c in self.columns), default=0)
         varying = [k for k in range(depth) if len({c[k : k + 1] for c in self.columns}) > 1]
         head = ["", *(" ".join(c[k] for k in varying if k < len(c)) for c in self.columns)]
@@ -278,6 +280,8 @@ class Table:
 
     def latex(self) -> str:
         """A LaTeX ``table`` with one header row per header level, as the paper's tables."""
+        if not self.columns:
+            return f"% {self.caption}: no kept trials.\n"
         n = len(self.columns)
         lines = [
             "\\begin{table}[htbp]", f"\\caption{{{_tex(self.caption)}}}", "\\centering",
@@ -321,20 +325,28 @@ def _tex(text: str) -> str:
     return "".join(_TEX_SPECIAL.get(ch, ch) for ch in text)
 
 
-def condition_label(study: StudyData, condition_id: str, task: str) -> str:
-    """H or M for a condition (the paper's letters), with its shape assist when on.
+def condition_label(
+    study: StudyData, condition_id: str, task: str, *, show_assist: bool = True
+) -> str:
+    """H or M for a condition (the paper's letters), with its shape assist when on and shown.
 
-    Falls back to the condition id where two conditions of the task would get the same label.
+    Falls back to the condition id where two conditions of the task would get the same label
+    (among those with the same shape assist when it is not shown: a table's column group).
     """
+    assist = study.condition(condition_id).shape_assist
 
     def short(cid: str) -> str:
         cond = study.condition(cid)
         letter = INPUT_LETTERS.get(cond.input, cond.input)
-        return letter if cond.shape_assist == "off" else f"{letter} {cond.shape_assist}"
+        hidden = cond.shape_assist == "off" or not show_assist
+        return letter if hidden else f"{letter} {cond.shape_assist}"
 
-    labels = [short(c) for c in study.task_conditions(task)]
+    peers = [
+        c for c in study.task_conditions(task)
+        if show_assist or study.condition(c).shape_assist == assist
+    ]  # fmt: skip
     mine = short(condition_id)
-    return mine if labels.count(mine) <= 1 else condition_id
+    return mine if [short(c) for c in peers].count(mine) <= 1 else condition_id
 
 
 def _assist_groups(study: StudyData, task: str) -> list[tuple[str, list[str]]]:
@@ -358,7 +370,8 @@ def table_i(study: StudyData, analysis: Analysis) -> Table:
     for assist, conds in groups:
         for item in study.items("tracing"):
             for c in conds:
-                head = (item.capitalize(), condition_label(study, c, "tracing"))
+                label = condition_label(study, c, "tracing", show_assist=len(groups) == 1)
+                head = (item.capitalize(), label)
                 columns.append(head if len(groups) == 1 else (f"shape assist {assist}", *head))
                 keys.append((item, c))
     rows = []
@@ -570,17 +583,23 @@ def _independence_table(results: Sequence[StatResult]) -> list[str]:
 
 
 def _overview(study: StudyData) -> list[str]:
-    simulated = (
-        f" {len(study.simulated)} of the participants are simulated." if study.simulated else ""
+    active = study.active_participants()
+    people = len(active)
+    simulated = sum(p in study.simulated for p in active)
+    registered = len(study.participants)
+    simulated_text = f" ({simulated} simulated)" if simulated else ""
+    if registered > people:
+        simulated_text += f", {registered - people} more registered without data"
+    incomplete = sum(not t.completed for t in study.trials)
+    timed_out = f" ({incomplete} ran out of time)" if incomplete else ""
+    conditions = ", ".join(
+        f"{c.id} ({c.input}, {c.control_mode}, shape assist {c.shape_assist})"
+        for c in study.conditions
     )
     return [
-        f"{len(study.participants)} participants, {len(study.trials)} kept trials of "
-        f"{study.n_trials_stored} stored; conditions: "
-        + ", ".join(
-            f"{c.id} ({c.input}, {c.control_mode}, shape assist {c.shape_assist})"
-            for c in study.conditions
-        )
-        + f".{simulated}",
+        f"{people} participant{'s' if people != 1 else ''} with data{simulated_text}; "
+        f"{len(study.trials)} kept trials{timed_out} of {study.n_trials_stored} stored; "
+        f"conditions: {conditions}.",
         "",
     ]
 

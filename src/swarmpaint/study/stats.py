@@ -131,6 +131,13 @@ class StudyData:
     simulated: tuple[str, ...] = ()
     """The participants that are simulated."""
 
+    def active_participants(self) -> list[str]:
+        """The participants with a kept trial or an answer (others are only registered)."""
+        active = {t.participant for t in self.trials} | {a.participant for a in self.answers}
+        return [p for p in self.participants if p in active] + sorted(
+            active - set(self.participants)
+        )
+
     def condition(self, condition_id: str) -> Condition:
         """The condition with this id (a plain one if the study file did not name it)."""
         for cond in self.conditions:
@@ -597,10 +604,11 @@ def weighted_tlx(ratings: Mapping[str, float], weights: Mapping[str, float]) -> 
 def analyze(study: StudyData) -> Analysis:
     """Every summary and test of the study; see the module docstring for what runs when."""
     notes: list[str] = []
-    if len(study.participants) < 2:
+    active = study.active_participants()
+    if len(active) < 2:
         notes.append(
-            f"one participant ({', '.join(study.participants) or 'none'}): no confidence "
-            f"intervals and no tests ({NEEDS_PARTICIPANTS})"
+            f"{'one participant (' + active[0] + ')' if active else 'no participant'} with data: "
+            f"no confidence intervals and no tests ({NEEDS_PARTICIPANTS})"
         )
     if not study.trials:
         notes.append("no kept trials: no tables")
@@ -646,8 +654,8 @@ def metric_label(task: str, metric: str) -> str:
     """A metric's name in words: "mean error", "formation mean error", "drone 2 error", "time"."""
     if metric.startswith("drone_"):
         return f"drone {int(metric.split('_')[1]) + 1} error"
-    if task == "targeting" and metric == "mean_error_m":
-        return "formation mean error"
+    if task == "targeting" and metric in ("mean_error_m", "max_error_m"):
+        return "formation mean error" if metric == "mean_error_m" else "largest drone error"
     return metric.removesuffix("_m").removesuffix("_s").replace("_", " ")
 
 

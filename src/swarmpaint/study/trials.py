@@ -200,8 +200,9 @@ class ConditionBlock:
 
     def step(self, t_s: float, session: OperatorSession, state: FleetStateView) -> None:
         """One tick at loop time ``t_s``: take actions, follow the trial, store it when done."""
+        self._ask_if_due(session)
         while self._actions:
-            self._take(self._actions.popleft(), t_s, session)
+            self._take(self._actions.popleft())
         if self.state == "ready" and self._start_asked:
             self._try_start(t_s, session)
         elif self.state == "running" and self._run is not None:
@@ -209,6 +210,10 @@ class ConditionBlock:
                 self._follow_tracing(t_s, session, state)
             else:
                 self._follow_targeting(t_s, session, state)
+        self._ask_if_due(session)
+
+    def _ask_if_due(self, session: OperatorSession) -> None:
+        """Once the trials are done: land the swarm and put up the questionnaire."""
         if self.state == "questionnaire" and self._questionnaire is None:
             self._land(session)
             self._questionnaire = q.questionnaire_for(
@@ -223,7 +228,7 @@ class ConditionBlock:
         assert self.condition is not None
         return self.condition.id
 
-    def _take(self, action: dict[str, Any], t_s: float, session: OperatorSession) -> None:
+    def _take(self, action: dict[str, Any]) -> None:
         kind = action.get("type")
         if kind == "study_next":
             if self.state == "ready":

@@ -62,7 +62,7 @@ export class StudyPanel {
     $("study-participant").textContent = s.participant ?? "—";
     $("study-condition").textContent = pretty(s.condition);
     $("study-task").textContent = [s.task, s.item].filter(Boolean).map(pretty).join(" · ") || "—";
-    $("study-trial").textContent = s.trials ? `${s.trial} / ${s.trials}` : "—";
+    $("study-trial").textContent = s.trial != null && s.trials ? `${s.trial} / ${s.trials}` : "—";
     $("study-message").textContent = s.message || "";
     $("study-score").textContent = scoreText(s.last_score);
     $("btn-study-next").hidden = s.state !== "ready";

@@ -49,6 +49,16 @@ def _screen_px(point_m: np.ndarray) -> tuple[int, int]:
     )
 
 
+def _hand_trace(polyline_m: np.ndarray, n: int = 240) -> np.ndarray:
+    """A wavy trace ``(n, 3)`` along ``polyline_m``, as a hand would draw it (for the screenshot)."""
+    arc_m = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(polyline_m, axis=0), axis=1))]
+    s_m = np.linspace(0.0, arc_m[-1], n)
+    trace = np.column_stack([np.interp(s_m, arc_m, polyline_m[:, k]) for k in range(3)])
+    trace[:, 0] += 0.025 * np.sin(7.0 * s_m)
+    trace[:, 2] += 0.02 * np.cos(5.0 * s_m)
+    return trace
+
+
 class StudyRun:
     """The study run's side of the page at the lowest layer: snapshots out, actions in."""
 
@@ -89,7 +99,7 @@ def _study(state: str, **changes: Any) -> dict[str, Any]:
         "trial": 3,
         "trials": 15,
         "state": state,
-        "message": "Trace the red square with your index finger",
+        "message": "trace the square with your finger (one), pen up (two), fly (okay)",
         "pattern_m": SQUARE_M,
         "targets_m": None,
         "last_score": {"mean_error_m": 0.031, "max_error_m": 0.072, "rmse_m": 0.038, "time_s": 9.4},
@@ -153,8 +163,7 @@ def test_the_tracing_pattern_and_targets_are_drawn_and_start_trial_is_sent(
     _wait_result(page, "study_next", 2)
     assert run.drain() == [{"type": "study_next"}] * 2
 
-    trace_m = SQUARE_M + np.array([0.02, 0.0, -0.015])
-    run.publish(_study("running", message="Tracing…"), path={"processed_m": trace_m})
+    run.publish(_study("running"), path={"processed_m": _hand_trace(SQUARE_M)})
     page.wait_for_function("window.swarmpaint.study.state === 'running'")
     assert page.locator("#btn-study-next").is_hidden()
     page.wait_for_function("window.swarmpaint.frames > 10")
@@ -162,13 +171,22 @@ def test_the_tracing_pattern_and_targets_are_drawn_and_start_trial_is_sent(
 
     targets_m = [[-0.5, 0.3, 0.0], [0.0, -0.2, 0.0], [0.5, 0.3, 0.0]]
     run.publish(
-        _study("ready", task="targeting", item="triangle", pattern_m=None, targets_m=targets_m)
+        _study(
+            "ready",
+            task="targeting",
+            item="triangle",
+            message="place the triangle formation on the targets, then thumbs up",
+            pattern_m=None,
+            targets_m=targets_m,
+        )
     )
     page.wait_for_function("window.swarmpaint.studyScene().targets.length === 3")
     drawn = page.evaluate("window.swarmpaint.studyScene()")
     np.testing.assert_allclose(drawn["targets"], np.array(targets_m)[:, :2], atol=1e-6)
     assert drawn["patternSegments"] == 0
     assert page.locator("#camera").get_attribute("data-pattern-points") == "0"
+    page.wait_for_function("window.swarmpaint.frames > 10")
+    page.screenshot(path=str(artifacts_dir / "study-targeting.png"))
 
 
 def _rows_of(answers: dict[str, Any], questionnaire: dict[str, Any]) -> list[AnswerRow]:

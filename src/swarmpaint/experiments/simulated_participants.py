@@ -19,7 +19,8 @@ operator screen would:
   once the time it takes to draw it has passed;
 - targeting: ``rock`` (formation mode), the item's formation gesture, ``five`` to follow the
   hand, a smooth move of the hand to the pose that puts the formation on the targets (plus the
-  person's aiming error), a short hold, and a thumbs up;
+  person's aiming error), a hold while the drones settle, the hand lowered out of view (:data:`LOWER_S`) and a
+  thumbs up;
 - ``questionnaire``: seeded plausible answers on the questionnaire's own scales; the hand
   conditions get a higher physical demand than the mouse, as in the paper (Fig. 10).
 
@@ -63,6 +64,10 @@ MAX_PINCH = 0.35
 """Largest pinch the hand makes while following (more reads as ``okay``)."""
 START_PAUSE_S = 0.5
 """Time before the participant presses Start trial [s]."""
+LOWER_S = 0.4
+"""Targeting: the hand is out of view this long before the thumbs up [s]. A gesture changed
+while the formation follows the hand moves it for the frames in which the stabilizer still
+reads the open hand; lowering the hand first holds the formation where it is."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +87,8 @@ class Person:
     """Standard deviation of the spacing as placed [m]."""
     move_s: float
     """Time to move the formation from the centre onto the targets [s]."""
+    settle_s: float
+    """Time the hand is held still while the drones settle on the targets [s]."""
     workload: float
     """Offset of the person's workload ratings (fraction of the scale)."""
 
@@ -114,6 +121,7 @@ def make_person(seed: int, order_index: int) -> Person:
         aim_rad=0.06 * factor(0.3),
         aim_spacing_m=0.03 * factor(0.3),
         move_s=2.5 * factor(0.2),
+        settle_s=3.0 * factor(0.2),
         workload=float(rng.normal(0.0, 0.08)),
     )
 
@@ -299,7 +307,8 @@ class SimulatedParticipant:
         steps = max(2, round(p.move_s * FPS))
         for k in range(1, steps + 1):
             script.append((_blend(start, goal, k / steps), 1.0 / FPS))
-        script += [(goal, 1.2), (_Pose(self._gesture("formation_back"), start.palm_px), 0.9)]
+        done = _Pose(self._gesture("formation_back"), goal.palm_px, goal.palm_size_px)
+        script += [(goal, p.settle_s), (_Pose(None), LOWER_S), (done, 0.9)]
         return script
 
     def _schedule(self, script: list[tuple[_Pose, float]], t0: float) -> float:

@@ -13,6 +13,7 @@ from swarmpaint.errors import InputDataError
 from swarmpaint.study.questionnaires import (
     BUILTIN_LIKERT,
     MAX_TEXT_CHARS,
+    SCALES,
     TLX_PAIR_LIST,
     TLX_SUBSCALES,
     AnswerRow,
@@ -271,3 +272,21 @@ def test_dropping_any_required_answer_is_refused_naming_it(
         where = f"answers.{row.questionnaire}.{row.item}"
     with pytest.raises(InputDataError, match=f"^{where.replace('|', '[|]')} is missing"):
         validate_answers(q, answers)
+
+
+@given(st.sampled_from(sorted(SCALES)), st.floats(-200, 200) | st.integers(-200, 200))
+def test_a_rating_is_accepted_exactly_when_it_lies_on_the_scale(
+    scale_id: str, value: float
+) -> None:
+    scale = SCALES[scale_id]
+    nearest = min(
+        range(scale.low_value, scale.high_value + 1, scale.step), key=lambda v: abs(v - value)
+    )
+    in_range = scale.low_value <= value <= scale.high_value
+    if in_range and abs(value - nearest) <= 1e-9 * scale.step:
+        assert scale.check(value, "answers.tlx.mental") == float(nearest)
+    else:
+        with pytest.raises(
+            InputDataError, match=r"^answers\.tlx\.mental = .* (out of range|not on)"
+        ):
+            scale.check(value, "answers.tlx.mental")

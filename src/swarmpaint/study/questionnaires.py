@@ -49,7 +49,8 @@ class Scale:
     step: int
 
     def check(self, value: Any, where: str) -> float:
-        """``value`` as a float when it is a number on this scale; InputDataError naming ``where``."""
+        """``value`` as a float when it is a number on this scale (rounding error of a float
+        removed); InputDataError naming ``where`` otherwise."""
         allowed = f"{self.low_value}..{self.high_value} in steps of {self.step}"
         if type(value) is not int and type(value) is not float:
             raise InputDataError(f"{where} must be a number {allowed}, got {_shown(value)}")
@@ -58,7 +59,7 @@ class Scale:
         steps = (value - self.low_value) / self.step
         if abs(steps - round(steps)) > 1e-9:
             raise InputDataError(f"{where} = {value} is not on the scale: answer {allowed}")
-        return float(value)
+        return float(self.low_value + round(steps) * self.step)
 
 
 SCALES: dict[str, Scale] = {

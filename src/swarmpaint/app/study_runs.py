@@ -242,7 +242,8 @@ class _Runner:
         participant = None
         if self.person is not None:
             participant = SimulatedParticipant(self.person, cfg, answer=server is None)
-        feed: FrameFeed = participant or camera or _NoFrames()
+        feed: FrameFeed | None = participant if participant is not None else camera
+        assert feed is not None  # a served run without a simulated participant has the camera
         publisher = StudyPublisher(block, server, participant)
 
         def until(rt: Runtime) -> bool:
@@ -267,16 +268,6 @@ def _last_condition(study: Study, db: StudyDB, pid: str) -> str:
     """The participant's last condition in plan order."""
     order_index = db.participant(pid)
     return plan(study, order_index)[-1].condition.id
-
-
-class _NoFrames:
-    """No camera (a mouse-only run without one)."""
-
-    exhausted = False
-
-    def poll(self, t_s: float) -> list[Any]:
-        """Nothing."""
-        return []
 
 
 def run_simulated_study(

@@ -346,3 +346,31 @@ def _url_from(lines: list[str], thread: threading.Thread) -> str:
                 return "http://" + line.split("http://", 1)[1].split()[0]
         thread.join(timeout=0.05)
     raise AssertionError(f"the served run ended before serving: {lines}")
+
+
+def test_simulated_people_repeat_by_seed_and_differ_from_each_other() -> None:
+    from swarmpaint.experiments.simulated_participants import make_person
+
+    assert make_person(11, 3) == make_person(11, 3)
+    people = [make_person(11, k) for k in range(6)]
+    assert len({p.hand.drift_px for p in people}) == 6
+    assert len({p.mouse.draw_time_s for p in people}) == 6
+    assert all(0.5 < p.hand.draw_time_s[0] / 15.5 < 2.0 for p in people)
+
+
+@pytest.mark.parametrize("shape", ["line", "triangle"])
+@pytest.mark.parametrize("seed", range(5))
+def test_a_simulated_person_reads_the_formation_off_its_targets(shape: str, seed: int) -> None:
+    from swarmpaint.experiments.simulated_participants import fit_formation
+    from swarmpaint.swarm.formations import formation_slots
+
+    rng = np.random.default_rng(seed)
+    center = np.array([*rng.uniform(-0.5, 0.5, 2), 0.0])
+    spacing, rotation = float(rng.uniform(0.5, 1.0)), float(rng.uniform(-1.0, 1.0))
+    targets = formation_slots(shape, 3, center, spacing, rotation)
+    c, s, r = fit_formation(shape, targets, 1.2)
+    np.testing.assert_allclose(c, center, atol=1e-9)
+    assert s == pytest.approx(spacing, rel=1e-3)
+    again = formation_slots(shape, 3, c, s, r)
+    gaps = np.linalg.norm(again[:, None, :2] - targets[None, :, :2], axis=2).min(axis=1)
+    assert gaps.max() < 0.01  # the same slots, in some order

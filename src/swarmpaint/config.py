@@ -161,6 +161,10 @@ class SwarmConfig:
         choices=("continue", "hover", "land"),
         doc="when a drone drops out (link lost, battery low): the others carry on, hover or land",
     )
+    synchronized_transitions: bool = param(
+        True,
+        doc="formation changes fly synchronized straight lines where that is provably clear (CAPT)",
+    )
 
 
 @dataclass(frozen=True)

@@ -1,20 +1,40 @@
-"""Drone-to-slot assignment that minimises total squared travel (paper III.A formation changes).
+"""Drone-to-slot assignment that minimises total squared travel, and what it guarantees in flight.
 
-Minimising the sum of *squared* distances (not distances) is the choice of CAPT (Turpin et al.,
-"Concurrent assignment and planning of trajectories", 2014): with it, straight-line moves of drones
-that start and end far enough apart never cross, so a formation change does not send drones through
-each other needlessly. The exact problem is solved by :func:`scipy.optimize.linear_sum_assignment`
-on the ``(n, n)`` cost matrix. Above ``exact_limit`` drones that matrix no longer fits comfortably
-in memory (10 000 drones: 800 MB), so both sets are split into the same number of spatial blocks by
-recursive median cuts along their widest axis and each block is solved exactly; the result is a
-permutation that is optimal within blocks.
+Minimising the sum of *squared* distances (not distances) is the choice of CAPT (Turpin, Michael,
+Kumar, "Concurrent assignment and planning of trajectories for multiple robots", IJRR 2014). With
+that assignment no swap of two drones' goals shortens the total, which for every pair ``i, j``
+means ``(x_i - x_j) . (g_i - g_j) >= 0`` (start offset and goal offset never point apart). Flown
+as *synchronized straight lines* -- every drone at ``x + s (g - x)`` with one shared ``s`` going
+from 0 to 1 -- a pair's offset is then ``(1 - s) dx + s dg`` with ``dx . dg >= 0``, whose length is
+at least ``|dx| |dg| / sqrt(|dx|^2 + |dg|^2)``: when all starts and all goals are at least
+``sqrt(2) d`` apart, the drones stay at least ``d`` apart all the way (:func:`capt_separation_m`;
+CAPT states it for discs of radius R as separations above ``2 sqrt(2) R``).
+:func:`synchronized_clearance_m` computes the smallest distance along such paths exactly, for any
+assignment.
+
+How the assignment is computed:
+
+* up to ``exact_limit`` drones (EXACT_LIMIT), exactly: :func:`scipy.optimize.linear_sum_assignment`
+  on the ``(n, n)`` cost matrix (cost grows as n^3, and the matrix as n^2);
+* above it, without the dense matrix: both sets are split into the same number of spatial blocks
+  of at most ``block_size`` drones by recursive cuts at the same rank along the widest axis (the
+  one-dimensional optimum at every level), each block is solved exactly, and then
+  ``refine_passes`` passes regroup the drones with their current slots into new blocks (cut in
+  a turned frame on drone and slot position together, both scaled to unit spread) and solve
+  each of those exactly, which can only lower the total. A sparse nearest-neighbour matching
+  (``scipy.sparse.csgraph.min_weight_full_bipartite_matching``) was slower by orders of
+  magnitude on regular grids (their many equal costs) and an auction on the nearest-neighbour
+  graph needed tens of thousands of rounds; ``docs/light-shows.md`` gives the measurements.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from swarmpaint.errors import InputDataError
@@ -22,31 +42,55 @@ from swarmpaint.errors import InputDataError
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
-EXACT_LIMIT = 1500
+EXACT_LIMIT = 1000
+"""Largest swarm assigned exactly (its cost matrix: 8 MB; above it the blocks)."""
+BLOCK_SIZE = 64
+"""Drones per block above EXACT_LIMIT: small blocks are fast and lose little (docs/light-shows.md)."""
+REFINE_PASSES = 3
+"""Regrouping passes after the blocks."""
+DENSE_PAIRS_LIMIT = 512
+"""Up to this many drones :func:`synchronized_clearance_m` checks every pair."""
 
 
 def assign_slots(
-    positions_m: npt.ArrayLike, slots_m: npt.ArrayLike, exact_limit: int = EXACT_LIMIT
+    positions_m: npt.ArrayLike,
+    slots_m: npt.ArrayLike,
+    exact_limit: int = EXACT_LIMIT,
+    block_size: int = BLOCK_SIZE,
+    refine_passes: int = REFINE_PASSES,
 ) -> IntArray:
     """Permutation ``perm`` ``(n,)`` so that ``slots_m[perm]`` are the goals of drones 0..n-1.
 
-    Minimises ``sum |positions_m[i] - slots_m[perm[i]]|^2`` exactly for ``n <= exact_limit``, and
-    within spatial blocks of at most ``exact_limit`` drones above it.
+    Minimises ``sum |positions_m[i] - slots_m[perm[i]]|^2`` exactly for ``n <= exact_limit``;
+    above it by blocks of at most ``min(block_size, exact_limit)`` drones and ``refine_passes``
+    regrouping passes (module docstring).
     """
-    positions = np.asarray(positions_m, dtype=np.float64)
-    slots = np.asarray(slots_m, dtype=np.float64)
-    if positions.ndim != 2 or positions.shape[1] != 3 or slots.shape != positions.shape:
+    positions, slots = _checked_sets(positions_m, slots_m, "positions", "slots")
+    if exact_limit < 1 or block_size < 1 or refine_passes < 0:
         raise InputDataError(
-            f"assignment needs positions and slots of the same shape (n, 3), "
-            f"got {positions.shape} and {slots.shape}"
+            f"assignment needs exact_limit >= 1, block_size >= 1 and refine_passes >= 0, got "
+            f"{exact_limit}, {block_size} and {refine_passes}"
         )
-    if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(slots))):
-        raise InputDataError("assignment got non-finite positions or slots; check the inputs")
-    if exact_limit < 1:
-        raise InputDataError(f"exact_limit must be at least 1, got {exact_limit}")
-    perm = np.empty(positions.shape[0], dtype=np.intp)
-    _assign_block(positions, slots, np.arange(len(perm)), np.arange(len(perm)), perm, exact_limit)
+    n = positions.shape[0]
+    everyone = np.arange(n)
+    perm = np.empty(n, dtype=np.intp)
+    if n <= exact_limit:
+        _solve_exactly(positions, slots, everyone, everyone, perm)
+        return perm
+    size = min(block_size, exact_limit)
+    _assign_blocks(positions, slots, everyone, everyone, perm, size)
+    scaled_positions, scaled_slots = _unit_spread(positions), _unit_spread(slots)
+    for k in range(refine_passes):
+        turn = _turn_about_z(0.4 + 0.7 * k)
+        key = np.hstack([scaled_positions @ turn, scaled_slots[perm] @ turn])
+        for group in _leaves(key, everyone, size):
+            _solve_exactly(positions, slots, group, perm[group].copy(), perm)
     return perm
+
+
+def is_exact(n_drones: int, exact_limit: int = EXACT_LIMIT) -> bool:
+    """True when :func:`assign_slots` finds the exact optimum for ``n_drones`` drones."""
+    return n_drones <= exact_limit
 
 
 def total_squared_travel_m2(
@@ -57,23 +101,133 @@ def total_squared_travel_m2(
     return float(np.einsum("ij,ij->", diff, diff))
 
 
-def _assign_block(
+def capt_separation_m(distance_m: float) -> float:
+    """Start and goal separation [m] above which optimal synchronized straight lines keep
+    ``distance_m`` between every two drones: ``sqrt(2) distance_m`` (module docstring)."""
+    return math.sqrt(2.0) * distance_m
+
+
+def synchronized_clearance_m(
+    starts_m: npt.ArrayLike, goals_m: npt.ArrayLike, within_m: float
+) -> float:
+    """Smallest distance [m] between two drones flying synchronized straight lines, if below
+    ``within_m``; ``within_m`` when no pair comes that close (``inf`` for fewer than two drones).
+
+    Drone ``i`` flies ``starts_m[i] + s (goals_m[i] - starts_m[i])``, one ``s`` in [0, 1] for all.
+    Each pair's offset moves linearly in ``s``, so its closest approach is exact: the offset at
+    ``s* = clip(-r . w / |w|^2, 0, 1)`` for start offset ``r`` and change ``w``. Up to
+    DENSE_PAIRS_LIMIT drones every pair is checked; above, only the pairs closer than
+    ``within_m + L / K`` at one of ``K + 1`` evenly spaced ``s`` (``L`` the longest path,
+    ``K = ceil(L / within_m)``): a pair closer than ``within_m`` at some ``s`` is closer than that
+    at the nearest of them, because two drones' offset changes by at most ``2 L`` over all of ``s``.
+    """
+    starts, goals = _checked_sets(starts_m, goals_m, "starts", "goals")
+    if not (math.isfinite(within_m) and within_m > 0):
+        raise InputDataError(f"within_m must be a positive number of metres, got {within_m}")
+    n = starts.shape[0]
+    if n < 2:
+        return math.inf
+    if n <= DENSE_PAIRS_LIMIT:
+        i, j = np.triu_indices(n, k=1)
+    else:
+        i, j = _pairs_that_may_meet(starts, goals, within_m)
+    if i.size == 0:
+        return within_m
+    return min(within_m, float(np.min(_closest_approach_m(starts, goals, i, j))))
+
+
+def _pairs_that_may_meet(
+    starts: FloatArray, goals: FloatArray, within_m: float
+) -> tuple[IntArray, IntArray]:
+    """Candidate pairs of :func:`synchronized_clearance_m` from ``K + 1`` snapshots along the paths."""
+    moves = goals - starts
+    longest_m = float(np.max(np.sqrt(np.einsum("ij,ij->i", moves, moves))))
+    slices = max(1, math.ceil(longest_m / within_m))
+    radius_m = within_m + longest_m / slices
+    found = [
+        cKDTree(starts + s * moves).query_pairs(radius_m, output_type="ndarray")
+        for s in np.linspace(0.0, 1.0, slices + 1)
+    ]
+    pairs = np.unique(np.concatenate(found), axis=0).astype(np.intp)
+    return pairs[:, 0], pairs[:, 1]
+
+
+def _closest_approach_m(
+    starts: FloatArray, goals: FloatArray, i: IntArray, j: IntArray
+) -> FloatArray:
+    """Closest distance ``(p,)`` [m] of each pair ``i, j`` over the synchronized straight lines."""
+    offset = starts[i] - starts[j]
+    change = (goals[i] - goals[j]) - offset
+    change_sq = np.einsum("ij,ij->i", change, change)
+    along = -np.einsum("ij,ij->i", offset, change) / np.maximum(change_sq, 1e-300)
+    s = np.where(change_sq > 0.0, np.clip(along, 0.0, 1.0), 0.0)
+    nearest = offset + s[:, None] * change
+    closest: FloatArray = np.sqrt(np.einsum("ij,ij->i", nearest, nearest))
+    return closest
+
+
+def _checked_sets(
+    first_m: npt.ArrayLike, second_m: npt.ArrayLike, first: str, second: str
+) -> tuple[FloatArray, FloatArray]:
+    a = np.asarray(first_m, dtype=np.float64)
+    b = np.asarray(second_m, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape:
+        raise InputDataError(
+            f"assignment needs {first} and {second} of the same shape (n, 3), "
+            f"got {a.shape} and {b.shape}"
+        )
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise InputDataError(f"assignment got non-finite {first} or {second}; check the inputs")
+    return a, b
+
+
+def _solve_exactly(
+    positions: FloatArray, slots: FloatArray, drones: IntArray, targets: IntArray, perm: IntArray
+) -> None:
+    """``perm[drones]`` = the optimal assignment of ``drones`` to ``targets``."""
+    rows, cols = linear_sum_assignment(cdist(positions[drones], slots[targets], "sqeuclidean"))
+    perm[drones[rows]] = targets[cols]
+
+
+def _assign_blocks(
     positions: FloatArray,
     slots: FloatArray,
     drones: IntArray,
     targets: IntArray,
     perm: IntArray,
-    exact_limit: int,
+    size: int,
 ) -> None:
-    if drones.size <= exact_limit:
-        cost = cdist(positions[drones], slots[targets], "sqeuclidean")
-        rows, cols = linear_sum_assignment(cost)
-        perm[drones[rows]] = targets[cols]
+    """Split drones and targets at the same rank along their widest axis until blocks fit."""
+    if drones.size <= size:
+        _solve_exactly(positions, slots, drones, targets, perm)
         return
     both = np.concatenate([positions[drones], slots[targets]])
     axis = int(np.argmax(np.ptp(both, axis=0)))
     half = drones.size // 2
     drone_order = drones[np.argsort(positions[drones, axis], kind="stable")]
     target_order = targets[np.argsort(slots[targets, axis], kind="stable")]
-    _assign_block(positions, slots, drone_order[:half], target_order[:half], perm, exact_limit)
-    _assign_block(positions, slots, drone_order[half:], target_order[half:], perm, exact_limit)
+    _assign_blocks(positions, slots, drone_order[:half], target_order[:half], perm, size)
+    _assign_blocks(positions, slots, drone_order[half:], target_order[half:], perm, size)
+
+
+def _leaves(keys: FloatArray, members: IntArray, size: int) -> list[IntArray]:
+    """``members`` in groups of at most ``size``, by recursive median cuts of ``keys`` rows."""
+    if members.size <= size:
+        return [members]
+    axis = int(np.argmax(np.ptp(keys[members], axis=0)))
+    order = members[np.argsort(keys[members, axis], kind="stable")]
+    half = members.size // 2
+    return _leaves(keys, order[:half], size) + _leaves(keys, order[half:], size)
+
+
+def _unit_spread(points: FloatArray) -> FloatArray:
+    """``points`` about their mean, scaled to unit root-mean-square distance from it."""
+    centred = points - points.mean(axis=0)
+    spread = math.sqrt(float(np.mean(np.einsum("ij,ij->i", centred, centred))))
+    scaled: FloatArray = centred / spread if spread > 0 else centred
+    return scaled
+
+
+def _turn_about_z(angle_rad: float) -> FloatArray:
+    cos, sin = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[cos, sin, 0.0], [-sin, cos, 0.0], [0.0, 0.0, 1.0]])

@@ -31,7 +31,13 @@ Safety rules that hold whatever the command or the configuration:
 - take-off is one parallel climb: every drone rises at once (pairs stay level, so repulsion
   acts sideways only) while a layout closer than ``r0`` spreads about its centre to ``r0``;
 - a path is flown by a compact formation when the requested one does not fit the zone;
-- ``swarm.avoidance = "paper"`` (no safety filter) runs on a simulated backend only.
+- ``swarm.avoidance = "paper"`` (no safety filter) runs on a simulated backend only;
+- with ``swarm.synchronized_transitions`` (default), a formation change whose starts and goals
+  are at least ``sqrt(2) (safety_distance_m + safety_margin_m)`` apart flies synchronized
+  straight lines (every drone leaves and arrives at once, at speeds proportional to its
+  distance), which the least-squares assignment keeps that far apart by construction (CAPT,
+  :mod:`swarmpaint.swarm.assignment`); otherwise the log says why and the drones fly to fixed
+  goals through the potential field. The safety filter acts in both cases.
 
 A command is done when every drone is within GOAL_TOLERANCE_M of its goal and every commanded
 velocity (the controller's smooth reference velocity, which gusts do not shake) is below
@@ -53,7 +59,12 @@ from scipy.spatial import cKDTree
 
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError
-from swarmpaint.swarm.assignment import assign_slots
+from swarmpaint.swarm.assignment import (
+    assign_slots,
+    capt_separation_m,
+    is_exact,
+    synchronized_clearance_m,
+)
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.swarm.potentials import norms
@@ -83,6 +94,13 @@ FLOOR_TARGET_M = -0.1
 LANDING_SLOWDOWN_PER_S = 2.0
 """Descent speed near the floor [m/s per m of height], never below MIN_DESCENT_MPS."""
 MIN_DESCENT_MPS = 0.2
+TRANSITION_SPEED_SHARE = 0.8
+"""A synchronized transition's longest path peaks at this share of ``swarm.max_speed_mps`` and
+``swarm.max_accel_mps2``, leaving the controller room to correct tracking errors."""
+MIN_JERK_PEAK_SPEED = 1.875
+"""Peak of ds/du of the minimum-jerk profile (at u = 1/2)."""
+MIN_JERK_PEAK_ACCEL = 10.0 / math.sqrt(3.0)
+"""Peak of |d2s/du2| of the minimum-jerk profile (at u = 1/2 -+ sqrt(3)/6)."""
 
 
 class FleetPhase(StrEnum):
@@ -106,7 +124,8 @@ class FleetState:
     positions_m: FloatArray
     velocities_mps: FloatArray
     goals_m: FloatArray
-    """Where each drone is commanded to be now (its slot on the path, in the formation, ...)."""
+    """Where each drone is commanded to be now (its slot on the path, in the formation, ...); during
+    a synchronized formation change its slot in the new formation, not its point on the line."""
     airborne: BoolArray
     min_separation_m: float
     """Smallest distance between two drones [m]; ``inf`` for one drone."""
@@ -123,6 +142,43 @@ class FleetState:
     def n_drones(self) -> int:
         """Number of drones."""
         return int(self.positions_m.shape[0])
+
+
+@dataclass(frozen=True)
+class _Transition:
+    """A synchronized straight-line formation change: every drone at ``start + s(t) (goal -
+    start)``, with the minimum-jerk profile ``s = 10 u^3 - 15 u^4 + 6 u^5``, ``u = t /
+    duration_s``: zero speed and acceleration at both ends, so drones arrive without overshoot."""
+
+    starts_m: FloatArray
+    goals_m: FloatArray
+    started_s: float
+    duration_s: float
+
+    @classmethod
+    def plan(
+        cls,
+        starts_m: FloatArray,
+        goals_m: FloatArray,
+        now_s: float,
+        speed_mps: float,
+        accel_mps2: float,
+    ) -> _Transition:
+        """The shortest duration whose longest path keeps within ``speed_mps`` and ``accel_mps2``
+        (the profile peaks at 1.875 L / T and 5.774 L / T^2)."""
+        longest_m = float(np.max(norms(goals_m - starts_m), initial=0.0))
+        duration_s = max(
+            MIN_JERK_PEAK_SPEED * longest_m / speed_mps,
+            math.sqrt(MIN_JERK_PEAK_ACCEL * longest_m / accel_mps2),
+        )
+        return cls(starts_m.copy(), goals_m.copy(), now_s, duration_s)
+
+    def progress(self, t_s: float) -> tuple[float, float]:
+        """``s`` and ``ds/dt`` [1/s] at fleet time ``t_s``."""
+        u = min(max((t_s - self.started_s) / self.duration_s, 0.0), 1.0)
+        s = u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
+        rate_per_s = 30.0 * u**2 * (1.0 - u) ** 2 / self.duration_s
+        return s, rate_per_s
 
 
 @dataclass
@@ -167,6 +223,7 @@ class Fleet:
         self._perm = np.arange(n)
         self._spacing_m = self._cfg.swarm.spacing_m
         self._plan: _PathPlan | None = None
+        self._transition: _Transition | None = None
         self._descent_z = np.zeros(n)
         self._descent_vz = np.zeros(n)
         self._settling = np.zeros(n, dtype=bool)
@@ -221,6 +278,8 @@ class Fleet:
         self._check_open()
         if self._phase is FleetPhase.LANDED:
             return True
+        if self._phase is FleetPhase.FORMATION and self._transition is not None:
+            return False
         if self._phase in (FleetPhase.HOVERING, FleetPhase.FORMATION):
             return self._reached(self._last.positions_m)
         return False
@@ -300,7 +359,8 @@ class Fleet:
         spacing_m: float | None = None,
         rotation_rad: float = 0.0,
     ) -> None:
-        """Fly into ``shape`` around ``center_m``; drones get slots by least total squared travel."""
+        """Fly into ``shape`` around ``center_m``; drones get slots by least total squared travel,
+        and fly there on synchronized straight lines where that is provably clear (module docstring)."""
         self._require(
             "go to a formation",
             FleetPhase.HOVERING,
@@ -309,8 +369,11 @@ class Fleet:
         )
         self._shape = Shape(shape)
         slots = self._fitted_slots(center_m, spacing_m, rotation_rad)
-        self._perm = assign_slots(self._backend.state().positions_m, slots)
-        self._set_goals(slots[self._perm])
+        state = self._backend.state()
+        self._perm = assign_slots(state.positions_m, slots)
+        goals = slots[self._perm]
+        self._set_goals(goals)
+        self._transition = self._synchronized_transition(state, goals)
         self._set_phase(FleetPhase.FORMATION)
 
     def set_formation_pose(
@@ -435,6 +498,63 @@ class Fleet:
     def _update_goals(self, state: VehicleState, dt_s: float) -> None:
         if self._phase is FleetPhase.FOLLOWING_PATH and self._plan is not None:
             self._update_path_goals(state, dt_s)
+        elif self._phase is FleetPhase.FORMATION and self._transition is not None:
+            self._update_transition_goals(state, dt_s)
+
+    def _synchronized_transition(
+        self, state: VehicleState, goals_m: FloatArray
+    ) -> _Transition | None:
+        """The synchronized straight-line move to ``goals_m``, or None (logged) where it is off
+        or not provably clear: CAPT's separations are checked, and for an assignment that is
+        not exact the paths themselves (:func:`synchronized_clearance_m`)."""
+        swarm = self._cfg.swarm
+        starts = state.positions_m
+        moves = goals_m - starts
+        longest_m = float(np.max(norms(moves), initial=0.0))
+        if not swarm.synchronized_transitions or longest_m < GOAL_TOLERANCE_M:
+            return None
+        distance_m = swarm.safety_distance_m + swarm.safety_margin_m
+        need_m = capt_separation_m(distance_m)
+        gaps_m = (min_separation_m(starts), min_separation_m(goals_m))
+        why = ""
+        if swarm.avoidance == "paper":
+            why = "swarm.avoidance = 'paper' flies the paper's potential field alone"
+        elif self._withdrawn.any():
+            why = "drones out of control stay where they are"
+        elif min(gaps_m) < need_m:
+            why = (
+                f"starts {gaps_m[0]:.3f} m and goals {gaps_m[1]:.3f} m apart, CAPT needs "
+                f"{need_m:.3f} m (sqrt(2) x safety distance + margin)"
+            )
+        elif not is_exact(self.n_drones):
+            clearance_m = synchronized_clearance_m(starts, goals_m, distance_m)
+            if clearance_m < distance_m:
+                why = f"two straight paths come {clearance_m:.3f} m close"
+        if why:
+            log.info("formation change on fixed goals, not synchronized straight lines: %s", why)
+            return None
+        return _Transition.plan(
+            starts,
+            goals_m,
+            state.time_s,
+            TRANSITION_SPEED_SHARE * swarm.max_speed_mps,
+            TRANSITION_SPEED_SHARE * swarm.max_accel_mps2,
+        )
+
+    def _update_transition_goals(self, state: VehicleState, dt_s: float) -> None:
+        """Goals and goal velocities on the synchronized straight lines at the end of this tick;
+        the final goals once every drone has arrived."""
+        move = self._transition
+        assert move is not None
+        s, rate_per_s = move.progress(state.time_s + dt_s)
+        flying = ~self._withdrawn
+        moves = move.goals_m - move.starts_m
+        self._goals[flying] = move.starts_m[flying] + s * moves[flying]
+        self._goal_vel[flying] = rate_per_s * moves[flying]
+        if state.time_s + dt_s >= move.started_s + move.duration_s:
+            self._goals[flying] = move.goals_m[flying]
+            self._goal_vel[:] = 0.0
+            self._transition = None
 
     def _update_path_goals(self, state: VehicleState, dt_s: float) -> None:
         plan = self._plan
@@ -540,9 +660,10 @@ class Fleet:
         self._plan = None
 
     def _set_goals(self, goals_m: FloatArray) -> None:
-        """New fixed goals ``(n, 3)`` (goal velocities zero)."""
+        """New fixed goals ``(n, 3)`` (goal velocities zero); ends a synchronized transition."""
         self._goals = goals_m
         self._goal_vel = np.zeros_like(goals_m)
+        self._transition = None
 
     def _spacing(self, spacing_m: float | None) -> float:
         spacing = self._spacing_m if spacing_m is None else float(spacing_m)
@@ -673,7 +794,7 @@ class Fleet:
             phase=self._phase,
             positions_m=state.positions_m,
             velocities_mps=state.velocities_mps,
-            goals_m=self._goals.copy(),
+            goals_m=(self._goals if self._transition is None else self._transition.goals_m).copy(),
             airborne=state.airborne,
             min_separation_m=self._separation(state.positions_m),
             path=plan.path if plan is not None else None,

@@ -62,6 +62,7 @@ nav:
       - Flying real Crazyflies: crazyflie.md
       - Several machines: several-machines.md
       - Recordings: recordings.md
+      - Running a user study: user-study.md
   - How it works:
       - Hand tracking: hand-tracking.md
       - Trajectory processing: trajectory.md

@@ -1,8 +1,9 @@
 // Camera view of the operator screen: the camera image (when sent), the hand skeleton
 // (21 MediaPipe landmarks), the drawn strokes (raw, or fitted shapes put in by shape assist), a
 // suggested shape over its stroke (dashed, with its corners, direction and name), the processed
-// path mapped back to screen pixels through the inverse of Eq. 1 (up is up), and mouse drawing,
-// the paper's baseline input.
+// path mapped back to screen pixels through the inverse of Eq. 1 (up is up), a user study's
+// ground-truth pattern through the same mapping (red, under the strokes), and mouse drawing, the
+// paper's baseline input.
 
 import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR, SUGGESTION_COLOUR } from "./palette.js";
 import { PATTERN_COLOUR } from "./study.js";

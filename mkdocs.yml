@@ -63,6 +63,7 @@ nav:
       - Several machines: several-machines.md
       - Recordings: recordings.md
       - Running a user study: user-study.md
+      - Study report and statistics: study-report.md
   - How it works:
       - Hand tracking: hand-tracking.md
       - Trajectory processing: trajectory.md

@@ -512,7 +512,8 @@ def _summary_cells(s: Summary, digits: int, scale: float = 1.0) -> list[str]:
     ]  # fmt: skip
 
 
-SUMMARY_HEAD = ["participants", "trials", "mean", "sd", "95 % CI", "median", "not computed"]
+def _summary_head(counted: str = "trials") -> list[str]:
+    return ["participants", counted, "mean", "sd", "95 % CI", "median", "not computed"]
 
 
 def _descriptive(study: StudyData, analysis: Analysis) -> list[str]:
@@ -524,8 +525,8 @@ def _descriptive(study: StudyData, analysis: Analysis) -> list[str]:
     ]  # fmt: skip
     for task in study.tasks():
         lines += [f"### {task.capitalize()}", ""]
-        lines.append(_md_row(["item", "condition", "metric", *SUMMARY_HEAD]))
-        lines.append(_md_row(["---"] * (3 + len(SUMMARY_HEAD))))
+        head = ["item", "condition", "metric", *_summary_head()]
+        lines += [_md_row(head), _md_row(["---"] * len(head))]
         for cell in analysis.cells:
             if cell.task != task:
                 continue
@@ -615,17 +616,21 @@ def questionnaires_markdown(study: StudyData, analysis: Analysis) -> str:
     ]
     if not analysis.answers:
         return "\n".join([*lines, "No questionnaire answers.", ""])
-    head = ["questionnaire", "item", "condition", *SUMMARY_HEAD]
+    head = ["questionnaire", "item", "condition", *_summary_head("answers")]
     lines += ["## Answers", "", _md_row(head), _md_row(["---"] * len(head))]
     for a in analysis.answers:
         lines.append(_md_row([a.questionnaire, a.item, a.condition, *_summary_cells(a.summary, 2)]))
     lines += ["", "## NASA-TLX", "", "Raw TLX: the mean of the six subscales. Weighted TLX: each "
               "subscale's rating times the times it was chosen in the 15 pairwise comparisons, "
               "summed, over 15.", ""]  # fmt: skip
-    head = ["condition", "score", *SUMMARY_HEAD]
+    asked = any(a.questionnaire == "tlx_pairs" for a in study.answers)
+    if not asked:
+        lines += ["No weighted TLX: the pairwise comparisons were not asked.", ""]
+    head = ["condition", "score", *_summary_head("scores")]
     lines += [_md_row(head), _md_row(["---"] * len(head))]
+    kinds = ("raw TLX", "weighted TLX") if asked else ("raw TLX",)
     for t in analysis.tlx:
-        for kind, s in (("raw TLX", t.raw), ("weighted TLX", t.weighted)):
+        for kind, s in zip(kinds, (t.raw, t.weighted), strict=False):
             cells = _summary_cells(s, 2) if s is not None else [DASH] * 6 + [t.missing]
             lines.append(_md_row([t.condition, kind, *cells]))
     if analysis.preference_counts:

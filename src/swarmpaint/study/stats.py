@@ -759,7 +759,9 @@ def _rated_answers(study: StudyData) -> dict[tuple[str, str], dict[str, dict[str
         if a.questionnaire in ("tlx", "likert") and a.value is not None:
             per_condition = by_item[(a.questionnaire, a.item)].setdefault(a.condition, {})
             per_condition[a.participant] = float(a.value)
-    return dict(by_item)
+    order = {("tlx", s): k for k, s in enumerate(TLX_SUBSCALES)}
+    keys = sorted(by_item, key=lambda key: order.get(key, len(order)))  # TLX first, then Likert
+    return {key: by_item[key] for key in keys}
 
 
 def _comparison_groups(study: StudyData, conditions: Sequence[str]) -> list[tuple[str, list[str]]]:

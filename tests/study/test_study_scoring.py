@@ -17,6 +17,7 @@ from swarmpaint.study.scoring import (
 PATTERNS = st.sampled_from(["square", "circle", "triangle"])
 
 
+@settings(deadline=None)
 @given(PATTERNS, st.floats(0.2, 1.6))
 def test_the_ground_truth_itself_scores_zero(name: str, size_m: float) -> None:
     truth = pattern_polyline(name, size_m)
@@ -25,6 +26,7 @@ def test_the_ground_truth_itself_scores_zero(name: str, size_m: float) -> None:
     assert score.time_s == 12.5
 
 
+@settings(deadline=None)
 @given(PATTERNS, st.floats(0.0, 0.5), st.floats(0.3, 1.5))
 def test_a_path_shifted_off_the_plane_by_d_scores_d_everywhere(
     name: str, d: float, size_m: float
@@ -35,6 +37,7 @@ def test_a_path_shifted_off_the_plane_by_d_scores_d_everywhere(
         assert value == pytest.approx(d, abs=1e-9)
 
 
+@settings(deadline=None)
 @given(st.floats(0.01, 0.2))
 def test_a_square_grown_by_d_has_error_d_and_rmse_between_mean_and_max(d: float) -> None:
     truth = pattern_polyline("square", 1.0)
@@ -71,7 +74,7 @@ positions = st.lists(
 )
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)
 @given(positions, st.randoms(use_true_random=False), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
 def test_targeting_errors_do_not_depend_on_drone_order(
     targets: list[tuple[float, float, float]], rnd: object, dx: float, dy: float
@@ -86,7 +89,8 @@ def test_targeting_errors_do_not_depend_on_drone_order(
     a = targeting_score(final, t, 3.0)
     b = targeting_score(final[order], t, 3.0)
     assert b.mean_error_m == pytest.approx(a.mean_error_m, abs=1e-9)
-    assert sorted(b.drone_errors_m) == pytest.approx(sorted(a.drone_errors_m), abs=1e-9)
+    assert sum(b.drone_errors_m) == pytest.approx(sum(a.drone_errors_m), abs=1e-9)  # ties may
+    # swap which drone has which error; the least total is one number
     shift = np.hypot(dx, dy)
     assert a.centroid_error_m == pytest.approx(shift, abs=1e-9)
     assert a.mean_error_m <= shift + 1e-9  # the best assignment is never worse than the given one

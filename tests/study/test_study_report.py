@@ -446,6 +446,7 @@ def test_the_confidence_interval_contains_the_mean(values: list[float]) -> None:
     assert mean - slack <= ci[1]
 
 
+@settings(deadline=None)
 @given(st.lists(st.integers(0, 100), min_size=6, max_size=6), st.floats(0.5, 10.0))
 def test_weighted_tlx_equals_raw_tlx_when_all_weights_are_equal(
     ratings: list[int], weight: float

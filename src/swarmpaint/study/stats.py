@@ -322,10 +322,7 @@ def _choose(normality_p: float | None, note: str, what: str = "residuals") -> tu
 
 
 def _one_way(groups: Mapping[str, Sequence[float]], n_participants: int, name: str) -> StatResult:
-    """One-way ANOVA of the values across ``groups`` (Kruskal-Wallis if the residuals are not normal).
-
-    ``n_participants``: the people behind the values; one person gives no test.
-    """
+    """:func:`one_way`, before its family is set."""
     groups = {g: list(v) for g, v in groups.items() if len(v) > 0}
     n = sum(len(v) for v in groups.values())
     why = "between-group comparison, as the paper's one-way ANOVA"
@@ -350,32 +347,18 @@ def _one_way(groups: Mapping[str, Sequence[float]], n_participants: int, name: s
         table = anova_lm(ols("value ~ C(group)", data=frame).fit(), typ=2)
         ss_group, ss_resid = float(table["sum_sq"].iloc[0]), float(table["sum_sq"].iloc[1])
         return StatResult(
-            name,
-            "one-way ANOVA",
-            reason,
-            "F",
-            float(table["F"].iloc[0]),
-            (float(table["df"].iloc[0]), float(table["df"].iloc[1])),
-            float(table["PR(>F)"].iloc[0]),
-            "η²",
-            ss_group / (ss_group + ss_resid),
-            n,
-            normality,
-        )
+            name, "one-way ANOVA", reason, statistic_name="F",
+            statistic=float(table["F"].iloc[0]),
+            df=(float(table["df"].iloc[0]), float(table["df"].iloc[1])),
+            p=float(table["PR(>F)"].iloc[0]), effect_name="η²",
+            effect=ss_group / (ss_group + ss_resid), n=n, normality_p=normality,
+        )  # fmt: skip
     h, p = scipy.stats.kruskal(*groups.values())
     return StatResult(
-        name,
-        "Kruskal-Wallis H",
-        reason,
-        "H",
-        float(h),
-        (float(len(groups) - 1),),
-        float(p),
-        "ε²",
-        float(h) / (n - 1),
-        n,
-        normality,
-    )
+        name, "Kruskal-Wallis H", reason, statistic_name="H", statistic=float(h),
+        df=(float(len(groups) - 1),), p=float(p), effect_name="ε²", effect=float(h) / (n - 1),
+        n=n, normality_p=normality,
+    )  # fmt: skip
 
 
 def _within(
@@ -385,12 +368,7 @@ def _within(
     *,
     ordinal: bool = False,
 ) -> StatResult:
-    """Compare ``levels`` within participants: ``values[participant][level]`` -> one number.
-
-    Repeated-measures ANOVA (statsmodels ``AnovaRM``) when the residuals pass Shapiro-Wilk,
-    else (or for ``ordinal`` answers) Wilcoxon signed-rank for 2 levels, Friedman for more.
-    Every participant must have every level.
-    """
+    """:func:`within`, before its family is set."""
     why = "within-participant comparison of the conditions"
     if len(levels) < 2:
         return StatResult(name, "", why, missing="needs ≥ 2 conditions")
@@ -430,18 +408,10 @@ def _within(
         row = AnovaRM(frame, "value", "subject", within=["level"]).fit().anova_table.iloc[0]
     f, df1, df2 = float(row["F Value"]), float(row["Num DF"]), float(row["Den DF"])
     return StatResult(
-        name,
-        "repeated-measures ANOVA",
-        reason,
-        "F",
-        f,
-        (df1, df2),
-        float(row["Pr > F"]),
-        "partial η²",
-        f * df1 / (f * df1 + df2),
-        len(values),
-        normality,
-    )
+        name, "repeated-measures ANOVA", reason, statistic_name="F", statistic=f, df=(df1, df2),
+        p=float(row["Pr > F"]), effect_name="partial η²", effect=f * df1 / (f * df1 + df2),
+        n=len(values), normality_p=normality,
+    )  # fmt: skip
 
 
 def _within_rank(
@@ -460,39 +430,23 @@ def _within_rank(
         ranks = scipy.stats.rankdata(np.abs(nonzero))
         r = float((ranks[nonzero > 0].sum() - ranks[nonzero < 0].sum()) / ranks.sum())
         return StatResult(
-            name,
-            "Wilcoxon signed-rank",
-            reason,
-            "W",
-            float(res.statistic),
-            (),
-            float(res.pvalue),
-            "rank-biserial r",
-            r,
-            n,
-            normality,
-        )
+            name, "Wilcoxon signed-rank", reason, statistic_name="W",
+            statistic=float(res.statistic), df=(), p=float(res.pvalue),
+            effect_name="rank-biserial r", effect=r, n=n, normality_p=normality,
+        )  # fmt: skip
     columns = [wide[lvl].to_numpy(float) for lvl in levels]
     if all(np.array_equal(columns[0], c) for c in columns[1:]):
         return StatResult(name, "", reason, n=n, missing="every participant gave the same values")
     chi2, p = scipy.stats.friedmanchisquare(*columns)
     return StatResult(
-        name,
-        "Friedman",
-        reason,
-        "χ²",
-        float(chi2),
-        (float(len(levels) - 1),),
-        float(p),
-        "Kendall's W",
-        float(chi2) / (n * (len(levels) - 1)),
-        n,
-        normality,
-    )
+        name, "Friedman", reason, statistic_name="χ²", statistic=float(chi2),
+        df=(float(len(levels) - 1),), p=float(p), effect_name="Kendall's W",
+        effect=float(chi2) / (n * (len(levels) - 1)), n=n, normality_p=normality,
+    )  # fmt: skip
 
 
 def _preference_test(choices: Sequence[str], options: Sequence[str]) -> StatResult:
-    """Chi-square goodness of fit of the preference counts against an even split over ``options``."""
+    """:func:`preference_test`, before its family is set."""
     name = "preferred condition"
     why = "counts of one categorical answer against an even split"
     counts = Counter(choices)
@@ -506,23 +460,16 @@ def _preference_test(choices: Sequence[str], options: Sequence[str]) -> StatResu
     if n / len(options) < 5:
         why += f"; expected count {n / len(options):.3g} < 5 per condition, read p with care"
     return StatResult(
-        name,
-        "chi-square goodness of fit",
-        why,
-        "χ²",
-        float(chi2),
-        (float(len(options) - 1),),
-        float(p),
-        "Cohen's w",
-        float(np.sqrt(chi2 / n)),
-        n,
-    )
+        name, "chi-square goodness of fit", why, statistic_name="χ²", statistic=float(chi2),
+        df=(float(len(options) - 1),), p=float(p), effect_name="Cohen's w",
+        effect=float(np.sqrt(chi2 / n)), n=n,
+    )  # fmt: skip
 
 
 def _independence_test(
     first: Mapping[str, float], second: Mapping[str, float], name: str
 ) -> StatResult:
-    """Chi-square independence of two items' answers (participant -> value), as paper IV.B."""
+    """:func:`independence_test`, before its family is set."""
     why = "answer frequencies of two items cross-tabulated over participants (paper IV.B)"
     people = sorted(set(first) & set(second))
     if len(people) < 2:
@@ -537,17 +484,10 @@ def _independence_test(
         )
     res = scipy.stats.chi2_contingency(table)
     return StatResult(
-        name,
-        "chi-square independence",
-        why,
-        "χ²",
-        float(res.statistic),
-        (float(res.dof),),
-        float(res.pvalue),
-        "Cramér's V",
-        float(association(table, method="cramer")),
-        len(people),
-    )
+        name, "chi-square independence", why, statistic_name="χ²", statistic=float(res.statistic),
+        df=(float(res.dof),), p=float(res.pvalue), effect_name="Cramér's V",
+        effect=float(association(table, method="cramer")), n=len(people),
+    )  # fmt: skip
 
 
 def one_way(groups: Mapping[str, Sequence[float]], n_participants: int, name: str) -> StatResult:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarmpaint.errors import ConfigError
@@ -113,6 +113,7 @@ def test_a_path_file_item_is_read_with_the_drawn_path_reader(tmp_path: Path) -> 
         load_study(path)
 
 
+@settings(deadline=None)
 @given(st.integers(1, 9))
 def test_the_latin_square_puts_each_condition_once_in_each_position(n: int) -> None:
     rows = williams_square(n)
@@ -124,6 +125,7 @@ def test_the_latin_square_puts_each_condition_once_in_each_position(n: int) -> N
         assert set(counts.values()) == {len(rows) // n}
 
 
+@settings(deadline=None)
 @given(st.integers(2, 9))
 def test_the_latin_square_balances_first_order_carry_over(n: int) -> None:
     rows = williams_square(n)

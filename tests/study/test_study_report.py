@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.tracing_model import TraceShape, shape_polyline
-from swarmpaint.study import stats
+from swarmpaint.study import figures, stats
 from swarmpaint.study.db import StudyDB, TrialRecord
 from swarmpaint.study.report import read_study, table_i, write_report
 
@@ -469,3 +469,24 @@ def test_tlx_weights_count_the_chosen_subscales() -> None:
     }
     ratings = dict(zip(stats.TLX_SUBSCALES, [6.0, 5, 4, 3, 2, 1], strict=True))
     assert stats.weighted_tlx(ratings, weights) == pytest.approx((30 + 20 + 12 + 6 + 2) / 15)
+
+
+def test_figures_of_a_study_without_streams_on_the_nasa_scale(tmp_path: Path) -> None:
+    trials = tuple(
+        stats.TrialRecord(k, f"P{k % 2}", "hand-drawing", "hand", "drawing", "off", "tracing",
+                          "star", 1 + k // 2, 9.0, 0.2, 0.05 + 0.01 * k, 0.07, None, True, True)
+        for k in range(4)
+    )  # fmt: skip
+    answers = tuple(
+        stats.AnswerRecord(f"P{k}", "hand-drawing", "tlx", s, float(v), None)
+        for k in range(2)
+        for s, v in zip(stats.TLX_SUBSCALES, (0, 15, 50, 85, 100, 100), strict=True)
+    )
+    study = stats.StudyData("nasa", "nasa", (stats.Condition("hand-drawing", "hand", "drawing"),),
+                            ("P0", "P1"), trials, answers)  # fmt: skip
+    paths = figures.write_figures(study, tmp_path / "figures")
+    assert {p.name for p in paths} == {
+        f"{stem}.{ext}" for stem in ("tracing_paths", "errors_tracing", "likert") for ext in ("png", "svg")
+    }  # fmt: skip
+    assert figures._levels("tlx", [0, 14, 15, 50, 85, 100], "nasa").tolist() == [1, 1, 2, 4, 6, 7]
+    assert figures._levels("likert", [1, 4, 7], "nasa").tolist() == [1, 4, 7]

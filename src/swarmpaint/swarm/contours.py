@@ -1,0 +1,298 @@
+"""Formations from a drawn contour: drones spread evenly along it, or filling its area (issue 12).
+
+A :class:`Contour` is a polyline ``(k, 3)`` [m] (a figure drawn by hand or mouse, or a path of an
+SVG file), open or closed. Two ways to put drones on it, both keeping every two slots at least
+``spacing_m`` apart (the caller passes the safety distance plus its margin, or more):
+
+* along the contour: ``n`` slots at equal arc-length steps (:func:`spread_along`); a closed
+  contour starts at its first vertex and has ``n`` equal gaps, an open one has its two ends as
+  slots and ``n - 1`` equal gaps. Several contours share the drones in proportion to their
+  lengths. A chord is never longer than its arc, so ``floor(L / spacing)`` slots (closed) is an
+  upper bound; corners and parts of the figure that come close to each other can bring slots
+  nearer than the arc step, so :func:`how_many_fit` steps down from that bound until the spread
+  slots are far enough apart;
+* filling a closed contour's area: a hexagonal (or square) lattice of pitch ``spacing_m``,
+  anchored at the contour's vertex mean, clipped to the polygon with
+  :class:`matplotlib.path.Path` (:func:`fill_area`). A contour in 3D is filled in its best-fit
+  plane (the two main axes of its vertices).
+
+:func:`contour_slots` gives the slots for ``n`` drones, or one line saying how many fit;
+:func:`check_in_zone` refuses slots outside the goal box of the geofence. Separations use a
+k-d tree (n log n).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+from matplotlib.path import Path as PolygonPath
+from scipy.spatial import cKDTree
+
+from swarmpaint.config import Config
+from swarmpaint.errors import InputDataError
+from swarmpaint.swarm.safety import goal_bounds
+
+FloatArray = npt.NDArray[np.float64]
+Lattice = Literal["hex", "square"]
+
+MIN_LENGTH_M = 1e-6
+"""Contours shorter than this [m] are degenerate."""
+FLAT_RATIO = 1e-6
+"""A closed contour whose area is below this share of its squared length has no inside."""
+
+
+@dataclass(frozen=True)
+class Contour:
+    """A polyline ``points_m`` ``(k, 3)`` [m]; ``closed`` joins its last point to its first."""
+
+    points_m: FloatArray
+    closed: bool
+
+    @property
+    def segments_m(self) -> FloatArray:
+        """Segment vectors ``(k - 1, 3)`` (``(k, 3)`` when closed)."""
+        pts = np.vstack([self.points_m, self.points_m[:1]]) if self.closed else self.points_m
+        return np.diff(pts, axis=0)
+
+    @property
+    def length_m(self) -> float:
+        """Arc length [m], the closing segment included when closed."""
+        return float(np.linalg.norm(self.segments_m, axis=1).sum())
+
+
+def make_contour(points: npt.ArrayLike, closed: bool, what: str = "contour") -> Contour:
+    """A checked :class:`Contour` from ``(k, 2)`` (z = 0) or ``(k, 3)`` points [m].
+
+    Repeated consecutive points are dropped (and a closed contour's last point when it repeats the
+    first); InputDataError, one line, for non-finite points, fewer than 2 distinct points (3 when
+    closed), or a length below MIN_LENGTH_M.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+        raise InputDataError(f"{what}: points must be (k, 2) or (k, 3) metres, got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise InputDataError(f"{what}: points must be finite numbers")
+    if pts.shape[1] == 2:
+        pts = np.column_stack([pts, np.zeros(len(pts))])
+    keep = np.ones(len(pts), dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > MIN_LENGTH_M
+    pts = pts[keep]
+    if closed and len(pts) > 1 and np.linalg.norm(pts[-1] - pts[0]) <= MIN_LENGTH_M:
+        pts = pts[:-1]
+    least = 3 if closed else 2
+    if len(pts) < least:
+        kind = "closed" if closed else "open"
+        raise InputDataError(
+            f"{what} is degenerate: an {kind} contour needs {least} distinct points, "
+            f"got {len(pts)}; draw a larger figure"
+        )
+    contour = Contour(pts, closed)
+    if contour.length_m < MIN_LENGTH_M:
+        raise InputDataError(f"{what} is degenerate: it has no length; draw a larger figure")
+    return contour
+
+
+def spread_along(contours: Sequence[Contour], n: int) -> FloatArray:
+    """``(n, 3)`` slots at equal arc-length steps along ``contours`` (module docstring).
+
+    The drones are shared by length (largest remainders); a contour that gets one drone has it at
+    its first vertex (closed) or its midpoint (open).
+    """
+    if n < 1:
+        raise InputDataError(f"a formation needs at least one drone, got n = {n}")
+    if not contours:
+        raise InputDataError("a contour formation needs at least one contour")
+    counts = _share(np.array([c.length_m for c in contours]), n)
+    return np.vstack([_stations(c, int(m)) for c, m in zip(contours, counts, strict=True) if m])
+
+
+def how_many_fit(
+    contours: Sequence[Contour] | Contour,
+    spacing_m: float,
+    fill: bool = False,
+    lattice: Lattice = "hex",
+) -> int:
+    """How many drones fit at ``spacing_m``: the lattice points inside (``fill``), or the largest
+    count up to the arc-length bound whose evenly spread slots are all ``spacing_m`` apart (module
+    docstring); 0 when none fits. :func:`contour_slots` with that count succeeds."""
+    many = _as_list(contours)
+    _check_spacing(spacing_m)
+    if fill:
+        return int(sum(len(fill_area(c, spacing_m, lattice)) for c in many))
+    bound = sum(_arc_bound(c, spacing_m) for c in many)
+    for n in range(bound, 0, -1):
+        if _far_apart(spread_along(many, n), spacing_m):
+            return n
+    return 0
+
+
+def contour_slots(
+    contours: Sequence[Contour] | Contour,
+    n: int,
+    spacing_m: float,
+    fill: bool = False,
+    lattice: Lattice = "hex",
+) -> FloatArray:
+    """Slots ``(n, 3)`` [m] for ``n`` drones on (or, ``fill``, inside) ``contours``, every two at
+    least ``spacing_m`` apart; InputDataError saying how many fit when ``n`` do not.
+
+    Filling uses the widest lattice pitch (found by bisection, at least ``spacing_m``) that still
+    holds ``n`` points, and drops the surplus evenly in lattice order.
+    """
+    many = _as_list(contours)
+    _check_spacing(spacing_m)
+    if n < 1:
+        raise InputDataError(f"a formation needs at least one drone, got n = {n}")
+    if fill:
+        slots = _fill_n(many, n, spacing_m, lattice)
+    else:
+        slots = spread_along(many, n)
+        if not _far_apart(slots, spacing_m):
+            slots = None
+    if slots is None:
+        fit = how_many_fit(many, spacing_m, fill, lattice)
+        where = "inside" if fill else "along"
+        raise InputDataError(
+            f"{n} drones do not fit {where} the figure at {spacing_m:.2f} m spacing (at most "
+            f"{fit} do): draw a larger figure, use fewer drones or a smaller spacing"
+        )
+    return slots
+
+
+def fill_area(contour: Contour, spacing_m: float, lattice: Lattice = "hex") -> FloatArray:
+    """Lattice points ``(m, 3)`` [m] of pitch ``spacing_m`` inside the closed ``contour``.
+
+    InputDataError for an open contour or one with no area.
+    """
+    if not contour.closed:
+        raise InputDataError("only a closed contour has an area to fill; close the figure")
+    _check_spacing(spacing_m)
+    origin, axes = _plane(contour)
+    flat = (contour.points_m - origin) @ axes.T
+    area_m2 = 0.5 * abs(
+        float(
+            np.dot(flat[:, 0], np.roll(flat[:, 1], -1))
+            - np.dot(flat[:, 1], np.roll(flat[:, 0], -1))
+        )
+    )
+    if area_m2 <= FLAT_RATIO * contour.length_m**2:
+        raise InputDataError(
+            "the figure encloses no area (its points lie on a line): draw an outline"
+        )
+    grid = _lattice(flat.min(axis=0), flat.max(axis=0), spacing_m, lattice)
+    inside = grid[PolygonPath(flat, closed=True).contains_points(grid)]
+    points: FloatArray = origin + inside @ axes
+    return points
+
+
+def check_in_zone(slots_m: FloatArray, cfg: Config, what: str = "the formation") -> None:
+    """InputDataError, one line, when a slot is outside the goal box of the geofence."""
+    lo, hi = goal_bounds(cfg)
+    low, high = slots_m.min(axis=0), slots_m.max(axis=0)
+    if np.any(low < lo - 1e-9) or np.any(high > hi + 1e-9):
+        raise InputDataError(
+            f"{what} spans x {low[0]:.2f}..{high[0]:.2f}, y {low[1]:.2f}..{high[1]:.2f}, "
+            f"z {low[2]:.2f}..{high[2]:.2f} m, outside the geofence's goal box x {lo[0]:.2f}.."
+            f"{hi[0]:.2f}, y {lo[1]:.2f}..{hi[1]:.2f}, z {lo[2]:.2f}..{hi[2]:.2f} m: make it "
+            "smaller or the zone larger"
+        )
+
+
+def _as_list(contours: Sequence[Contour] | Contour) -> list[Contour]:
+    many = [contours] if isinstance(contours, Contour) else list(contours)
+    if not many:
+        raise InputDataError("a contour formation needs at least one contour")
+    return many
+
+
+def _check_spacing(spacing_m: float) -> None:
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise InputDataError(f"spacing must be a positive number of metres, got {spacing_m!r}")
+
+
+def _share(lengths_m: FloatArray, n: int) -> npt.NDArray[np.intp]:
+    """``n`` split in proportion to ``lengths_m`` by largest remainders (ties to the first)."""
+    exact = n * lengths_m / lengths_m.sum()
+    counts = np.floor(exact).astype(np.intp)
+    order = np.argsort(-(exact - counts), kind="stable")
+    counts[order[: n - int(counts.sum())]] += 1
+    return counts
+
+
+def _stations(contour: Contour, m: int) -> FloatArray:
+    """``m`` points at equal arc-length steps along one contour."""
+    length_m = contour.length_m
+    if contour.closed:
+        s = np.arange(m) * (length_m / m)
+    elif m == 1:
+        s = np.array([length_m / 2])
+    else:
+        s = np.linspace(0.0, length_m, m)
+    seg = contour.segments_m
+    seg_len = np.linalg.norm(seg, axis=1)
+    starts = np.concatenate([[0.0], np.cumsum(seg_len)[:-1]])
+    index = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(seg) - 1)
+    along = np.where(seg_len[index] > 0, (s - starts[index]) / seg_len[index], 0.0)
+    points: FloatArray = contour.points_m[index] + np.clip(along, 0.0, 1.0)[:, None] * seg[index]
+    return points
+
+
+def _arc_bound(contour: Contour, spacing_m: float) -> int:
+    """Most slots whose arc steps are at least ``spacing_m`` (a chord is never longer)."""
+    steps = math.floor(contour.length_m / spacing_m * (1 + 1e-12))
+    return steps if contour.closed else steps + 1
+
+
+def _far_apart(slots_m: FloatArray, spacing_m: float) -> bool:
+    if len(slots_m) < 2:
+        return True
+    distances, _ = cKDTree(slots_m).query(slots_m, k=2)
+    return bool(np.min(distances[:, 1]) >= spacing_m * (1 - 1e-9))
+
+
+def _plane(contour: Contour) -> tuple[FloatArray, FloatArray]:
+    """Origin ``(3,)`` (vertex mean) and two orthonormal in-plane axes ``(2, 3)``; the
+    horizontal x and y for a contour with a constant height, so flat figures keep their axes."""
+    origin = contour.points_m.mean(axis=0)
+    centred = contour.points_m - origin
+    if np.ptp(centred[:, 2]) <= MIN_LENGTH_M:
+        return origin, np.eye(3)[:2]
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    return origin, vt[:2]
+
+
+def _lattice(lo: FloatArray, hi: FloatArray, pitch_m: float, lattice: Lattice) -> FloatArray:
+    """Lattice points ``(m, 2)`` covering ``[lo, hi]``, one of them at the origin."""
+    row_m = pitch_m * math.sqrt(3) / 2 if lattice == "hex" else pitch_m
+    rows = np.arange(math.floor(lo[1] / row_m), math.ceil(hi[1] / row_m) + 1)
+    cols = np.arange(math.floor(lo[0] / pitch_m) - 1, math.ceil(hi[0] / pitch_m) + 2)
+    r, c = np.meshgrid(rows, cols, indexing="ij")
+    shift = (r % 2) * 0.5 if lattice == "hex" else 0.0
+    return np.column_stack([((c + shift) * pitch_m).ravel(), (r * row_m).ravel()])
+
+
+def _fill_n(
+    contours: list[Contour], n: int, spacing_m: float, lattice: Lattice
+) -> FloatArray | None:
+    def points(pitch_m: float) -> FloatArray:
+        return np.vstack([fill_area(c, pitch_m, lattice) for c in contours])
+
+    best = points(spacing_m)
+    if len(best) < n:
+        return None
+    lo, hi = spacing_m, spacing_m * math.sqrt(len(best) / n) * 2
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        trial = points(mid)
+        if len(trial) >= n:
+            lo, best = mid, trial
+        else:
+            hi = mid
+    keep = np.floor(np.arange(n) * (len(best) / n)).astype(np.intp)
+    chosen: FloatArray = best[keep]
+    return chosen

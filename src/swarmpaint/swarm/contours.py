@@ -218,7 +218,7 @@ def _check_spacing(spacing_m: float) -> None:
 def _share(lengths_m: FloatArray, n: int) -> npt.NDArray[np.intp]:
     """``n`` split in proportion to ``lengths_m`` by largest remainders (ties to the first)."""
     exact = n * lengths_m / lengths_m.sum()
-    counts = np.floor(exact).astype(np.intp)
+    counts: npt.NDArray[np.intp] = np.floor(exact).astype(np.intp)
     order = np.argsort(-(exact - counts), kind="stable")
     counts[order[: n - int(counts.sum())]] += 1
     return counts

@@ -384,6 +384,26 @@ def test_the_figures_exist_as_png_and_svg(report: tuple[Path, list[Path], list[T
 
 
 @pytest.mark.slow  # a whole report: about 10 s
+def test_the_report_gives_the_overall_errors_beside_the_papers(
+    report: tuple[Path, list[Path], list[Trial]],
+) -> None:
+    out, _, trials = report
+    text = (out / "report.md").read_text()
+    kept = [t for t in trials if t.kept and t.condition == "hand-drawing"]
+    people = sorted({t.participant for t in kept})
+    per_person = [np.mean([t.mean_error_m for t in kept if t.participant == p]) for p in people]
+    low, high = scipy.stats.t.interval(
+        0.95, len(people) - 1, np.mean(per_person), scipy.stats.sem(per_person)
+    )
+    mean = np.mean([t.mean_error_m for t in kept])
+    assert (
+        f"- tracing, hand-drawing: mean error {mean * 100:.1f} cm (95 % CI {low * 100:.1f} to "
+        f"{high * 100:.1f} cm) over {len(kept)} kept trials of 4 participants; the paper: 5.6 cm"
+    ) in text
+    assert "For reference, the paper's Table I beside ours" in text
+
+
+@pytest.mark.slow  # a whole report: about 10 s
 def test_raw_and_weighted_tlx_per_condition(report: tuple[Path, list[Path], list[Trial]]) -> None:
     out, _, _ = report
     _, answers = known_study()

@@ -73,6 +73,12 @@ PAPER_TABLE_II: dict[str, dict[str, float]] = {
                  "centroid mean": 5.2, "centroid max": 8.8, "time": 44.0},
 }  # fmt: skip
 """The paper's Table II, by target pattern: errors [cm], time [s]."""
+PAPER_OVERALL = {
+    ("tracing", "mean_error_m", "hand"): "5.6 cm (95 % CI 4.6 to 6.6 cm) by hand",
+    ("tracing", "mean_error_m", "mouse"): "3.1 cm (95 % CI 2.7 to 3.5 cm) by mouse",
+    ("targeting", "centroid_error_m", "hand"): "4.74 cm (95 % CI 2.91 to 6.56 cm)",
+}
+"""The paper's overall mean errors (IV.A and IV.B), by task, metric and input."""
 DASH = "–"
 
 
@@ -105,7 +111,7 @@ def read_study(db_path: Path) -> StudyData:
     """The kept trials, answers and streams of the study database ``db_path`` (opened read only)."""
     path = check_input_file(db_path, "study database")
     try:
-        conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
     except sqlite3.Error as exc:
         raise InputDataError(f"cannot open study database {path}: {exc}") from None
     try:
@@ -653,6 +659,7 @@ def report_markdown(
     lines = [f"# User study {study.name}: report", "", *_overview(study)]
     if analysis.notes:
         lines += ["Not computed: " + "; ".join(analysis.notes) + ".", ""]
+    lines += _overall(study, analysis)
     lines += ["## Tracing (Table I)", "", texts["table1.md"]]
     paper_i = paper_comparison_i(study, analysis)
     if paper_i is not None:
@@ -678,6 +685,31 @@ def report_markdown(
                       f"([SVG]({Path(rel).with_suffix('.svg').as_posix()}))", ""]  # fmt: skip
     lines += [_demote(texts["questionnaires.md"]), _demote(texts["statistics.md"])]
     return "\n".join(lines)
+
+
+def _overall(study: StudyData, analysis: Analysis) -> list[str]:
+    """The overall mean error of each condition with its CI, as the paper's text gives them."""
+    lines = []
+    for task, metric, what in (
+        ("tracing", "mean_error_m", "mean error"),
+        ("targeting", "mean_error_m", "formation mean error"),
+        ("targeting", "centroid_error_m", "centroid error"),
+    ):
+        for c in study.task_conditions(task):
+            s = analysis.cell(task, ALL_ITEMS, c, metric)
+            if s is None:
+                continue
+            ci = (
+                f" (95 % CI {s.ci_low * 100:.1f} to {s.ci_high * 100:.1f} cm)"
+                if s.ci_low is not None and s.ci_high is not None else ""
+            )  # fmt: skip
+            paper = PAPER_OVERALL.get((task, metric, study.condition(c).input), "")
+            paper = f"; the paper: {paper}" if paper else ""
+            lines.append(
+                f"- {task}, {c}: {what} {s.mean * 100:.1f} cm{ci} over {s.n_trials} kept trials "
+                f"of {s.n_participants} participant{'s' if s.n_participants != 1 else ''}{paper}"
+            )
+    return ["## Overall", "", *lines, ""] if lines else []
 
 
 def _demote(markdown: str) -> str:

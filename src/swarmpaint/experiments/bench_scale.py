@@ -19,6 +19,14 @@ state with its minimum separation) and recorded by the mission recorder, as the 
 control tick it takes; what is left of the tick is the session's and the operator screen's.
 All times come from this run on this machine; the full loop also gives its processor time,
 which a busy machine does not inflate.
+
+Slot assignment for formation changes is timed too (``--assign-sizes``, default 1 000, 2 000,
+4 000, 16 000): :func:`~swarmpaint.swarm.assignment.assign_slots` (exact up to its exact limit,
+blocks and regrouping above) on three changes -- the floor grid to a circle and to a grid in the
+air, and a grid to a turned, spread grid -- in processor time, with its total squared travel
+against the optimum of :func:`scipy.optimize.linear_sum_assignment` on the dense matrix where
+that fits (``n <= --optimum-max``, default 2 000). A caller of :func:`run` whose namespace has
+no ``assign_sizes`` times the control loop only.
 """
 
 from __future__ import annotations
@@ -32,11 +40,14 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
 
 from swarmpaint.config import Config, ZoneConfig, check_number, number_type
 from swarmpaint.errors import ConfigError, InputDataError
 from swarmpaint.experiments.report import MissionRecorder
 from swarmpaint.parsing import parse_number
+from swarmpaint.swarm.assignment import assign_slots, total_squared_travel_m2
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.swarm.formations import Shape, formation_slots
@@ -67,6 +78,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=2000,
         metavar="N",
         help="largest n for all-pairs timing",
+    )
+    parser.add_argument(
+        "--assign-sizes",
+        default="1000,2000,4000,16000",
+        metavar="N,N,...",
+        help="swarm sizes to time slot assignment at",
+    )
+    parser.add_argument(
+        "--optimum-max",
+        type=number_type(int, 1, MAX_SIZE),
+        default=2000,
+        metavar="N",
+        help="largest n for the exact optimum (dense matrix)",
     )
 
 
@@ -212,10 +236,55 @@ def time_paper_field(scene: Scene, neighbours: str) -> float:
     return ms
 
 
+def formation_changes(n: int) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """Start and slot sets ``(n, 3)`` of the timed formation changes, by name."""
+    floor = formation_slots(Shape.GRID, n, np.zeros(3), 0.5)
+    floor += np.random.default_rng(n).normal(0.0, 0.02, floor.shape)
+    grid = formation_slots(Shape.GRID, n, [0.0, 0.0, 2.0], SPACING_M)
+    return {
+        "floor grid -> circle": (floor, formation_slots(Shape.CIRCLE, n, [3.0, 1.0, 3.0], 0.6)),
+        "floor grid -> grid": (floor, formation_slots(Shape.GRID, n, [1.0, 2.0, 2.0], 0.8)),
+        "grid -> turned grid": (
+            grid,
+            formation_slots(Shape.GRID, n, [0.5, 0.0, 2.5], 1.3 * SPACING_M, 0.52),
+        ),
+    }
+
+
+def time_assignment(n: int, optimum_max: int) -> list[dict[str, Any]]:
+    """Processor time and total squared travel of each formation change, ours and optimal."""
+    rows = []
+    for name, (starts, slots) in formation_changes(n).items():
+        cpu_s = time.process_time()
+        ours = total_squared_travel_m2(starts, slots, assign_slots(starts, slots))
+        ours_s = time.process_time() - cpu_s
+        row: dict[str, Any] = {
+            "n": n,
+            "change": name,
+            "ours_s": round(ours_s, 3),
+            "ours_m2": round(ours, 1),
+            "optimum_s": None,
+            "optimum_m2": None,
+            "gap": None,
+        }
+        if n <= optimum_max:
+            cpu_s = time.process_time()
+            _, cols = linear_sum_assignment(cdist(starts, slots, "sqeuclidean"))
+            row["optimum_s"] = round(time.process_time() - cpu_s, 3)
+            best = total_squared_travel_m2(starts, slots, cols)
+            row["optimum_m2"] = round(best, 1)
+            row["gap"] = round(ours / best - 1.0, 4) if best > 0 else 0.0
+        rows.append(row)
+    return rows
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Time every size; figures measured in this run."""
     sizes = parse_sizes(str(getattr(args, "sizes", "10,100,1000,10000")))
     dense_max = int(getattr(args, "dense_max", 2000))
+    assign_text = getattr(args, "assign_sizes", None)
+    assign_sizes = [] if assign_text is None else parse_sizes(str(assign_text))
+    optimum_max = int(getattr(args, "optimum_max", 2000))
     rows, loops, paper = [], [], []
     for n in sizes:
         scene = Scene.make(n)
@@ -238,6 +307,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "full_loop": loops,
         "paper_field": paper,
         "growth_10x": _growth(paper),
+        "assignment": [row for n in assign_sizes for row in time_assignment(n, optimum_max)],
     }
 
 
@@ -316,4 +386,14 @@ def format_text(result: dict[str, Any]) -> str:
             f"n {g['from_n']} -> {10 * g['from_n']}: k-d tree {g['kdtree']}x, dense {dense}"
         )
     lines.append("'-': all-pairs matrix too big for this machine (see --dense-max)")
+    lines += [
+        "",
+        "slot assignment (least total squared travel), processor seconds; gap: ours / optimum - 1",
+        f"{'n':>6} {'change':<22} {'ours s':>7} {'optimum s':>9} {'gap':>8}",
+    ]
+    for r in result.get("assignment", []):
+        best = "-" if r["optimum_s"] is None else f"{r['optimum_s']:.3f}"
+        gap = "-" if r["gap"] is None else f"{100 * r['gap']:.2f}%"
+        lines.append(f"{r['n']:6d} {r['change']:<22} {r['ours_s']:7.3f} {best:>9} {gap:>8}")
+    lines.append("'-': optimum not computed above --optimum-max (its dense matrix grows as n^2)")
     return "\n".join(lines)

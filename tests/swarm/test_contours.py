@@ -192,3 +192,14 @@ def test_slots_outside_the_geofence_are_refused_and_inside_accepted(radius: floa
     else:
         with pytest.raises(InputDataError, match="outside the geofence"):
             check_in_zone(slots, cfg)
+
+
+def test_a_circle_inside_a_circle_fills_a_ring() -> None:
+    outer = make_contour(_ellipse(5.0, 5.0), closed=True)
+    inner = make_contour(_ellipse(3.0, 3.0), closed=True)
+    ring = fill_area([outer, inner], 0.4)
+    radius = np.linalg.norm(ring[:, :2], axis=1)
+    assert radius.min() >= 3.0 - 1e-6
+    assert radius.max() <= 5.0 + 1e-6
+    area_per_point = 0.4**2 * math.sqrt(3) / 2
+    assert len(ring) == pytest.approx(math.pi * (25 - 9) / area_per_point, rel=0.05)

@@ -13,7 +13,8 @@ SVG file), open or closed. Two ways to put drones on it, both keeping every two 
   slots are far enough apart;
 * filling a closed contour's area: a hexagonal (or square) lattice of pitch ``spacing_m``,
   anchored at the contour's vertex mean, clipped to the polygon with
-  :class:`matplotlib.path.Path` (:func:`fill_area`). A contour in 3D is filled in its best-fit
+  :class:`matplotlib.path.Path` (:func:`fill_area`); several contours are filled by the even-odd
+  rule, as SVG draws them. A contour in 3D is filled in its best-fit
   plane (the two main axes of its vertices).
 
 :func:`contour_slots` gives the slots for ``n`` drones, or one line saying how many fit;
@@ -42,6 +43,8 @@ Lattice = Literal["hex", "square"]
 
 MIN_LENGTH_M = 1e-6
 """Contours shorter than this [m] are degenerate."""
+FILL_BISECTIONS = 24
+"""Bisection steps for the widest lattice pitch that holds n drones."""
 FLAT_RATIO = 1e-6
 """A closed contour whose area is below this share of its squared length has no inside."""
 
@@ -123,7 +126,7 @@ def how_many_fit(
     many = _as_list(contours)
     _check_spacing(spacing_m)
     if fill:
-        return int(sum(len(fill_area(c, spacing_m, lattice)) for c in many))
+        return len(fill_area(many, spacing_m, lattice))
     bound = sum(_arc_bound(c, spacing_m) for c in many)
     for n in range(bound, 0, -1):
         if _far_apart(spread_along(many, n), spacing_m):
@@ -164,30 +167,44 @@ def contour_slots(
     return slots
 
 
-def fill_area(contour: Contour, spacing_m: float, lattice: Lattice = "hex") -> FloatArray:
-    """Lattice points ``(m, 3)`` [m] of pitch ``spacing_m`` inside the closed ``contour``.
+def fill_area(
+    contours: Sequence[Contour] | Contour, spacing_m: float, lattice: Lattice = "hex"
+) -> FloatArray:
+    """Lattice points ``(m, 3)`` [m] of pitch ``spacing_m`` inside the closed ``contours``.
 
-    InputDataError for an open contour or one with no area.
+    Several contours are filled together by the even-odd rule, as SVG draws them (a circle
+    inside a circle leaves a ring); they must then lie in one horizontal plane. InputDataError
+    for an open contour, one with no area, or several that are not in one horizontal plane.
     """
-    if not contour.closed:
-        raise InputDataError("only a closed contour has an area to fill; close the figure")
+    many = _as_list(contours)
     _check_spacing(spacing_m)
-    origin, axes = _plane(contour)
-    flat = (contour.points_m - origin) @ axes.T
-    area_m2 = 0.5 * abs(
-        float(
-            np.dot(flat[:, 0], np.roll(flat[:, 1], -1))
-            - np.dot(flat[:, 1], np.roll(flat[:, 0], -1))
-        )
-    )
-    if area_m2 <= FLAT_RATIO * contour.length_m**2:
-        raise InputDataError(
-            "the figure encloses no area (its points lie on a line): draw an outline"
-        )
-    grid = _lattice(flat.min(axis=0), flat.max(axis=0), spacing_m, lattice)
-    inside = grid[PolygonPath(flat, closed=True).contains_points(grid)]
+    if not all(c.closed for c in many):
+        raise InputDataError("only a closed contour has an area to fill; close the figure")
+    if len(many) == 1:
+        origin, axes = _plane(many[0])
+    else:
+        heights = np.concatenate([c.points_m[:, 2] for c in many])
+        if np.ptp(heights) > MIN_LENGTH_M:
+            raise InputDataError("contours filled together must lie in one horizontal plane")
+        origin, axes = np.array([0.0, 0.0, heights[0]]), np.eye(3)[:2]
+    flats = [(c.points_m - origin) @ axes.T for c in many]
+    for flat, c in zip(flats, many, strict=True):
+        if _area_m2(flat) <= FLAT_RATIO * c.length_m**2:
+            raise InputDataError(
+                "the figure encloses no area (its points lie on a line): draw an outline"
+            )
+    everything = np.vstack(flats)
+    grid = _lattice(everything.min(axis=0), everything.max(axis=0), spacing_m, lattice)
+    crossings = sum(PolygonPath(f, closed=True).contains_points(grid).astype(int) for f in flats)
+    inside = grid[np.asarray(crossings) % 2 == 1]
     points: FloatArray = origin + inside @ axes
     return points
+
+
+def _area_m2(flat: FloatArray) -> float:
+    """Area [m^2] of a planar polygon ``(k, 2)`` (shoelace formula)."""
+    x, y = flat[:, 0], flat[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 def check_in_zone(slots_m: FloatArray, cfg: Config, what: str = "the formation") -> None:
@@ -279,16 +296,13 @@ def _lattice(lo: FloatArray, hi: FloatArray, pitch_m: float, lattice: Lattice) -
 def _fill_n(
     contours: list[Contour], n: int, spacing_m: float, lattice: Lattice
 ) -> FloatArray | None:
-    def points(pitch_m: float) -> FloatArray:
-        return np.vstack([fill_area(c, pitch_m, lattice) for c in contours])
-
-    best = points(spacing_m)
+    best = fill_area(contours, spacing_m, lattice)
     if len(best) < n:
         return None
     lo, hi = spacing_m, spacing_m * math.sqrt(len(best) / n) * 2
-    for _ in range(40):
+    for _ in range(FILL_BISECTIONS):
         mid = 0.5 * (lo + hi)
-        trial = points(mid)
+        trial = fill_area(contours, mid, lattice)
         if len(trial) >= n:
             lo, best = mid, trial
         else:

@@ -19,11 +19,11 @@ from swarmpaint.experiments.tracing_model import (
     TraceShape,
     distances_to_polyline,
     draw_time_s,
-    error_stats,
     free_curve,
     shape_polyline,
     simulate_trace,
 )
+from swarmpaint.study.scoring import distance_stats
 from swarmpaint.trajectory.processing import METHODS, RECOMMENDED_METHOD, process_path
 from swarmpaint.trajectory.types import MAX_PATH_POINTS
 
@@ -34,7 +34,7 @@ def test_distance_to_polyline_is_exact() -> None:
     square = shape_polyline(TraceShape.SQUARE, 1.0, np.array([0.0, 0.0, 1.0]))
     pts = np.array([[0.0, 0.0, 1.0], [0.7, 0.0, 1.0], [0.6, 0.0, 1.6], [0.5, 0.3, 1.5]])
     assert_allclose(distances_to_polyline(pts, square), [0.5, 0.2, np.hypot(0.1, 0.1), 0.3])
-    stats = error_stats(pts[:2], square)
+    stats = distance_stats(pts[:2], square)
     assert stats == pytest.approx({"max_m": 0.5, "mean_m": 0.35, "rmse_m": np.sqrt(0.145)})
 
 
@@ -49,7 +49,7 @@ def test_hand_model_draws_the_shape_at_30_fps_with_dropped_frames(shape: TraceSh
     assert len(trace.t_s) < duration_s * 30
     assert trace.t_s[-1] == pytest.approx(duration_s, abs=0.5 / 30 + 0.002)  # a frame, jitter
     raw = process_path(trace.t_s, trace.points_px, None, CFG, method="none")
-    stats = error_stats(raw.points_m, trace.true_polyline_m)
+    stats = distance_stats(raw.points_m, trace.true_polyline_m)
     assert 0.01 < stats["mean_m"] < 0.1
     assert 0.03 < stats["max_m"] < 0.3
 
@@ -69,7 +69,7 @@ def test_simulated_drone_flies_the_processed_path() -> None:
     track = fly_path(path, CFG)
     assert len(track) > 0.9 * path.duration_s * CFG.swarm.control_rate_hz
     assert distances_to_polyline(track, np.column_stack([path.points_m])).max() < 0.1
-    assert error_stats(track, trace.true_polyline_m)["mean_m"] < 0.1
+    assert distance_stats(track, trace.true_polyline_m)["mean_m"] < 0.1
 
 
 def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:

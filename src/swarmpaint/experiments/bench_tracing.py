@@ -41,11 +41,11 @@ from swarmpaint.experiments.tracing_model import (
     HandModel,
     Trace,
     TraceShape,
-    error_stats,
     shape_polyline,
     simulate_trace,
 )
 from swarmpaint.session.shape_assist import fit_shape
+from swarmpaint.study.scoring import distance_stats
 from swarmpaint.swarm.fleet import Fleet, FleetPhase
 from swarmpaint.trajectory.processing import (
     METHODS,
@@ -137,7 +137,7 @@ def _score_trace(trace: Trace, cfg: Config, ours: str) -> dict[str, dict[str, fl
     scores = {}
     for method in dict.fromkeys(("none", "paper", ours, *METHODS)):
         path = process_path(trace.t_s, trace.points_px, None, cfg, method=method)
-        scores[method] = error_stats(path.points_m, trace.true_polyline_m)
+        scores[method] = distance_stats(path.points_m, trace.true_polyline_m)
     return scores
 
 
@@ -215,7 +215,7 @@ def _score_assisted(
     kinds = dict.fromkeys((k.value for k in ShapeKind), 0)
     for trace in traces:
         path, kind = assisted_path(trace, cfg, ours)
-        stats.append(error_stats(path.points_m, trace.true_polyline_m))
+        stats.append(distance_stats(path.points_m, trace.true_polyline_m))
         kinds[kind] += 1
     return _mean_stats(stats), kinds
 
@@ -223,7 +223,7 @@ def _score_assisted(
 def _score_flight(trace: Trace, cfg: Config, method: str, seed: int) -> dict[str, float]:
     path = process_path(trace.t_s, trace.points_px, None, cfg, method=method)
     flown = resample_uniform(fly_path(path, cfg, seed), FLIGHT_SPACING_M)
-    return error_stats(flown, trace.true_polyline_m)
+    return distance_stats(flown, trace.true_polyline_m)
 
 
 def run_shape(
@@ -242,7 +242,7 @@ def run_shape(
     methods = {m: _mean_stats([s[m] for s in per_trace]) for m in per_trace[0]}
     assisted, recognised = _score_assisted(traces, cfg, ours)
     bound = _mean_stats(
-        [error_stats(true_shape_path(tr, cfg).points_m, tr.true_polyline_m) for tr in traces]
+        [distance_stats(true_shape_path(tr, cfg).points_m, tr.true_polyline_m) for tr in traces]
     )
     known = _templates()
     by_template = [template_path(tr, cfg, ours, known) for tr in traces]
@@ -267,7 +267,7 @@ def run_shape(
         "true_shape_fit": bound,
         "template": _mean_stats(
             [
-                error_stats(p.points_m, tr.true_polyline_m)
+                distance_stats(p.points_m, tr.true_polyline_m)
                 for (p, _), tr in zip(by_template, traces, strict=True)
             ]
         ),

@@ -39,6 +39,7 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import butter, lfilter, sosfiltfilt
 
 from swarmpaint.config import Config
+from swarmpaint.study.scoring import pattern_polyline
 from swarmpaint.trajectory.processing import arc_length, world_to_screen
 from swarmpaint.trajectory.shapes import distances_to_polyline as distances_to_polyline
 
@@ -133,18 +134,10 @@ class Trace:
 
 def shape_polyline(shape: TraceShape, size_m: float, center_m: Array) -> Array:
     """A pattern of Table I as a closed polyline ``(m, 3)`` in the x-z plane, clockwise from the
-    top (the free curve is random: :func:`free_curve`)."""
-    h = size_m / 2.0
-    if shape is TraceShape.SQUARE:
-        xz = np.array([[-h, h], [h, h], [h, -h], [-h, -h], [-h, h]])
-    elif shape is TraceShape.TRIANGLE:
-        xz = np.array([[0.0, h], [h, -h], [-h, -h], [0.0, h]])
-    elif shape is TraceShape.CIRCLE:
-        a = np.linspace(0.0, 2.0 * np.pi, 2001)
-        xz = np.column_stack([h * np.sin(a), h * np.cos(a)])
-    else:
+    top: the study's ground truth (the free curve is random: :func:`free_curve`)."""
+    if shape is TraceShape.FREE:
         raise ValueError("the free curve is random: draw it with free_curve(rng, ...)")
-    return _in_xz_plane(xz, center_m)
+    return pattern_polyline(shape.value, size_m, center_m)
 
 
 def _in_xz_plane(xz: Array, center_m: Array) -> Array:
@@ -261,13 +254,3 @@ def simulate_trace(
     keep = _kept_frames(n, m, rng)
     screen = np.array([cfg.screen.width_px, cfg.screen.height_px], dtype=np.float64)
     return Trace(shape, t[keep], np.clip(px[keep], 0.0, screen), poly)
-
-
-def error_stats(points_m: Array, polyline_m: Array) -> dict[str, float]:
-    """Max, mean and RMS distance [m] of points to the true shape, as in Table I."""
-    d = distances_to_polyline(points_m, polyline_m)
-    return {
-        "max_m": float(d.max()),
-        "mean_m": float(d.mean()),
-        "rmse_m": float(np.sqrt(np.mean(d * d))),
-    }

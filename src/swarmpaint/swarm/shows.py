@@ -409,9 +409,10 @@ def _check_times(show: Show, checks: list[KeyframeCheck]) -> None:
             )
 
 
-def untangle(starts_m: FloatArray, goals_m: FloatArray, within_m: float) -> FloatArray:
-    """``goals_m`` ``(n, 3)`` with the goals of drones that come within ``within_m`` on their
-    synchronized straight lines swapped while the swap lowers their squared travel.
+def untangle(starts_m: FloatArray, goals_m: FloatArray, within_m: float) -> npt.NDArray[np.intp]:
+    """Permutation ``perm`` ``(n,)``: ``goals_m[perm]`` are the goals with those of drones that
+    come within ``within_m`` on their synchronized straight lines swapped while the swap lowers
+    their squared travel.
 
     Two drones ``i, j`` with ``(x_i - x_j) . (g_i - g_j) < 0`` save ``2 |(x_i - x_j) . (g_i -
     g_j)|`` of squared travel by swapping goals, so the rounds end; afterwards no pair that comes
@@ -422,6 +423,7 @@ def untangle(starts_m: FloatArray, goals_m: FloatArray, within_m: float) -> Floa
     ``K + 1`` evenly spaced ``s``.
     """
     goals = goals_m.copy()
+    perm = np.arange(len(goals))
     for _ in range(UNTANGLE_ROUNDS):
         longest_m = float(np.max(np.linalg.norm(goals - starts_m, axis=1), initial=0.0))
         steps = max(1, math.ceil(longest_m / within_m))
@@ -436,10 +438,11 @@ def untangle(starts_m: FloatArray, goals_m: FloatArray, within_m: float) -> Floa
             for a, b in pairs[dots < -1e-12]:  # few; each swap changes the next pairs' test
                 if np.dot(starts_m[a] - starts_m[b], goals[a] - goals[b]) < -1e-12:
                     goals[[a, b]] = goals[[b, a]]
+                    perm[[a, b]] = perm[[b, a]]
                     swapped = True
         if not swapped:
             break
-    return goals
+    return perm
 
 
 def _plan(show: Show, n: int, on_error: Callable[[int, InputDataError], FloatArray]) -> ShowPlan:
@@ -454,7 +457,8 @@ def _plan(show: Show, n: int, on_error: Callable[[int, InputDataError], FloatArr
         except InputDataError as exc:
             here = on_error(k, exc)
         if previous is not None and not np.isnan(previous).any() and not np.isnan(here).any():
-            here = untangle(previous, here[assign_slots(previous, here)], untangle_m)
+            here = here[assign_slots(previous, here)]
+            here = here[untangle(previous, here, untangle_m)]
         slots[k] = previous = here
     arrive = np.array([f.time_s for f in show.keyframes])
     leave = arrive + np.array([f.hold_s for f in show.keyframes])
@@ -527,10 +531,10 @@ def _formation(
         closed = _flag(table, "closed", where, True)
         contours = [make_contour(_points(value, where, 2), closed, f"{where} contour")]
         what = f"contour of {len(contours[0].points_m)} points"
-    return Formation(what, contours=tuple(_normalized(contours)), **common)
+    return Formation(what, contours=tuple(normalized(contours)), **common)
 
 
-def _normalized(contours: list[Contour]) -> list[Contour]:
+def normalized(contours: list[Contour]) -> list[Contour]:
     """Contours scaled to a largest horizontal side of 1 (``size_m`` then sets it in metres)."""
     side = extent_m(contours)
     if side <= 0:

@@ -1,0 +1,162 @@
+"""Flying shows and formation files: zone, validation and the scripted show mission (issue 12).
+
+- :func:`load_checked_show`: a show file validated for ``n`` drones in the zone it flies in
+  (:func:`show_zone`: in the simulator the zone grows to the show's ``zone_m`` and to what the
+  drones' floor grid and the formations need; on Crazyflies it is the configured geofence);
+  FlightError listing every keyframe that fails.
+- :func:`formation_show`: ``fly --formation FILE.svg|FILE.csv`` as a one-keyframe show: an
+  SVG's paths scaled to the flight plane less FORMATION_MARGIN on each side and spread with
+  :mod:`swarmpaint.swarm.contours`, or a CSV's explicit slots.
+- :func:`fly_show`: take off, fly the show on :class:`~swarmpaint.swarm.show_fleet.ShowFleet`
+  to its end, land; the mission record as ``swarmpaint fly`` writes it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from swarmpaint import config
+from swarmpaint.app.backends import make_backend
+from swarmpaint.app.mission import MAX_ZONE_M, ZONE_SLACK_M
+from swarmpaint.config import Config
+from swarmpaint.errors import ConfigError, FlightError, InputDataError
+from swarmpaint.experiments.report import MissionRecord, MissionRecorder
+from swarmpaint.swarm.fleet import FleetPhase, FleetState
+from swarmpaint.swarm.formation_files import read_points_csv, read_svg_contours
+from swarmpaint.swarm.safety import goal_bounds
+from swarmpaint.swarm.show_fleet import ShowFleet
+from swarmpaint.swarm.shows import (
+    Formation,
+    Keyframe,
+    Show,
+    ShowCheck,
+    ShowPlan,
+    check_show,
+    load_show,
+    normalized,
+    plan_show,
+)
+from swarmpaint.vehicles.layout import floor_grid
+
+SHOW_PHASES = ("take_off", "show", "land")
+"""The phases of a show mission, in order."""
+FORMATION_MARGIN = 0.1
+"""Share of the flight plane's width left free on each side of a formation file's figure."""
+FORMATION_HOLD_S = 1.0
+"""A formation file's formation is held this long [s] before landing."""
+
+
+def show_zone(cfg: Config, show: Show, n: int) -> Config:
+    """``cfg`` with its zone grown (simulator only, never shrunk) to the show's ``zone_m`` and to
+    hold the floor grid of ``n`` drones and every keyframe; ConfigError beyond MAX_ZONE_M."""
+    if cfg.vehicle.backend != "simulator":
+        return cfg
+    big = config.ZoneConfig(size_x_m=MAX_ZONE_M, size_y_m=MAX_ZONE_M)
+    floor_half_m = float(np.abs(floor_grid(n, big, cfg.vehicle.floor_spacing_m)[:, :2]).max())
+    plan = plan_show(show, n)
+    radius_m, _, high = plan.extent_m()
+    half_m = max(floor_half_m, radius_m) + cfg.zone.margin_m + cfg.swarm.goal_margin_m
+    size_m = math.ceil(2 * (half_m + ZONE_SLACK_M) * 10) / 10
+    top_m = show.height_m + float(high[2]) + cfg.zone.margin_m + cfg.swarm.goal_margin_m
+    if size_m > MAX_ZONE_M:
+        raise ConfigError(
+            f"the show with {n} drones needs a {size_m:.0f} m wide zone, more than "
+            f"{MAX_ZONE_M:.0f} m: use fewer drones or smaller spacings"
+        )
+    wanted = show.zone_m or (0.0, 0.0, 0.0)
+    zone = cfg.zone
+    return cfg.replace(
+        "zone",
+        size_x_m=max(zone.size_x_m, size_m, wanted[0]),
+        size_y_m=max(zone.size_y_m, size_m, wanted[1]),
+        size_z_m=max(zone.size_z_m, math.ceil((top_m + ZONE_SLACK_M) * 10) / 10, wanted[2]),
+    )
+
+
+def load_checked_show(path: str | Path, cfg: Config, n: int) -> tuple[ShowPlan, Config]:
+    """The show file ``path`` planned and validated for ``n`` drones in :func:`show_zone`;
+    FlightError listing every keyframe that fails."""
+    show = load_show(path)
+    cfg = show_zone(cfg, show, n)
+    return checked(check_show(show, n, cfg)), cfg
+
+
+def checked(check: ShowCheck) -> ShowPlan:
+    """The plan of a passing check; FlightError with one line per problem otherwise."""
+    if check.plan is None or not check.ok:
+        lines = "\n".join(f"  - {p}" for p in check.problems())
+        raise FlightError(f"show {check.show.name!r} refused before flight:\n{lines}")
+    return check.plan
+
+
+def formation_show(path: str | Path, cfg: Config, n: int, fill: bool = False) -> Show:
+    """``path`` (``.svg`` or ``.csv``) as a one-keyframe show at ``swarm.takeoff_height_m``.
+
+    An SVG's figure spans the goal box's narrower side less FORMATION_MARGIN on each side
+    (the simulator's zone first grows to what ``n`` drones need at ``swarm.spacing_m``); CSV
+    slots are world positions [m] used as they are.
+    """
+    suffix = Path(path).suffix.lower()
+    height_m = cfg.swarm.takeoff_height_m
+    swarm = cfg.swarm
+    spacing_m = max(swarm.spacing_m, swarm.safety_distance_m + swarm.safety_margin_m)
+    base = Formation(Path(path).name, spacing_m, fill, 0.0, np.zeros(3))
+    if suffix == ".csv":
+        points = read_points_csv(path) - np.array([0.0, 0.0, height_m])
+        formation = replace(base, points_m=points)
+    elif suffix == ".svg":
+        formation = replace(base, contours=tuple(normalized(read_svg_contours(path))))
+        needed_m = formation.fitting_size_m(n) / (1 - 2 * FORMATION_MARGIN)
+        probe = Show(
+            "probe",
+            height_m,
+            (Keyframe(1, "probe", 0.0, 0.0, replace(formation, size_m=needed_m)),),
+        )
+        lo, hi = goal_bounds(show_zone(cfg, probe, n))
+        size_m = (1 - 2 * FORMATION_MARGIN) * float(np.min((hi - lo)[:2]))
+        formation = replace(formation, size_m=max(size_m, needed_m * (1 - 2 * FORMATION_MARGIN)))
+    else:
+        raise InputDataError(
+            f"formation file {path}: unknown kind {suffix or '(no suffix)'}; use .svg or .csv"
+        )
+    frame = Keyframe(1, Path(path).name, 0.0, FORMATION_HOLD_S, formation)
+    return Show(Path(path).stem, height_m, (frame,))
+
+
+def fly_show(
+    cfg: Config,
+    plan: ShowPlan,
+    seed: int = 0,
+    on_tick: Callable[[FleetState], None] | None = None,
+) -> MissionRecord:
+    """Take off, fly ``plan`` to its end, land; the record of the flight."""
+    dt_s = 1.0 / cfg.swarm.control_rate_hz
+    recorder = MissionRecorder(cfg.swarm.safety_distance_m, cfg.zone)
+    backend = make_backend(cfg, plan.n_drones, seed=seed)
+
+    def until(fleet: ShowFleet, done: Callable[[], bool], what: str, timeout_s: float) -> None:
+        for _ in range(math.ceil(timeout_s / dt_s)):
+            if done():
+                recorder.completed(what)
+                return
+            state = fleet.step(dt_s)
+            recorder.record(state)
+            if on_tick is not None:
+                on_tick(state)
+        raise FlightError(f"show phase {what} did not finish within {timeout_s:.0f} s")
+
+    with ShowFleet(backend, cfg, plan) as fleet:
+        recorder.record(fleet.state)
+        fleet.take_off()
+        until(fleet, lambda: fleet.is_idle, "take_off", 120.0)
+        centre = fleet.state.positions_m.mean(axis=0)
+        fleet.go_to_formation("grid", centre, cfg.swarm.spacing_m)
+        until(fleet, lambda: fleet.show_done, "show", 300.0 + 2.0 * plan.end_s)
+        fleet.land()
+        until(fleet, lambda: fleet.phase is FleetPhase.LANDED, "land", 120.0)
+    return recorder.finish()

@@ -12,7 +12,7 @@ from session_poses import hand
 
 from swarmpaint.config import Config
 from swarmpaint.gestures.pose import HandPose
-from swarmpaint.gestures.types import Gesture
+from swarmpaint.gestures.types import GESTURES, Gesture, GestureEstimate
 from swarmpaint.session import Command, OperatorSession
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
@@ -47,26 +47,36 @@ class Rig:
         self._gesture: Gesture | None = None
         self._since_s = 0.0
 
-    def tick(self, gesture: Gesture | None, pose: HandPose | None) -> list[Command]:
+    def tick(
+        self, gesture: Gesture | None, pose: HandPose | None, raw: Gesture | None = None
+    ) -> list[Command]:
+        """One frame; ``raw`` is the unsmoothed classification (None: the same as ``gesture``)."""
         if gesture != self._gesture:
             self._gesture, self._since_s = gesture, self.t_s
         present = gesture is not None
         stable = Stable(gesture or Gesture.NONE, 0.95, self.t_s - self._since_s, present)
-        fired = self.session.update(stable, pose if present else None, self.t_s)
+        estimate = None
+        if raw is not None:
+            estimate = GestureEstimate(raw, 0.95, np.zeros(len(GESTURES)))
+        fired = self.session.update(stable, pose if present else None, self.t_s, estimate)
         self.commands += fired
         self.states.append(self.fleet.step(self.dt_s))
         self.t_s += self.dt_s
         return fired
 
     def run(
-        self, seconds: float, gesture: Gesture | None = Gesture.NONE, pose: PoseFn | None = None
+        self,
+        seconds: float,
+        gesture: Gesture | None = Gesture.NONE,
+        pose: PoseFn | None = None,
+        raw: Gesture | None = None,
     ) -> list[Command]:
         """Show ``gesture`` (None: no hand) for ``seconds``; returns the commands fired."""
         fired: list[Command] = []
         start = self.t_s
         for _ in range(round(seconds / self.dt_s)):
             p = pose(self.t_s - start) if pose else hand()
-            fired += self.tick(gesture, p)
+            fired += self.tick(gesture, p, raw)
         return fired
 
     def until(

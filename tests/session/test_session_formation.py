@@ -56,6 +56,25 @@ def test_follow_moves_turns_and_spreads_the_formation(rig):
     assert centroid == pytest.approx(pose.center_m, abs=0.15)
 
 
+def test_a_new_gesture_the_stabilizer_has_not_taken_yet_does_not_move_the_formation(rig):
+    """While the hand changes from five to another gesture, the stabilizer still reads five for
+    a moment; that hand's pose must not be followed (a thumbs up used to pull the formation
+    towards the screen centre and turn it)."""
+    r = rig()
+    _enter_formation(r)
+    r.run(0.6, Gesture.FIVE, pose=lambda t: hand(320, 240, 100, 0.0, 1.0))
+    assert r.names()[-1] == "follow"
+    r.run(3.0, Gesture.FIVE, pose=lambda t: hand(420, 160, 130, 0.5, 1.5))
+    held = dataclasses.replace(r.session.formation)
+    r.run(0.3, Gesture.FIVE, pose=lambda t: hand(200, 300, 60, -0.4, 0.8), raw=Gesture.THUMBS_UP)
+    pose = r.session.formation
+    np.testing.assert_allclose(pose.center_m, held.center_m, atol=1e-9)
+    assert pose.rotation_rad == pytest.approx(held.rotation_rad, abs=1e-9)
+    assert pose.spacing_m == pytest.approx(held.spacing_m, abs=1e-9)
+    r.run(0.3, Gesture.FIVE, pose=lambda t: hand(200, 300, 60, -0.4, 0.8), raw=Gesture.FIVE)
+    assert r.session.formation.center_m[0] < held.center_m[0]  # five again: it follows
+
+
 def test_freeze_stops_following(rig):
     r = rig()
     _enter_formation(r)

@@ -65,9 +65,8 @@ MAX_PINCH = 0.35
 START_PAUSE_S = 0.5
 """Time before the participant presses Start trial [s]."""
 LOWER_S = 0.4
-"""Targeting: the hand is out of view this long before the thumbs up [s]. A gesture changed
-while the formation follows the hand moves it for the frames in which the stabilizer still
-reads the open hand; lowering the hand first holds the formation where it is."""
+"""Targeting: the hand is out of view this long before the thumbs up [s] (people drop the arm
+between placing the formation and signalling that they are done)."""
 
 
 @dataclass(frozen=True)

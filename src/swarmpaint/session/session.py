@@ -321,7 +321,15 @@ class OperatorSession:
                     float(tip[0]), float(tip[1]), self.cfg.trajectory.erase_radius_px
                 )
         follow_gesture = self.gesture_map.gesture_for(Mode.FORMATION, "follow")
-        if self.mode == Mode.FORMATION and self.following and gesture == follow_gesture:
+        # the stabilizer lags a change of gesture: a hand already showing another one (raw) is
+        # not the follow hand, and its pose would move and turn the formation
+        still_following = self._raw is None or self._raw.gesture == follow_gesture
+        if (
+            self.mode == Mode.FORMATION
+            and self.following
+            and gesture == follow_gesture
+            and still_following
+        ):
             self._send_formation(self._formation_mapper().update(pose, self._t_s, self._shape()))
         return fired
 

@@ -18,8 +18,10 @@ How the assignment is computed:
   on the ``(n, n)`` cost matrix (cost grows as n^3, and the matrix as n^2);
 * above it, without the dense matrix: both sets are split into the same number of spatial blocks
   of at most ``block_size`` drones by recursive cuts at the same rank along the widest axis (the
-  one-dimensional optimum at every level), each block is solved exactly, and then
-  ``refine_passes`` passes regroup the drones with their current slots into new blocks (cut in
+  one-dimensional optimum at every level), each block is solved exactly; up to
+  ``GROUPS * GROUP_MAX`` drones a coarse candidate is tried too (:func:`_assign_by_groups`: small
+  groups of each set matched by their centres, which follows a turn between two similar
+  formations) and the lower total kept; then ``refine_passes`` passes regroup the drones with their current slots into new blocks (cut in
   a turned frame on drone and slot position together, both scaled to unit spread) and solve
   each of those exactly, which can only lower the total. A sparse nearest-neighbour matching
   (``scipy.sparse.csgraph.min_weight_full_bipartite_matching``) was slower by orders of
@@ -48,6 +50,11 @@ BLOCK_SIZE = 64
 """Drones per block above EXACT_LIMIT: small blocks are fast and lose little (docs/light-shows.md)."""
 REFINE_PASSES = 3
 """Regrouping passes after the blocks."""
+GROUPS = 256
+"""Groups per set of the coarse candidate (:func:`_assign_by_groups`) ..."""
+GROUP_MAX = 16
+"""... tried up to GROUPS * GROUP_MAX drones: larger groups no longer follow a turn (measured:
+groups of 62 drones are worse than the blocks), and more groups make their matching slow."""
 DENSE_PAIRS_LIMIT = 512
 """Up to this many drones :func:`synchronized_clearance_m` checks every pair."""
 
@@ -78,8 +85,14 @@ def assign_slots(
         _solve_exactly(positions, slots, everyone, everyone, perm)
         return perm
     size = min(block_size, exact_limit)
-    _assign_blocks(positions, slots, everyone, everyone, perm, size)
     scaled_positions, scaled_slots = _unit_spread(positions), _unit_spread(slots)
+    _assign_blocks(positions, slots, everyone, everyone, perm, size)
+    if n <= GROUPS * GROUP_MAX:
+        coarse = _assign_by_groups(positions, slots, scaled_positions, scaled_slots)
+        if total_squared_travel_m2(positions, slots, coarse) < total_squared_travel_m2(
+            positions, slots, perm
+        ):
+            perm = coarse
     for k in range(refine_passes):
         turn = _turn_about_z(0.4 + 0.7 * k)
         key = np.hstack([scaled_positions @ turn, scaled_slots[perm] @ turn])
@@ -208,6 +221,41 @@ def _assign_blocks(
     target_order = targets[np.argsort(slots[targets, axis], kind="stable")]
     _assign_blocks(positions, slots, drone_order[:half], target_order[:half], perm, size)
     _assign_blocks(positions, slots, drone_order[half:], target_order[half:], perm, size)
+
+
+def _assign_by_groups(
+    positions: FloatArray, slots: FloatArray, scaled_positions: FloatArray, scaled_slots: FloatArray
+) -> IntArray:
+    """The coarse candidate: drones and slots each cut into GROUPS groups of equal size (their own
+    median cuts, at unit spread), the groups matched by their centres' least total squared
+    distance, and each matched pair of groups solved exactly. It follows a turn between two
+    similar formations, which cuts of both sets at the same rank do not."""
+    n = positions.shape[0]
+    depth = min(int(math.log2(GROUPS)), int(math.log2(n)))
+    everyone = np.arange(n)
+    drone_groups = _halves(scaled_positions, everyone, depth)
+    slot_groups = _halves(scaled_slots, everyone, depth)
+    drone_sizes = np.array([g.size for g in drone_groups])
+    slot_sizes = np.array([g.size for g in slot_groups])
+    drone_centres = np.array([scaled_positions[g].mean(axis=0) for g in drone_groups])
+    slot_centres = np.array([scaled_slots[g].mean(axis=0) for g in slot_groups])
+    cost = cdist(drone_centres, slot_centres, "sqeuclidean") * drone_sizes[:, None]
+    cost[drone_sizes[:, None] != slot_sizes[None, :]] = np.inf
+    perm = np.empty(n, dtype=np.intp)
+    for row, col in zip(*linear_sum_assignment(cost), strict=True):
+        _solve_exactly(positions, slots, drone_groups[row], slot_groups[col], perm)
+    return perm
+
+
+def _halves(keys: FloatArray, members: IntArray, depth: int) -> list[IntArray]:
+    """``members`` halved ``depth`` times by median cuts of ``keys`` rows along the widest axis
+    (``2^depth`` groups whose sizes differ by at most one, the same sizes for any keys)."""
+    if depth == 0:
+        return [members]
+    axis = int(np.argmax(np.ptp(keys[members], axis=0)))
+    order = members[np.argsort(keys[members, axis], kind="stable")]
+    half = members.size // 2
+    return _halves(keys, order[:half], depth - 1) + _halves(keys, order[half:], depth - 1)
 
 
 def _leaves(keys: FloatArray, members: IntArray, size: int) -> list[IntArray]:

@@ -1,7 +1,9 @@
 """``swarmpaint fly``: a scripted mission in the simulator or on Crazyflies, with a report and plots.
 
 Take off, fly a 1 m square, circle or triangle as a grid formation (its centre on the shape), change
-to a formation of that shape, land (paper III.A-III.E end to end without a hand). The flight zone
+to a formation of that shape, land (paper III.A-III.E end to end without a hand). With
+``--formation FILE.svg|FILE.csv`` or ``--show FILE.toml`` the drones instead take off, fly that
+formation or keyframed show (validated first, docs/show-files.md) and land. The flight zone
 grows automatically to hold the drones in the simulator (on Crazyflies, ``--uris``, it is the
 configured geofence); ``DIR/report.json`` and PNG plots record the flight. The
 mission itself is :mod:`swarmpaint.app.mission`.
@@ -13,12 +15,16 @@ import argparse
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from swarmpaint.app.commands.demo import add_backend_arguments, load_config
 from swarmpaint.config import cli_type, number_type
 from swarmpaint.errors import ConfigError
 from swarmpaint.files import check_output_dir
+
+if TYPE_CHECKING:
+    from swarmpaint.config import Config
+    from swarmpaint.swarm.shows import ShowPlan
 
 SHAPES = ("square", "circle", "triangle")
 """Choices of ``--shape``: :data:`swarmpaint.app.mission.PATH_SHAPES` by name."""
@@ -32,6 +38,22 @@ def register(sub: Any) -> None:
         description=__doc__,
     )
     parser.add_argument("--shape", choices=SHAPES, default="square", help="path and formation")
+    planned = parser.add_mutually_exclusive_group()
+    planned.add_argument(
+        "--formation",
+        metavar="FILE",
+        help="instead of the path and shape: take off, fly into the formation of an SVG drawing "
+        "(its paths, scaled to the flight plane) or a CSV of x_m,y_m,z_m slots, land",
+    )
+    planned.add_argument(
+        "--show",
+        metavar="FILE.toml",
+        help="instead of the path and shape: take off, fly a keyframed show file (or a bundled "
+        "show's name, see `swarmpaint show list`) after validating it, land",
+    )
+    parser.add_argument(
+        "--fill", action="store_true", help="--formation SVG: fill its area instead of its outline"
+    )
     parser.add_argument(
         "--drones",
         type=cli_type("swarm.n_drones"),
@@ -54,6 +76,7 @@ def _run(args: argparse.Namespace) -> int:
     # The simulator, the swarm stack and matplotlib load here, not when the parser is built.
     from swarmpaint.app.mission import MISSION_PHASES, LiveView, fly_mission
     from swarmpaint.app.runtime import stop_on_signals
+    from swarmpaint.app.show_runs import SHOW_PHASES
     from swarmpaint.experiments.plots import write_plots
     from swarmpaint.experiments.report import summarize, write_report
 
@@ -63,15 +86,23 @@ def _run(args: argparse.Namespace) -> int:
     if n < 1:
         raise ConfigError(f"--drones {n}: need at least one drone")
     live = None if args.headless or not os.environ.get("DISPLAY") else LiveView()
+    planned = _planned(args, cfg, n)
     started = time.perf_counter()
     with stop_on_signals():  # SIGTERM and SIGHUP land the drones as Ctrl-C does
-        record, cfg = fly_mission(
-            cfg, n, args.shape, args.seed, on_tick=live.update if live else None
-        )
+        if planned is None:
+            record, cfg = fly_mission(
+                cfg, n, args.shape, args.seed, on_tick=live.update if live else None
+            )
+        else:
+            from swarmpaint.app.show_runs import fly_show
+
+            plan, cfg = planned
+            record = fly_show(cfg, plan, args.seed, on_tick=live.update if live else None)
     wall_s = time.perf_counter() - started
+    phases = list(MISSION_PHASES) if planned is None else list(SHOW_PHASES)
     report = summarize(
         record,
-        shape=args.shape,
+        shape=args.shape if planned is None else Path(args.formation or args.show).name,
         backend=cfg.vehicle.backend,
         seed=args.seed,
         wall_time_s=round(wall_s, 3),
@@ -81,12 +112,28 @@ def _run(args: argparse.Namespace) -> int:
     files = [write_report(out / "report.json", report), *write_plots(record, out, cfg.swarm.r0_m)]
     _print_summary(report, files)
     ok = (
-        report["phases_completed"] == list(MISSION_PHASES)
+        report["phases_completed"] == phases
         and report["separation_violations"] == 0
         and report["geofence_violations"] == 0
         and report["drones_withdrawn"] == 0
     )
     return 0 if ok else 1
+
+
+def _planned(args: argparse.Namespace, cfg: Config, n: int) -> tuple[ShowPlan, Config] | None:
+    """The validated show plan of ``--show`` or ``--formation`` and the config it flies in;
+    None for the path-and-shape mission."""
+    from swarmpaint.app.commands.show import show_path
+    from swarmpaint.app.show_runs import checked, formation_show, load_checked_show, show_zone
+    from swarmpaint.swarm.shows import check_show
+
+    if args.show:
+        return load_checked_show(show_path(args.show), cfg, n)
+    if args.formation:
+        show = formation_show(args.formation, cfg, n, fill=args.fill)
+        cfg = show_zone(cfg, show, n)
+        return checked(check_show(show, n, cfg)), cfg
+    return None
 
 
 def _print_summary(report: dict[str, Any], files: list[Path]) -> None:

@@ -174,3 +174,12 @@ def test_bad_options_are_rejected() -> None:
     assert synchronized_clearance_m(np.zeros((1, 3)), np.ones((1, 3)), 1.0) == math.inf
     assert is_exact(1000)
     assert not is_exact(1001)
+
+
+def test_a_turned_and_spread_grid_stays_near_the_optimum(monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = formation_slots(Shape.GRID, 700, [0.0, 0.0, 2.0], 0.6)
+    turned = formation_slots(Shape.GRID, 700, [0.5, 0.0, 2.5], 0.78, 0.52)
+    assert 0.0 <= _gap(grid, turned, exact_limit=100) < 0.02
+    # it is the coarse candidate that follows the turn: the blocks alone are far off
+    monkeypatch.setattr(assignment, "GROUP_MAX", 0)
+    assert _gap(grid, turned, exact_limit=100) > 0.05

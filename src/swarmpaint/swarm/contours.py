@@ -129,7 +129,7 @@ def how_many_fit(
         return len(fill_area(many, spacing_m, lattice))
     bound = sum(_arc_bound(c, spacing_m) for c in many)
     for n in range(bound, 0, -1):
-        if _far_apart(spread_along(many, n), spacing_m):
+        if keeps_spacing(spread_along(many, n), spacing_m):
             return n
     return 0
 
@@ -155,7 +155,7 @@ def contour_slots(
         slots = _fill_n(many, n, spacing_m, lattice)
     else:
         slots = spread_along(many, n)
-        if not _far_apart(slots, spacing_m):
+        if not keeps_spacing(slots, spacing_m):
             slots = None
     if slots is None:
         fit = how_many_fit(many, spacing_m, fill, lattice)
@@ -265,7 +265,8 @@ def _arc_bound(contour: Contour, spacing_m: float) -> int:
     return steps if contour.closed else steps + 1
 
 
-def _far_apart(slots_m: FloatArray, spacing_m: float) -> bool:
+def keeps_spacing(slots_m: FloatArray, spacing_m: float) -> bool:
+    """True when every two of ``slots_m`` ``(n, 3)`` are at least ``spacing_m`` apart."""
     if len(slots_m) < 2:
         return True
     distances, _ = cKDTree(slots_m).query(slots_m, k=2)

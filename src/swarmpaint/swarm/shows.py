@@ -43,7 +43,14 @@ from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
 from swarmpaint.files import read_text
 from swarmpaint.swarm.assignment import assign_slots, synchronized_clearance_m
-from swarmpaint.swarm.contours import Contour, contour_slots, how_many_fit, make_contour
+from swarmpaint.swarm.contours import (
+    Contour,
+    contour_slots,
+    how_many_fit,
+    keeps_spacing,
+    make_contour,
+    spread_along,
+)
 from swarmpaint.swarm.fleet import (
     MIN_JERK_PEAK_ACCEL,
     MIN_JERK_PEAK_SPEED,
@@ -118,7 +125,9 @@ class Formation:
         if not self.fill:
             length_m = sum(c.length_m for c in contours)
             size_m = n * self.spacing_m / length_m
-            while how_many_fit(scale_contours(contours, size_m), self.spacing_m) < n:
+            while not keeps_spacing(
+                spread_along(scale_contours(contours, size_m), n), self.spacing_m
+            ):
                 size_m *= SIZE_GROWTH
             return size_m
 

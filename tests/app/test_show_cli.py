@@ -1,0 +1,144 @@
+"""``swarmpaint show check``, ``fly --show`` and ``fly --formation`` from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from swarmpaint.app.cli import main
+from swarmpaint.app.show_runs import SHOW_PHASES
+
+FAST_SHOW = """
+name = "too fast"
+height_m = 2.0
+spacing_m = 0.6
+
+[[keyframe]]
+name = "here"
+time_s = 0.0
+shape = "grid"
+
+[[keyframe]]
+name = "dash"
+time_s = 1.0
+shape = "grid"
+center_m = [5.0, 0.0, 0.0]
+"""
+
+SMALL_SHOW = """
+name = "small"
+height_m = 1.5
+spacing_m = 0.6
+zone_m = [6.0, 6.0, 3.0]
+
+[[keyframe]]
+name = "circle"
+time_s = 0.0
+hold_s = 0.5
+shape = "circle"
+
+[[keyframe]]
+name = "line"
+time_s = 6.0
+hold_s = 0.5
+shape = "line"
+rotation_deg = 45.0
+"""
+
+
+def test_show_check_passes_the_bundled_show(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["show", "check", "ring-star-heart", "--drones", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "OK: every keyframe passes" in out
+    for name in ("ring", "star", "heart"):
+        assert f"({name})" in out
+
+
+@pytest.mark.slow
+def test_show_check_passes_the_bundled_show_for_2000_drones(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["show", "check", "ring-star-heart", "--drones", "2000"]) == 0
+    assert "OK: every keyframe passes" in capsys.readouterr().out
+
+
+def test_show_check_refuses_an_impossible_speed_naming_the_keyframe(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    show = tmp_path / "fast.toml"
+    show.write_text(FAST_SHOW)
+    assert main(["show", "check", str(show), "--drones", "9"]) == 1
+    out = capsys.readouterr().out
+    assert "REFUSED keyframe 2 (dash): the transition needs 9.38 m/s" in out
+    assert "keyframe 1 (here)" not in "".join(ln for ln in out.splitlines() if "REFUSED" in ln)
+
+
+def test_a_malformed_show_file_is_one_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    show = tmp_path / "bad.toml"
+    show.write_text('name = "x"\n[[keyframe]]\ntime_s = 0\nshape = "blob"\n')
+    assert main(["show", "check", str(show)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert "unknown shape 'blob'" in err
+
+
+def test_fly_show_flies_every_keyframe_without_violations(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    show = tmp_path / "small.toml"
+    show.write_text(SMALL_SHOW)
+    out = tmp_path / "out"
+    assert main(["fly", "--show", str(show), "--drones", "6", "--out", str(out), "--headless"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["phases_completed"] == list(SHOW_PHASES)
+    assert report["separation_violations"] == 0
+    assert report["geofence_violations"] == 0
+    assert report["min_separation_m"] >= 0.35
+
+
+def test_fly_refuses_a_show_that_fails_its_check_before_take_off(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    show = tmp_path / "fast.toml"
+    show.write_text(FAST_SHOW)
+    out = tmp_path / "out"
+    assert main(["fly", "--show", str(show), "--drones", "9", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "refused before flight" in err
+    assert "keyframe 2 (dash)" in err
+    assert not (out / "report.json").exists()
+
+
+def test_fly_formation_from_a_csv_puts_each_drone_on_a_slot(tmp_path: Path) -> None:
+    slots = tmp_path / "slots.csv"
+    slots.write_text("x_m,y_m,z_m\n-0.5,0,1\n0.5,0,1\n0,0.6,1.3\n")
+    out = tmp_path / "out"
+    assert main(["fly", "--formation", str(slots), "--drones", "3", "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["phases_completed"] == list(SHOW_PHASES)
+    assert report["separation_violations"] == 0
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "message"),
+    [
+        ("slots.csv", "x_m,y_m,z_m\n1,2\n", "slot 1: 2 columns"),
+        ("slots.csv", "x_m,y_m,z_m\n1,2,nan\n", "slot 1: 'nan' is not a number"),
+        ("figure.svg", "<svg xmlns='http://www.w3.org/2000/svg'></svg>", "has no path or shape"),
+        ("figure.svg", "not svg at all <", "cannot be parsed"),
+        ("figure.png", "", "use .svg or .csv"),
+    ],
+)
+def test_bad_formation_files_are_one_line_and_exit_2(
+    name: str, text: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / name
+    path.write_text(text)
+    assert main(["fly", "--formation", str(path), "--drones", "3", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err
+    assert err.count("\n") == 0

@@ -44,6 +44,20 @@ def test_pen_down_draws_at_the_index_tip_and_pen_up_ends_the_stroke(rig):
     assert np.allclose(strokes[1][:, 0], 100)
 
 
+def test_a_hand_leaving_the_pen_gesture_draws_no_hook_at_the_end_of_the_stroke(rig):
+    """The stabilizer still reads the pen for a moment after the hand changes gesture; the tip
+    of a hand already showing another gesture (the raw classification) is not drawn."""
+    r = rig()
+    _enter_draw(r)
+    r.run(2.0, Gesture.ONE, pose=lambda t: hand(tip=(200 + 100 * t, 150)))
+    drawn = len(r.session.path)
+    r.run(0.2, Gesture.ONE, pose=lambda t: hand(tip=(400, 150 + 400 * t)), raw=Gesture.TWO)
+    assert len(r.session.path) == drawn
+    assert np.allclose(np.concatenate(r.session.path.strokes)[:, 1], 150)
+    r.run(0.2, Gesture.ONE, pose=lambda t: hand(tip=(400 + 100 * t, 150)), raw=Gesture.ONE)
+    assert len(r.session.path) > drawn  # the pen again: it draws
+
+
 def test_erase_removes_points_near_the_tip(rig):
     r = rig()
     _enter_draw(r)

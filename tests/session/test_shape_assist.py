@@ -470,7 +470,8 @@ def test_fit_shape_works_in_metres_so_a_screen_square_is_a_flown_rectangle():
     st.floats(0.01, 10.0),
 )
 def test_a_replaced_stroke_is_timed_by_arc_length_over_the_old_span(points, t0_s, span_s):
-    assume(len({tuple(p) for p in points}) > 1)
+    xy = np.array(points)
+    assume(np.hypot(*np.diff(xy, axis=0).T).sum() > 1e-6)  # a stroke, not one point (subnormals)
     path = DrawnPath()
     path.pen_down()
     path.append(10.0, 10.0, t0_s)

@@ -310,7 +310,7 @@ class OperatorSession:
         if self.mode == Mode.DRAW:
             tip = self._on_screen(pose.index_tip_px)
             pen = self.gesture_map.gesture_for(Mode.DRAW, "pen_down")
-            if self.pen_is_down and gesture == pen and not self._still.resting(tip):
+            if self.pen_is_down and self._shows(gesture, pen) and not self._still.resting(tip):
                 palm = pose.palm_size_px if self.cfg.session.draw_depth else None
                 self.path.append(float(tip[0]), float(tip[1]), self._t_s, palm)
                 fired += self._pen_rested(tip)
@@ -321,17 +321,15 @@ class OperatorSession:
                     float(tip[0]), float(tip[1]), self.cfg.trajectory.erase_radius_px
                 )
         follow_gesture = self.gesture_map.gesture_for(Mode.FORMATION, "follow")
-        # the stabilizer lags a change of gesture: a hand already showing another one (raw) is
-        # not the follow hand, and its pose would move and turn the formation
-        still_following = self._raw is None or self._raw.gesture == follow_gesture
-        if (
-            self.mode == Mode.FORMATION
-            and self.following
-            and gesture == follow_gesture
-            and still_following
-        ):
+        if self.mode == Mode.FORMATION and self.following and self._shows(gesture, follow_gesture):
             self._send_formation(self._formation_mapper().update(pose, self._t_s, self._shape()))
         return fired
+
+    def _shows(self, gesture: Gesture, wanted: Gesture | None) -> bool:
+        """The hand shows ``wanted`` in this frame: stabilized and raw. The stabilizer lags a
+        change of gesture, and a hand already showing another one is not the pen or the follow
+        hand: its tip would draw a hook at the end of a stroke, its pose move the formation."""
+        return gesture == wanted and (self._raw is None or self._raw.gesture == wanted)
 
     def _pen_rested(self, tip: FloatArray) -> list[Command]:
         """With shape assist on, a pen held still ends the stroke, which is then fitted; the

@@ -82,12 +82,14 @@ def run_recording(
     publisher: Publisher | None = None,
     keep_running: bool = False,
     listeners: Sequence[TickListener] = (),
+    fleet_factory: Callable[[Config], Fleet] = make_fleet,
 ) -> RunResult:
     """Replay ``frames`` through the pipeline; stop when done (or never, ``keep_running``).
 
-    ``listeners`` get every tick (the ``--record`` / ``--foxglove`` writer)."""
+    ``listeners`` get every tick (the ``--record`` / ``--foxglove`` writer); ``fleet_factory``
+    makes the fleet (a show's fleet for ``demo --show``)."""
     feed = ScheduledFrames(frames, start_s=LEAD_IN_S)
-    with make_fleet(cfg) as fleet:
+    with fleet_factory(cfg) as fleet:
         runtime = Runtime(cfg, fleet, feed, clock, publisher=publisher, listeners=listeners)
         until = None if keep_running else _finished(feed)
         limit = None if keep_running else feed.end_s + 120.0
@@ -110,17 +112,19 @@ def run_demo_headless(
     record: str | Path | None = None,
     live: LiveOptions | None = None,
     announce: Callable[[str], None] = log.info,
+    fleet_factory: Callable[[Config], Fleet] = make_fleet,
 ) -> dict[str, Any]:
     """The demo without a browser: writes ``out_dir/report.json`` and PNG plots; returns the report.
 
-    ``record``: also write the session to this MCAP file; ``live``: serve it to Foxglove.
+    ``record``: also write the session to this MCAP file; ``live``: serve it to Foxglove;
+    ``fleet_factory`` as for :func:`run_recording`.
     """
     from swarmpaint.app.recordings.recorder import recording_listeners
 
     meta, frames = read_recording(recording, cfg.recording)
     run_meta = {"source": "demo", "recording": str(recording), "recording_meta": meta}
     with stop_on_signals(), recording_listeners(cfg, record, live, run_meta, announce) as tell:
-        result = run_recording(cfg, frames, SimClock(), listeners=tell)
+        result = run_recording(cfg, frames, SimClock(), listeners=tell, fleet_factory=fleet_factory)
     report = demo_report(result, cfg, meta)
     out = Path(out_dir)
     mission = result.recorder.finish()
@@ -229,6 +233,7 @@ def serve(
     announce: Callable[[str], None],
     record: str | Path | None = None,
     live: LiveOptions | None = None,
+    fleet_factory: Callable[[Config], Fleet] = make_fleet,
 ) -> int:
     """Run at wall-clock pace with the operator screen until interrupted (Ctrl-C, SIGTERM, SIGHUP).
 
@@ -238,7 +243,8 @@ def serve(
     commands pass ``print``). ``record``: save the live session's landmark stream (every tracked
     frame, no images) to this recording file; a ``.mcap`` name records the whole session
     instead (:mod:`swarmpaint.app.recordings`). ``live`` serves the session to Foxglove.
-    ``camera_index`` may also be a video file's path.
+    ``camera_index`` may also be a video file's path. ``fleet_factory`` makes the fleet of a
+    replayed recording (:func:`run_recording`).
     """
     from swarmpaint.app.recordings.recorder import recording_listeners
     from swarmpaint.ui.server import OperatorServer
@@ -261,7 +267,13 @@ def serve(
         clock = WallClock()
         if frames is not None:
             result = run_recording(
-                cfg, frames, clock, publisher=server, keep_running=True, listeners=tell
+                cfg,
+                frames,
+                clock,
+                publisher=server,
+                keep_running=True,
+                listeners=tell,
+                fleet_factory=fleet_factory,
             )
         else:
             result = _serve_camera(cfg, camera_index or 0, clock, server, announce, landmarks, tell)

@@ -9,13 +9,15 @@
   :mod:`swarmpaint.swarm.contours`, or a CSV's explicit slots.
 - :func:`fly_show`: take off, fly the show on :class:`~swarmpaint.swarm.show_fleet.ShowFleet`
   to its end, land; the mission record as ``swarmpaint fly`` writes it.
+- :func:`show_demo_script` and :func:`show_fleet_factory`: ``demo --show``, the show flown
+  through the whole hand pipeline with a scripted hand that moves, turns and scales it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +27,15 @@ from swarmpaint.app.backends import make_backend
 from swarmpaint.app.mission import MAX_ZONE_M, ZONE_SLACK_M
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError, InputDataError
+from swarmpaint.experiments.make_demo_recording import HandAt, Segment
 from swarmpaint.experiments.report import MissionRecord, MissionRecorder
-from swarmpaint.swarm.fleet import FleetPhase, FleetState
+from swarmpaint.gestures.types import Gesture
+from swarmpaint.swarm.fleet import (
+    MIN_JERK_PEAK_SPEED,
+    TRANSITION_SPEED_SHARE,
+    FleetPhase,
+    FleetState,
+)
 from swarmpaint.swarm.formation_files import read_points_csv, read_svg_contours
 from swarmpaint.swarm.safety import goal_bounds
 from swarmpaint.swarm.show_fleet import ShowFleet
@@ -108,18 +117,20 @@ def formation_show(path: str | Path, cfg: Config, n: int, fill: bool = False) ->
     base = Formation(Path(path).name, spacing_m, fill, 0.0, np.zeros(3))
     if suffix == ".csv":
         points = read_points_csv(path) - np.array([0.0, 0.0, height_m])
-        formation = replace(base, points_m=points)
+        formation = dataclasses.replace(base, points_m=points)
     elif suffix == ".svg":
-        formation = replace(base, contours=tuple(normalized(read_svg_contours(path))))
+        formation = dataclasses.replace(base, contours=tuple(normalized(read_svg_contours(path))))
         needed_m = formation.fitting_size_m(n) / (1 - 2 * FORMATION_MARGIN)
         probe = Show(
             "probe",
             height_m,
-            (Keyframe(1, "probe", 0.0, 0.0, replace(formation, size_m=needed_m)),),
+            (Keyframe(1, "probe", 0.0, 0.0, dataclasses.replace(formation, size_m=needed_m)),),
         )
         lo, hi = goal_bounds(show_zone(cfg, probe, n))
         size_m = (1 - 2 * FORMATION_MARGIN) * float(np.min((hi - lo)[:2]))
-        formation = replace(formation, size_m=max(size_m, needed_m * (1 - 2 * FORMATION_MARGIN)))
+        formation = dataclasses.replace(
+            formation, size_m=max(size_m, needed_m * (1 - 2 * FORMATION_MARGIN))
+        )
     else:
         raise InputDataError(
             f"formation file {path}: unknown kind {suffix or '(no suffix)'}; use .svg or .csv"
@@ -160,3 +171,60 @@ def fly_show(
         fleet.land()
         until(fleet, lambda: fleet.phase is FleetPhase.LANDED, "land", 120.0)
     return recorder.finish()
+
+
+def show_fleet_factory(plan: ShowPlan) -> Callable[[Config], ShowFleet]:
+    """A fleet factory for :func:`swarmpaint.app.operator_runs.run_recording`: the fleet of
+    ``cfg`` flying ``plan`` as its formation."""
+
+    def make(cfg: Config) -> ShowFleet:
+        return ShowFleet(make_backend(cfg, plan.n_drones), cfg, plan)
+
+    return make
+
+
+def show_demo_script(plan: ShowPlan, cfg: Config) -> list[Segment]:
+    """The scripted hand of ``demo --show``: take off, formation mode, triangle (which starts the
+    show), follow the hand while it moves, turns and spreads the show, hold to the show's end,
+    freeze, land. The follow lasts the show plus an upper bound of the flight to its first
+    keyframe, so the whole show is flown before the hand lands the swarm."""
+    swarm = cfg.swarm
+    radius_m, _, _ = plan.extent_m()
+    reach_m = radius_m + 0.5 * math.hypot(cfg.zone.size_x_m, cfg.zone.size_y_m)
+    approach_s = MIN_JERK_PEAK_SPEED * reach_m / (TRANSITION_SPEED_SHARE * swarm.max_speed_mps)
+    show_s = approach_s + plan.end_s - plan.start_s
+    centre = HandAt(pinch=0.3)
+    moved = HandAt(palm_px=(400.0, 215.0), pinch=0.3)
+    turned = dataclasses.replace(moved, roll_rad=0.4)
+    spread = dataclasses.replace(turned, pinch=0.6)
+
+    def blend(a: HandAt, b: HandAt) -> Callable[[float], HandAt]:
+        def at(u: float) -> HandAt:
+            palm = (1 - u) * np.array(a.palm_px) + u * np.array(b.palm_px)
+            return HandAt(
+                (float(palm[0]), float(palm[1])),
+                a.palm_size_px + u * (b.palm_size_px - a.palm_size_px),
+                a.roll_rad + u * (b.roll_rad - a.roll_rad),
+                a.pinch + u * (b.pinch - a.pinch),
+            )
+
+        return at
+
+    move_s = max(10.0, 0.15 * show_s)
+    return [
+        Segment("no hand", 1.0, None),
+        Segment("take off (thumbs up held)", 1.8, Gesture.THUMBS_UP),
+        Segment("swarm climbs", 6.0, None),
+        Segment("formation mode (rock)", 1.2, Gesture.ROCK),
+        Segment("start the show (three)", 1.2, Gesture.THREE),
+        Segment("follow the hand (five)", 4.0, Gesture.FIVE, blend(centre, centre)),
+        Segment("move the show", move_s, Gesture.FIVE, blend(centre, moved)),
+        Segment("turn the show", move_s, Gesture.FIVE, blend(moved, turned)),
+        Segment("scale the show", move_s, Gesture.FIVE, blend(turned, spread)),
+        Segment(
+            "hold to the end", max(5.0, show_s - 3 * move_s), Gesture.FIVE, blend(spread, spread)
+        ),
+        Segment("freeze (okay)", 1.2, Gesture.OKAY, blend(spread, spread)),
+        Segment("back and land (thumbs up held)", 2.4, Gesture.THUMBS_UP),
+        Segment("swarm lands", 12.0, None),
+    ]

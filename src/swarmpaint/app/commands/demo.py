@@ -38,6 +38,12 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--recording", metavar="FILE", help="another landmark recording to replay")
     p.add_argument(
+        "--show",
+        metavar="FILE.toml",
+        help="fly a keyframed show file (or a bundled show's name, e.g. ring-star-heart) as the "
+        "formation, moved, turned and scaled by the scripted hand (docs/show-files.md)",
+    )
+    p.add_argument(
         "--record-script", metavar="OUT", help="re-make the demo recording into OUT and exit"
     )
     add_screen_arguments(p)
@@ -149,6 +155,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f"wrote {n} frames to {args.record_script}")
         return 0
     cfg = load_config(args)
+    if args.show:
+        return _run_show(args, cfg)
     recording = args.recording or bundled_demo_path()
     check_mcap_output(args.record)
     live = live_options(args)
@@ -171,6 +179,54 @@ def _run(args: argparse.Namespace) -> int:
         record=args.record,
         live=live,
     )
+
+
+def _run_show(args: argparse.Namespace, cfg: config.Config) -> int:
+    """``demo --show``: the show validated, then flown through the hand pipeline."""
+    from pathlib import Path
+
+    from swarmpaint.app.commands.show import show_path
+    from swarmpaint.app.operator_runs import run_demo_headless, serve
+    from swarmpaint.app.show_runs import load_checked_show, show_demo_script, show_fleet_factory
+    from swarmpaint.experiments.make_demo_recording import render
+    from swarmpaint.perception.recording import read_recording, write_recording
+
+    plan, cfg = load_checked_show(show_path(args.show), cfg, cfg.swarm.n_drones)
+    check_mcap_output(args.record)
+    factory = show_fleet_factory(plan)
+    if args.recording:
+        _, frames = read_recording(args.recording, cfg.recording)
+    else:
+        frames = render(show_demo_script(plan, cfg))
+    if not args.headless:
+        port = cfg.ui.port if args.port is None else args.port
+        return serve(
+            cfg,
+            port,
+            not args.no_browser,
+            frames=frames,
+            announce=print,
+            record=args.record,
+            live=live_options(args),
+            fleet_factory=factory,
+        )
+    out = Path(check_output_dir(args.out, "report folder"))
+    recording = out / "show_session.jsonl.gz"
+    write_recording(recording, frames, {"source": "synthetic", "show": plan.show.name})
+    report = run_demo_headless(
+        cfg,
+        recording,
+        out,
+        record=args.record,
+        live=live_options(args),
+        announce=print,
+        fleet_factory=factory,
+    )
+    print(json.dumps({k: report[k] for k in _SUMMARY}, indent=2))
+    print(f"report: {out}/report.json, plots: {', '.join(report['plots'])}")
+    safe = not (report["separation_violations"] or report["geofence_violations"])
+    flown = {"take_off", "formation", "hand_control", "land"} <= set(report["phases_completed"])
+    return 0 if safe and (flown or args.recording) else 1
 
 
 _SUMMARY = (

@@ -165,6 +165,11 @@ export class SceneView {
     this.zoneGroup.add(label);
     const dist = Math.max(lx, ly, lz) * 1.9;
     this.camera.position.set(dist * 0.45, lz * 0.5 + dist * 0.45, dist * 0.85);
+    // A show-sized zone lies beyond the default fog and far plane: scale both with the view.
+    this.camera.far = Math.max(100, dist * 4);
+    this.camera.updateProjectionMatrix();
+    this.scene.fog.near = Math.max(6, dist * 1.6);
+    this.scene.fog.far = Math.max(16, dist * 4.2);
     this.controls.target.set(0, lz * 0.4, 0);
     this.controls.update();
   }

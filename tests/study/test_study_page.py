@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-import ui.conftest as ui_fixtures
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.tracing_model import TraceShape, shape_polyline
 from swarmpaint.study.questionnaires import (
@@ -30,10 +29,6 @@ from swarmpaint.study.questionnaires import (
 from swarmpaint.ui.server import OperatorServer
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
-browser = ui_fixtures.browser
-"""Debian's Chromium, as the operator screen's own browser tests use it."""
-page = ui_fixtures.page
-"""A fresh page that fails the test on any JavaScript error."""
 
 ZONE_M = 2.0
 CENTER_M = np.array([0.0, 0.0, 1.0])

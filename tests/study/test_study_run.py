@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-import ui.conftest as ui_fixtures
 from swarmpaint import config
 from swarmpaint.app.backends import make_backend
 from swarmpaint.app.cli import main
@@ -255,10 +254,6 @@ def test_the_study_block_publishes_the_contract_and_takes_the_questionnaire(tmp_
         assert ("*", "preference", "prefer") in rows
         assert ("*", "comments", "text") in rows
         assert sum(1 for c, k, _ in rows if c == last and k == "tlx") == 6
-
-
-browser = ui_fixtures.browser
-page = ui_fixtures.page
 
 
 @pytest.mark.slow

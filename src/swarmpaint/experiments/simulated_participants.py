@@ -64,6 +64,8 @@ MAX_PINCH = 0.35
 """Largest pinch the hand makes while following (more reads as ``okay``)."""
 START_PAUSE_S = 0.5
 """Time before the participant presses Start trial [s]."""
+ATTEMPT_PACE_SIGMA = 0.1
+"""One person's drawing time varies this much from attempt to attempt (log-normal sigma)."""
 LOWER_S = 0.4
 """Targeting: the hand is out of view this long before the thumbs up [s] (people drop the arm
 between placing the formation and signalling that they are done)."""
@@ -90,6 +92,13 @@ class Person:
     """Time the hand is held still while the drones settle on the targets [s]."""
     workload: float
     """Offset of the person's workload ratings (fraction of the scale)."""
+
+
+def _attempt_pace(model: HandModel, rng: np.random.Generator) -> HandModel:
+    """``model`` drawing this attempt faster or slower (log-normal, :data:`ATTEMPT_PACE_SIGMA`)."""
+    pace = float(np.exp(rng.normal(0.0, ATTEMPT_PACE_SIGMA)))
+    times = tuple(t * pace for t in model.draw_time_s)
+    return dataclasses.replace(model, draw_time_s=times)  # type: ignore[arg-type]
 
 
 def make_person(seed: int, order_index: int) -> Person:
@@ -227,7 +236,8 @@ class SimulatedParticipant:
         if study["task"] == "targeting":
             self._schedule(self._targeting(study, rng), t0)
         elif study["input"] == "mouse":
-            trace = simulate_trace(TraceShape(study["item"]), self.cfg, rng, self.person.mouse)
+            mouse = _attempt_pace(self.person.mouse, rng)
+            trace = simulate_trace(TraceShape(study["item"]), self.cfg, rng, mouse)
             points = np.column_stack([trace.points_px, trace.t_s - trace.t_s[0]])
             self._act(
                 t0 + float(trace.t_s[-1] - trace.t_s[0]),
@@ -242,7 +252,8 @@ class SimulatedParticipant:
         return Gesture(getattr(self.cfg.session, field_name))
 
     def _tracing_by_hand(self, study: dict[str, Any], rng: np.random.Generator, t0: float) -> None:
-        trace = simulate_trace(TraceShape(study["item"]), self.cfg, rng, self.person.hand)
+        hand = _attempt_pace(self.person.hand, rng)
+        trace = simulate_trace(TraceShape(study["item"]), self.cfg, rng, hand)
         first, last = tuple(trace.points_px[0]), tuple(trace.points_px[-1])
         pen, up = self._gesture("draw_pen_down"), self._gesture("draw_pen_up")
         lead = [
@@ -430,24 +441,27 @@ def fit_formation(
 
 _TLX_BASE = {
     "hand": {
-        "mental": 0.45,
-        "physical": 0.62,
-        "temporal": 0.38,
-        "performance": 0.35,
-        "effort": 0.55,
-        "frustration": 0.35,
-    },
-    "mouse": {
-        "mental": 0.35,
-        "physical": 0.18,
-        "temporal": 0.32,
+        "mental": 0.2,
+        "physical": 0.5,
+        "temporal": 0.15,
         "performance": 0.25,
-        "effort": 0.3,
+        "effort": 0.05,
         "frustration": 0.25,
     },
+    "mouse": {
+        "mental": 0.1,
+        "physical": 0.05,
+        "temporal": 0.2,
+        "performance": 0.05,
+        "effort": 0.05,
+        "frustration": 0.05,
+    },
 }
-"""Mean workload of each TLX subscale as a fraction of its scale, by input (hand: more physical)."""
-_LIKERT_BASE = {"hand": 0.75, "mouse": 0.7}
+"""Mean rating of each TLX subscale as a fraction of its scale, by input: the paper's medians of
+the tracing task on its 1-7 scale (Fig. 10: physical 4.0 vs 1.0, frustration and performance
+2.5 vs 1.0, effort 1.0 for both, more time pressure with the mouse), (median - 1) / 6."""
+_LIKERT_BASE = {"hand": 0.05, "mouse": 0.25}
+"""The same for the Likert items: intuitiveness, 1 = intuitive, median 1.0 by hand, 2.5 by mouse."""
 
 
 def questionnaire_answers(

@@ -142,3 +142,19 @@ def test_bad_formation_files_are_one_line_and_exit_2(
     err = capsys.readouterr().err.strip()
     assert message in err
     assert err.count("\n") == 0
+
+
+@pytest.mark.slow
+def test_demo_show_flies_the_bundled_show_moved_turned_and_scaled_by_the_hand(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "demo"
+    args = ["demo", "--show", "ring-star-heart", "--drones", "20", "--headless", "--out", str(out)]
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert {"take_off", "formation", "hand_control", "land"} <= set(report["phases_completed"])
+    assert report["separation_violations"] == 0
+    assert report["geofence_violations"] == 0
+    motion = report["formation_motion"]
+    assert motion["center_travel_m"] > 1.0
+    assert motion["rotation_range_rad"] >= 0.2

@@ -18,7 +18,7 @@ import pytest
 from swarmpaint.config import Config
 from swarmpaint.ui.server import OperatorServer
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(900)]
 
 N_DRONES = 2000
 SHOW = Path(__file__).parents[2] / "src" / "swarmpaint" / "data" / "shows" / "ring-star-heart.toml"

@@ -202,8 +202,10 @@ class ShowFleet(Fleet):
             self._follow_pose(dt_s)
             offsets, velocities = self._offsets_at(self._backend.state().time_s + dt_s)
             turn = _turn(self._pose.rotation_rad) * self._pose.scale
-            self._goals = self._pose.center_m + offsets @ turn.T
-            self._goal_vel = velocities @ turn.T
+            flying = ~self._withdrawn  # drones out of control keep their goals, as obstacles
+            self._goals[flying] = (self._pose.center_m + offsets @ turn.T)[flying]
+            self._goal_vel[flying] = (velocities @ turn.T)[flying]
+            self._goal_vel[~flying] = 0.0
             self._transition = None
         return super().step(dt_s)
 

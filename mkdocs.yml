@@ -64,6 +64,8 @@ nav:
       - Recordings: recordings.md
       - Running a user study: user-study.md
       - Study report and statistics: study-report.md
+      - Show files: show-files.md
+      - Light shows at scale: light-shows.md
   - How it works:
       - Hand tracking: hand-tracking.md
       - Trajectory processing: trajectory.md

@@ -107,6 +107,47 @@ def test_a_simulated_study_of_two_participants_runs_headless_through_the_cli(
     ]  # counterbalanced
 
 
+ASSIST_STUDY = """
+name = "assist"
+[questionnaire]
+preference = false
+[[conditions]]
+id = "mouse-suggest"
+input = "mouse"
+control_mode = "drawing"
+shape_assist = "suggest"
+[[conditions]]
+id = "hand-suggest"
+input = "hand"
+control_mode = "drawing"
+shape_assist = "suggest"
+[[tasks]]
+kind = "tracing"
+conditions = ["mouse-suggest", "hand-suggest"]
+items = ["square"]
+repetitions = 1
+"""
+
+
+@pytest.mark.slow
+def test_shape_assist_is_a_study_condition_whose_suggestions_are_taken(tmp_path: Path) -> None:
+    """Under a suggesting shape assist the simulated person takes the fitted shape (Fly shape on
+    the page, or the accept gesture): the trial is flown and scored, not timed out."""
+    path = tmp_path / "assist.toml"
+    path.write_text(ASSIST_STUDY, encoding="utf-8")
+    argv = ["study", "run", "--study", str(path), "--participant", "P01", "--simulate"]
+    assert main([*argv, "--headless"]) == 0
+    with StudyDB(tmp_path / "assist.sqlite") as db:
+        trials = db.trials()
+    assert {t["condition"]: t["shape_assist"] for t in trials} == {
+        "mouse-suggest": "suggest",
+        "hand-suggest": "suggest",
+    }
+    assert all(t["completed"] == 1 for t in trials)  # flown, not timed out waiting for an answer
+    mouse = next(t for t in trials if t["input"] == "mouse")
+    assert mouse["mean_error_m"] < 0.04 and mouse["time_s"] < 30.0
+
+
 def _check_tracing(db: StudyDB, t: dict[str, Any]) -> None:
     """The stored score is the flown path's, recomputed here from the stored stream."""
     flown = db.stream(int(t["id"]), "flown")

@@ -64,6 +64,8 @@ MAX_PINCH = 0.35
 """Largest pinch the hand makes while following (more reads as ``okay``)."""
 START_PAUSE_S = 0.5
 """Time before the participant presses Start trial [s]."""
+READ_SUGGESTION_S = 1.0
+"""With shape assist suggesting, the time a person takes to read the suggestion and take it [s]."""
 ATTEMPT_PACE_SIGMA = 0.1
 """One person's drawing time varies this much from attempt to attempt (log-normal sigma)."""
 LOWER_S = 0.4
@@ -227,6 +229,11 @@ class SimulatedParticipant:
     def _act(self, t_s: float, action: dict[str, Any]) -> None:
         self._actions.append((t_s, action))
 
+    @property
+    def _asked_to_take_shapes(self) -> bool:
+        """Shape assist suggests: this person takes the fitted shape of every stroke."""
+        return self.cfg.trajectory.shape_assist == "suggest"
+
     def _rng(self, trial: int | None, salt: int) -> np.random.Generator:
         return np.random.default_rng([self.person.seed, self.person.hand_seed, trial or 0, salt])
 
@@ -239,10 +246,10 @@ class SimulatedParticipant:
             mouse = _attempt_pace(self.person.mouse, rng)
             trace = simulate_trace(TraceShape(study["item"]), self.cfg, rng, mouse)
             points = np.column_stack([trace.points_px, trace.t_s - trace.t_s[0]])
-            self._act(
-                t0 + float(trace.t_s[-1] - trace.t_s[0]),
-                {"type": "mouse_path", "points_px": points.tolist()},
-            )
+            released_s = t0 + float(trace.t_s[-1] - trace.t_s[0])
+            self._act(released_s, {"type": "mouse_path", "points_px": points.tolist()})
+            if self._asked_to_take_shapes:  # Fly shape on the suggestion (none: refused, no harm)
+                self._act(released_s + READ_SUGGESTION_S, {"type": "accept_shape"})
         else:
             self._tracing_by_hand(study, rng, t0)
 
@@ -267,9 +274,11 @@ class SimulatedParticipant:
             self._frames.append(
                 self._frame(_Pose(pen, tip_px=(float(p[0]), float(p[1]))), float(ts))
             )
+        take = [(_Pose(self._gesture("draw_accept_shape"), tip_px=last), READ_SUGGESTION_S)]
         tail = [
             (_Pose(pen, tip_px=last), 0.2),
             (_Pose(up, tip_px=last), 0.6),
+            *(take if self._asked_to_take_shapes else []),
             (_Pose(self._gesture("draw_fly"), tip_px=last), 1.0),
         ]
         end = self._schedule(tail, float(times[-1]) + 1.0 / FPS)

@@ -145,7 +145,8 @@ def test_shape_assist_is_a_study_condition_whose_suggestions_are_taken(tmp_path:
     }
     assert all(t["completed"] == 1 for t in trials)  # flown, not timed out waiting for an answer
     mouse = next(t for t in trials if t["input"] == "mouse")
-    assert mouse["mean_error_m"] < 0.04 and mouse["time_s"] < 30.0
+    assert mouse["mean_error_m"] < 0.04
+    assert mouse["time_s"] < 30.0
 
 
 def _check_tracing(db: StudyDB, t: dict[str, Any]) -> None:

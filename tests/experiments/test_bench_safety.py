@@ -13,12 +13,16 @@ from swarmpaint.swarm.formations import Shape
 pytestmark = pytest.mark.slow
 
 
-def test_a_small_run_keeps_the_safety_distance_and_finishes() -> None:
-    result = bench_safety.run(argparse.Namespace(missions=6, seed=3, max_drones=40))
+def test_the_ci_run_of_50_missions_keeps_the_safety_distance_and_finishes() -> None:
+    """The benchmark's default run (50 missions of 3 to 1 000 drones), as the issue asks CI to."""
+    result = bench_safety.run(
+        argparse.Namespace(missions=50, seed=0, max_drones=1000, avoidance="safe")
+    )
     assert result["violations"] == 0
     assert result["unfinished"] == []
     assert result["min_separation_m"] >= result["safety_distance_m"]
-    assert len(result["runs"]) == 6
+    assert len(result["runs"]) == 50
+    assert result["drones"][1] > 100  # large missions too, not only small ones
     assert {kind for run in result["runs"] for kind in run["steps"]} >= {"formation"}
     assert "violations: 0 ticks" in bench_safety.format_text(result)
 

@@ -659,6 +659,16 @@ class Fleet:
         self._descent_vz = np.zeros(state.n_drones)
         self._plan = None
 
+    def _steer(self, goals_m: FloatArray, velocities_mps: FloatArray) -> None:
+        """Goals ``(n, 3)`` and their velocities for the formation phase, set each tick by a
+        subclass that moves the formation itself (a show): drones out of control keep theirs
+        (obstacles where they were lost), and a synchronized transition under way ends."""
+        flying = ~self._withdrawn
+        self._goals[flying] = goals_m[flying]
+        self._goal_vel[flying] = velocities_mps[flying]
+        self._goal_vel[~flying] = 0.0
+        self._transition = None
+
     def _set_goals(self, goals_m: FloatArray) -> None:
         """New fixed goals ``(n, 3)`` (goal velocities zero); ends a synchronized transition."""
         self._goals = goals_m

@@ -25,8 +25,8 @@ What keeps hand control safe:
 * the flown pose follows the requested one at a bounded rate: moving, turning and scaling add at
   most POSE_SPEED_SHARE of ``swarm.max_speed_mps`` to any drone's speed.
 
-The fleet sets its goals through its own attributes (``_goals``, ``_goal_vel``,
-``_transition``), since :class:`Fleet` has no public call for explicit moving goals yet.
+Each tick the show's goals go to the fleet through :meth:`Fleet._steer`, the hook for a
+subclass that moves the formation itself.
 """
 
 from __future__ import annotations
@@ -202,11 +202,7 @@ class ShowFleet(Fleet):
             self._follow_pose(dt_s)
             offsets, velocities = self._offsets_at(self._backend.state().time_s + dt_s)
             turn = _turn(self._pose.rotation_rad) * self._pose.scale
-            flying = ~self._withdrawn  # drones out of control keep their goals, as obstacles
-            self._goals[flying] = (self._pose.center_m + offsets @ turn.T)[flying]
-            self._goal_vel[flying] = (velocities @ turn.T)[flying]
-            self._goal_vel[~flying] = 0.0
-            self._transition = None
+            self._steer(self._pose.center_m + offsets @ turn.T, velocities @ turn.T)
         return super().step(dt_s)
 
     def _offsets_at(self, now_s: float) -> tuple[FloatArray, FloatArray]:

@@ -40,31 +40,23 @@ from scipy.stats.contingency import association
 from statsmodels.formula.api import ols
 from statsmodels.stats.anova import AnovaRM, anova_lm
 
+from swarmpaint.study.questionnaires import PAIR_SEPARATOR, TLX_PAIR_LIST
+from swarmpaint.study.questionnaires import TLX_SUBSCALES as TLX_SUBSCALES
+from swarmpaint.study.studyfile import Condition as Condition
+
 Array = npt.NDArray[np.float64]
 
 CONFIDENCE = 0.95
 """Level of every confidence interval."""
 ALPHA = 0.05
 """Significance level, also of the Shapiro-Wilk normality check that picks the test."""
-TLX_SUBSCALES = ("mental", "physical", "temporal", "performance", "effort", "frustration")
-"""The six NASA-TLX subscales, in the canonical order of the pairwise comparisons."""
-TLX_PAIRS = tuple(f"{a}|{b}" for a, b in itertools.combinations(TLX_SUBSCALES, 2))
+TLX_PAIRS = tuple(f"{a}{PAIR_SEPARATOR}{b}" for a, b in TLX_PAIR_LIST)
 """The 15 pairwise comparisons of the weighted TLX, as stored in the answer table."""
 TRACING_METRICS = ("max_error_m", "mean_error_m", "rmse_m", "time_s")
 TARGETING_METRICS = ("mean_error_m", "max_error_m", "centroid_error_m", "time_s")
 ALL_ITEMS = "*"
 """The item of a summary over every item of a task."""
 NEEDS_PARTICIPANTS = "needs ≥ 2 participants"
-
-
-@dataclass(frozen=True)
-class Condition:
-    """One condition of the study: how the participant gives input and what the swarm does."""
-
-    id: str
-    input: str
-    control_mode: str
-    shape_assist: str = "off"
 
 
 @dataclass(frozen=True)

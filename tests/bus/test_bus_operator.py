@@ -219,6 +219,9 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
             stdout=subprocess.PIPE,
             text=True,
         )
+        assert recorder.stdout is not None
+        # its first line comes once its imports are done, as it joins the bus: only then take off
+        assert "recording swarm" in recorder.stdout.readline()
         fleet = _operator(cfg, "alice")
         fleet.open()
         fleet.take_off()

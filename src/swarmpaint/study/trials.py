@@ -318,6 +318,14 @@ class ConditionBlock:
         if flown_done or left_early or t_s - run.flying_since_s > FLIGHT_LIMIT_S:
             self._finish_tracing(run, session, completed=flown_done)
 
+    def _record(self, run: _Running, task: str, time_s: float, **scores: Any) -> TrialRecord:
+        """The trial of ``run`` as stored: its condition and item, then the task's scores."""
+        c = run.trial.condition
+        return TrialRecord(
+            self.participant_id, c.id, c.input, c.control_mode, c.shape_assist, task,
+            run.trial.item, run.trial.repetition, time_s, **scores,
+        )  # fmt: skip
+
     def _take_off_path(self, run: _Running, t_s: float, session: OperatorSession) -> None:
         t, points_px, _ = session.path.to_arrays()
         run.drawn = (t, points_px)
@@ -348,19 +356,13 @@ class ConditionBlock:
             streams["flown"] = flown
         scored = flown[:, 1:] if len(flown) >= 2 else run.processed
         score = None if scored is None else tracing_score(scored, truth, time_s)
-        record = TrialRecord(
-            self.participant_id,
-            run.trial.condition.id,
-            run.trial.condition.input,
-            run.trial.condition.control_mode,
-            run.trial.condition.shape_assist,
+        record = self._record(
+            run,
             "tracing",
-            run.trial.item,
-            run.trial.repetition,
             time_s,
-            None if score is None else score.max_error_m,
-            None if score is None else score.mean_error_m,
-            None if score is None else score.rmse_m,
+            max_error_m=None if score is None else score.max_error_m,
+            mean_error_m=None if score is None else score.mean_error_m,
+            rmse_m=None if score is None else score.rmse_m,
             completed=completed,
             streams=streams,
         )
@@ -390,20 +392,14 @@ class ConditionBlock:
         time_s = (new[-1].t_s if ended else t_s) - run.start_s
         score = targeting_score(final, run.targets, time_s)
         track = np.asarray(run.track, dtype=np.float64).reshape(-1, 4)
-        record = TrialRecord(
-            self.participant_id,
-            run.trial.condition.id,
-            run.trial.condition.input,
-            run.trial.condition.control_mode,
-            run.trial.condition.shape_assist,
+        record = self._record(
+            run,
             "targeting",
-            run.trial.item,
-            run.trial.repetition,
             score.time_s,
-            score.max_error_m,
-            score.mean_error_m,
-            None,
-            score.centroid_error_m,
+            max_error_m=score.max_error_m,
+            mean_error_m=score.mean_error_m,
+            rmse_m=None,
+            centroid_error_m=score.centroid_error_m,
             completed=bool(ended),
             drone_errors_m=score.drone_errors_m,
             streams={"targets": run.targets, "final": final, "centroid_track": track},

@@ -3,8 +3,6 @@ the next gestures would mean something else; the snapshot's ``notice`` tells the
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from session_poses import hand
@@ -12,6 +10,7 @@ from session_poses import hand
 from swarmpaint.config import Config
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.session import Mode
+from swarmpaint.ui.protocol import encode_frame, read_message
 
 
 def _draw_a_stroke(r):
@@ -61,7 +60,7 @@ def test_a_refused_formation_shape_returns_to_hover_and_five_does_not_follow(rig
     snap = r.session.snapshot()
     assert snap["notice"]["command"] == "line"
     assert snap["mode"] == "hover"
-    json.dumps(snap, allow_nan=False)
+    assert read_message(encode_frame(snap))["mode"] == snap["mode"]  # what the screen gets
     r.run(1.0, Gesture.FIVE, pose=lambda t: hand(320 + 80 * t, 240))
     assert not r.session.following
     assert r.names() == ["take_off", "formation_mode"]

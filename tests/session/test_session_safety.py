@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from session_poses import hand
 
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.session import Mode
+from swarmpaint.ui.protocol import encode_frame, read_message
 
 
 def _flying_path(r):
@@ -145,4 +144,4 @@ def test_snapshot_follows_the_contract_and_is_json(rig):
     assert snap["camera"]["width_px"] == r.cfg.screen.width_px
     assert snap["zone"]["size_m"] == [2.0, 2.0, 2.0]
     assert len(snap["drones"]["positions_m"]) == 3
-    json.dumps(snap, allow_nan=False)
+    assert read_message(encode_frame(snap))["mode"] == snap["mode"]  # what the screen gets

@@ -13,6 +13,7 @@ from swarmpaint.ui.protocol import (
     MAX_STUDY_ENTRIES,
     MAX_STUDY_TEXT_CHARS,
     STUDY_ACTION_TYPES,
+    read_message,
     reply_to,
     validate_action,
 )
@@ -96,7 +97,7 @@ def test_the_server_accepts_study_actions_only_while_its_snapshots_carry_a_study
             def result(message: dict[str, Any]) -> dict[str, Any]:
                 ws.send(json.dumps(message))
                 while True:
-                    reply: dict[str, Any] = json.loads(ws.recv(timeout=10))
+                    reply: dict[str, Any] = read_message(ws.recv(timeout=10))
                     if reply.get("type") == "action_result":
                         return reply
 

@@ -22,6 +22,7 @@ from websockets.sync.client import ClientConnection, connect
 from swarmpaint import config
 from swarmpaint.errors import ConfigError
 from swarmpaint.ui.access import MAX_FAILED_ATTEMPTS, AttemptLimiter, lan_addresses
+from swarmpaint.ui.protocol import read_message
 from swarmpaint.ui.server import OperatorServer
 
 TOKEN = "correct-horse-battery-staple"
@@ -81,7 +82,7 @@ def _ws_as(name: str, port: int, **kwargs: Any) -> ClientConnection:
 def _next_of(ws: ClientConnection, kind: str | None) -> dict[str, Any]:
     """The next message of type ``kind`` (None: the next snapshot)."""
     while True:
-        message: dict[str, Any] = json.loads(ws.recv(timeout=5))
+        message: dict[str, Any] = read_message(ws.recv(timeout=5))
         if message.get("type") == kind:
             return message
 

@@ -19,7 +19,11 @@ def test_bench_ui_figures_are_consistent() -> None:
     args = argparse.Namespace(drones=[3, 100], frames=45, page_ms=100.0)
     result = bench_ui.run(args)
     assert [e["n_drones"] for e in result["encode"]] == [3, 100]
-    assert result["encode"][0]["size_kb"] < result["encode"][1]["size_kb"]
+    small, large = result["encode"]
+    assert small["frame_kb"] < large["frame_kb"]
+    # 100 drones: 3 float32 per position and per target and a byte for airborne (about 2.4 kB)
+    # instead of their digits in JSON.
+    assert large["frame_kb"] < 0.5 * large["json_kb"]
     lat = result["latency"]
     assert 0 < lat["received"] <= lat["published"] == 45
     assert 0 < lat["median_ms"] <= lat["p95_ms"]

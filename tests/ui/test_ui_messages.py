@@ -23,6 +23,7 @@ from swarmpaint.ui.protocol import (
     MAX_MESSAGE_BYTES,
     MAX_PATH_POINTS,
     MAX_REASON_CHARS,
+    read_message,
     reply_to,
 )
 from swarmpaint.ui.server import WS_MAX_FRAME_BYTES, OperatorServer
@@ -46,7 +47,7 @@ def ws(server: OperatorServer) -> Iterator[ClientConnection]:
 def _reply(ws: ClientConnection) -> dict[str, Any]:
     """The next action_result, skipping snapshots and path messages."""
     while True:
-        message: dict[str, Any] = json.loads(ws.recv(timeout=10))
+        message: dict[str, Any] = read_message(ws.recv(timeout=10))
         if message.get("type") == "action_result":
             return message
 
@@ -213,11 +214,11 @@ def test_the_drawn_path_goes_to_a_page_once_per_change(server: OperatorServer) -
 
     server.publish(snapshot(0.0, path_points))
     with connect(f"ws://127.0.0.1:{server.port}/ws", proxy=None, open_timeout=5) as ws:
-        first = json.loads(ws.recv(timeout=5))
+        first = read_message(ws.recv(timeout=5))
         assert first["type"] == "path"
         assert first["path"]["processed_m"] == path_points
         version = first["version"]
-        snap = json.loads(ws.recv(timeout=5))
+        snap = read_message(ws.recv(timeout=5))
         assert snap["path_version"] == version
         assert "path" not in snap
         sizes = []
@@ -225,15 +226,15 @@ def test_the_drawn_path_goes_to_a_page_once_per_change(server: OperatorServer) -
             server.publish(snapshot(float(i), path_points))
             message = ws.recv(timeout=5)
             sizes.append(len(message))
-            assert json.loads(message).get("type") is None
+            assert read_message(message).get("type") is None
         assert max(sizes) < 100
         changed = [*path_points, [9.0, 9.0, 99.0]]
         server.publish(snapshot(99.0, changed))
-        update = json.loads(ws.recv(timeout=5))
+        update = read_message(ws.recv(timeout=5))
         assert update["type"] == "path"
         assert update["version"] == version + 1
         assert update["path"]["processed_m"][-1] == [9.0, 9.0, 99.0]
-        assert json.loads(ws.recv(timeout=5))["path_version"] == version + 1
+        assert read_message(ws.recv(timeout=5))["path_version"] == version + 1
     full = json.loads(server.latest_with_path() or "{}")
     assert full["path"]["processed_m"][-1] == [9.0, 9.0, 99.0]
     assert full["t_s"] == 99.0

@@ -14,7 +14,15 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from swarmpaint.errors import InputDataError
-from swarmpaint.ui.protocol import ACTION_TYPES, encode_snapshot, jsonable, parse_action
+from swarmpaint.ui.protocol import (
+    ACTION_TYPES,
+    decode_frame,
+    encode_frame,
+    encode_snapshot,
+    jsonable,
+    parse_action,
+    read_message,
+)
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
@@ -56,6 +64,72 @@ def _no_constants(name: str) -> None:
 def test_nested_values_encode_to_strict_json(value: Any) -> None:
     decoded = json.loads(encode_snapshot({"v": value}), parse_constant=_no_constants)
     assert decoded == {"v": _finite_or_none(value)}
+
+
+finite32 = st.floats(-1e4, 1e4, width=32)
+
+
+@given(
+    hnp.arrays(np.float64, st.tuples(st.integers(0, 40), st.just(3)), elements=finite32),
+    st.integers(0, 40),
+    st.text(max_size=20),
+)
+def test_a_snapshot_frame_carries_the_drone_arrays_as_float32_and_the_rest_as_json(
+    positions: np.ndarray, n_targets: int, mode: str
+) -> None:
+    airborne = np.arange(len(positions)) % 2 == 0
+    targets = positions[:n_targets] + 1.0 if n_targets <= len(positions) else None
+    snapshot = {
+        "mode": mode,
+        "drones": {"positions_m": positions, "airborne": airborne, "ids": [1, 2]},
+        "targets_m": targets,
+        "status": {"min_separation_m": float("inf")},
+    }
+    frame = encode_frame(snapshot)
+    got = read_message(frame)
+    assert got["mode"] == mode
+    assert got["drones"]["ids"] == [1, 2]
+    assert got["status"] == {"min_separation_m": None}
+    np.testing.assert_array_equal(np.reshape(got["drones"]["positions_m"], (-1, 3)), positions)
+    assert got["drones"]["airborne"] == airborne.tolist()
+    if targets is None:
+        assert got["targets_m"] is None
+    else:
+        np.testing.assert_allclose(np.reshape(got["targets_m"], (-1, 3)), targets, rtol=1e-6)
+    # Binary, not digits: 12 bytes a position and a target, 1 a flag, beside a short header.
+    assert len(frame) <= 400 + len(mode.encode()) * 6 + 25 * len(positions)
+    assert "positions_m" in snapshot["drones"]  # the caller's snapshot is left as it was
+
+
+def test_a_frame_places_each_array_at_a_multiple_of_four_bytes() -> None:
+    frame = encode_frame({"drones": {"positions_m": np.ones((3, 3)), "airborne": [True] * 3}})
+    length = int.from_bytes(frame[:4], "little")
+    header = json.loads(frame[4 : 4 + length])
+    start = (4 + length + 3) // 4 * 4
+    for entry in header["binary"]:
+        assert (start + entry["offset"]) % 4 == 0
+    assert [e["key"] for e in header["binary"]] == ["drones.positions_m", "drones.airborne"]
+    assert header["binary"][1]["offset"] == 36  # after 9 float32
+
+
+@pytest.mark.parametrize(
+    ("snapshot", "needle"),
+    [
+        ({"drones": {"positions_m": [[0.0, 1.0]]}}, "drones.positions_m"),
+        ({"targets_m": [["a", 1, 2]]}, "targets_m"),
+    ],
+)
+def test_drone_arrays_of_the_wrong_shape_name_what_was_wrong(
+    snapshot: dict[str, Any], needle: str
+) -> None:
+    with pytest.raises(InputDataError, match=needle):
+        encode_frame(snapshot)
+
+
+@pytest.mark.parametrize("data", [b"", b"\x05\x00\x00\x00{}", b'\xff\xff\x00\x00{"binary": []}'])
+def test_bytes_that_are_not_a_frame_are_refused_in_one_line(data: bytes) -> None:
+    with pytest.raises(InputDataError, match="not a SwarmPaint snapshot frame"):
+        decode_frame(data)
 
 
 def test_numpy_scalars_and_tuples_become_plain_values() -> None:

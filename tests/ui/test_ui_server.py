@@ -23,7 +23,7 @@ from websockets.sync.client import ClientConnection, connect
 
 import swarmpaint.ui.server as server_module
 from swarmpaint.errors import ConfigError
-from swarmpaint.ui.protocol import ACK, MAX_UNACKED
+from swarmpaint.ui.protocol import ACK, MAX_UNACKED, read_message
 from swarmpaint.ui.server import OperatorServer, UiAssetsMissingError, check_assets
 
 
@@ -38,7 +38,7 @@ def _connect(url: str, **kwargs: Any) -> ClientConnection:
 
 def _next_snapshot(ws: ClientConnection) -> dict[str, Any]:
     while True:
-        message = json.loads(ws.recv(timeout=5))
+        message = read_message(ws.recv(timeout=5))
         if message.get("type") != "action_result":
             return message  # type: ignore[no-any-return]
 
@@ -138,7 +138,7 @@ def test_actions_are_validated_queued_in_order_and_acknowledged(server: Operator
         for message in messages:
             ws.send(json.dumps(message))
         ws.send("not json")
-        results = [json.loads(ws.recv(timeout=5)) for _ in range(len(messages) + 1)]
+        results = [read_message(ws.recv(timeout=5)) for _ in range(len(messages) + 1)]
     assert [r["ok"] for r in results] == [True, False, True, False, False, True, False]
     assert "fly_to_the_moon" in results[1]["reason"]
     assert "t_s must not decrease" in results[4]["reason"]
@@ -155,7 +155,7 @@ def test_cross_origin_websocket_is_refused(server: OperatorServer) -> None:
         _connect(_ws_url(server), origin="http://attacker.example")
     with _connect(_ws_url(server), origin=f"http://127.0.0.1:{server.port}") as ws:
         ws.send(json.dumps({"type": "land"}))
-        assert json.loads(ws.recv(timeout=5))["ok"] is True
+        assert read_message(ws.recv(timeout=5))["ok"] is True
 
 
 def test_off_loopback_needs_a_token() -> None:
@@ -242,6 +242,6 @@ def test_an_acknowledging_page_gets_the_newest_snapshot_not_a_backlog(
         ws.send(json.dumps(ACK))
         assert _next_snapshot(ws)["seq"] == 100
         ws.send(json.dumps({"type": "land"}))
-        reply = json.loads(ws.recv(timeout=5))
+        reply = read_message(ws.recv(timeout=5))
     assert reply == {"type": "action_result", "ok": True, "action": "land"}
     assert server.actions() == [{"type": "land"}]

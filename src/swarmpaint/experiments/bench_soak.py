@@ -151,12 +151,20 @@ class SerializingScreen:
 
     def publish(self, snapshot: dict[str, Any]) -> None:
         """Serialize one snapshot."""
-        self.last_bytes = len(json.dumps(snapshot, allow_nan=False, separators=(",", ":")))
+        text = json.dumps(snapshot, allow_nan=False, separators=(",", ":"), default=_listed)
+        self.last_bytes = len(text)
         self.snapshots += 1
 
     def actions(self) -> list[dict[str, Any]]:
         """No screen actions: the hand does everything."""
         return []
+
+
+def _listed(value: Any) -> Any:
+    """numpy arrays (the snapshot's drone positions) as lists, for ``json.dumps``."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
 
 
 def rss_mb() -> float:

@@ -862,8 +862,10 @@ class OperatorSession:
                 else self.processed_path.points_m.tolist(),
                 "suggestion": None if self.suggestion is None else self.suggestion.as_dict(),
             },
-            "drones": {"positions_m": positions.tolist(), "airborne": airborne.tolist()},
-            "targets_m": np.asarray(state.goals_m, dtype=float).tolist(),
+            # numpy, not lists: the operator server sends these as binary (a list of 16 000
+            # positions alone took longer to build than a control tick).
+            "drones": {"positions_m": positions.copy(), "airborne": airborne.copy()},
+            "targets_m": np.array(state.goals_m, dtype=float),
             "status": {
                 "airborne": int(airborne.sum()),
                 "n_drones": int(positions.shape[0]),

@@ -6,8 +6,9 @@ that runs in a separate process, as a browser would (a page thread inside this p
 share the interpreter lock with the publisher and the server, and the figure would measure that
 contention instead of the server). It reports, all in one run on this machine:
 
-- the time to encode one SNAPSHOT-shaped dict with ``n`` drones to strict JSON, and its size
-  (the drawn path, sent once per change, is not part of it);
+- the time to encode one SNAPSHOT-shaped dict with ``n`` drones to the binary frame the pages
+  get (:func:`~swarmpaint.ui.protocol.encode_frame`) and to all-JSON text, and their sizes (the
+  drawn path, sent once per change, is not part of it);
 - the latency from :meth:`OperatorServer.publish` to the page receiving the text, at a 30 Hz
   publish rate (the operator screen's rate), median and 95th percentile;
 - a slow page: snapshots of the largest swarm published at 30 Hz to a page that takes
@@ -37,7 +38,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from swarmpaint.config import number_type
-from swarmpaint.ui.protocol import ACK, encode_snapshot
+from swarmpaint.ui.protocol import ACK, encode_frame, encode_snapshot, read_message
 from swarmpaint.ui.server import OperatorServer
 
 logger = logging.getLogger(__name__)
@@ -76,19 +77,21 @@ def snapshot_for(n_drones: int, t_s: float = 0.0) -> dict[str, Any]:
     }
 
 
-def encode_cost(n_drones: int, repeats: int = 50) -> dict[str, float]:
-    """Median encode time [ms] and size [kB] of one snapshot (without its path)."""
+def encode_cost(n_drones: int, repeats: int = 20) -> dict[str, float]:
+    """Median encode time [ms] and size [kB] of one snapshot (without its path): as the binary
+    frame pages get, and as all-JSON text (what pages got before, and what ``/api/snapshot``
+    serves)."""
     snap = {k: v for k, v in snapshot_for(n_drones).items() if k != "path"}
-    times_s = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        text = encode_snapshot(snap)
-        times_s.append(time.perf_counter() - start)
-    return {
-        "n_drones": n_drones,
-        "encode_ms": 1e3 * float(np.median(times_s)),
-        "size_kb": len(text) / 1024,
-    }
+    out: dict[str, float] = {"n_drones": n_drones}
+    for name, encode in (("frame", encode_frame), ("json", encode_snapshot)):
+        times_s = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            data = encode(snap)
+            times_s.append(time.perf_counter() - start)
+        out[f"{name}_ms"] = 1e3 * float(np.median(times_s))
+        out[f"{name}_kb"] = len(data) / 1024
+    return out
 
 
 def page(url: str, results: Connection, page_s: float, last_seq: int, acks: bool = True) -> None:
@@ -103,7 +106,7 @@ def page(url: str, results: Connection, page_s: float, last_seq: int, acks: bool
         results.send("ready")
         try:
             while True:
-                message = json.loads(ws.recv(timeout=PAGE_TIMEOUT_S))
+                message = read_message(ws.recv(timeout=PAGE_TIMEOUT_S))
                 if message.get("type") == "path":
                     continue
                 seq = int(message.get("seq", -1))
@@ -263,9 +266,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def format_text(result: dict[str, Any]) -> str:
     """The measurements as a short table."""
-    lines = ["snapshot encoding (strict JSON, path sent apart):"]
+    lines = ["snapshot encoding (path sent apart):"]
     lines += [
-        f"  {e['n_drones']:>6} drones: {e['encode_ms']:7.3f} ms, {e['size_kb']:8.1f} kB"
+        f"  {e['n_drones']:>6} drones: binary frame {e['frame_ms']:7.3f} ms, "
+        f"{e['frame_kb']:8.1f} kB; all JSON {e['json_ms']:7.3f} ms, {e['json_kb']:8.1f} kB "
+        f"({e['json_ms'] / max(e['frame_ms'], 1e-9):.1f}x the time)"
         for e in result["encode"]
     ]
     lat = result["latency"]

@@ -29,6 +29,7 @@ import math
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from swarmpaint.errors import InputDataError
 from swarmpaint.gestures.types import COMMAND_GESTURES, command_gestures
@@ -99,6 +100,102 @@ def encode_path(path: Any) -> str:
 def path_message(version: int, path_json: str) -> str:
     """The ``path`` message for pages: the path (JSON from :func:`encode_path`) of ``version``."""
     return f'{{"type":"path","version":{version},"path":{path_json}}}'
+
+
+FRAME_ARRAYS: tuple[tuple[tuple[str, ...], str, int], ...] = (
+    (("drones", "positions_m"), "float32", 3),
+    (("drones", "airborne"), "uint8", 0),
+    (("targets_m",), "float32", 3),
+)
+"""The per-drone arrays a snapshot frame carries as binary: key path, element type, columns (0 for
+one value per drone). They are what grows with the swarm: at 16 000 drones they are 2 MB of JSON
+text that took 140 ms to encode, and 400 kB of float32 that take well under a millisecond."""
+
+
+def encode_frame(snapshot: dict[str, Any]) -> bytes:
+    """One binary WebSocket message holding ``snapshot``: its per-drone arrays
+    (:data:`FRAME_ARRAYS`) as little-endian binary, everything else as strict JSON.
+
+    Layout: a uint32 (little-endian) length ``h``, ``h`` bytes of UTF-8 JSON, zero bytes up to a
+    multiple of 4, then the arrays, each starting at a multiple of 4. The JSON is the snapshot
+    without those arrays plus ``"binary": [{"key": "drones.positions_m", "dtype": "float32",
+    "shape": [n, 3], "offset": o}, ...]`` (``o`` in bytes from the end of the padding). A missing or null array
+    stays as it is in the JSON. Raises InputDataError when a value cannot be encoded.
+    """
+    rest: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in snapshot.items()}
+    arrays: list[tuple[str, npt.NDArray[Any]]] = []
+    for path, dtype, cols in FRAME_ARRAYS:
+        parent: dict[str, Any] = rest
+        for key in path[:-1]:
+            child = parent.get(key)
+            parent = child if isinstance(child, dict) else {}
+        value = parent.get(path[-1])
+        if value is None:
+            continue
+        try:
+            array = np.asarray(value, dtype=np.float64).astype(dtype)
+            array = array.reshape(-1, cols) if cols else array.reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise InputDataError(
+                f"snapshot {'.'.join(path)} cannot be sent to the operator screen: {exc}; "
+                f"give {'(n, ' + str(cols) + ') numbers' if cols else 'n booleans'}"
+            ) from exc
+        del parent[path[-1]]
+        arrays.append((".".join(path), np.ascontiguousarray(array, array.dtype.newbyteorder("<"))))
+    offsets = [0]
+    for _, array in arrays:
+        offsets.append(_aligned(offsets[-1] + array.nbytes))
+    header = [
+        {"key": key, "dtype": array.dtype.name, "shape": list(array.shape), "offset": offset}
+        for (key, array), offset in zip(arrays, offsets, strict=False)
+    ]
+    text = encode_snapshot({**rest, "binary": header}).encode()
+    start = _aligned(4 + len(text))
+    out = bytearray(start + offsets[-1])
+    out[:4] = len(text).to_bytes(4, "little")
+    out[4 : 4 + len(text)] = text
+    for (_, array), offset in zip(arrays, offsets, strict=False):
+        out[start + offset : start + offset + array.nbytes] = array.tobytes()
+    return bytes(out)
+
+
+def _aligned(n: int) -> int:
+    return (n + 3) // 4 * 4
+
+
+def decode_frame(data: bytes) -> dict[str, Any]:
+    """The snapshot of a frame from :func:`encode_frame`, with its arrays as nested lists (what
+    a page's decoder does, for clients written in Python). Raises InputDataError when ``data``
+    is not such a frame."""
+    try:
+        length = int.from_bytes(data[:4], "little")
+        if len(data) < 4 + length:
+            raise ValueError(f"{len(data)} bytes, shorter than its header of {length}")
+        snapshot: dict[str, Any] = json.loads(data[4 : 4 + length])
+        start = _aligned(4 + length)
+        for entry in snapshot.pop("binary"):
+            count = int(np.prod(entry["shape"]))
+            dtype = np.dtype(entry["dtype"]).newbyteorder("<")
+            array = np.frombuffer(data, dtype, count, start + entry["offset"])
+            value = array.reshape(entry["shape"])
+            *parents, last = entry["key"].split(".")
+            target = snapshot
+            for key in parents:
+                target = target.setdefault(key, {})
+            target[last] = (
+                value.astype(bool).tolist() if entry["dtype"] == "uint8" else value.tolist()
+            )
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputDataError(f"not a SwarmPaint snapshot frame: {exc}") from exc
+    return snapshot
+
+
+def read_message(message: str | bytes) -> dict[str, Any]:
+    """A message from the operator server as a dict: a binary snapshot frame or JSON text."""
+    if isinstance(message, bytes | bytearray | memoryview):
+        return decode_frame(bytes(message))
+    result: dict[str, Any] = json.loads(message)
+    return result
 
 
 def same_value(a: Any, b: Any) -> bool:

@@ -64,6 +64,8 @@ from swarmpaint.ui.protocol import (
     ACK,
     MAX_MESSAGE_BYTES,
     MAX_UNACKED,
+    decode_frame,
+    encode_frame,
     encode_path,
     encode_snapshot,
     path_message,
@@ -193,7 +195,7 @@ class OperatorServer:
         self._limiter = AttemptLimiter(clock)
         self._addresses = addresses
         self._lock = threading.Lock()
-        self._latest: str | None = None
+        self._frame: bytes | None = None
         self._path: Any = None
         self._path_version = 0
         self._path_json = "null"
@@ -328,11 +330,11 @@ class OperatorServer:
                 self._path_version += 1
                 self._path_json = encode_path(path)
             version = self._path_version
-        text = encode_snapshot(
+        frame = encode_frame(
             {**{k: v for k, v in snapshot.items() if k != "path"}, "path_version": version}
         )
         with self._lock:
-            self._latest = text
+            self._frame = frame
             self._published += 1
             loop = self._loop
         if loop is not None and not loop.is_closed():
@@ -340,15 +342,21 @@ class OperatorServer:
                 loop.call_soon_threadsafe(self._wake_clients)
 
     def latest(self) -> str | None:
-        """The JSON text of the newest snapshot (without its path), or None before the first."""
+        """The JSON text of the newest snapshot (without its path), or None before the first.
+
+        Pages get it as a binary frame (:func:`~swarmpaint.ui.protocol.encode_frame`); this text
+        is made on request, for the HTTP snapshot and for tools."""
         with self._lock:
-            return self._latest
+            frame = self._frame
+        return None if frame is None else encode_snapshot(decode_frame(frame))
 
     def latest_with_path(self) -> str | None:
         """The JSON text of the newest snapshot with its ``path``, or None before the first."""
         with self._lock:
-            latest, path_json = self._latest, self._path_json
-        return None if latest is None else f'{{"path":{path_json},{latest[1:]}'
+            frame, path_json = self._frame, self._path_json
+        if frame is None:
+            return None
+        return f'{{"path":{path_json},{encode_snapshot(decode_frame(frame))[1:]}'
 
     def actions(self) -> list[dict[str, Any]]:
         """Drain the validated operator actions received since the last call, oldest first."""
@@ -432,7 +440,7 @@ class OperatorServer:
         await websocket.accept()
         link = _PageLink()
         self._clients.add(link.wake)
-        if self.latest() is not None:
+        if self._frame is not None:
             link.wake.set()
         sender = asyncio.create_task(self._send_latest(websocket, link))
         try:
@@ -456,14 +464,14 @@ class OperatorServer:
                     link.unacked = 0
                 link.wake.clear()
                 with self._lock:
-                    latest, number = self._latest, self._published
+                    frame, number = self._frame, self._published
                     version, path_json = self._path_version, self._path_json
-                if latest is None or number == link.sent or not link.may_send():
+                if frame is None or number == link.sent or not link.may_send():
                     continue
                 if version != link.path_version:
                     await websocket.send_text(path_message(version, path_json))
                     link.path_version = version
-                await websocket.send_text(latest)
+                await websocket.send_bytes(frame)
                 link.sent_one(number)
 
     async def _answer(

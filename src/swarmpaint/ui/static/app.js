@@ -60,6 +60,7 @@ function setConnection(state, text) {
 function connect() {
   setConnection("connecting", "connecting…");
   ws = new WebSocket(socketUrl());
+  ws.binaryType = "arraybuffer";
   ws.onopen = () => {
     retryMs = 250;
     awaiting = [];
@@ -69,7 +70,7 @@ function connect() {
     setConnection("open", "live");
   };
   ws.onmessage = (ev) => {
-    const msg = JSON.parse(ev.data);
+    const msg = typeof ev.data === "string" ? JSON.parse(ev.data) : decodeFrame(ev.data);
     if (msg.type === "action_result") return onResult(msg);
     if (msg.type === "path") {
       drawnPath = { version: msg.version, path: msg.path || EMPTY_PATH };
@@ -90,6 +91,28 @@ function connect() {
     setTimeout(connect, retryMs);
     retryMs = Math.min(retryMs * 2, 3000);
   };
+}
+
+// A snapshot comes as one binary frame (protocol.encode_frame): a uint32 length h, h bytes of JSON,
+// padding to 4 bytes, then the per-drone arrays that the JSON's "binary" list places. Rows of an
+// (n, 3) array become views into the one buffer: nothing is copied per drone.
+const TEXT = new TextDecoder();
+const TYPED = { float32: Float32Array, uint8: Uint8Array };
+function decodeFrame(buffer) {
+  const h = new DataView(buffer).getUint32(0, true);
+  const msg = JSON.parse(TEXT.decode(new Uint8Array(buffer, 4, h)));
+  const start = Math.ceil((4 + h) / 4) * 4;
+  for (const { key, dtype, shape, offset } of msg.binary || []) {
+    const data = new TYPED[dtype](buffer, start + offset, shape.reduce((a, b) => a * b, 1));
+    const cols = shape[1];
+    const value = cols ? Array.from({ length: shape[0] }, (_, i) => data.subarray(i * cols, (i + 1) * cols)) : data;
+    const names = key.split(".");
+    let target = msg;
+    for (const name of names.slice(0, -1)) target = target[name] ??= {};
+    target[names[names.length - 1]] = value;
+  }
+  delete msg.binary;
+  return msg;
 }
 
 function send(action) {

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from swarmpaint.bus import messages
+from swarmpaint.bus import fleet_codec, messages
 from swarmpaint.bus.node import _Latest
 from swarmpaint.errors import InputDataError
+from swarmpaint.swarm.formations import Figure, Shape
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
 
@@ -129,3 +132,16 @@ def test_bad_bus_settings_are_refused_when_the_configuration_loads(
 
     with pytest.raises(ConfigError, match=match):
         Config().replace("bus", **changes)
+
+
+def test_a_drawn_figure_crosses_the_bus_as_its_unit_slots() -> None:
+    figure, _ = Figure.from_slots([[0.0, 0.0, 1.0], [0.5, 0.0, 1.5], [1.0, 0.0, 1.0]], "heart")
+    data = json.loads(json.dumps(fleet_codec.layout_json(figure)))
+    back = fleet_codec.layout_from_json(data)
+    assert isinstance(back, Figure)
+    assert back.label == "heart"
+    np.testing.assert_allclose(back.unit_m, figure.unit_m)
+    assert fleet_codec.layout_from_json(fleet_codec.layout_json(Shape.SQUARE)) == "square"
+    assert fleet_codec.layout_from_json(None) is None
+    with pytest.raises(InputDataError, match="formation figure must be finite"):
+        fleet_codec.layout_from_json({"figure": [[1.0, 2.0]]})

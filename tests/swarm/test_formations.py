@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.distance import pdist
 
 from swarmpaint.errors import InputDataError
-from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.swarm.formations import Figure, Shape, as_layout, formation_slots
 
 shapes = st.sampled_from(list(Shape))
 centres = st.tuples(*(st.floats(-5.0, 5.0),) * 2, st.floats(0.2, 3.0))
@@ -130,3 +130,37 @@ def test_bad_formation_requests_say_what_is_wrong(
 ) -> None:
     with pytest.raises(InputDataError, match=match):
         formation_slots(shape, n, centre, spacing)
+
+
+figure_slots = st.integers(2, 30).flatmap(
+    lambda n: st.lists(st.tuples(*(st.floats(-3.0, 3.0),) * 3), min_size=n, max_size=n, unique=True)
+)
+
+
+@settings(max_examples=100, deadline=None)
+@given(slots=figure_slots, rotation=st.floats(-7.0, 7.0), scale=st.floats(0.2, 3.0))
+def test_a_figure_gives_back_its_slots_and_scales_and_turns_like_a_shape(
+    slots: list[tuple[float, float, float]], rotation: float, scale: float
+) -> None:
+    points = np.array(slots)
+    if pdist(points).min() < 1e-3:
+        return  # two slots in one place are not a figure
+    figure, spacing = Figure.from_slots(points)
+    assert pdist(figure.unit_m).min() == pytest.approx(1.0)
+    centre = points.mean(axis=0)
+    assert_allclose(formation_slots(figure, len(points), centre, spacing), points, atol=1e-9)
+    turned = formation_slots(figure, len(points), centre, scale * spacing, rotation)
+    # Turning about the vertical axis and scaling: heights scale, distances scale, mean stays.
+    assert_allclose(turned.mean(axis=0), centre, atol=1e-9)
+    assert_allclose(turned[:, 2] - centre[2], scale * (points[:, 2] - centre[2]), atol=1e-9)
+    assert_allclose(pdist(turned), scale * pdist(points), rtol=1e-9, atol=1e-9)
+
+
+def test_a_figure_is_refused_for_another_swarm_size_and_without_two_slots() -> None:
+    figure, _ = Figure.from_slots([[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
+    with pytest.raises(InputDataError, match="has 3 slots, not 4"):
+        formation_slots(figure, 4, np.zeros(3), 1.0)
+    with pytest.raises(InputDataError, match="two or more distinct slots"):
+        Figure.from_slots([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    assert as_layout(figure) is figure
+    assert as_layout("circle") is Shape.CIRCLE

@@ -304,3 +304,69 @@ def test_the_answers_fit_on_the_camera_view_at_every_window_size(
             assert errors == []
     finally:
         context.close()
+
+
+def _formation_script() -> list[Any]:
+    """Take off and formation mode by hand (rock), then a relaxed hand while the mouse draws."""
+    demo = pytest.importorskip("swarmpaint.experiments.make_demo_recording")
+    segment = demo.Segment
+    return demo.render(
+        [
+            segment("no hand", 1.0, None),
+            segment("take off", 1.8, Gesture.THUMBS_UP),
+            segment("swarm climbs", 3.5, None),
+            segment("formation mode", 1.2, Gesture.ROCK),
+            segment("the mouse draws a figure", 150.0, Gesture.NONE),
+        ]
+    )
+
+
+def test_a_figure_drawn_in_formation_mode_shows_how_many_fit_and_is_flown(
+    page: Any, artifacts_dir: Path
+) -> None:
+    """Formation mode: a circle drawn with the mouse is offered with a ring per drone and the
+    count that fits, in the answers' bar; Fly figure (A) sends the swarm onto it (issue 12)."""
+    import threading
+
+    operator_runs = pytest.importorskip("swarmpaint.app.operator_runs")
+    cfg = Config().replace("swarm", n_drones=6)
+    frames = _formation_script()
+    with OperatorServer(port=0) as server:
+        publisher = RecordingPublisher(server)
+        page.goto(server.url)
+        page.wait_for_function("window.swarmpaint.connected")
+        thread = threading.Thread(
+            target=operator_runs.run_recording,
+            args=(cfg, frames, _fast_clock()),
+            kwargs={"publisher": publisher},
+            daemon=True,
+        )
+        thread.start()
+        page.wait_for_function("window.swarmpaint.lastSnapshot?.mode === 'formation'")
+        a = np.linspace(0.0, 2.0 * np.pi, 90)
+        _draw(page, np.column_stack([320 + 150 * np.cos(a), 200 + 150 * np.sin(a)]))
+        s = _suggestion(page)
+        assert s["kind"] == "figure"
+        assert (s["n_drones"], s["fits"]) == (6, 9)
+        assert page.locator("#assist-title").inner_text() == "FIGURE OF 6 DRONES (9 FIT)?"
+        assert page.locator("#btn-accept").inner_text().startswith("Fly figure")
+        assert page.locator("#btn-keep").inner_text().startswith("Discard")
+        slots = np.asarray(s["slots_m"])
+        # a ring on the canvas round each slot's place (the camera view shows x and z)
+        for x, _, z in slots:
+            px = [(x / 2.0 + 0.5) * 640, (1 - z / 2.0) * 480]
+            assert _lime_pixels_along(page, [px[0] - 7, px[1]], [px[0] + 7, px[1]]) >= 2
+        page.screenshot(path=str(artifacts_dir / "ui_figure_offered.png"))
+        assert page.evaluate("window.swarmpaint.lastSnapshot.phase") != "formation"
+        page.keyboard.press("a")
+        page.wait_for_function(
+            """(slots) => {
+              const pos = window.swarmpaint.dronePositions();
+              return slots.every((s) => pos.some((p) => Math.hypot(p[0] - s[0], p[1] - s[1], p[2] - s[2]) < 0.08));
+            }""",
+            arg=slots.tolist(),
+            timeout=60_000,
+        )
+        assert page.locator("#assist").is_hidden()
+        page.screenshot(path=str(artifacts_dir / "ui_figure_flown.png"))
+        thread.join(120)

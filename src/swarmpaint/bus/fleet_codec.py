@@ -24,6 +24,7 @@ import numpy as np
 from swarmpaint.bus.messages import _HEADER, MAGIC
 from swarmpaint.errors import InputDataError
 from swarmpaint.swarm.fleet import FleetPhase, FleetState
+from swarmpaint.swarm.formations import Figure, Layout
 from swarmpaint.trajectory.types import TimedPath
 
 FLEET_STATE = 4
@@ -131,6 +132,28 @@ def path_from_json(data: Any) -> TimedPath | None:
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise InputDataError(f"a path on the bus is malformed: {exc}") from None
+
+
+def layout_json(shape: Any) -> Any:
+    """A formation layout for a command: a shape's name, or a drawn figure's unit slots."""
+    if isinstance(shape, Figure):
+        return {"figure": shape.unit_m.tolist(), "label": shape.label}
+    return None if shape is None else str(shape)
+
+
+def layout_from_json(data: Any) -> Layout | str | None:
+    """The layout of :func:`layout_json` (a name stays a name; the fleet checks it)."""
+    if data is None:
+        return None
+    if not isinstance(data, dict):
+        return str(data)
+    try:
+        unit = np.asarray(data["figure"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputDataError(f"formation figure is malformed: {exc}") from exc
+    if unit.ndim != 2 or unit.shape[1] != 3 or not np.all(np.isfinite(unit)):
+        raise InputDataError(f"formation figure must be finite (n, 3) numbers, got {unit.shape}")
+    return Figure(unit, str(data.get("label", "figure")))
 
 
 def encode_command(

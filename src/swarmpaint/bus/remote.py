@@ -183,7 +183,7 @@ class RemoteFleet:
         """Fly into a formation."""
         self._call(
             "go_to_formation",
-            shape=str(shape),
+            shape=fleet_codec.layout_json(shape),
             center_m=np.asarray(center_m, dtype=float).tolist(),
             spacing_m=spacing_m,
             rotation_rad=rotation_rad,
@@ -202,7 +202,7 @@ class RemoteFleet:
             center_m=np.asarray(center_m, dtype=float).tolist(),
             spacing_m=spacing_m,
             rotation_rad=rotation_rad,
-            shape=None if shape is None else str(shape),
+            shape=fleet_codec.layout_json(shape),
         )
 
     # the bus --------------------------------------------------------------------------------

@@ -26,7 +26,7 @@ import numpy.typing as npt
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError
 from swarmpaint.gestures.pose import HandPose
-from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.swarm.formations import Figure, Layout, formation_slots
 from swarmpaint.swarm.safety import goal_bounds
 from swarmpaint.trajectory.processing import screen_to_world
 
@@ -92,7 +92,7 @@ class HandFormationMapper:
         rotation = float(np.clip(-hand.roll_rad, -s.max_rotation_rad, s.max_rotation_rad))
         return FormationPose(center, spacing, rotation)
 
-    def update(self, hand: HandPose, t_s: float, shape: Shape) -> FormationPose:
+    def update(self, hand: HandPose, t_s: float, shape: Layout) -> FormationPose:
         """Move the smoothed pose towards the hand's target at ``t_s``; returns it clamped."""
         goal = self.target(hand)
         if self._pose is None or self._t_s is None:
@@ -111,7 +111,7 @@ class HandFormationMapper:
         self._t_s = t_s
         return self._pose
 
-    def clamp(self, pose: FormationPose, shape: Shape) -> FormationPose:
+    def clamp(self, pose: FormationPose, shape: Layout) -> FormationPose:
         """``pose`` with spacing in range and every slot inside the geofence (see module doc)."""
         s = self.cfg.session
         lo, hi = goal_bounds(self.cfg)
@@ -119,9 +119,13 @@ class HandFormationMapper:
         unit = formation_slots(shape, self.n_drones, np.zeros(3), 1.0, pose.rotation_rad)
         reach_lo, reach_hi = unit.min(axis=0), unit.max(axis=0)
         extent = np.maximum(reach_hi - reach_lo, 1e-12)
-        fit = float(np.min(((hi - lo) / extent)[:2]))
-        spacing = float(np.clip(pose.spacing_m, s.min_spacing_m, s.max_spacing_m))
-        spacing = max(min(spacing, fit), s.min_spacing_m)
+        fit = float(np.min((hi - lo) / extent))  # a flat shape has no height to fit
+        smallest = s.min_spacing_m
+        if isinstance(shape, Figure):  # drawn at the safe spacing or wider: keep its size
+            swarm = self.cfg.swarm
+            smallest = min(smallest, swarm.safety_distance_m + swarm.safety_margin_m)
+        spacing = float(np.clip(pose.spacing_m, smallest, max(s.max_spacing_m, smallest)))
+        spacing = max(min(spacing, fit), smallest)
         c_lo, c_hi = lo - spacing * reach_lo, hi - spacing * reach_hi
         center = np.where(c_lo <= c_hi, np.clip(pose.center_m, c_lo, c_hi), (c_lo + c_hi) / 2.0)
         return FormationPose(center, spacing, pose.rotation_rad)

@@ -55,6 +55,7 @@ from swarmpaint.config import Config
 from swarmpaint.errors import FlightError, InputDataError
 from swarmpaint.gestures.pose import HandPose
 from swarmpaint.gestures.types import Gesture, GestureEstimate
+from swarmpaint.session.figures import FigureOffer, offer_figure
 from swarmpaint.session.formation_control import FormationPose, HandFormationMapper
 from swarmpaint.session.modes import AIRBORNE_MODES, Command, GestureMap, Mode
 from swarmpaint.session.shape_assist import (
@@ -64,7 +65,7 @@ from swarmpaint.session.shape_assist import (
     fit_shape,
     on_screen,
 )
-from swarmpaint.swarm.formations import Shape
+from swarmpaint.swarm.formations import Layout, Shape
 from swarmpaint.swarm.safety import outside_geofence
 from swarmpaint.trajectory.editing import DrawnPath
 from swarmpaint.trajectory.processing import process_path
@@ -172,7 +173,7 @@ class FleetControl(Protocol):
         rotation_rad: float = ...,
     ) -> None: ...
     def go_to_formation(
-        self, shape: Shape, center_m: FloatArray, spacing_m: float, rotation_rad: float
+        self, shape: Layout, center_m: FloatArray, spacing_m: float, rotation_rad: float
     ) -> None: ...
     def set_formation_pose(
         self, center_m: FloatArray, spacing_m: float, rotation_rad: float
@@ -210,7 +211,7 @@ class OperatorSession:
         """Commands refused by the fleet or the path processing."""
         self.camera_ok = True
         """Set by the run loop: False while no camera frames arrive (the failsafe names it)."""
-        self.shape: Shape | None = None
+        self.shape: Layout | None = None
         self.formation: FormationPose | None = None
         self.following = False
         self.pen_is_down = False
@@ -230,6 +231,8 @@ class OperatorSession:
         self._raw: GestureEstimate | None = None
         self._awaiting_formation = False
         self._suggestion: ShapeSuggestion | None = None
+        self._figure: FigureOffer | None = None
+        """A figure drawn in formation mode, shown with its slots until answered."""
         self._follow_ups: list[Callable[[], object]] = []
         """Work that follows the command being executed (an assist after pen up, a mouse path
         flown once its suggestion is answered)."""
@@ -656,6 +659,8 @@ class OperatorSession:
         return s
 
     def _accept_shape(self) -> Mode | None:
+        if self.figure is not None:
+            return self._fly_figure()
         s = self._answer("accept_shape")
         if s is None:
             return None
@@ -663,6 +668,10 @@ class OperatorSession:
         return Mode.DRAW
 
     def _keep_stroke(self) -> Mode | None:
+        if self.figure is not None:
+            self._figure = None
+            self._note("figure discarded")
+            return Mode.FORMATION
         s = self._answer("keep_stroke")
         if s is None:
             return None
@@ -671,6 +680,40 @@ class OperatorSession:
 
     # -- formation ------------------------------------------------------------------------
 
+    @property
+    def figure(self) -> FigureOffer | None:
+        """The figure drawn in formation mode and not answered yet (module docstring)."""
+        return self._figure if self.mode == Mode.FORMATION else None
+
+    def _offer_figure(self, points_px: FloatArray) -> None:
+        positions = np.asarray(self.fleet.state.positions_m, dtype=float)
+        depth_m = (
+            float(positions[:, 1].mean()) if self.formation is None else self.formation.center_m[1]
+        )
+        try:
+            self._figure = offer_figure(points_px, self.cfg, len(positions), depth_m)
+        except InputDataError as exc:
+            self._figure = None
+            self._ignore("figure", f"figure not taken: {exc}")
+            return
+        self._note(f"{self._figure.as_dict()['label']}: A flies it, K discards it")
+
+    def _fly_figure(self) -> Mode:
+        offer = self._figure
+        assert offer is not None
+        self._figure = None
+        self.shape, self.following = offer.figure, False
+        pose = FormationPose(offer.center_m, offer.spacing_m, 0.0)
+        self.formation = self._formation_mapper().clamp(pose, offer.figure)
+        self._go_to_formation(self.formation)
+        return Mode.FORMATION
+
+    def _suggestion_snapshot(self) -> dict[str, Any] | None:
+        """``path.suggestion``: the shape suggested for a stroke, or the figure on offer."""
+        if self.suggestion is not None:
+            return self.suggestion.as_dict()
+        return None if self.figure is None else self.figure.as_dict()
+
     def _formation_mapper(self) -> HandFormationMapper:
         if self._mapper is None:
             n = int(np.asarray(self.fleet.state.positions_m).shape[0])
@@ -678,7 +721,7 @@ class OperatorSession:
             self._mapper.check()
         return self._mapper
 
-    def _shape(self) -> Shape:
+    def _shape(self) -> Layout:
         return self.shape or Shape.LINE
 
     def _formation_mode(self) -> Mode:
@@ -795,6 +838,9 @@ class OperatorSession:
             return []
         keep = np.concatenate([[True], p[1:, 2] > np.maximum.accumulate(p[:, 2])[:-1]])
         p = p[keep]
+        if self.mode == Mode.FORMATION:
+            self._offer_figure(self._on_screen(p[:, :2]))
+            return []
         self._stop_hand_input()
         self.path.clear()
         self.path_from_mouse = True
@@ -860,7 +906,7 @@ class OperatorSession:
                 "processed_m": []
                 if self.processed_path is None
                 else self.processed_path.points_m.tolist(),
-                "suggestion": None if self.suggestion is None else self.suggestion.as_dict(),
+                "suggestion": self._suggestion_snapshot(),
             },
             # numpy, not lists: the operator server sends these as binary (a list of 16 000
             # positions alone took longer to build than a control tick).

@@ -66,7 +66,7 @@ from swarmpaint.swarm.assignment import (
     synchronized_clearance_m,
 )
 from swarmpaint.swarm.controller import SwarmController
-from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.swarm.formations import Layout, Shape, as_layout, formation_slots
 from swarmpaint.swarm.potentials import norms
 from swarmpaint.swarm.safety import (
     MIN_FLIGHT_HEIGHT_M,
@@ -219,7 +219,7 @@ class Fleet:
         self._goal_vel = np.zeros((n, 3))
         self._active = np.zeros(n, dtype=bool)
         self._command_vel = np.zeros((n, 3))
-        self._shape: Shape | None = None
+        self._shape: Layout | None = None
         self._perm = np.arange(n)
         self._spacing_m = self._cfg.swarm.spacing_m
         self._plan: _PathPlan | None = None
@@ -354,7 +354,7 @@ class Fleet:
 
     def go_to_formation(
         self,
-        shape: Shape | str,
+        shape: Layout | str,
         center_m: npt.ArrayLike,
         spacing_m: float | None = None,
         rotation_rad: float = 0.0,
@@ -367,7 +367,7 @@ class Fleet:
             FleetPhase.FOLLOWING_PATH,
             FleetPhase.FORMATION,
         )
-        self._shape = Shape(shape)
+        self._shape = as_layout(shape)
         slots = self._fitted_slots(center_m, spacing_m, rotation_rad)
         state = self._backend.state()
         self._perm = assign_slots(state.positions_m, slots)
@@ -381,11 +381,11 @@ class Fleet:
         center_m: npt.ArrayLike,
         spacing_m: float | None = None,
         rotation_rad: float = 0.0,
-        shape: Shape | str | None = None,
+        shape: Layout | str | None = None,
     ) -> None:
         """Move, spread and turn the current formation (hand control); re-assigns only on a new shape."""
         self._require("set the formation pose", FleetPhase.FORMATION)
-        if shape is not None and Shape(shape) is not self._shape:
+        if shape is not None and as_layout(shape) is not self._shape:
             self.go_to_formation(shape, center_m, spacing_m, rotation_rad)
             return
         slots = self._fitted_slots(center_m, spacing_m, rotation_rad)

@@ -22,10 +22,12 @@ Shapes, with ``s = spacing_m``:
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import cKDTree
 
 from swarmpaint.errors import InputDataError
 
@@ -42,8 +44,51 @@ class Shape(StrEnum):
     GRID = "grid"
 
 
+@dataclass(frozen=True, eq=False)
+class Figure:
+    """A formation of a figure the operator drew (issue 12): one slot per drone, given as
+    ``unit_m`` ``(n, 3)``, the slots' offsets from their mean at spacing 1 (the nearest two
+    slots 1 apart). Like a shape, it is scaled by the spacing and turned about the vertical
+    axis; unlike the shapes it may stand upright (a figure drawn on the camera view lies in the
+    x-z plane, facing the camera)."""
+
+    unit_m: FloatArray
+    label: str = "figure"
+
+    def __str__(self) -> str:
+        return self.label
+
+    @classmethod
+    def from_slots(cls, slots_m: npt.ArrayLike, label: str = "figure") -> tuple[Figure, float]:
+        """The figure of slots ``(n, 3)`` [m] and the spacing [m] that gives them back."""
+        slots = np.asarray(slots_m, dtype=np.float64)
+        if slots.ndim != 2 or slots.shape[1] != 3 or not np.all(np.isfinite(slots)):
+            raise InputDataError(f"figure slots must be finite (n, 3) metres, got {slots.shape}")
+        spacing = nearest_spacing(slots)
+        if not spacing > 0:
+            raise InputDataError("a figure needs two or more distinct slots")
+        return cls((slots - slots.mean(axis=0)) / spacing, label), spacing
+
+
+Layout = Shape | Figure
+"""What a formation is laid out by: a named shape, or a drawn figure."""
+
+
+def as_layout(shape: Layout | str) -> Layout:
+    """``shape`` as a :class:`Shape` (InputDataError naming the shapes if unknown) or the figure."""
+    return shape if isinstance(shape, Figure) else _parse_shape(shape)
+
+
+def nearest_spacing(slots_m: FloatArray) -> float:
+    """The smallest distance between two of ``slots_m`` [m] (k-d tree; inf for one slot)."""
+    if len(slots_m) < 2:
+        return math.inf
+    distances, _ = cKDTree(slots_m).query(slots_m, k=2)
+    return float(distances[:, 1].min())
+
+
 def formation_slots(
-    shape: Shape | str,
+    shape: Layout | str,
     n: int,
     center_m: npt.ArrayLike,
     spacing_m: float,
@@ -51,10 +96,10 @@ def formation_slots(
 ) -> FloatArray:
     """Slot positions ``(n, 3)`` [m; world frame] of ``shape`` for ``n`` drones.
 
-    The slots lie in the horizontal plane at ``center_m[2]``, their mean at ``center_m``, rotated by
-    ``rotation_rad`` about the vertical axis; neighbouring slots are ``spacing_m`` apart.
+    The slots of a shape lie in the horizontal plane at ``center_m[2]``, their mean at
+    ``center_m``, rotated by ``rotation_rad`` about the vertical axis; neighbouring slots are
+    ``spacing_m`` apart. A :class:`Figure` keeps its own heights, scaled by ``spacing_m``.
     """
-    kind = _parse_shape(shape)
     center = np.asarray(center_m, dtype=np.float64)
     if center.shape != (3,) or not np.all(np.isfinite(center)):
         raise InputDataError(f"formation centre must be 3 finite numbers [m], got {center_m!r}")
@@ -64,13 +109,17 @@ def formation_slots(
         raise InputDataError(f"formation spacing must be a positive number [m], got {spacing_m!r}")
     if not math.isfinite(rotation_rad):
         raise InputDataError(f"formation rotation must be finite [rad], got {rotation_rad!r}")
-    planar = _LAYOUTS[kind](n) * spacing_m
-    planar -= planar.mean(axis=0)
+    if isinstance(shape, Figure):
+        if len(shape.unit_m) != n:
+            raise InputDataError(f"the {shape} has {len(shape.unit_m)} slots, not {n}")
+        offsets = shape.unit_m * spacing_m
+    else:
+        planar = _LAYOUTS[_parse_shape(shape)](n) * spacing_m
+        offsets = np.column_stack([planar - planar.mean(axis=0), np.zeros(n)])
     cos, sin = math.cos(rotation_rad), math.sin(rotation_rad)
-    rotated = planar @ np.array([[cos, sin], [-sin, cos]])
     slots = np.empty((n, 3))
-    slots[:, :2] = rotated + center[:2]
-    slots[:, 2] = center[2]
+    slots[:, :2] = offsets[:, :2] @ np.array([[cos, sin], [-sin, cos]]) + center[:2]
+    slots[:, 2] = offsets[:, 2] + center[2]
     return slots
 
 

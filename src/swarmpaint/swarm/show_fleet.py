@@ -48,7 +48,7 @@ from swarmpaint.swarm.fleet import (
     FleetPhase,
     FleetState,
 )
-from swarmpaint.swarm.formations import Shape
+from swarmpaint.swarm.formations import Layout, Shape
 from swarmpaint.swarm.safety import goal_bounds, min_separation_m
 from swarmpaint.swarm.shows import UNTANGLE_WITHIN_M, ShowPlan, min_jerk, untangle
 from swarmpaint.trajectory.types import TimedPath
@@ -131,7 +131,7 @@ class ShowFleet(Fleet):
 
     def go_to_formation(
         self,
-        shape: Shape | str,
+        shape: Layout | str,
         center_m: npt.ArrayLike,
         spacing_m: float | None = None,
         rotation_rad: float = 0.0,
@@ -155,7 +155,7 @@ class ShowFleet(Fleet):
         center_m: npt.ArrayLike,
         spacing_m: float | None = None,
         rotation_rad: float = 0.0,
-        shape: Shape | str | None = None,
+        shape: Layout | str | None = None,
     ) -> None:
         """Move, turn and scale the show relative to the pose it started with (module docstring)."""
         self._require("set the show's pose", FleetPhase.FORMATION)

@@ -130,7 +130,7 @@ function onResult(msg) {
   debug.results.push(msg);
   study.onResult(msg, awaiting.shift());
   if (!msg.ok) toast(msg.reason, true);
-  else if (msg.action === "mouse_path") toast("path sent");
+  else if (msg.action === "mouse_path") toast(lower(debug.lastSnapshot?.mode) === "formation" ? "figure sent" : "path sent");
   else if (msg.action === "emergency_land") toast("EMERGENCY LAND sent", true);
 }
 
@@ -374,10 +374,12 @@ function renderAssist(s) {
   if (!sug) return;
   if (debug.suggestionsSeen.at(-1) !== sug) debug.suggestionsSeen = [...debug.suggestionsSeen.slice(-9), sug];
   const mouse = sug.source === "mouse"; // a mouse stroke is flown once answered
+  const figure = sug.kind === "figure"; // formation mode: the drones take the drawn figure
+  $("assist-kicker").textContent = figure ? "formation from your drawing" : "shape assist";
   $("assist-title").textContent = `${pretty(sug.label || sug.kind)}?`;
-  $("btn-accept").firstChild.textContent = mouse ? "Fly shape " : "Take shape ";
-  $("btn-keep").firstChild.textContent = mouse ? "Fly as drawn " : "Keep as drawn ";
-  const gestureOf = (command) => (s.gesture_map || []).find((r) => lower(r.mode) === "draw" && r.command === command);
+  $("btn-accept").firstChild.textContent = figure ? "Fly figure " : mouse ? "Fly shape " : "Take shape ";
+  $("btn-keep").firstChild.textContent = figure ? "Discard " : mouse ? "Fly as drawn " : "Keep as drawn ";
+  const gestureOf = (command) => !figure && (s.gesture_map || []).find((r) => lower(r.mode) === "draw" && r.command === command);
   for (const [command, id, btn] of [["accept_shape", "accept-gesture", "btn-accept"], ["keep_stroke", "keep-gesture", "btn-keep"]]) {
     const row = gestureOf(command);
     $(id).textContent = row ? `or ${pretty(row.gesture)}` : "";

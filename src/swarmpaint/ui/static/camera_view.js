@@ -218,6 +218,15 @@ export class CameraView {
       ctx.fill();
     }
     this.drawArrow(ctx, pts, 14 * scale);
+    // A figure for the swarm: a ring where each drone will be.
+    ctx.strokeStyle = SUGGESTION_COLOUR;
+    ctx.lineWidth = 2 * scale;
+    for (const slot of suggestion.slots_m || []) {
+      const [x, y] = this.worldToScreen(slot);
+      ctx.beginPath();
+      ctx.arc(x, y, 7 * scale, 0, 2 * Math.PI);
+      ctx.stroke();
+    }
     this.drawShapeLabel(ctx, pts, String(suggestion.label || suggestion.kind || "shape"), scale);
     ctx.restore();
   }

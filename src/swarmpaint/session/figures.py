@@ -1,0 +1,93 @@
+"""A figure drawn in formation mode becomes the formation (issue 12).
+
+In formation mode a stroke drawn with the mouse on the camera view is not a path to fly but a
+figure for the swarm to take: the drones spread evenly along it
+(:func:`swarmpaint.swarm.contours.contour_slots`), every two at least the safety distance plus
+its margin apart. The figure stands where it was drawn, upright in the plane the camera view
+shows (x right, z up, through Eq. 1), at the depth of the formation now. A stroke whose ends
+meet (within :data:`CLOSED_FRACTION` of its size) is a closed outline; otherwise the drones run
+from one end to the other.
+
+Nothing flies before the operator has seen how it comes out: :func:`offer_figure` gives the
+slots and how many drones the figure could hold at the smallest safe spacing, the screen shows
+them, and the operator flies it or discards it. A figure too small for the swarm is refused in
+one line that says how many fit. Once flown the figure is a formation like the others: the hand
+moves, turns and scales it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarmpaint.config import Config
+from swarmpaint.errors import InputDataError
+from swarmpaint.swarm.contours import contour_slots, how_many_fit, make_contour
+from swarmpaint.swarm.formations import Figure
+from swarmpaint.trajectory.processing import screen_to_world
+
+FloatArray = npt.NDArray[np.float64]
+
+CLOSED_FRACTION = 0.15
+"""A stroke whose ends are closer than this share of its larger side is a closed outline."""
+
+
+@dataclass(frozen=True)
+class FigureOffer:
+    """A drawn figure with the swarm's slots on it, awaiting the operator's answer."""
+
+    figure: Figure
+    center_m: FloatArray
+    spacing_m: float
+    """Nearest two slots [m]: the figure flies at the size it was drawn."""
+    slots_m: FloatArray
+    fits: int
+    """Drones the figure could hold at the smallest safe spacing."""
+    points_px: FloatArray
+    closed: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        """The snapshot's ``path.suggestion`` (the screen shows it as it shows a fitted shape)."""
+        n = len(self.slots_m)
+        preview = np.vstack([self.slots_m, self.slots_m[:1]]) if self.closed else self.slots_m
+        return {
+            "kind": "figure",
+            "label": f"figure of {n} drones ({self.fits} fit)",
+            "points_px": self.points_px,
+            "corners_px": [],
+            "closed": self.closed,
+            "source": "mouse",
+            "preview_m": preview,
+            "slots_m": self.slots_m,
+            "fits": self.fits,
+            "n_drones": n,
+            "spacing_m": self.spacing_m,
+        }
+
+
+def offer_figure(
+    points_px: npt.ArrayLike, cfg: Config, n_drones: int, depth_m: float
+) -> FigureOffer:
+    """The figure of a stroke ``(m, 2)`` [screen px] for ``n_drones`` at depth ``depth_m``;
+    InputDataError (saying how many fit) when the swarm does not fit on it."""
+    px = np.asarray(points_px, dtype=np.float64)
+    world = screen_to_world(px, None, cfg.screen, cfg.zone)
+    world[:, 1] = depth_m
+    size_m = float(np.ptp(world, axis=0).max()) if len(world) else 0.0
+    closed = bool(
+        len(world) > 2 and np.linalg.norm(world[-1] - world[0]) < CLOSED_FRACTION * size_m
+    )
+    contour = make_contour(world, closed, "drawn figure")
+    smallest_m = cfg.swarm.safety_distance_m + cfg.swarm.safety_margin_m
+    fits = how_many_fit(contour, smallest_m)
+    if fits < n_drones:
+        raise InputDataError(
+            f"the figure holds {fits} of the {n_drones} drones at {smallest_m:.2f} m apart: "
+            "draw it larger"
+        )
+    slots = contour_slots(contour, n_drones, smallest_m)
+    figure, spacing_m = Figure.from_slots(slots, "figure")
+    return FigureOffer(figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed)

@@ -1,0 +1,158 @@
+"""Formation mode: a figure drawn with the mouse becomes the formation, once the operator has
+seen it (issue 12). Real session, fleet and quadrotor simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from session_poses import hand
+
+from swarmpaint.gestures.types import Gesture
+from swarmpaint.session import Mode
+from swarmpaint.swarm.formations import Figure
+from swarmpaint.swarm.safety import min_separation_m
+from swarmpaint.trajectory.processing import screen_to_world
+from swarmpaint.ui.protocol import encode_frame, read_message
+
+CENTRE_PX = np.array([320.0, 200.0])
+
+
+def _circle_px(radius_px: float, points: int = 120) -> np.ndarray:
+    """A mouse stroke ``(m, 3)`` round a circle on the camera view, ends meeting."""
+    a = np.linspace(0.0, 2.0 * np.pi, points)
+    xy = CENTRE_PX + radius_px * np.column_stack([np.cos(a), np.sin(a)])
+    return np.column_stack([xy, np.linspace(0.0, 2.0, points)])
+
+
+def _in_formation_mode(r):
+    r.take_off()
+    r.run(0.6, Gesture.ROCK)
+    assert r.session.mode == Mode.FORMATION
+
+
+def _ellipse_m(r, radius_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centre (x, z) and semi-axes [m] of the drawn circle in the flight plane: 640 x 480 px
+    over a 2 m x 2 m zone, so a circle in pixels is an ellipse in metres."""
+    centre = screen_to_world(CENTRE_PX[None], None, r.cfg.screen, r.cfg.zone)[0]
+    zone, screen = r.cfg.zone, r.cfg.screen
+    axes = radius_px * np.array([zone.size_x_m / screen.width_px, zone.size_z_m / screen.height_px])
+    return centre[[0, 2]], axes
+
+
+def test_a_drawn_circle_is_offered_with_its_slots_and_nothing_flies_before_the_answer(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    goals_before = r.fleet.state.goals_m.copy()
+    r.session.mouse_path(_circle_px(150.0))
+    offer = r.session.figure
+    assert offer is not None
+    assert offer.closed
+    suggestion = read_message(encode_frame(r.session.snapshot()))["path"]["suggestion"]
+    assert suggestion["kind"] == "figure"
+    assert suggestion["n_drones"] == 6
+    # An ellipse of 0.47 m x 0.63 m semi-axes: 3.43 m of outline, 9 drones at 0.35 m apart;
+    # the label says so before anything flies.
+    assert suggestion["fits"] == 9
+    assert suggestion["label"] == "figure of 6 drones (9 fit)"
+    slots = np.asarray(suggestion["slots_m"])
+    centre, axes = _ellipse_m(r, 150.0)
+    on = np.linalg.norm((slots[:, [0, 2]] - centre) / axes, axis=1)
+    np.testing.assert_allclose(on, 1.0, atol=0.01)
+    gaps = np.linalg.norm(np.diff(np.vstack([slots, slots[:1]]), axis=0), axis=1)
+    # Evenly spread: equal arcs; their chords differ a little round the ellipse's ends.
+    np.testing.assert_allclose(gaps, gaps.mean(), rtol=0.05)
+    assert gaps.min() >= r.cfg.swarm.safety_distance_m + r.cfg.swarm.safety_margin_m
+    r.run(1.0)
+    np.testing.assert_allclose(r.fleet.state.goals_m, goals_before)
+
+
+def test_the_accepted_figure_is_flown_upright_at_its_drawn_size(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    r.session.mouse_path(_circle_px(150.0))
+    slots = r.session.figure.slots_m.copy()
+    fired = r.session.request("accept_shape")
+    assert [c.name for c in fired] == ["accept_shape"]
+    assert isinstance(r.session.shape, Figure)
+    assert r.session.figure is None
+    r.until(lambda: r.fleet.is_idle and str(r.fleet.state.phase) == "formation", 30.0)
+    pos = r.fleet.state.positions_m
+    # Every slot has a drone near it, standing in the drawn circle (heights differ).
+    nearest = np.linalg.norm(pos[:, None] - slots[None], axis=2).min(axis=0)
+    assert nearest.max() < 0.08
+    assert np.ptp(pos[:, 2]) > 0.6
+    assert min_separation_m(pos) >= r.cfg.swarm.safety_distance_m
+
+
+def test_the_hand_scales_and_moves_a_flown_figure_keeping_its_form(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    r.session.mouse_path(_circle_px(150.0))
+    r.session.request("accept_shape")
+    r.until(lambda: r.fleet.is_idle and str(r.fleet.state.phase) == "formation", 30.0)
+    figure = r.session.shape
+    r.run(0.6, Gesture.FIVE, pose=lambda t: hand(320, 240, 100, 0.0, 1.5))
+    assert r.names()[-1] == "follow"
+    r.run(4.0, Gesture.FIVE, pose=lambda t: hand(360, 200, 100, 0.0, 1.5))
+    assert r.session.shape is figure  # following keeps the figure, not a named shape
+    goals = r.fleet.state.goals_m
+    pose = r.session.formation
+    expected = figure.unit_m * pose.spacing_m + pose.center_m
+    np.testing.assert_allclose(np.sort(goals, axis=0), np.sort(expected, axis=0), atol=1e-6)
+
+
+def test_a_figure_too_small_for_the_swarm_says_how_many_fit_and_offers_nothing(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    r.session.mouse_path(_circle_px(40.0))
+    assert r.session.figure is None
+    text = r.session.notice.text
+    # 0.92 m of outline would take 2, but across the little ellipse they would be 0.33 m apart.
+    assert "figure not taken: the figure holds 1 of the 6 drones at 0.35 m apart" in text
+    assert "draw it larger" in text
+    assert r.session.snapshot()["path"]["suggestion"] is None
+
+
+def test_a_discarded_figure_changes_nothing(rig):
+    r = rig(n_drones=4)
+    _in_formation_mode(r)
+    r.session.mouse_path(_circle_px(150.0))
+    goals_before = r.fleet.state.goals_m.copy()
+    r.session.request("keep_stroke")
+    assert r.session.figure is None
+    assert r.session.mode == Mode.FORMATION
+    assert r.session.shape is None
+    r.run(0.5)
+    np.testing.assert_allclose(r.fleet.state.goals_m, goals_before)
+
+
+def test_an_open_stroke_puts_drones_from_end_to_end(rig):
+    r = rig(n_drones=4)
+    _in_formation_mode(r)
+    x = np.linspace(120.0, 520.0, 50)
+    stroke = np.column_stack([x, 200.0 + 60.0 * np.sin(x / 60.0), np.linspace(0, 1, 50)])
+    r.session.mouse_path(stroke)
+    offer = r.session.figure
+    assert not offer.closed
+    ends = screen_to_world(stroke[[0, -1], :2], None, r.cfg.screen, r.cfg.zone)
+    np.testing.assert_allclose(offer.slots_m[[0, -1]][:, [0, 2]], ends[:, [0, 2]], atol=1e-9)
+
+
+def test_a_figure_leaving_formation_mode_is_dropped(rig):
+    r = rig(n_drones=4)
+    _in_formation_mode(r)
+    r.session.mouse_path(_circle_px(150.0))
+    r.run(0.7, Gesture.THUMBS_UP)  # back to hover
+    assert r.session.mode == Mode.HOVER
+    assert r.session.figure is None
+
+
+@pytest.mark.parametrize("points", [1, 2])
+def test_a_dot_is_not_a_figure(rig, points):
+    r = rig(n_drones=3)
+    _in_formation_mode(r)
+    r.session.mouse_path(
+        np.column_stack([np.full(points, 300.0), np.full(points, 200.0), np.arange(points)])
+    )
+    assert r.session.figure is None
+    assert "figure not taken" in r.session.notice.text

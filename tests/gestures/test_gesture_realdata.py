@@ -34,6 +34,9 @@ def test_sources_are_kept_apart_and_extra_labels_mapped(tmp_path: Path) -> None:
     assert len(real.source(0).labels) == n_a
     assert len(real.source(1).labels) == n_b + 3
     assert Counter(real.source(1).labels[-3:].tolist()) == {"three": 1, "none": 2}
+    # the convention each extra row stood for, kept for training; "" for the recorders' classes
+    assert real.hands.conventions.tolist() == [""] * (n_a + n_b) + ["three_tim", "ily", "ily"]
+    assert real.without(0).conventions.tolist()[-3:] == ["three_tim", "ily", "ily"]
     assert real.hands.landmarks.shape[1:] == (21, 2)
     rest = real.without(0)
     assert set(rest.person.tolist()) == {1}

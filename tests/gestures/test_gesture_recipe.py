@@ -78,3 +78,36 @@ def test_the_recipe_is_reproducible_and_makes_an_ensemble() -> None:
 def test_the_recipe_refuses_to_train_on_nothing() -> None:
     with pytest.raises(InputDataError, match="nothing to train on"):
         training.train_recipe(training.Recipe(synthetic_per_class=0), None)
+
+
+def test_hands_of_a_convention_get_copies_up_to_their_own_minimum() -> None:
+    """5 "I love you" hands (labelled none) among 40 other hands: copied up to 40, whatever
+    the class minimum; the others are not."""
+    base = training.synthetic_hands(5, seed=4, n_people=2)
+    person = np.where(np.arange(len(base.labels)) < 5, 7, 0)
+    conventions = np.where(person == 7, "ily", "").astype(np.str_)
+    labels = np.where(person == 7, "none", base.labels)
+    real = training.LabelledHands(base.landmarks[..., :2], labels, person, conventions)
+    recipe = training.Recipe(
+        synthetic_per_class=0, real_copies=0, real_class_min=0, real_convention_min=40
+    )
+    data = training._recipe_data(recipe, 1, real, 0)
+    assert np.sum(data.person == 7) == 40
+    assert np.sum(data.person == 0) == np.sum(person == 0)
+    assert set(data.labels[data.person == 7].tolist()) == {"none"}
+    without = training._recipe_data(
+        recipe, 1, training.LabelledHands(real.landmarks, labels, person), 0
+    )
+    assert len(without.labels) == len(labels)  # no conventions given: no copies
+
+
+def test_merging_keeps_the_conventions_of_the_sets_that_have_them() -> None:
+    """``gestures train --real DIR --data CSV`` merges the corpus with the user's hands: the
+    corpus's I-love-you hands must still get their copies."""
+    real = training.synthetic_hands(1, seed=5, n_people=1)
+    marked = training.LabelledHands(
+        real.landmarks, real.labels, real.person, np.full(len(real.labels), "ily")
+    )
+    merged = training.merge(marked, real)
+    assert merged.conventions.tolist() == ["ily"] * len(real.labels) + [""] * len(real.labels)
+    assert training.merge(real, real).conventions is None

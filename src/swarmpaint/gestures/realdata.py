@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmpaint.errors import InputDataError
+from swarmpaint.files import read_csv_rows
 from swarmpaint.gestures import csvio
 from swarmpaint.gestures.training import LabelledHands
 from swarmpaint.gestures.types import Gesture
@@ -52,7 +53,7 @@ def load_real_hands(directory: str | Path) -> RealHands:
     files = sorted(root.glob("*.csv"))
     if not files:
         raise InputDataError(f"real hand corpus {root} holds no .csv files")
-    landmarks, labels, person = [], [], []
+    landmarks, labels, person, conventions = [], [], [], []
     for index, path in enumerate(files):
         extra = root / "extra" / f"{path.stem}.extra.csv"
         for part in (path, extra) if extra.is_file() else (path,):
@@ -60,7 +61,24 @@ def load_real_hands(directory: str | Path) -> RealHands:
             landmarks.append(hands[..., :2])
             labels.append(np.array([g.value for g in names], dtype=np.str_))
             person.append(np.full(len(names), index))
-    data = LabelledHands(np.concatenate(landmarks), np.concatenate(labels), np.concatenate(person))
+            conventions.append(
+                _conventions(part, len(names)) if part == extra else [""] * len(names)
+            )
+    data = LabelledHands(
+        np.concatenate(landmarks),
+        np.concatenate(labels),
+        np.concatenate(person),
+        np.concatenate(conventions).astype(np.str_),
+    )
     if len(data.labels) == 0:
         raise InputDataError(f"real hand corpus {root} holds no hands")
     return RealHands(data, tuple(p.stem for p in files))
+
+
+def _conventions(path: Path, hands: int) -> list[str]:
+    """The label names of an ``extra/`` file's rows (``three_tim``, ``ily``), in file order."""
+    lines = read_csv_rows(path, "landmark CSV")[1:]
+    names = [row[0].strip().lower() for row in lines if any(c.strip() for c in row)]
+    if len(names) != hands:
+        raise InputDataError(f"{path}: {len(names)} labelled rows but {hands} hands were read")
+    return names

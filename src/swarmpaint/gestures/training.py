@@ -35,15 +35,21 @@ TEST_SEED = 1_000_003
 
 @dataclass(frozen=True)
 class LabelledHands:
-    """Landmarks (m, 21, k) with gesture names (m,) and, for synthetic ones, person ids (m,)."""
+    """Landmarks (m, 21, k) with gesture names (m,) and, for synthetic ones, person ids (m,).
+
+    ``conventions`` (m,), where given, names the hands whose label is a convention of the
+    gesture table rather than the recorder's own class (``ily``: I love you, labelled none;
+    ``three_tim``: thumb + index + middle, labelled three); empty for all others."""
 
     landmarks: FloatArray
     labels: npt.NDArray[np.str_]
     person: npt.NDArray[np.intp]
+    conventions: npt.NDArray[np.str_] | None = None
 
     def take(self, rows: npt.NDArray[Any]) -> LabelledHands:
         """The hands selected by ``rows`` (a boolean mask or indices)."""
-        return LabelledHands(self.landmarks[rows], self.labels[rows], self.person[rows])
+        kept = None if self.conventions is None else self.conventions[rows]
+        return LabelledHands(self.landmarks[rows], self.labels[rows], self.person[rows], kept)
 
 
 def synthetic_hands(
@@ -75,12 +81,19 @@ def synthetic_hands(
 
 
 def merge(*sets: LabelledHands) -> LabelledHands:
-    """One set of several (x, y only when any of them lacks z)."""
+    """One set of several (x, y only when any of them lacks z; hands of a set without
+    conventions get none, ``""``, when another set has them)."""
     k = min(s.landmarks.shape[2] for s in sets)
+    conventions = None
+    if any(s.conventions is not None for s in sets):
+        conventions = np.concatenate(
+            [np.full(len(s.labels), "") if s.conventions is None else s.conventions for s in sets]
+        ).astype(np.str_)
     return LabelledHands(
         np.concatenate([s.landmarks[..., :k] for s in sets]),
         np.concatenate([s.labels for s in sets]),
         np.concatenate([s.person for s in sets]),
+        conventions,
     )
 
 
@@ -191,6 +204,11 @@ class Recipe:
     real_class_min: int = 5000
     """Real classes with fewer hands get extra augmented copies up to about this many (rare
     classes come from few people; without this the network sees mostly the common ones)."""
+    real_convention_min: int = 1500
+    """Real ``none`` hands of each convention (:attr:`LabelledHands.conventions`: I love you)
+    get extra augmented copies up to about this many. They come from two sources, and lost
+    among the other ``none`` hands they were read as rock for people the network never saw.
+    (Copying thumb + index + middle threes as well cost four 7 points of recall.)"""
     hidden: tuple[int, ...] = (128, 64)
     epochs: int = 20
     alpha: float = 1e-3
@@ -216,20 +234,29 @@ def _recipe_data(recipe: Recipe, seed: int, real: LabelledHands | None, draw: in
         sets.append(LabelledHands(real.landmarks[..., :2], real.labels, real.person))
         for _ in range(recipe.real_copies):
             sets.append(LabelledHands(augment(real.landmarks, rng), real.labels, real.person))
-        sets += _rare_copies(real, recipe.real_class_min, rng)
+        sets += _rare_copies(real, real.labels, recipe.real_class_min, rng)
+        if real.conventions is not None:
+            named = (real.conventions != "") & (real.labels == Gesture.NONE.value)
+            sets += _rare_copies(real, real.conventions, recipe.real_convention_min, rng, named)
     if not sets:
         raise InputDataError("nothing to train on: give real or user hands, or synthetic hands")
     return merge(*sets)
 
 
 def _rare_copies(
-    real: LabelledHands, class_min: int, rng: np.random.Generator
+    real: LabelledHands,
+    groups: npt.NDArray[np.str_],
+    group_min: int,
+    rng: np.random.Generator,
+    among: npt.NDArray[np.bool_] | None = None,
 ) -> list[LabelledHands]:
-    """Augmented copies of the hands of every class with fewer than ``class_min`` hands."""
+    """Augmented copies of the hands of every group (``groups``: a name per hand, e.g. its
+    label) with fewer than ``group_min`` hands; only the hands ``among`` when given."""
     out = []
-    for name in sorted(set(real.labels.tolist())):
-        rows = np.flatnonzero(real.labels == name)
-        extra = class_min - len(rows)
+    within = np.ones(len(groups), dtype=bool) if among is None else among
+    for name in sorted(set(groups[within].tolist())):
+        rows = np.flatnonzero((groups == name) & within)
+        extra = group_min - len(rows)
         if extra > 0 and len(rows):
             pick = rows[rng.integers(len(rows), size=extra)]
             out.append(

@@ -72,17 +72,22 @@ function floorStar(radius) {
   return new THREE.ShapeGeometry(shape).rotateX(-Math.PI / 2);
 }
 
+// A label in the 3D view, as wide as its text (at least 256 px of canvas: 0.8 m in the scene).
 function textSprite(text, colour) {
   const c = document.createElement("canvas");
-  c.width = 256; c.height = 64;
+  const font = "28px sans-serif";
+  const g0 = c.getContext("2d");
+  g0.font = font;
+  c.width = Math.max(256, Math.ceil(g0.measureText(text).width) + 24);
+  c.height = 64;
   const g = c.getContext("2d");
-  g.font = "28px sans-serif";
+  g.font = font;
   g.fillStyle = colour;
   g.textAlign = "center";
   g.textBaseline = "middle";
-  g.fillText(text, 128, 32);
+  g.fillText(text, c.width / 2, 32);
   const sprite = new THREE.Sprite(new THREE.SpriteMaterial({ map: new THREE.CanvasTexture(c), depthWrite: false }));
-  sprite.scale.set(0.8, 0.2, 1);
+  sprite.scale.set(0.8 * c.width / 256, 0.2, 1);
   return sprite;
 }
 

@@ -1,6 +1,6 @@
 """Measures the operator server: snapshot encoding cost, publish-to-page latency, slow pages.
 
-Run with ``swarmpaint bench ui [--drones 3 100 1000] [--frames 150] [--json]``. It starts an
+Run with ``swarmpaint bench ui [--drones 3 100 1000 16000] [--frames 150] [--json]``. It starts an
 :class:`~swarmpaint.ui.server.OperatorServer` on a free loopback port and reads it from a page
 that runs in a separate process, as a browser would (a page thread inside this process would
 share the interpreter lock with the publisher and the server, and the figure would measure that
@@ -231,7 +231,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--drones",
         type=number_type(int, 1, 1_000_000),
         nargs="+",
-        default=[3, 100, 1000],
+        default=[3, 100, 1000, 16000],
         help="swarm sizes of the encoded snapshots",
     )
     parser.add_argument(

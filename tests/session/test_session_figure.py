@@ -108,7 +108,7 @@ def test_a_figure_too_small_for_the_swarm_says_how_many_fit_and_offers_nothing(r
     assert r.session.figure is None
     text = r.session.notice.text
     # 0.92 m of outline would take 2, but across the little ellipse they would be 0.33 m apart.
-    assert "figure not taken: the figure holds 1 of the 6 drones at 0.35 m apart" in text
+    assert "figure not taken: it holds 1 of the 6 drones at 0.35 m apart" in text
     assert "draw it larger" in text
     assert r.session.snapshot()["path"]["suggestion"] is None
 

@@ -49,13 +49,18 @@ class FigureOffer:
     points_px: FloatArray
     closed: bool
 
+    @property
+    def label(self) -> str:
+        """What the operator reads: how many drones it takes, and how many would fit."""
+        return f"figure of {len(self.slots_m)} drones ({self.fits} fit)"
+
     def as_dict(self) -> dict[str, Any]:
         """The snapshot's ``path.suggestion`` (the screen shows it as it shows a fitted shape)."""
         n = len(self.slots_m)
         preview = np.vstack([self.slots_m, self.slots_m[:1]]) if self.closed else self.slots_m
         return {
             "kind": "figure",
-            "label": f"figure of {n} drones ({self.fits} fit)",
+            "label": self.label,
             "points_px": self.points_px,
             "corners_px": [],
             "closed": self.closed,
@@ -85,8 +90,7 @@ def offer_figure(
     fits = how_many_fit(contour, smallest_m)
     if fits < n_drones:
         raise InputDataError(
-            f"the figure holds {fits} of the {n_drones} drones at {smallest_m:.2f} m apart: "
-            "draw it larger"
+            f"it holds {fits} of the {n_drones} drones at {smallest_m:.2f} m apart: draw it larger"
         )
     slots = contour_slots(contour, n_drones, smallest_m)
     figure, spacing_m = Figure.from_slots(slots, "figure")

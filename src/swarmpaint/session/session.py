@@ -37,6 +37,11 @@ other change (a new stroke, erase, clear, flying the path, leaving drawing mode)
 as drawn too. A suggested mouse stroke puts the session in drawing mode and is flown once
 answered. ``automatic`` puts the shape in at once (command ``accept_shape`` from ``assist``);
 ``off`` fits nothing. A free curve is never replaced.
+
+In formation mode a mouse stroke is a figure for the swarm (:mod:`swarmpaint.session.figures`):
+it is offered as :attr:`OperatorSession.figure`, with the drones' slots and how many fit, in the
+snapshot's ``path.suggestion``; ``accept_shape`` flies the swarm into it, ``keep_stroke``
+discards it, and leaving formation mode drops it.
 """
 
 from __future__ import annotations
@@ -696,7 +701,7 @@ class OperatorSession:
             self._figure = None
             self._ignore("figure", f"figure not taken: {exc}")
             return
-        self._note(f"{self._figure.as_dict()['label']}: A flies it, K discards it")
+        self._note(f"{self._figure.label}: A flies it, K discards it")
 
     def _fly_figure(self) -> Mode:
         offer = self._figure

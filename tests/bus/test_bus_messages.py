@@ -142,6 +142,6 @@ def test_a_drawn_figure_crosses_the_bus_as_its_unit_slots() -> None:
     assert back.label == "heart"
     np.testing.assert_allclose(back.unit_m, figure.unit_m)
     assert fleet_codec.layout_from_json(fleet_codec.layout_json(Shape.SQUARE)) == "square"
-    assert fleet_codec.layout_from_json(None) is None
+    assert fleet_codec.layout_json(None) is None
     with pytest.raises(InputDataError, match="formation figure must be finite"):
         fleet_codec.layout_from_json({"figure": [[1.0, 2.0]]})

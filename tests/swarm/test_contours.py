@@ -203,3 +203,27 @@ def test_a_circle_inside_a_circle_fills_a_ring() -> None:
     assert radius.max() <= 5.0 + 1e-6
     area_per_point = 0.4**2 * math.sqrt(3) / 2
     assert len(ring) == pytest.approx(math.pi * (25 - 9) / area_per_point, rel=0.05)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), closed=st.booleans())
+def test_a_scribble_fits_as_many_as_counting_down_from_its_arc_length_says(
+    seed: int, closed: bool
+) -> None:
+    """The count starts at what the figure's box can hold, not at the scribble's arc-length
+    bound (hundreds here), and is the same as counting down from the arc-length bound."""
+    from swarmpaint.swarm.contours import _arc_bound, keeps_spacing, spread_along
+
+    points = np.random.default_rng(seed).uniform(0.0, 1.0, (60, 2))
+    contour = make_contour(points, closed)
+    spacing = 0.35
+    brute = next(
+        (
+            n
+            for n in range(_arc_bound(contour, spacing), 0, -1)
+            if keeps_spacing(spread_along([contour], n), spacing)
+        ),
+        0,
+    )
+    assert how_many_fit(contour, spacing) == brute
+    assert brute <= 5 * 5  # the 1 m box in cubes of 0.35 m diagonal (0.20 m sides): 5 x 5

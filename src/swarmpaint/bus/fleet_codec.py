@@ -141,10 +141,8 @@ def layout_json(shape: Any) -> Any:
     return None if shape is None else str(shape)
 
 
-def layout_from_json(data: Any) -> Layout | str | None:
+def layout_from_json(data: Any) -> Layout | str:
     """The layout of :func:`layout_json` (a name stays a name; the fleet checks it)."""
-    if data is None:
-        return None
     if not isinstance(data, dict):
         return str(data)
     try:

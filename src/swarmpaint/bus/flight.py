@@ -230,7 +230,7 @@ class FlightServer:
             )
         elif name == "go_to_formation":
             fleet.go_to_formation(
-                fleet_codec.layout_from_json(args["shape"]) or "",
+                fleet_codec.layout_from_json(args["shape"]),
                 args["center_m"],
                 args.get("spacing_m"),
                 args.get("rotation_rad", 0.0),
@@ -240,7 +240,7 @@ class FlightServer:
                 args["center_m"],
                 args.get("spacing_m"),
                 args.get("rotation_rad", 0.0),
-                fleet_codec.layout_from_json(args.get("shape")),
+                None if args.get("shape") is None else fleet_codec.layout_from_json(args["shape"]),
             )
 
     def _watch_operator(self) -> None:

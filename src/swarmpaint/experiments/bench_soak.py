@@ -142,8 +142,9 @@ class LoopedFrames:
 
 
 class SerializingScreen:
-    """An operator screen that serializes every snapshot (as the web page's would) and keeps
-    only the size of the latest one."""
+    """An operator screen that serializes every snapshot, all as JSON (the server's
+    ``/api/snapshot`` form; pages get a binary frame, which costs less), and keeps only the size
+    of the latest one."""
 
     def __init__(self) -> None:
         self.snapshots = 0

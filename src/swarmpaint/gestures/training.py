@@ -208,7 +208,7 @@ class Recipe:
     """Real ``none`` hands of each convention (:attr:`LabelledHands.conventions`: I love you)
     get extra augmented copies up to about this many. They come from two sources, and lost
     among the other ``none`` hands they were read as rock for people the network never saw.
-    (Copying thumb + index + middle threes as well cost four 7 points of recall.)"""
+    (Copying thumb + index + middle threes as well cost four 3.6 points of recall.)"""
     hidden: tuple[int, ...] = (128, 64)
     epochs: int = 20
     alpha: float = 1e-3

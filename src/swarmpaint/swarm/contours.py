@@ -8,9 +8,10 @@ SVG file), open or closed. Two ways to put drones on it, both keeping every two 
   contour starts at its first vertex and has ``n`` equal gaps, an open one has its two ends as
   slots and ``n - 1`` equal gaps. Several contours share the drones in proportion to their
   lengths. A chord is never longer than its arc, so ``floor(L / spacing)`` slots (closed) is an
-  upper bound; corners and parts of the figure that come close to each other can bring slots
-  nearer than the arc step, so :func:`how_many_fit` steps down from that bound until the spread
-  slots are far enough apart;
+  upper bound, and so is the number of cubes with the spacing as diagonal that cover the
+  figure's bounding box; corners and parts of the figure that come close to each other can
+  bring slots nearer than the arc step, so :func:`how_many_fit` steps down from the smaller
+  bound until the spread slots are far enough apart;
 * filling a closed contour's area: a hexagonal (or square) lattice of pitch ``spacing_m``,
   anchored at the contour's vertex mean, clipped to the polygon with
   :class:`matplotlib.path.Path` (:func:`fill_area`); several contours are filled by the even-odd
@@ -127,7 +128,7 @@ def how_many_fit(
     _check_spacing(spacing_m)
     if fill:
         return len(fill_area(many, spacing_m, lattice))
-    bound = sum(_arc_bound(c, spacing_m) for c in many)
+    bound = min(sum(_arc_bound(c, spacing_m) for c in many), _packing_bound(many, spacing_m))
     for n in range(bound, 0, -1):
         if keeps_spacing(spread_along(many, n), spacing_m):
             return n
@@ -263,6 +264,17 @@ def _arc_bound(contour: Contour, spacing_m: float) -> int:
     """Most slots whose arc steps are at least ``spacing_m`` (a chord is never longer)."""
     steps = math.floor(contour.length_m / spacing_m * (1 + 1e-12))
     return steps if contour.closed else steps + 1
+
+
+def _packing_bound(contours: Sequence[Contour], spacing_m: float) -> int:
+    """Most points ``spacing_m`` apart that fit in the contours' bounding box: cut the box into
+    half-open cubes whose diagonal is the spacing; two points in one cube are closer than it.
+    A long scribble has an arc-length bound of thousands; this keeps the count down to what
+    the box can hold (counting down from the arc bound took minutes for such a stroke)."""
+    points = np.vstack([c.points_m for c in contours])
+    side_m = spacing_m * (1 - 1e-9) / math.sqrt(3.0)
+    cells = np.floor(np.ptp(points, axis=0) / side_m) + 1
+    return int(min(np.prod(cells), np.iinfo(np.int64).max))
 
 
 def keeps_spacing(slots_m: FloatArray, spacing_m: float) -> bool:

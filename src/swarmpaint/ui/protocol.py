@@ -109,7 +109,7 @@ FRAME_ARRAYS: tuple[tuple[tuple[str, ...], str, int], ...] = (
 )
 """The per-drone arrays a snapshot frame carries as binary: key path, element type, columns (0 for
 one value per drone). They are what grows with the swarm: at 16 000 drones they are 2 MB of JSON
-text that took 140 ms to encode, and 400 kB of float32 that take well under a millisecond."""
+text that took 73 ms to encode, and 392 kB of float32 that take 0.23 ms (``swarmpaint bench ui``)."""
 
 
 def encode_frame(snapshot: dict[str, Any]) -> bytes:
@@ -133,9 +133,9 @@ def encode_frame(snapshot: dict[str, Any]) -> bytes:
         if value is None:
             continue
         try:
-            array = np.asarray(value, dtype=np.float64).astype(dtype)
+            array = np.asarray(value, dtype=dtype)
             array = array.reshape(-1, cols) if cols else array.reshape(-1)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise InputDataError(
                 f"snapshot {'.'.join(path)} cannot be sent to the operator screen: {exc}; "
                 f"give {'(n, ' + str(cols) + ') numbers' if cols else 'n booleans'}"

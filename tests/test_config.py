@@ -210,6 +210,6 @@ def test_choice_lists_name_exactly_the_enums_they_stand_for() -> None:
     choices = {f.name: f.metadata["choices"] for f in dataclasses.fields(config.SessionConfig)}
     commands = {g.value for g in Gesture} - {Gesture.NONE.value}
     gesture_fields = [n for n, c in choices.items() if c is not None and n != "path_shape"]
-    assert len(gesture_fields) == 18
+    assert len(gesture_fields) == 20
     assert {n: set(choices[n]) for n in gesture_fields} == dict.fromkeys(gesture_fields, commands)
     assert set(choices["path_shape"]) == {s.value for s in Shape}

@@ -362,8 +362,20 @@ class SessionConfig:
     formation_follow: str = param("five", choices=_COMMAND_GESTURES, doc="formation: follow hand")
     formation_freeze: str = param("okay", choices=_COMMAND_GESTURES, doc="formation: freeze")
     formation_back: str = param("thumbs_up", choices=_COMMAND_GESTURES, doc="formation: back")
+    formation_figure: str = param(
+        "one",
+        choices=_COMMAND_GESTURES,
+        doc="formation: draw a figure for the swarm at the index tip, for as long as it is shown",
+    )
+    formation_fly_figure: str = param(
+        "rock", choices=_COMMAND_GESTURES, doc="formation: fly the figure drawn (while offered)"
+    )
     edit_hold_s: float = param(
-        0.2, unit="s", lo=0.0, hi=10.0, doc="hold for pen down/up/erase and accept/keep shape"
+        0.2,
+        unit="s",
+        lo=0.0,
+        hi=10.0,
+        doc="hold for pen down/up/erase, accept/keep shape, draw/fly figure",
     )
     pen_still_px: float = param(
         8.0,

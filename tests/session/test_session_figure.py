@@ -72,7 +72,7 @@ def test_the_accepted_figure_is_flown_upright_at_its_drawn_size(rig):
     r.session.mouse_path(_circle_px(150.0))
     slots = r.session.figure.slots_m.copy()
     fired = r.session.request("accept_shape")
-    assert [c.name for c in fired] == ["accept_shape"]
+    assert [c.name for c in fired] == ["fly_figure"]
     assert isinstance(r.session.shape, Figure)
     assert r.session.figure is None
     r.until(lambda: r.fleet.is_idle and str(r.fleet.state.phase) == "formation", 30.0)
@@ -118,7 +118,8 @@ def test_a_discarded_figure_changes_nothing(rig):
     _in_formation_mode(r)
     r.session.mouse_path(_circle_px(150.0))
     goals_before = r.fleet.state.goals_m.copy()
-    r.session.request("keep_stroke")
+    fired = r.session.request("keep_stroke")
+    assert [c.name for c in fired] == ["discard_figure"]
     assert r.session.figure is None
     assert r.session.mode == Mode.FORMATION
     assert r.session.shape is None
@@ -156,3 +157,141 @@ def test_a_dot_is_not_a_figure(rig, points):
     )
     assert r.session.figure is None
     assert "figure not taken" in r.session.notice.text
+
+
+# -- a figure drawn by the hand: formation mode's figure pen (one), flown with rock --------
+
+
+PEN_HOLD_S = 0.24
+"""Long enough for the figure pen's hold (0.2 s) at the 50 Hz ticks."""
+
+
+def _tip_on_circle(radius_px: float, seconds: float, wait_s: float = PEN_HOLD_S):
+    """A hand whose index tip waits ``wait_s`` on the start of the circle of
+    :func:`_circle_px`, then goes once round it in ``seconds``."""
+
+    def pose(t_s: float):
+        a = 2.0 * np.pi * float(np.clip((t_s - wait_s) / seconds, 0.0, 1.0))
+        tip = CENTRE_PX + radius_px * np.array([np.cos(a), np.sin(a)])
+        return hand(320, 300, 100, tip=(float(tip[0]), float(tip[1])))
+
+    return pose
+
+
+def _draw_by_hand(r, radius_px: float = 150.0, seconds: float = 2.0) -> None:
+    """Hold the figure pen while the tip goes round the circle (the hand stays on one)."""
+    r.run(PEN_HOLD_S + seconds + 0.1, Gesture.ONE, pose=_tip_on_circle(radius_px, seconds))
+
+
+def test_a_figure_drawn_by_hand_is_shown_as_it_grows_and_offered_when_the_pen_ends(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    goals_before = r.fleet.state.goals_m.copy()
+    pose = _tip_on_circle(150.0, 2.0)
+    start = r.t_s
+    for _ in range(round((PEN_HOLD_S + 1.0) / r.dt_s)):
+        r.tick(Gesture.ONE, pose(r.t_s - start))
+    assert "draw_figure" in r.names()
+    drawn = np.asarray(r.session.snapshot()["path"]["figure_px"])
+    # Half the circle so far (0.98 of a turn's half, to the last frame at 1.22 s), a point a
+    # frame, every point on it; nothing offered yet.
+    np.testing.assert_allclose(np.linalg.norm(drawn - CENTRE_PX, axis=1), 150.0, atol=1e-6)
+    np.testing.assert_allclose(np.arctan2(*(drawn[-1] - CENTRE_PX)[::-1]), 0.98 * np.pi)
+    assert 50 <= len(drawn) <= 51
+    assert r.session.figure is None
+    for _ in range(round(1.1 / r.dt_s)):
+        r.tick(Gesture.ONE, pose(r.t_s - start))
+    r.run(0.1, Gesture.NONE)
+    offer = r.session.figure
+    assert offer is not None
+    assert offer.closed
+    assert offer.source == "hand"
+    assert r.session.snapshot()["path"]["figure_px"] == []
+    suggestion = r.session.snapshot()["path"]["suggestion"]
+    # The same figure as the mouse's circle: the same count fits.
+    assert (suggestion["source"], suggestion["fits"]) == ("hand", 9)
+    centre, axes = _ellipse_m(r, 150.0)
+    on = np.linalg.norm((offer.slots_m[:, [0, 2]] - centre) / axes, axis=1)
+    np.testing.assert_allclose(on, 1.0, atol=0.01)
+    assert "rock or A flies it" in r.session.events[-1]
+    r.run(1.0)
+    np.testing.assert_allclose(r.fleet.state.goals_m, goals_before)
+
+
+def test_rock_flies_the_figure_drawn_by_hand(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    _draw_by_hand(r)
+    r.run(0.1, Gesture.NONE)
+    slots = r.session.figure.slots_m.copy()
+    fired = r.run(0.3, Gesture.ROCK)
+    assert [c.name for c in fired] == ["fly_figure"]
+    assert isinstance(r.session.shape, Figure)
+    r.until(lambda: r.fleet.is_idle and str(r.fleet.state.phase) == "formation", 30.0)
+    nearest = np.linalg.norm(r.fleet.state.positions_m[:, None] - slots[None], axis=2).min(axis=0)
+    assert nearest.max() < 0.08
+
+
+def test_rock_and_the_answer_keys_do_nothing_in_formation_mode_without_a_figure(rig):
+    r = rig(n_drones=4)
+    _in_formation_mode(r)
+    r.run(0.3, Gesture.NONE)
+    assert r.run(1.0, Gesture.ROCK) == []
+    assert r.session.request("accept_shape") == []
+    assert "no shape suggested" in r.session.notice.text
+    assert r.session.shape is None
+
+
+def test_a_raw_flicker_skips_a_frame_but_does_not_end_the_figure(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    pose = _tip_on_circle(150.0, 2.5, wait_s=0.0)  # every frame moves the tip 7.5 px
+    start = r.t_s
+    for k in range(round((PEN_HOLD_S + 2.0) / r.dt_s)):
+        # every tenth frame the raw classifier says two; the stabilized gesture stays one
+        r.tick(Gesture.ONE, pose(r.t_s - start), Gesture.TWO if k % 10 == 5 else Gesture.ONE)
+    assert r.session.figure is None
+    drawn = r.session.snapshot()["path"]["figure_px"]
+    # The pen fires at the 11th frame; of the 102 frames from there, the 10 flickers are skipped.
+    assert len(drawn) == 102 - 10
+
+
+def test_a_pen_held_still_adds_nothing_to_the_figure(rig):
+    r = rig(n_drones=4)
+    _in_formation_mode(r)
+    r.run(2.0, Gesture.ONE, pose=lambda t: hand(320, 300, 100, tip=(300.0, 200.0)))
+    assert r.session.snapshot()["path"]["figure_px"] == [[300.0, 200.0]]
+
+
+def test_a_named_shape_discards_a_figure_drawn_by_hand(rig):
+    r = rig(n_drones=4)
+    _in_formation_mode(r)
+    _draw_by_hand(r)
+    r.run(0.1, Gesture.NONE)
+    assert r.session.figure is not None
+    r.run(0.7, Gesture.THREE)
+    assert r.names()[-1] == "triangle"
+    assert r.session.figure is None
+    assert r.session.snapshot()["path"]["suggestion"] is None
+
+
+def test_the_hand_lost_while_drawing_offers_the_figure_so_far(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    _draw_by_hand(r)
+    r.run(1.0, None)  # no hand: the figure ends with the hand lost
+    assert r.session.hand_lost
+    assert r.session.figure is not None
+    assert r.session.figure.source == "hand"
+
+
+def test_an_offer_does_not_outlive_a_visit_to_hover(rig):
+    r = rig(n_drones=4)
+    _in_formation_mode(r)
+    _draw_by_hand(r)
+    r.run(0.7, Gesture.THUMBS_UP)
+    assert r.session.mode == Mode.HOVER
+    r.run(0.2, Gesture.NONE)
+    r.run(0.6, Gesture.ROCK)
+    assert r.session.mode == Mode.FORMATION
+    assert r.session.figure is None

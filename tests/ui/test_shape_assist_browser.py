@@ -370,3 +370,84 @@ def test_a_figure_drawn_in_formation_mode_shows_how_many_fit_and_is_flown(
         assert page.locator("#assist").is_hidden()
         page.screenshot(path=str(artifacts_dir / "ui_figure_flown.png"))
         thread.join(120)
+
+
+def _hand_figure_script() -> list[Any]:
+    """Take off and formation mode by hand, then the figure pen (one) round a circle, held at
+    its end while the page looks, a relaxed hand while the offer shows, and rock to fly it."""
+    demo = pytest.importorskip("swarmpaint.experiments.make_demo_recording")
+    segment = demo.Segment
+
+    def circle(u: float) -> Any:
+        a = 2.0 * np.pi * float(np.clip((u - 0.1) / 0.8, 0.0, 1.0))
+        return demo.HandAt(tip_px=(320.0 + 130.0 * np.cos(a), 190.0 + 130.0 * np.sin(a)))
+
+    return demo.render(
+        [
+            segment("no hand", 1.0, None),
+            segment("take off", 1.8, Gesture.THUMBS_UP),
+            segment("swarm climbs", 3.5, None),
+            segment("formation mode", 1.2, Gesture.ROCK),
+            segment("relax", 0.6, Gesture.NONE),
+            segment("draw a circle (one)", 6.0, Gesture.ONE, circle),
+            segment("the pen rests at its end (one)", 40.0, Gesture.ONE, lambda u: circle(1.0)),
+            segment("relax: the figure is offered", 30.0, Gesture.NONE),
+            segment("fly it (rock)", 1.2, Gesture.ROCK),
+            segment("watch", 90.0, Gesture.NONE),
+        ]
+    )
+
+
+def test_a_figure_drawn_by_hand_grows_on_the_camera_view_and_rock_flies_it(
+    page: Any, artifacts_dir: Path
+) -> None:
+    """Formation mode by hand (issue 12): the scripted hand, read by the real classifier, holds
+    the figure pen round a circle; the camera view draws the figure as it grows, the bar offers
+    it with rock as the gesture that flies it, and rock sends the swarm onto it."""
+    import threading
+
+    operator_runs = pytest.importorskip("swarmpaint.app.operator_runs")
+    cfg = Config().replace("swarm", n_drones=6)
+    with OperatorServer(port=0) as server:
+        publisher = RecordingPublisher(server)
+        page.goto(server.url)
+        page.wait_for_function("window.swarmpaint.connected")
+        thread = threading.Thread(
+            target=operator_runs.run_recording,
+            args=(cfg, _hand_figure_script(), _fast_clock()),
+            kwargs={"publisher": publisher},
+            daemon=True,
+        )
+        thread.start()
+        # The whole circle drawn, the pen still down: the camera view shows it in lime.
+        page.wait_for_function(
+            """() => {
+              const f = window.swarmpaint.lastSnapshot?.path?.figure_px || [];
+              return f.length > 60 && Math.hypot(f.at(-1)[0] - 450, f.at(-1)[1] - 190) < 3;
+            }""",
+            timeout=60_000,
+        )
+        drawn = np.asarray(page.evaluate("window.swarmpaint.lastSnapshot.path.figure_px"))
+        assert np.ptp(drawn, axis=0).min() > 200  # round the whole circle, 260 px across
+        page.wait_for_timeout(300)  # the next animation frames draw it
+        page.screenshot(path=str(artifacts_dir / "ui_figure_by_hand.png"))
+        hint = page.locator("#camera-hint").inner_text()
+        assert hint == "draw a figure for the swarm: mouse, or hold one"
+        # across the circle's left side (the hand covers its right, where the tip rests)
+        assert _lime_pixels_along(page, [184.0, 190.0], [196.0, 190.0]) >= 2
+        s = _suggestion(page)
+        assert (s["kind"], s["source"], s["n_drones"]) == ("figure", "hand", 6)
+        assert s["fits"] >= 6
+        assert page.locator("#accept-gesture").inner_text() == "OR ROCK"
+        assert page.evaluate("window.swarmpaint.lastSnapshot.path.figure_px.length") == 0
+        slots = np.asarray(s["slots_m"])
+        page.wait_for_function(
+            """(slots) => {
+              const pos = window.swarmpaint.dronePositions();
+              return slots.every((s) => pos.some((p) => Math.hypot(p[0] - s[0], p[1] - s[1], p[2] - s[2]) < 0.08));
+            }""",
+            arg=slots.tolist(),
+            timeout=60_000,
+        )
+        assert page.locator("#assist").is_hidden()
+        thread.join(120)

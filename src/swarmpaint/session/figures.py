@@ -1,7 +1,7 @@
 """A figure drawn in formation mode becomes the formation (issue 12).
 
-In formation mode a stroke drawn with the mouse on the camera view is not a path to fly but a
-figure for the swarm to take: the drones spread evenly along it
+In formation mode a stroke drawn on the camera view, with the mouse or with the hand's figure
+pen, is not a path to fly but a figure for the swarm to take: the drones spread evenly along it
 (:func:`swarmpaint.swarm.contours.contour_slots`), every two at least the safety distance plus
 its margin apart. The figure stands where it was drawn, upright in the plane the camera view
 shows (x right, z up, through Eq. 1), at the depth of the formation now. A stroke whose ends
@@ -48,6 +48,8 @@ class FigureOffer:
     """Drones the figure could hold at the smallest safe spacing."""
     points_px: FloatArray
     closed: bool
+    source: str
+    """``mouse`` or ``hand`` (formation mode's figure pen)."""
 
     @property
     def label(self) -> str:
@@ -64,7 +66,7 @@ class FigureOffer:
             "points_px": self.points_px,
             "corners_px": [],
             "closed": self.closed,
-            "source": "mouse",
+            "source": self.source,
             "preview_m": preview,
             "slots_m": self.slots_m,
             "fits": self.fits,
@@ -74,10 +76,11 @@ class FigureOffer:
 
 
 def offer_figure(
-    points_px: npt.ArrayLike, cfg: Config, n_drones: int, depth_m: float
+    points_px: npt.ArrayLike, cfg: Config, n_drones: int, depth_m: float, source: str
 ) -> FigureOffer:
-    """The figure of a stroke ``(m, 2)`` [screen px] for ``n_drones`` at depth ``depth_m``;
-    InputDataError (saying how many fit) when the swarm does not fit on it."""
+    """The figure of a stroke ``(m, 2)`` [screen px] drawn with ``source`` (mouse or hand) for
+    ``n_drones`` at depth ``depth_m``; InputDataError (saying how many fit) when the swarm does
+    not fit on it."""
     px = np.asarray(points_px, dtype=np.float64)
     world = screen_to_world(px, None, cfg.screen, cfg.zone)
     world[:, 1] = depth_m
@@ -94,4 +97,4 @@ def offer_figure(
         )
     slots = contour_slots(contour, n_drones, smallest_m)
     figure, spacing_m = Figure.from_slots(slots, "figure")
-    return FigureOffer(figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed)
+    return FigureOffer(figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed, source)

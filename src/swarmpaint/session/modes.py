@@ -2,9 +2,9 @@
 
 The map comes from the ``[session]`` section of the configuration: each field
 ``<mode>_<command>`` names the gesture that triggers ``command`` in ``mode``. Every binding has a
-hold time: take off ``gestures.takeoff_hold_s``, land ``gestures.land_hold_s``, pen, eraser and the
-answers to a shape suggestion (accept the shape, keep the stroke) ``session.edit_hold_s``, every
-other command ``gestures.hold_s``.
+hold time: take off ``gestures.takeoff_hold_s``, land ``gestures.land_hold_s``, pen, eraser, the
+answers to a shape suggestion (accept the shape, keep the stroke) and formation mode's figure pen
+and its answer (fly the figure) ``session.edit_hold_s``, every other command ``gestures.hold_s``.
 
 Land is one gesture away from every airborne mode: in drawing, path-flying and formation modes
 the ``back`` gesture is, by default, the hover mode's land gesture, and ``back`` is *chainable*:
@@ -91,6 +91,8 @@ _FIELDS: dict[Mode, tuple[tuple[str, str, str], ...]] = {
         ("formation_follow", "follow", "mode"),
         ("formation_freeze", "freeze", "mode"),
         ("formation_back", "back", "back"),
+        ("formation_figure", "draw_figure", "edit"),
+        ("formation_fly_figure", "fly_figure", "edit"),
     ),
 }
 

@@ -38,9 +38,12 @@ as drawn too. A suggested mouse stroke puts the session in drawing mode and is f
 answered. ``automatic`` puts the shape in at once (command ``accept_shape`` from ``assist``);
 ``off`` fits nothing. A free curve is never replaced.
 
-In formation mode a mouse stroke is a figure for the swarm (:mod:`swarmpaint.session.figures`):
-it is offered as :attr:`OperatorSession.figure`, with the drones' slots and how many fit, in the
-snapshot's ``path.suggestion``; ``accept_shape`` flies the swarm into it, ``keep_stroke``
+In formation mode a mouse stroke, or a stroke drawn by the hand's figure pen (``draw_figure``,
+``one`` by default: the index tip draws for as long as the hand shows it), is a figure for the
+swarm (:mod:`swarmpaint.session.figures`). It is offered as :attr:`OperatorSession.figure`, with
+the drones' slots and how many fit, in the snapshot's ``path.suggestion`` (the figure being drawn
+is ``path.figure_px``); ``fly_figure`` (``rock`` by default, or the ``accept_shape`` key) flies
+the swarm into it; ``discard_figure`` (the ``keep_stroke`` key), a named shape or a new figure
 discards it, and leaving formation mode drops it.
 """
 
@@ -101,6 +104,8 @@ COMMAND_HISTORY = 256
 """Most executed commands the session keeps (the latest ones); ``commands_total`` counts all."""
 EVENTS_KEPT = 12
 """Event lines kept for the operator screen (the latest ones)."""
+FIGURE_STEP_PX = 1.0
+"""The figure pen adds the tip once it has moved this far [px]: a pen held still adds nothing."""
 NOTICE_S = 10.0
 """How long a notice stays in the operator-screen snapshot [s]."""
 
@@ -238,6 +243,8 @@ class OperatorSession:
         self._suggestion: ShapeSuggestion | None = None
         self._figure: FigureOffer | None = None
         """A figure drawn in formation mode, shown with its slots until answered."""
+        self._figure_stroke: list[FloatArray] | None = None
+        """The figure the hand is drawing in formation mode [screen px]; None: not drawing."""
         self._follow_ups: list[Callable[[], object]] = []
         """Work that follows the command being executed (an assist after pen up, a mouse path
         flown once its suggestion is answered)."""
@@ -304,12 +311,16 @@ class OperatorSession:
         fired.extend(self._execute(binding.command, "gesture"))
 
     def _available(self, command: str) -> bool:
+        if command == "draw_figure":
+            return self._figure_stroke is None
         if command == "pen_down":
             return not self.pen_is_down
         if command == "pen_up":
             return self.pen_is_down
         if command in ("accept_shape", "keep_stroke"):
             return self.suggestion is not None
+        if command == "fly_figure":
+            return self.figure is not None
         return True
 
     def _continuous(self, gesture: Gesture, pose: HandPose) -> list[Command]:
@@ -328,6 +339,8 @@ class OperatorSession:
                 self.path.erase_near(
                     float(tip[0]), float(tip[1]), self.cfg.trajectory.erase_radius_px
                 )
+        if self.mode == Mode.FORMATION and self._figure_stroke is not None:
+            self._draw_figure_stroke(gesture, pose)
         follow_gesture = self.gesture_map.gesture_for(Mode.FORMATION, "follow")
         if self.mode == Mode.FORMATION and self.following and self._shows(gesture, follow_gesture):
             self._send_formation(self._formation_mapper().update(pose, self._t_s, self._shape()))
@@ -406,6 +419,7 @@ class OperatorSession:
 
     def _hold_in_place(self) -> list[Command]:
         ended = self.mode == Mode.DRAW and self._lift_pen()
+        self._end_figure_stroke()
         self._stop_hand_input()
         fired = self._assist_stroke("hand") if ended else []
         if self.mode == Mode.FLY_PATH:
@@ -489,6 +503,9 @@ class OperatorSession:
             "freeze": self._freeze,
             "accept_shape": self._accept_shape,
             "keep_stroke": self._keep_stroke,
+            "draw_figure": self._draw_figure,
+            "fly_figure": self._fly_figure,
+            "discard_figure": self._discard_figure,
         }
         action = actions.get(command) or (lambda: self._choose_shape(Shape(command)))
         before = self.commands_total
@@ -527,8 +544,9 @@ class OperatorSession:
         return Mode.HOVER
 
     def _stop_hand_input(self) -> None:
-        """Lift the pen and stop following the hand."""
+        """Lift the pen, drop a figure being drawn and stop following the hand."""
         self._lift_pen()
+        self._figure_stroke = None
         self.following = False
 
     def _lift_pen(self) -> bool:
@@ -664,8 +682,6 @@ class OperatorSession:
         return s
 
     def _accept_shape(self) -> Mode | None:
-        if self.figure is not None:
-            return self._fly_figure()
         s = self._answer("accept_shape")
         if s is None:
             return None
@@ -673,10 +689,6 @@ class OperatorSession:
         return Mode.DRAW
 
     def _keep_stroke(self) -> Mode | None:
-        if self.figure is not None:
-            self._figure = None
-            self._note("figure discarded")
-            return Mode.FORMATION
         s = self._answer("keep_stroke")
         if s is None:
             return None
@@ -690,27 +702,63 @@ class OperatorSession:
         """The figure drawn in formation mode and not answered yet (module docstring)."""
         return self._figure if self.mode == Mode.FORMATION else None
 
-    def _offer_figure(self, points_px: FloatArray) -> None:
+    def _draw_figure(self) -> Mode:
+        """The hand's figure pen: the index tip draws a figure until the hand shows another
+        gesture (:meth:`_draw_figure_stroke`); a figure on offer is replaced."""
+        self._figure, self._figure_stroke = None, []
+        return Mode.FORMATION
+
+    def _draw_figure_stroke(self, gesture: Gesture, pose: HandPose) -> None:
+        """A frame of the figure pen: the tip is drawn while the hand shows the pen (raw and
+        stabilized); once the stabilized gesture is another, the figure is ended and offered.
+        A raw flicker only skips the frame: it does not end the figure."""
+        pen = self.gesture_map.gesture_for(Mode.FORMATION, "draw_figure")
+        stroke = self._figure_stroke
+        if gesture != pen:
+            self._end_figure_stroke()
+        elif self._shows(gesture, pen) and stroke is not None:
+            tip = self._on_screen(pose.index_tip_px)
+            if not stroke or float(np.hypot(*(tip - stroke[-1]))) >= FIGURE_STEP_PX:
+                stroke.append(tip)
+
+    def _end_figure_stroke(self) -> None:
+        """End the figure the hand is drawing, if any, and offer it."""
+        stroke, self._figure_stroke = self._figure_stroke, None
+        if stroke is not None and self.mode == Mode.FORMATION:
+            self._offer_figure(np.reshape(stroke, (-1, 2)), "hand")
+
+    def _offer_figure(self, points_px: FloatArray, source: str) -> None:
         positions = np.asarray(self.fleet.state.positions_m, dtype=float)
         depth_m = (
             float(positions[:, 1].mean()) if self.formation is None else self.formation.center_m[1]
         )
         try:
-            self._figure = offer_figure(points_px, self.cfg, len(positions), depth_m)
+            self._figure = offer_figure(points_px, self.cfg, len(positions), depth_m, source)
         except InputDataError as exc:
             self._figure = None
             self._ignore("figure", f"figure not taken: {exc}")
             return
-        self._note(f"{self._figure.label}: A flies it, K discards it")
+        fly = self.gesture_map.gesture_for(Mode.FORMATION, "fly_figure")
+        by_hand = "" if fly is None else f"{fly} or "
+        self._note(f"{self._figure.label}: {by_hand}A flies it, K or a named shape discards it")
 
-    def _fly_figure(self) -> Mode:
-        offer = self._figure
-        assert offer is not None
+    def _fly_figure(self) -> Mode | None:
+        offer = self.figure
+        if offer is None:
+            self._ignore("fly_figure", "fly_figure: no figure drawn; draw one in formation mode")
+            return None
         self._figure = None
         self.shape, self.following = offer.figure, False
         pose = FormationPose(offer.center_m, offer.spacing_m, 0.0)
         self.formation = self._formation_mapper().clamp(pose, offer.figure)
         self._go_to_formation(self.formation)
+        return Mode.FORMATION
+
+    def _discard_figure(self) -> Mode | None:
+        if self.figure is None:
+            self._ignore("discard_figure", "discard_figure: no figure drawn")
+            return None
+        self._figure = None
         return Mode.FORMATION
 
     def _suggestion_snapshot(self) -> dict[str, Any] | None:
@@ -740,10 +788,12 @@ class OperatorSession:
         self.formation = mapper.clamp(FormationPose(center, spacing, 0.0), self._shape())
         mapper.reset(self.formation, self._t_s)
         self.following = False
+        self._figure = self._figure_stroke = None  # an offer from an earlier visit is stale
         return Mode.FORMATION
 
     def _choose_shape(self, shape: Shape) -> Mode:
         self.shape, self.following = shape, False
+        self._figure = None  # the operator chose another formation
         pose = self.formation or FormationPose(np.zeros(3), self.cfg.swarm.spacing_m, 0.0)
         self.formation = self._formation_mapper().clamp(pose, shape)
         self._go_to_formation(self.formation)
@@ -803,6 +853,10 @@ class OperatorSession:
         if not allowed[action]:
             self._ignore(action, f"{action} not possible in {self.mode} mode")
             return []
+        if self.figure is not None:  # the same keys and buttons answer a figure
+            action = {"accept_shape": "fly_figure", "keep_stroke": "discard_figure"}.get(
+                action, action
+            )
         return self._execute(action, "operator")
 
     def ignore_request(self, command: str, text: str) -> None:
@@ -844,7 +898,7 @@ class OperatorSession:
         keep = np.concatenate([[True], p[1:, 2] > np.maximum.accumulate(p[:, 2])[:-1]])
         p = p[keep]
         if self.mode == Mode.FORMATION:
-            self._offer_figure(self._on_screen(p[:, :2]))
+            self._offer_figure(self._on_screen(p[:, :2]), "mouse")
             return []
         self._stop_hand_input()
         self.path.clear()
@@ -907,6 +961,7 @@ class OperatorSession:
             "pending": self._pending,
             "path": {
                 "strokes_px": [s.tolist() for s in self.path.strokes],
+                "figure_px": np.reshape(self._figure_stroke or [], (-1, 2)).tolist(),
                 "shapes": self.path.shapes,
                 "processed_m": []
                 if self.processed_path is None

@@ -178,6 +178,10 @@ function pretty(v) { return String(v ?? "—").replaceAll("_", " "); }
 
 function renderHeader(s) {
   $("mode").textContent = pretty(s.mode);
+  // in formation mode a stroke is a figure for the swarm, not a path (session/figures.py)
+  const pen = (s.gesture_map || []).find((r) => lower(r.mode) === "formation" && r.command === "draw_figure");
+  $("camera-hint").textContent = lower(s.mode) !== "formation" ? "draw with the mouse to send a path"
+    : `draw a figure for the swarm: mouse${pen ? `, or hold ${pretty(pen.gesture)}` : ""}`;
   $("mode-pill").dataset.mode = lower(s.mode);
   $("phase").textContent = pretty(s.phase);
   $("phase-pill").dataset.phase = lower(s.phase);
@@ -379,8 +383,10 @@ function renderAssist(s) {
   $("assist-title").textContent = `${pretty(sug.label || sug.kind)}?`;
   $("btn-accept").firstChild.textContent = figure ? "Fly figure " : mouse ? "Fly shape " : "Take shape ";
   $("btn-keep").firstChild.textContent = figure ? "Discard " : mouse ? "Fly as drawn " : "Keep as drawn ";
-  const gestureOf = (command) => !figure && (s.gesture_map || []).find((r) => lower(r.mode) === "draw" && r.command === command);
-  for (const [command, id, btn] of [["accept_shape", "accept-gesture", "btn-accept"], ["keep_stroke", "keep-gesture", "btn-keep"]]) {
+  const mode = figure ? "formation" : "draw"; // a figure is answered with formation mode's gestures
+  const gestureOf = (command) => (s.gesture_map || []).find((r) => lower(r.mode) === mode && r.command === command);
+  const answers = figure ? ["fly_figure", "discard_figure"] : ["accept_shape", "keep_stroke"];
+  for (const [command, id, btn] of [[answers[0], "accept-gesture", "btn-accept"], [answers[1], "keep-gesture", "btn-keep"]]) {
     const row = gestureOf(command);
     $(id).textContent = row ? `or ${pretty(row.gesture)}` : "";
     $(btn).classList.toggle("pending", lower(s.pending?.command) === command);

@@ -139,6 +139,8 @@ export class CameraView {
       this.drawStrokes(ctx, strokes.filter((_, i) => !shapes[i]), "#f8fafc", 3, [8, 6]);
       this.drawStrokes(ctx, strokes.filter((_, i) => shapes[i]), FITTED_COLOUR, 3, []);
       if (snap.path?.suggestion) this.drawSuggestion(ctx, snap.path.suggestion);
+      // A figure the hand is drawing in formation mode, as it grows.
+      this.drawStrokes(ctx, [snap.path?.figure_px || []], SUGGESTION_COLOUR, 3 * (this.widthPx / 640), [], 8);
       const processed = (snap.path?.processed_m || []).map((p) => this.worldToScreen(p));
       if (processed.length) this.drawStrokes(ctx, [processed], "#38bdf8", 4, [], 10);
       this.drawTargets(ctx, snap);

@@ -49,7 +49,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import SwarmConfig, ZoneConfig
 from swarmpaint.errors import InputDataError
-from swarmpaint.swarm import potentials
+from swarmpaint.swarm import pair_kernels, potentials
 from swarmpaint.swarm.neighbours import NeighbourList
 from swarmpaint.swarm.potentials import Pairs
 from swarmpaint.swarm.safety import geofence_bounds
@@ -301,10 +301,7 @@ def _padded(values: FloatArray, pairs: Pairs) -> FloatArray:
 
 def _closing_speeds(velocities: FloatArray, pairs: Pairs) -> FloatArray:
     """``(v_i - v_j) . u`` per pair ``(p,)``: how fast each pair closes [m/s]."""
-    relative = potentials.gather(velocities, pairs.i)
-    relative -= potentials.gather(velocities, pairs.j)
-    closing: FloatArray = np.einsum("ij,ij->i", relative, pairs.u)
-    return closing
+    return pair_kernels.closing_speeds(velocities, pairs.i, pairs.j, pairs.u)
 
 
 def _stop_violators(
@@ -358,9 +355,7 @@ def _dense_pairs(ref: FloatArray, radius_m: float, obstacles: FloatArray | None)
 
 
 def _limit_norm(vectors: FloatArray, limit: float) -> FloatArray:
-    norm = potentials.norms(vectors)[:, None]
-    limited: FloatArray = vectors * np.minimum(1.0, limit / np.maximum(norm, 1e-12))
-    return limited
+    return pair_kernels.limit_norms(np.ascontiguousarray(vectors), limit)
 
 
 def _as_array(values: npt.ArrayLike, name: str, n: int | None) -> FloatArray:

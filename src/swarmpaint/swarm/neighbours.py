@@ -21,7 +21,7 @@ import logging
 import numpy as np
 import numpy.typing as npt
 
-from swarmpaint.swarm import potentials
+from swarmpaint.swarm import pair_kernels, potentials
 from swarmpaint.swarm.potentials import Pairs
 
 FloatArray = npt.NDArray[np.float64]
@@ -77,17 +77,7 @@ class NeighbourList:
 
     def _measure(self, positions_m: FloatArray, radius_m: float) -> Pairs:
         """The candidates closer than ``radius_m`` now (``<=``, like ``query_pairs``)."""
-        diff, squared = self._offsets(positions_m)
-        keep = squared <= radius_m * radius_m
-        if keep.all():
-            return potentials.pairs_from_offsets(self._i, self._j, diff, squared)
-        index = np.flatnonzero(keep)
-        return potentials.pairs_from_offsets(
-            np.take(self._i, index),
-            np.take(self._j, index),
-            np.take(diff, index, axis=0),
-            np.take(squared, index),
-        )
+        return Pairs(*pair_kernels.measure_pairs(positions_m, self._i, self._j, radius_m))
 
     def min_distance_m(self, positions_m: FloatArray, radius_m: float) -> float:
         """The smallest distance of a pair closer than ``radius_m``; ``inf`` when there is none.

@@ -27,6 +27,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from swarmpaint.swarm import pair_kernels
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
@@ -168,7 +170,7 @@ def scatter_add(n: int, index: IntArray, values: FloatArray) -> FloatArray:
 
 def scatter_pairs(n: int, pairs: Pairs, values: FloatArray) -> FloatArray:
     """``(n, 3)``: each pair's ``values`` row added to its point i and subtracted from its point j."""
-    return scatter_add(n, pairs.i, values) - scatter_add(n, pairs.j, values)
+    return pair_kernels.scatter_pairs(n, pairs.i, pairs.j, values)
 
 
 def repulsion(n: int, pairs: Pairs, k_r: float, r0_m: float) -> FloatArray:

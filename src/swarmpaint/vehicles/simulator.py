@@ -185,8 +185,9 @@ class QuadrotorSimulator:
     def _physics_steps(self, steps: int) -> None:
         """``steps`` physics steps of every drone (:func:`_physics_kernel`)."""
         cfg, dt = self._vehicle, self.dt_s
+        # standard normals, scaled in the kernel: the same numbers as normal(0, sd), one pass less
         gusts = (
-            self._rng.normal(0.0, cfg.disturbance_mps2, (steps, self._n, 3))
+            self._rng.standard_normal((steps, self._n, 3))
             if cfg.disturbance_mps2 > 0
             else np.zeros((steps, 0, 3))
         )
@@ -212,6 +213,7 @@ class QuadrotorSimulator:
                     dt / (cfg.attitude_tau_s + dt),
                     cfg.thrust_to_weight * GRAVITY_MPS2,
                     cfg.drag_coeff_per_s,
+                    cfg.disturbance_mps2,
                 ]
             ),
         )
@@ -251,11 +253,11 @@ def _physics_kernel(
 
     Compiled by numba (a whole-array numpy step made a temporary array per operation and took
     twice as long); each drone runs its steps in turn. The arrays are the simulator's state, ``gusts`` ``(steps, n, 3)``
-    (``(steps, 0, 3)`` for none) the random accelerations of each step, ``gains`` dt, kp, kd, ki,
-    integral limit, tan(max tilt), attitude lag factor dt / (tau + dt), largest specific thrust
-    and drag."""
+    (``(steps, 0, 3)`` for none) standard normal draws for each step's random accelerations,
+    ``gains`` dt, kp, kd, ki, integral limit, tan(max tilt), attitude lag factor dt / (tau + dt),
+    largest specific thrust, drag and the gusts' standard deviation."""
     dt, kp, kd, ki, lim = gains[0], gains[1], gains[2], gains[3], gains[4]
-    tan_tilt, lag, max_thrust, drag = gains[5], gains[6], gains[7], gains[8]
+    tan_tilt, lag, max_thrust, drag, gust_sd = gains[5], gains[6], gains[7], gains[8], gains[9]
     gusty = gusts.shape[1] > 0
     for i in range(p.shape[0]):
         for step in range(gusts.shape[0]):
@@ -289,7 +291,7 @@ def _physics_kernel(
                     accel -= GRAVITY_MPS2
                 accel -= drag * v[i, k]
                 if gusty and not on_floor[i]:
-                    accel += gusts[step, i, k]
+                    accel += gust_sd * gusts[step, i, k]
                 v[i, k] += accel * dt
             if p[i, 2] + v[i, 2] * dt <= 0.0:  # the floor: no sinking, no sliding once on it
                 if not on_floor[i]:

@@ -1,6 +1,6 @@
 """``swarmpaint bench scale``: cost of one control + simulation tick as the swarm grows (paper III.D-E).
 
-For n = 10, 100, 1 000, 10 000 drones (``--sizes``) hovering in a grid formation 0.6 m apart that
+For n = 10, 100, 1 000, 4 000, 16 000 and 32 000 drones (``--sizes``; the show sizes of issue 12) hovering in a grid formation 0.6 m apart that
 turns slowly about its centre (rim speed at most 0.5 m/s, goal velocities fed forward), it times
 the swarm controller (k-d tree neighbours, safety filter, right-hand rule) and the quadrotor
 simulator (200 Hz physics, so 4 physics steps per 50 Hz control tick) separately, as the median over
@@ -53,7 +53,7 @@ from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
-DESCRIPTION = "ms per control + simulation tick and real-time factor for 10 to 10 000 drones"
+DESCRIPTION = "ms per control + simulation tick and real-time factor for 10 to 32 000 drones"
 FloatArray = npt.NDArray[np.float64]
 
 SPACING_M = 0.6
@@ -63,6 +63,7 @@ WARMUP_TICKS = 3
 TIME_BUDGET_S = 1.0
 MAX_TICKS = 100
 MIN_TICKS = 5
+DEFAULT_SIZES = "10,100,1000,4000,16000,32000"
 MAX_SIZE = 1_000_000
 """Largest swarm size (and --dense-max) the benchmark accepts."""
 
@@ -70,7 +71,10 @@ MAX_SIZE = 1_000_000
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the benchmark."""
     parser.add_argument(
-        "--sizes", default="10,100,1000,10000", metavar="N,N,...", help="swarm sizes to time"
+        "--sizes",
+        default=DEFAULT_SIZES,
+        metavar="N,N,...",
+        help="swarm sizes to time",
     )
     parser.add_argument(
         "--dense-max",
@@ -280,7 +284,7 @@ def time_assignment(n: int, optimum_max: int) -> list[dict[str, Any]]:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Time every size; figures measured in this run."""
-    sizes = parse_sizes(str(getattr(args, "sizes", "10,100,1000,10000")))
+    sizes = parse_sizes(str(getattr(args, "sizes", DEFAULT_SIZES)))
     dense_max = int(getattr(args, "dense_max", 2000))
     assign_text = getattr(args, "assign_sizes", None)
     assign_sizes = [] if assign_text is None else parse_sizes(str(assign_text))

@@ -123,6 +123,25 @@ def test_fly_formation_from_a_csv_puts_each_drone_on_a_slot(tmp_path: Path) -> N
     assert report["separation_violations"] == 0
 
 
+def test_fly_formation_from_an_image_fills_its_figure(tmp_path: Path) -> None:
+    """A logo as a PNG (a black ring on white): the drones fill the ring and fly it safely."""
+    import cv2
+    import numpy as np
+
+    image = np.full((300, 300), 255, np.uint8)
+    cv2.circle(image, (150, 150), 120, 0, -1)
+    cv2.circle(image, (150, 150), 50, 255, -1)
+    logo = tmp_path / "logo.png"
+    cv2.imwrite(str(logo), image)
+    out = tmp_path / "out"
+    args = ["fly", "--formation", str(logo), "--fill", "--drones", "12", "--out", str(out)]
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["phases_completed"] == list(SHOW_PHASES)
+    assert report["separation_violations"] == 0
+    assert report["geofence_violations"] == 0
+
+
 @pytest.mark.parametrize(
     ("name", "text", "message"),
     [
@@ -130,7 +149,9 @@ def test_fly_formation_from_a_csv_puts_each_drone_on_a_slot(tmp_path: Path) -> N
         ("slots.csv", "x_m,y_m,z_m\n1,2,nan\n", "slot 1: 'nan' is not a number"),
         ("figure.svg", "<svg xmlns='http://www.w3.org/2000/svg'></svg>", "has no path or shape"),
         ("figure.svg", "not svg at all <", "cannot be parsed"),
-        ("figure.png", "", "use .svg or .csv"),
+        ("figure.gif", "", "use .svg, .csv or an image (.png, .jpg"),
+        ("figure.png", "", "image file"),
+        ("figure.png", "", "cannot be decoded: save it as PNG or JPEG"),
     ],
 )
 def test_bad_formation_files_are_one_line_and_exit_2(

@@ -123,6 +123,25 @@ def test_a_figure_that_cannot_hold_the_drones_fails_its_keyframe() -> None:
     assert check.problems()[0].startswith("keyframe 1 (small star): 50 drones do not fit")
 
 
+def test_a_keyframe_takes_its_figure_from_an_image(tmp_path: Path) -> None:
+    """``image = "logo.png"``: the figure's outlines, filled and scaled like an SVG's."""
+    import cv2
+
+    image = np.full((200, 300), 255, np.uint8)
+    cv2.rectangle(image, (20, 40), (280, 160), 0, -1)  # a 260 x 120 px bar
+    cv2.imwrite(str(tmp_path / "logo.png"), image)
+    show = parse_show(_show({"time_s": 0, "image": "logo.png", "size_m": 13.0}), tmp_path)
+    check = check_show(show, 40, _zone())
+    assert check.ok, check.problems()
+    assert check.plan is not None
+    (slots,) = check.plan.slots_m
+    # Filled at 0.6 m spacing, the bar's 13 m x 6 m with its longer side along x.
+    extent = np.ptp(slots[:, :2], axis=0)
+    assert 11.0 < extent[0] <= 13.0
+    assert 4.5 < extent[1] <= 6.0
+    assert min_separation_m(slots) >= 0.6 - 1e-9
+
+
 @settings(deadline=None, max_examples=15)
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 60))
 def test_untangled_goals_never_point_apart_for_pairs_that_come_near(seed: int, n: int) -> None:
@@ -146,6 +165,7 @@ def test_untangled_goals_never_point_apart_for_pairs_that_come_near(seed: int, n
         ({"time_s": "soon", "shape": "line"}, "time_s must be a finite number"),
         ({"time_s": 0, "shape": "line", "colour": "red"}, "unknown key 'colour'"),
         ({"time_s": 0, "svg": "missing.svg"}, "does not exist"),
+        ({"time_s": 0, "image": "missing.png"}, "does not exist"),
         ({"time_s": 0, "contour": [[0, 0], [0, 0]]}, "degenerate"),
         ({"time_s": -1, "shape": "line"}, "must not be negative"),
     ],

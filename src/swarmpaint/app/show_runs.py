@@ -36,7 +36,12 @@ from swarmpaint.swarm.fleet import (
     FleetPhase,
     FleetState,
 )
-from swarmpaint.swarm.formation_files import read_points_csv, read_svg_contours
+from swarmpaint.swarm.formation_files import (
+    IMAGE_SUFFIXES,
+    read_image_contours,
+    read_points_csv,
+    read_svg_contours,
+)
 from swarmpaint.swarm.safety import goal_bounds
 from swarmpaint.swarm.show_fleet import ShowFleet
 from swarmpaint.swarm.shows import (
@@ -104,9 +109,10 @@ def checked(check: ShowCheck) -> ShowPlan:
 
 
 def formation_show(path: str | Path, cfg: Config, n: int, fill: bool = False) -> Show:
-    """``path`` (``.svg`` or ``.csv``) as a one-keyframe show at ``swarm.takeoff_height_m``.
+    """``path`` (``.svg``, an image or ``.csv``) as a one-keyframe show at
+    ``swarm.takeoff_height_m``.
 
-    An SVG's figure spans the goal box's narrower side less FORMATION_MARGIN on each side
+    An SVG's or an image's figure spans the goal box's narrower side less FORMATION_MARGIN on each side
     (the simulator's zone first grows to what ``n`` drones need at ``swarm.spacing_m``); CSV
     slots are world positions [m] used as they are.
     """
@@ -118,8 +124,9 @@ def formation_show(path: str | Path, cfg: Config, n: int, fill: bool = False) ->
     if suffix == ".csv":
         points = read_points_csv(path) - np.array([0.0, 0.0, height_m])
         formation = dataclasses.replace(base, points_m=points)
-    elif suffix == ".svg":
-        formation = dataclasses.replace(base, contours=tuple(normalized(read_svg_contours(path))))
+    elif suffix == ".svg" or suffix in IMAGE_SUFFIXES:
+        read = read_svg_contours if suffix == ".svg" else read_image_contours
+        formation = dataclasses.replace(base, contours=tuple(normalized(read(path))))
         needed_m = formation.fitting_size_m(n) / (1 - 2 * FORMATION_MARGIN)
         probe = Show(
             "probe",
@@ -133,7 +140,8 @@ def formation_show(path: str | Path, cfg: Config, n: int, fill: bool = False) ->
         )
     else:
         raise InputDataError(
-            f"formation file {path}: unknown kind {suffix or '(no suffix)'}; use .svg or .csv"
+            f"formation file {path}: unknown kind {suffix or '(no suffix)'}; use .svg, .csv or "
+            f"an image ({', '.join(IMAGE_SUFFIXES)})"
         )
     frame = Keyframe(1, Path(path).name, 0.0, FORMATION_HOLD_S, formation)
     return Show(Path(path).stem, height_m, (frame,))

@@ -1,4 +1,5 @@
-"""Formation files: an SVG drawing's paths as contours, a CSV of explicit slots (issue 12).
+"""Formation files: an SVG drawing's paths or an image's figure as contours, a CSV of explicit
+slots (issue 12).
 
 * SVG: every shape element (``path``, ``circle``, ``rect``, ``polygon``, ...) with its
   transforms applied, parsed by ``svgelements``; each subpath becomes one :class:`Contour` (closed
@@ -6,6 +7,13 @@
   at CURVE_SAMPLES points. SVG's y grows downwards; the contours have y upwards (x right, y away
   from the operator), in the drawing's own units, centred on their bounding box: the caller
   scales them (:func:`scale_contours`). ``all_paths=False`` takes the first shape element only.
+* Image (PNG, JPEG, BMP, WebP; a logo, a silhouette): decoded by OpenCV. The figure is the
+  opaque part of an image with transparency, else the side of Otsu's threshold that is not the
+  background (the one that covers most of the image's border): dark on light or light on dark
+  both work. Each boundary of the figure (outer outlines and holes, ``cv2.findContours``) is a
+  closed contour, simplified to within SIMPLIFY_FRACTION of the image's size; specks smaller than
+  MIN_AREA_FRACTION of the image are left out. Filled by the even-odd rule, a letter's hole stays
+  empty. The contours are in pixels, y up, centred, like an SVG's.
 * CSV: one slot per row, ``x_m,y_m,z_m`` [m] (a header row with those names is optional).
 
 Every problem (not SVG, no shape, a bad number) is one line naming the file and what to do.
@@ -29,6 +37,12 @@ FloatArray = npt.NDArray[np.float64]
 
 CURVE_SAMPLES = 32
 """Points per curved SVG segment (Bezier or arc)."""
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
+"""Image files a formation can be read from."""
+SIMPLIFY_FRACTION = 0.002
+"""An image's outlines keep within this share of its larger side of the traced boundary."""
+MIN_AREA_FRACTION = 0.001
+"""An image's outlines enclosing less than this share of its area are specks, left out."""
 CSV_HEADER = ("x_m", "y_m", "z_m")
 
 
@@ -56,6 +70,52 @@ def read_svg_contours(path: str | Path, all_paths: bool = True) -> list[Contour]
     if not contours:
         raise InputDataError(f"SVG file {path} has no path or shape with a length: draw one")
     return _centred(contours)
+
+
+def read_image_contours(path: str | Path) -> list[Contour]:
+    """The outlines of the figure in the image file ``path`` (module docstring); InputDataError,
+    one line, for a file that is not an image or shows no figure."""
+    import cv2  # loaded on demand, as svgelements: the CLI stays quick to start
+
+    data = read_bytes(path, "image file")
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
+    if image is None or image.size == 0:
+        raise InputDataError(f"image file {path} cannot be decoded: save it as PNG or JPEG")
+    mask = _figure_mask(image)
+    height, width = mask.shape
+    found, _ = cv2.findContours(mask, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+    contours: list[Contour] = []
+    for boundary in found:
+        if cv2.contourArea(boundary) < MIN_AREA_FRACTION * height * width:
+            continue
+        simple = cv2.approxPolyDP(boundary, SIMPLIFY_FRACTION * max(height, width), True)
+        xy = simple.reshape(-1, 2).astype(np.float64)
+        if len(xy) >= 3:
+            xy[:, 1] *= -1.0
+            contours.append(make_contour(xy, True, f"an outline of {path}"))
+    if not contours:
+        raise InputDataError(
+            f"image file {path} shows no figure covering {MIN_AREA_FRACTION:.1%} of it: "
+            "draw a filled figure, dark on light, light on dark, or opaque on transparent"
+        )
+    return _centred(contours)
+
+
+def _figure_mask(image: npt.NDArray[Any]) -> npt.NDArray[np.uint8]:
+    """255 where the figure is, 0 elsewhere (module docstring)."""
+    import cv2
+
+    if image.ndim == 3 and image.shape[2] == 4 and image[:, :, 3].min() < image[:, :, 3].max():
+        alpha = image[:, :, 3].astype(np.float64)
+        return np.where(alpha >= 0.5 * alpha.max(), 255, 0).astype(np.uint8)
+    gray = image if image.ndim == 2 else cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2GRAY)
+    # 16-bit or float images are spread to 0..255 first
+    levels = gray if gray.dtype == np.uint8 else cv2.normalize(gray, None, 0, 255, cv2.NORM_MINMAX)
+    _, dark = cv2.threshold(
+        levels.astype(np.uint8), 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU
+    )
+    border = np.concatenate([dark[0], dark[-1], dark[:, 0], dark[:, -1]])
+    return np.asarray(dark if border.mean() < 127.5 else 255 - dark, dtype=np.uint8)
 
 
 def read_points_csv(path: str | Path) -> FloatArray:

@@ -58,6 +58,7 @@ from swarmpaint.swarm.fleet import (
 )
 from swarmpaint.swarm.formation_files import (
     extent_m,
+    read_image_contours,
     read_points_csv,
     read_svg_contours,
     scale_contours,
@@ -67,7 +68,7 @@ from swarmpaint.swarm.safety import goal_bounds, min_separation_m
 
 FloatArray = npt.NDArray[np.float64]
 
-SOURCES = ("shape", "contour", "svg", "csv", "points")
+SOURCES = ("shape", "contour", "svg", "image", "csv", "points")
 """The keys of which a keyframe names exactly one: where its formation comes from."""
 KEYFRAME_KEYS = frozenset(
     {*SOURCES, "name", "time_s", "hold_s", "closed", "fill", "spacing_m", "size_m"}
@@ -535,6 +536,9 @@ def _formation(
         contours = read_svg_contours(
             _file(folder, value, where), _flag(table, "all_paths", where, True)
         )
+        what = str(value)
+    elif source == "image":
+        contours = read_image_contours(_file(folder, value, where))
         what = str(value)
     else:
         closed = _flag(table, "closed", where, True)

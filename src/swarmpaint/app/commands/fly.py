@@ -2,7 +2,7 @@
 
 Take off, fly a 1 m square, circle or triangle as a grid formation (its centre on the shape), change
 to a formation of that shape, land (paper III.A-III.E end to end without a hand). With
-``--formation FILE.svg|FILE.csv`` or ``--show FILE.toml`` the drones instead take off, fly that
+``--formation FILE.svg|FILE.png|FILE.csv`` or ``--show FILE.toml`` the drones instead take off, fly that
 formation or keyframed show (validated first, docs/show-files.md) and land. The flight zone
 grows automatically to hold the drones in the simulator (on Crazyflies, ``--uris``, it is the
 configured geofence); ``DIR/report.json`` and PNG plots record the flight. The
@@ -43,7 +43,8 @@ def register(sub: Any) -> None:
         "--formation",
         metavar="FILE",
         help="instead of the path and shape: take off, fly into the formation of an SVG drawing "
-        "(its paths, scaled to the flight plane) or a CSV of x_m,y_m,z_m slots, land",
+        "(its paths, scaled to the flight plane), an image's figure (PNG, JPEG, BMP, WebP) or a "
+        "CSV of x_m,y_m,z_m slots, land",
     )
     planned.add_argument(
         "--show",
@@ -52,7 +53,9 @@ def register(sub: Any) -> None:
         "show's name, see `swarmpaint show list`) after validating it, land",
     )
     parser.add_argument(
-        "--fill", action="store_true", help="--formation SVG: fill its area instead of its outline"
+        "--fill",
+        action="store_true",
+        help="--formation SVG or image: fill its area instead of its outline",
     )
     parser.add_argument(
         "--drones",

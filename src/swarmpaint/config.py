@@ -370,6 +370,10 @@ class SessionConfig:
     formation_fly_figure: str = param(
         "rock", choices=_COMMAND_GESTURES, doc="formation: fly the figure drawn (while offered)"
     )
+    figure_fill: bool = param(
+        False,
+        doc="formation mode: a closed figure drawn is filled with drones (else drones on its outline)",
+    )
     edit_hold_s: float = param(
         0.2,
         unit="s",

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from session_poses import hand
 
+from swarmpaint.config import Config
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.session import Mode
 from swarmpaint.swarm.formations import Figure
@@ -295,3 +296,28 @@ def test_an_offer_does_not_outlive_a_visit_to_hover(rig):
     r.run(0.6, Gesture.ROCK)
     assert r.session.mode == Mode.FORMATION
     assert r.session.figure is None
+
+
+def test_with_figure_fill_a_closed_figure_is_filled_and_an_open_one_is_not(rig):
+    cfg = Config().replace("session", figure_fill=True)
+    r = rig(cfg, n_drones=6)
+    _in_formation_mode(r)
+    r.session.mouse_path(_circle_px(150.0))
+    offer = r.session.figure
+    centre, axes = _ellipse_m(r, 150.0)
+    inside = np.linalg.norm((offer.slots_m[:, [0, 2]] - centre) / axes, axis=1)
+    # Inside the ellipse, with drones well within it (one at its centre), where an outline has
+    # none; a hexagonal lattice at 0.35 m holds 7 in it (its outline 9); the 3D view gets the
+    # drawn outline, closed.
+    assert inside.max() <= 1.0
+    assert inside.min() < 0.5
+    assert offer.fits == 7
+    assert min_separation_m(offer.slots_m) >= 0.35 - 1e-9
+    preview = np.asarray(offer.as_dict()["preview_m"])
+    np.testing.assert_allclose(preview[0], preview[-1])
+    assert len(preview) == 120 + 1
+    # An open stroke has no area: its drones stand along it.
+    x = np.linspace(40.0, 600.0, 60)
+    stroke = np.column_stack([x, 200.0 + 60.0 * np.sin(x / 60.0), np.linspace(0, 1, 60)])
+    r.session.mouse_path(stroke)
+    assert not r.session.figure.filled

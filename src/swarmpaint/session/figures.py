@@ -6,7 +6,8 @@ pen, is not a path to fly but a figure for the swarm to take: the drones spread 
 its margin apart. The figure stands where it was drawn, upright in the plane the camera view
 shows (x right, z up, through Eq. 1), at the depth of the formation now. A stroke whose ends
 meet (within :data:`CLOSED_FRACTION` of its size) is a closed outline; otherwise the drones run
-from one end to the other.
+from one end to the other. With ``session.figure_fill`` a closed figure is filled instead: the
+drones stand on a hexagonal lattice inside it, as wide apart as the area allows.
 
 Nothing flies before the operator has seen how it comes out: :func:`offer_figure` gives the
 slots and how many drones the figure could hold at the smallest safe spacing, the screen shows
@@ -50,6 +51,10 @@ class FigureOffer:
     closed: bool
     source: str
     """``mouse`` or ``hand`` (formation mode's figure pen)."""
+    outline_m: FloatArray
+    """The drawn stroke in the world [m], closed when the figure is."""
+    filled: bool
+    """The drones fill the figure (``session.figure_fill``) rather than stand on its outline."""
 
     @property
     def label(self) -> str:
@@ -59,7 +64,9 @@ class FigureOffer:
     def as_dict(self) -> dict[str, Any]:
         """The snapshot's ``path.suggestion`` (the screen shows it as it shows a fitted shape)."""
         n = len(self.slots_m)
-        preview = np.vstack([self.slots_m, self.slots_m[:1]]) if self.closed else self.slots_m
+        # the 3D view draws the figure: the drones' loop on an outline, the outline when filled
+        loop = self.outline_m if self.filled else self.slots_m
+        preview = np.vstack([loop, loop[:1]]) if self.closed else loop
         return {
             "kind": "figure",
             "label": self.label,
@@ -90,11 +97,14 @@ def offer_figure(
     )
     contour = make_contour(world, closed, "drawn figure")
     smallest_m = cfg.swarm.safety_distance_m + cfg.swarm.safety_margin_m
-    fits = how_many_fit(contour, smallest_m)
+    fill = closed and cfg.session.figure_fill
+    fits = how_many_fit(contour, smallest_m, fill)
     if fits < n_drones:
         raise InputDataError(
             f"it holds {fits} of the {n_drones} drones at {smallest_m:.2f} m apart: draw it larger"
         )
-    slots = contour_slots(contour, n_drones, smallest_m)
+    slots = contour_slots(contour, n_drones, smallest_m, fill)
     figure, spacing_m = Figure.from_slots(slots, "figure")
-    return FigureOffer(figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed, source)
+    return FigureOffer(
+        figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed, source, world, fill
+    )

@@ -372,7 +372,7 @@ class SessionConfig:
     )
     figure_fill: bool = param(
         False,
-        doc="formation mode: a closed figure drawn is filled with drones (else drones on its outline)",
+        doc="formation mode: drones fill a closed figure drawn (else they stand on its outline)",
     )
     edit_hold_s: float = param(
         0.2,

@@ -112,8 +112,8 @@ def formation_show(path: str | Path, cfg: Config, n: int, fill: bool = False) ->
     """``path`` (``.svg``, an image or ``.csv``) as a one-keyframe show at
     ``swarm.takeoff_height_m``.
 
-    An SVG's or an image's figure spans the goal box's narrower side less FORMATION_MARGIN on each side
-    (the simulator's zone first grows to what ``n`` drones need at ``swarm.spacing_m``); CSV
+    An SVG's or an image's figure spans the goal box's narrower side less FORMATION_MARGIN on each
+    side (the simulator's zone first grows to what ``n`` drones need at ``swarm.spacing_m``); CSV
     slots are world positions [m] used as they are.
     """
     suffix = Path(path).suffix.lower()

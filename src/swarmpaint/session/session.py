@@ -742,11 +742,10 @@ class OperatorSession:
         by_hand = "" if fly is None else f"{fly} or "
         self._note(f"{self._figure.label}: {by_hand}A flies it, K or a named shape discards it")
 
-    def _fly_figure(self) -> Mode | None:
+    def _fly_figure(self) -> Mode:
+        """Only while a figure is on offer (:meth:`_available`, :meth:`request`)."""
         offer = self.figure
-        if offer is None:
-            self._ignore("fly_figure", "fly_figure: no figure drawn; draw one in formation mode")
-            return None
+        assert offer is not None
         self._figure = None
         self.shape, self.following = offer.figure, False
         pose = FormationPose(offer.center_m, offer.spacing_m, 0.0)
@@ -754,10 +753,7 @@ class OperatorSession:
         self._go_to_formation(self.formation)
         return Mode.FORMATION
 
-    def _discard_figure(self) -> Mode | None:
-        if self.figure is None:
-            self._ignore("discard_figure", "discard_figure: no figure drawn")
-            return None
+    def _discard_figure(self) -> Mode:
         self._figure = None
         return Mode.FORMATION
 

@@ -2,8 +2,8 @@
 
 Take off, fly a 1 m square, circle or triangle as a grid formation (its centre on the shape), change
 to a formation of that shape, land (paper III.A-III.E end to end without a hand). With
-``--formation FILE.svg|FILE.png|FILE.csv`` or ``--show FILE.toml`` the drones instead take off, fly that
-formation or keyframed show (validated first, docs/show-files.md) and land. The flight zone
+``--formation FILE.svg|FILE.png|FILE.csv`` or ``--show FILE.toml`` the drones instead take off,
+fly that formation or keyframed show (validated first, docs/show-files.md) and land. The flight zone
 grows automatically to hold the drones in the simulator (on Crazyflies, ``--uris``, it is the
 configured geofence); ``DIR/report.json`` and PNG plots record the flight. The
 mission itself is :mod:`swarmpaint.app.mission`.

@@ -152,7 +152,7 @@ def test_a_3d_contour_is_filled_in_its_own_plane() -> None:
 def test_too_many_drones_are_refused_naming_how_many_fit() -> None:
     circle = make_contour(_ellipse(1.0, 1.0), closed=True)
     fit = how_many_fit(circle, 0.5)
-    with pytest.raises(InputDataError, match=rf"at most {fit} do"):
+    with pytest.raises(InputDataError, match=rf"\({fit} do\)"):
         contour_slots(circle, fit + 1, 0.5)
     with pytest.raises(InputDataError, match="inside the figure"):
         contour_slots(circle, 1000, 0.5, fill=True)
@@ -227,3 +227,23 @@ def test_a_scribble_fits_as_many_as_counting_down_from_its_arc_length_says(
     )
     assert how_many_fit(contour, spacing) == brute
     assert brute <= 5 * 5  # the 1 m box in cubes of 0.35 m diagonal (0.20 m sides): 5 x 5
+
+
+def test_a_long_zigzag_gets_a_count_that_fits_close_to_the_largest() -> None:
+    """Far below its bound (the zigzag's legs come close at every turn), the count is found by
+    doubling steps and bisection: it fits, and is within 1 % of the largest found by counting
+    down one by one."""
+    from swarmpaint.swarm.contours import EXACT_CHECKS, _arc_bound, keeps_spacing, spread_along
+
+    x = np.linspace(0.0, 20.0, 300)
+    contour = make_contour(np.column_stack([x, 2.0 * np.sign(np.sin(x * 2.0))]), closed=False)
+    spacing = 0.35
+    bound = _arc_bound(contour, spacing)
+    brute = next(
+        n for n in range(bound, 0, -1) if keeps_spacing(spread_along([contour], n), spacing)
+    )
+    assert bound - brute > EXACT_CHECKS  # the case this is about
+    fit = how_many_fit(contour, spacing)
+    assert keeps_spacing(spread_along([contour], fit), spacing)
+    assert 0.99 * brute <= fit <= brute
+    assert len(contour_slots(contour, fit, spacing)) == fit

@@ -99,11 +99,13 @@ def offer_figure(
     smallest_m = cfg.swarm.safety_distance_m + cfg.swarm.safety_margin_m
     fill = closed and cfg.session.figure_fill
     fits = how_many_fit(contour, smallest_m, fill)
-    if fits < n_drones:
+    try:  # the swarm may fit where the count (exact only near its bound) says fewer do
+        slots = contour_slots(contour, n_drones, smallest_m, fill)
+    except InputDataError:
         raise InputDataError(
             f"it holds {fits} of the {n_drones} drones at {smallest_m:.2f} m apart: draw it larger"
-        )
-    slots = contour_slots(contour, n_drones, smallest_m, fill)
+        ) from None
+    fits = max(fits, n_drones)
     figure, spacing_m = Figure.from_slots(slots, "figure")
     return FigureOffer(
         figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed, source, world, fill

@@ -11,7 +11,8 @@ SVG file), open or closed. Two ways to put drones on it, both keeping every two 
   upper bound, and so is the number of cubes with the spacing as diagonal that cover the
   figure's bounding box; corners and parts of the figure that come close to each other can
   bring slots nearer than the arc step, so :func:`how_many_fit` steps down from the smaller
-  bound until the spread slots are far enough apart;
+  bound until the spread slots are far enough apart (one count at a time near the bound, then
+  in doubling steps and by bisection);
 * filling a closed contour's area: a hexagonal (or square) lattice of pitch ``spacing_m``,
   anchored at the contour's vertex mean, clipped to the polygon with
   :class:`matplotlib.path.Path` (:func:`fill_area`); several contours are filled by the even-odd
@@ -121,18 +122,40 @@ def how_many_fit(
     fill: bool = False,
     lattice: Lattice = "hex",
 ) -> int:
-    """How many drones fit at ``spacing_m``: the lattice points inside (``fill``), or the largest
-    count up to the arc-length bound whose evenly spread slots are all ``spacing_m`` apart (module
-    docstring); 0 when none fits. :func:`contour_slots` with that count succeeds."""
+    """How many drones fit at ``spacing_m``: the lattice points inside (``fill``), or, along the
+    contours, a count whose evenly spread slots are all ``spacing_m`` apart; 0 when none fits.
+    :func:`contour_slots` with that count succeeds.
+
+    Along the contours the count is the largest that fits when one of the :data:`EXACT_CHECKS`
+    counts below the upper bound (module docstring) does, as for any figure that comes close to
+    its bound. Past them (a scribble whose parts cross, or a long zigzag: each count costs a k-d
+    tree, and hundreds of them took seconds) the count steps down in doubling steps to one that
+    fits, then bisects towards the next one that did not: a count that fits, perhaps a little
+    below the largest, for tens of checks instead of hundreds."""
     many = _as_list(contours)
     _check_spacing(spacing_m)
     if fill:
         return len(fill_area(many, spacing_m, lattice))
+
+    def fits(n: int) -> bool:
+        return keeps_spacing(spread_along(many, n), spacing_m)
+
     bound = min(sum(_arc_bound(c, spacing_m) for c in many), _packing_bound(many, spacing_m))
-    for n in range(bound, 0, -1):
-        if keeps_spacing(spread_along(many, n), spacing_m):
+    for n in range(bound, max(bound - EXACT_CHECKS, 0), -1):
+        if fits(n):
             return n
-    return 0
+    failing, step = bound - EXACT_CHECKS + 1, 1
+    while failing - step >= 1 and not fits(failing - step):
+        failing, step = failing - step, 2 * step
+    found = max(failing - step, 0)  # fits (one drone always does), or 0 below the first count
+    while failing - found > 1:
+        middle = (found + failing) // 2
+        found, failing = (middle, failing) if fits(middle) else (found, middle)
+    return found
+
+
+EXACT_CHECKS = 32
+"""Counts below the upper bound that :func:`how_many_fit` tries one by one."""
 
 
 def contour_slots(
@@ -162,8 +185,8 @@ def contour_slots(
         fit = how_many_fit(many, spacing_m, fill, lattice)
         where = "inside" if fill else "along"
         raise InputDataError(
-            f"{n} drones do not fit {where} the figure at {spacing_m:.2f} m spacing (at most "
-            f"{fit} do): draw a larger figure, use fewer drones or a smaller spacing"
+            f"{n} drones do not fit {where} the figure at {spacing_m:.2f} m spacing ({fit} do): "
+            "draw a larger figure, use fewer drones or a smaller spacing"
         )
     return slots
 

@@ -179,3 +179,32 @@ def test_demo_show_flies_the_bundled_show_moved_turned_and_scaled_by_the_hand(
     motion = report["formation_motion"]
     assert motion["center_travel_m"] > 1.0
     assert motion["rotation_range_rad"] >= 0.2
+
+
+def test_an_image_of_hair_thin_lines_is_refused_before_take_off(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A 1 px ring's outer and inner outlines lie on each other: no size holds the drones."""
+    import cv2
+    import numpy as np
+
+    image = np.full((300, 300), 255, np.uint8)
+    cv2.circle(image, (150, 150), 100, 0, 1)
+    ring = tmp_path / "ring.png"
+    cv2.imwrite(str(ring), image)
+    args = ["fly", "--formation", str(ring), "--drones", "10", "--out", str(tmp_path / "out")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "its outlines lie too close together to hold 10 drones" in err
+    assert err.count("\n") == 0
+    assert not (tmp_path / "out" / "report.json").exists()
+
+
+def test_config_refuses_a_gesture_doing_two_things_in_one_mode(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "clash.toml"
+    path.write_text('[session]\nformation_figure = "two"\n')
+    assert main(["config", "--config", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "session.formation_figure = 'two' is also session.formation_line" in err

@@ -317,7 +317,50 @@ def test_with_figure_fill_a_closed_figure_is_filled_and_an_open_one_is_not(rig):
     np.testing.assert_allclose(preview[0], preview[-1])
     assert len(preview) == 120 + 1
     # An open stroke has no area: its drones stand along it.
-    x = np.linspace(40.0, 600.0, 60)
+    x = np.linspace(80.0, 560.0, 60)
     stroke = np.column_stack([x, 200.0 + 60.0 * np.sin(x / 60.0), np.linspace(0, 1, 60)])
     r.session.mouse_path(stroke)
     assert not r.session.figure.filled
+
+
+def test_a_figure_larger_than_the_goal_box_is_refused_before_it_is_offered(rig):
+    r = rig(n_drones=15)
+    _in_formation_mode(r)
+    a = np.linspace(0.0, 2.0 * np.pi, 200)
+    stroke = np.column_stack([320 + 235 * np.cos(a), 240 + 235 * np.sin(a), np.linspace(0, 2, 200)])
+    r.session.mouse_path(stroke)
+    assert r.session.figure is None
+    text = r.session.notice.text
+    assert "figure not taken: it is" in text
+    assert "m high, more than the 1.70 m x 1.55 m the geofence leaves for goals" in text
+    assert "draw it smaller" in text
+
+
+def test_a_figure_drawn_at_the_edge_is_offered_where_the_fleet_will_fly_it(rig):
+    """A stroke along the top of the camera view is the zone's ceiling: the offer moves it just
+    into the goal box, so the rings show where the drones really go."""
+    from swarmpaint.swarm.safety import goal_bounds
+
+    r = rig(n_drones=3)
+    _in_formation_mode(r)
+    x = np.linspace(100.0, 540.0, 40)
+    r.session.mouse_path(np.column_stack([x, np.zeros(40), np.linspace(0, 1, 40)]))
+    slots = r.session.figure.slots_m
+    lo, hi = goal_bounds(r.cfg)
+    np.testing.assert_allclose(slots[:, 2], hi[2])
+    assert np.all(slots >= lo - 1e-9)
+    assert np.all(slots <= hi + 1e-9)
+
+
+def test_a_tip_that_is_not_a_number_is_skipped_by_the_figure_pen(rig):
+    r = rig(n_drones=6)
+    _in_formation_mode(r)
+    circle = _tip_on_circle(150.0, 2.0)
+    nan_tip = hand(320, 300, 100, tip=(float("nan"), float("nan")))
+    start = r.t_s
+    for _ in range(round((PEN_HOLD_S + 2.1) / r.dt_s)):
+        t = r.t_s - start
+        r.tick(Gesture.ONE, nan_tip if 0.2 <= t < 0.26 else circle(t))
+    r.run(0.1, Gesture.NONE)
+    assert r.session.figure is not None
+    assert r.session.figure.source == "hand"

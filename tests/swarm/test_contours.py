@@ -247,3 +247,13 @@ def test_a_long_zigzag_gets_a_count_that_fits_close_to_the_largest() -> None:
     assert keeps_spacing(spread_along([contour], fit), spacing)
     assert 0.99 * brute <= fit <= brute
     assert len(contour_slots(contour, fit, spacing)) == fit
+
+
+def test_a_figure_eight_is_filled_in_both_lobes() -> None:
+    """Its lobes' signed areas cancel, yet it has two insides (even-odd)."""
+    t = np.linspace(0.0, 2.0 * np.pi, 400, endpoint=False)
+    eight = make_contour(np.column_stack([2.0 * np.sin(t), 1.5 * np.sin(t) * np.cos(t)]), True)
+    slots = fill_area(eight, 0.3)
+    assert (slots[:, 0] < -0.3).sum() > 5
+    assert (slots[:, 0] > 0.3).sum() > 5
+    assert abs(int((slots[:, 0] < 0).sum()) - int((slots[:, 0] > 0).sum())) <= 3

@@ -71,7 +71,7 @@ def test_the_opaque_part_of_a_transparent_image_is_the_figure(tmp_path):
     [
         (b"", "cannot be decoded"),
         (b"\x89PNG not really", "cannot be decoded"),
-        ("blank", "shows no figure"),
+        ("blank", "shows no filled figure"),
     ],
 )
 def test_an_image_without_a_figure_is_one_line(tmp_path, content, message):
@@ -84,3 +84,24 @@ def test_an_image_without_a_figure_is_one_line(tmp_path, content, message):
         read_image_contours(path)
     assert "\n" not in str(info.value)
     assert str(path) in str(info.value)
+
+
+def test_a_fully_transparent_image_shows_nothing_whatever_its_colours_hold(tmp_path):
+    image = np.zeros((SIZE_PX, SIZE_PX, 4), np.uint8)
+    image[:, :, :3] = 255
+    cv2.circle(image, CENTRE, OUTER_PX, (0, 0, 0, 0), -1)  # a circle in the colours, all clear
+    path = tmp_path / "hidden.png"
+    cv2.imwrite(str(path), image)
+    with pytest.raises(InputDataError, match="shows no filled figure"):
+        read_image_contours(path)
+
+
+def test_an_opaque_image_with_alpha_is_read_by_its_colours(tmp_path):
+    """Alpha of 254 in one pixel is still opaque: the figure is the black circle, not the frame."""
+    image = np.full((SIZE_PX, SIZE_PX, 4), 255, np.uint8)
+    cv2.circle(image, CENTRE, OUTER_PX, (0, 0, 0, 255), -1)
+    image[0, 0, 3] = 254
+    path = tmp_path / "opaque.png"
+    cv2.imwrite(str(path), image)
+    (circle,) = read_image_contours(path)
+    np.testing.assert_allclose(_radii(circle), OUTER_PX, atol=2.0)

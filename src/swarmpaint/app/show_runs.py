@@ -175,7 +175,8 @@ def fly_show(
         until(fleet, lambda: fleet.is_idle, "take_off", 120.0)
         centre = fleet.state.positions_m.mean(axis=0)
         fleet.go_to_formation("grid", centre, cfg.swarm.spacing_m)
-        until(fleet, lambda: fleet.show_done, "show", 300.0 + 2.0 * plan.end_s)
+        limit_s = 300.0 + 2.0 * (plan.end_s + approach_s(plan, cfg))
+        until(fleet, lambda: fleet.show_done, "show", limit_s)
         fleet.land()
         until(fleet, lambda: fleet.phase is FleetPhase.LANDED, "land", 120.0)
     return recorder.finish()
@@ -191,16 +192,20 @@ def show_fleet_factory(plan: ShowPlan) -> Callable[[Config], ShowFleet]:
     return make
 
 
+def approach_s(plan: ShowPlan, cfg: Config) -> float:
+    """An upper bound of the flight [s] from anywhere in the zone to the show's first keyframe:
+    its farthest slot from the zone's farthest corner, at the transitions' peak speed."""
+    radius_m, _, _ = plan.extent_m()
+    reach_m = radius_m + 0.5 * math.hypot(cfg.zone.size_x_m, cfg.zone.size_y_m)
+    return MIN_JERK_PEAK_SPEED * reach_m / (TRANSITION_SPEED_SHARE * cfg.swarm.max_speed_mps)
+
+
 def show_demo_script(plan: ShowPlan, cfg: Config) -> list[Segment]:
     """The scripted hand of ``demo --show``: take off, formation mode, triangle (which starts the
     show), follow the hand while it moves, turns and spreads the show, hold to the show's end,
     freeze, land. The follow lasts the show plus an upper bound of the flight to its first
     keyframe, so the whole show is flown before the hand lands the swarm."""
-    swarm = cfg.swarm
-    radius_m, _, _ = plan.extent_m()
-    reach_m = radius_m + 0.5 * math.hypot(cfg.zone.size_x_m, cfg.zone.size_y_m)
-    approach_s = MIN_JERK_PEAK_SPEED * reach_m / (TRANSITION_SPEED_SHARE * swarm.max_speed_mps)
-    show_s = approach_s + plan.end_s - plan.start_s
+    show_s = approach_s(plan, cfg) + plan.end_s - plan.start_s
     centre = HandAt(pinch=0.3)
     moved = HandAt(palm_px=(400.0, 215.0), pinch=0.3)
     turned = dataclasses.replace(moved, roll_rad=0.4)

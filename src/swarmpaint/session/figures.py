@@ -28,6 +28,7 @@ from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
 from swarmpaint.swarm.contours import contour_slots, how_many_fit, make_contour
 from swarmpaint.swarm.formations import Figure
+from swarmpaint.swarm.safety import goal_bounds
 from swarmpaint.trajectory.processing import screen_to_world
 
 FloatArray = npt.NDArray[np.float64]
@@ -103,10 +104,29 @@ def offer_figure(
         slots = contour_slots(contour, n_drones, smallest_m, fill)
     except InputDataError:
         raise InputDataError(
-            f"it holds {fits} of the {n_drones} drones at {smallest_m:.2f} m apart: draw it larger"
+            f"it holds {fits} of the {n_drones} drones at {smallest_m:.2f} m apart: draw it larger, "
+            "with fewer crossings"
         ) from None
     fits = max(fits, n_drones)
+    slots = _into_goal_box(slots, cfg)
     figure, spacing_m = Figure.from_slots(slots, "figure")
     return FigureOffer(
         figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed, source, world, fill
     )
+
+
+def _into_goal_box(slots_m: FloatArray, cfg: Config) -> FloatArray:
+    """The slots moved (as little as needed) into the geofence's goal box, where the fleet flies
+    them; InputDataError when the figure is larger than the box. A stroke drawn to the edge of
+    the camera view reaches the zone's edge, beyond the goal box: the offer shows where the
+    drones will really be."""
+    lo, hi = goal_bounds(cfg)
+    low, high = slots_m.min(axis=0), slots_m.max(axis=0)
+    if np.any(high - low > hi - lo + 1e-9):
+        size, room = high - low, hi - lo
+        raise InputDataError(
+            f"it is {size[0]:.2f} m wide and {size[2]:.2f} m high, more than the "
+            f"{room[0]:.2f} m x {room[2]:.2f} m the geofence leaves for goals: draw it smaller"
+        )
+    moved: FloatArray = slots_m + (np.clip(low, lo, hi - (high - low)) - low)
+    return moved

@@ -77,7 +77,7 @@ from swarmpaint.swarm.formations import Layout, Shape
 from swarmpaint.swarm.safety import outside_geofence
 from swarmpaint.trajectory.editing import DrawnPath
 from swarmpaint.trajectory.processing import process_path
-from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.trajectory.types import MAX_PATH_POINTS, TimedPath
 
 log = logging.getLogger(__name__)
 
@@ -711,15 +711,20 @@ class OperatorSession:
     def _draw_figure_stroke(self, gesture: Gesture, pose: HandPose) -> None:
         """A frame of the figure pen: the tip is drawn while the hand shows the pen (raw and
         stabilized); once the stabilized gesture is another, the figure is ended and offered.
-        A raw flicker only skips the frame: it does not end the figure."""
+        A raw flicker only skips the frame: it does not end the figure; nor does a tip that is
+        not a number. A figure as long as a path may be (:data:`MAX_PATH_POINTS`) ends there."""
         pen = self.gesture_map.gesture_for(Mode.FORMATION, "draw_figure")
         stroke = self._figure_stroke
         if gesture != pen:
             self._end_figure_stroke()
         elif self._shows(gesture, pen) and stroke is not None:
             tip = self._on_screen(pose.index_tip_px)
+            if not np.all(np.isfinite(tip)):
+                return  # a tip the landmarks did not give: skip the frame
             if not stroke or float(np.hypot(*(tip - stroke[-1]))) >= FIGURE_STEP_PX:
                 stroke.append(tip)
+            if len(stroke) >= MAX_PATH_POINTS:  # as long as a path may be: offered as it is
+                self._end_figure_stroke()
 
     def _end_figure_stroke(self) -> None:
         """End the figure the hand is drawing, if any, and offer it."""

@@ -48,7 +48,9 @@ MIN_LENGTH_M = 1e-6
 FILL_BISECTIONS = 24
 """Bisection steps for the widest lattice pitch that holds n drones."""
 FLAT_RATIO = 1e-6
-"""A closed contour whose area is below this share of its squared length has no inside."""
+"""A closed contour whose points spread across its main direction by less than this share of
+their spread along it lies on a line: it has no inside. (Not its signed area: the two lobes of a
+figure eight cancel, yet it has two insides.)"""
 
 
 @dataclass(frozen=True)
@@ -212,8 +214,9 @@ def fill_area(
             raise InputDataError("contours filled together must lie in one horizontal plane")
         origin, axes = np.array([0.0, 0.0, heights[0]]), np.eye(3)[:2]
     flats = [(c.points_m - origin) @ axes.T for c in many]
-    for flat, c in zip(flats, many, strict=True):
-        if _area_m2(flat) <= FLAT_RATIO * c.length_m**2:
+    for flat in flats:
+        spread = np.linalg.svd(flat - flat.mean(axis=0), compute_uv=False)
+        if spread[1] <= FLAT_RATIO * spread[0]:
             raise InputDataError(
                 "the figure encloses no area (its points lie on a line): draw an outline"
             )
@@ -223,12 +226,6 @@ def fill_area(
     inside = grid[np.asarray(crossings) % 2 == 1]
     points: FloatArray = origin + inside @ axes
     return points
-
-
-def _area_m2(flat: FloatArray) -> float:
-    """Area [m^2] of a planar polygon ``(k, 2)`` (shoelace formula)."""
-    x, y = flat[:, 0], flat[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 def check_in_zone(slots_m: FloatArray, cfg: Config, what: str = "the formation") -> None:

@@ -741,10 +741,9 @@ class Fleet:
         lo, hi = goal_bounds(self._cfg, speed_mps)
         lo_c, hi_c = lo - offsets_m.min(axis=0), hi - offsets_m.max(axis=0)
         if np.any(lo_c > hi_c + 1e-9):
-            extent = np.ptp(offsets_m, axis=0)
             raise FlightError(
-                f"{what} spans {extent[0]:.2f} m x {extent[1]:.2f} m, more than the "
-                f"{hi[0] - lo[0]:.2f} m x {hi[1] - lo[1]:.2f} m the geofence leaves for goals: "
+                f"{what} spans {_box_text(np.ptp(offsets_m, axis=0))}, more than the "
+                f"{_box_text(hi - lo)} the geofence leaves for goals: "
                 "use a smaller spacing, fewer drones or a larger zone"
             )
         return np.clip(centres_m, lo_c, np.maximum(lo_c, hi_c))
@@ -888,3 +887,8 @@ def _waiting_above(positions_m: FloatArray, flying: BoolArray, r0_m: float) -> B
     lower = np.where(i_higher, j, i)
     waiting[upper[flying[lower]]] = True
     return waiting
+
+
+def _box_text(extent_m: FloatArray) -> str:
+    """``x x y x z`` sizes [m] for a message, e.g. ``1.44 m x 0.00 m x 1.94 m (x, y, z)``."""
+    return " x ".join(f"{v:.2f} m" for v in extent_m) + " (x, y, z)"

@@ -8,7 +8,8 @@ slots (issue 12).
   from the operator), in the drawing's own units, centred on their bounding box: the caller
   scales them (:func:`scale_contours`). ``all_paths=False`` takes the first shape element only.
 * Image (PNG, JPEG, BMP, WebP; a logo, a silhouette): decoded by OpenCV. The figure is the
-  opaque part of an image with transparency, else the side of Otsu's threshold that is not the
+  opaque part (alpha at least half) of an image with transparent pixels (none, when all are),
+  else the side of Otsu's threshold that is not the
   background (the one that covers most of the image's border): dark on light or light on dark
   both work. Each boundary of the figure (outer outlines and holes, ``cv2.findContours``) is a
   closed contour, simplified to within SIMPLIFY_FRACTION of the image's size; specks smaller than
@@ -95,8 +96,9 @@ def read_image_contours(path: str | Path) -> list[Contour]:
             contours.append(make_contour(xy, True, f"an outline of {path}"))
     if not contours:
         raise InputDataError(
-            f"image file {path} shows no figure covering {MIN_AREA_FRACTION:.1%} of it: "
-            "draw a filled figure, dark on light, light on dark, or opaque on transparent"
+            f"image file {path} shows no filled figure covering {MIN_AREA_FRACTION:.1%} of it "
+            f"and wider than {SIMPLIFY_FRACTION:.1%} of its size (lines are too thin): draw a "
+            "filled figure, dark on light, light on dark, or opaque on transparent"
         )
     return _centred(contours)
 
@@ -105,9 +107,11 @@ def _figure_mask(image: npt.NDArray[Any]) -> npt.NDArray[np.uint8]:
     """255 where the figure is, 0 elsewhere (module docstring)."""
     import cv2
 
-    if image.ndim == 3 and image.shape[2] == 4 and image[:, :, 3].min() < image[:, :, 3].max():
-        alpha = image[:, :, 3].astype(np.float64)
-        return np.where(alpha >= 0.5 * alpha.max(), 255, 0).astype(np.uint8)
+    if image.ndim == 3 and image.shape[2] == 4:
+        full = np.iinfo(image.dtype).max if image.dtype.kind in "ui" else 1.0
+        opaque = image[:, :, 3] >= 0.5 * full
+        if not opaque.all():  # transparency draws the figure (nothing, when all of it is clear)
+            return np.where(opaque, 255, 0).astype(np.uint8)
     gray = image if image.ndim == 2 else cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2GRAY)
     # 16-bit or float images are spread to 0..255 first
     levels = gray if gray.dtype == np.uint8 else cv2.normalize(gray, None, 0, 255, cv2.NORM_MINMAX)

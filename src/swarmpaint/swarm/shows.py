@@ -81,6 +81,10 @@ more than any safety distance plus margin the configuration allows by default.""
 UNTANGLE_ROUNDS = 50
 SIZE_GROWTH = 1.02
 """Step [x] by which an auto-sized outline grows until its drones are far enough apart."""
+MAX_SIZE_GROWTH = 20.0
+"""An auto-sized figure is refused once it would be this many times the size its length (or, filled,
+its drone count) alone needs: outlines on top of each other or a hair-thin figure never hold the
+drones, or only hundreds of metres across."""
 
 
 @dataclass(frozen=True)
@@ -125,24 +129,36 @@ class Formation:
         contours = list(self.contours)
         if not self.fill:
             length_m = sum(c.length_m for c in contours)
-            size_m = n * self.spacing_m / length_m
+            size_m = start_m = n * self.spacing_m / length_m
             while not keeps_spacing(
                 spread_along(scale_contours(contours, size_m), n), self.spacing_m
             ):
                 size_m *= SIZE_GROWTH
+                self._check_growth(size_m, start_m, n)
             return size_m
 
         def holds(size_m: float) -> bool:
             return how_many_fit(scale_contours(contours, size_m), self.spacing_m, True) >= n
 
-        hi = self.spacing_m * (math.sqrt(n) + 2)
+        hi = start_m = self.spacing_m * (math.sqrt(n) + 2)
         while not holds(hi):
             hi *= 2.0
+            self._check_growth(hi, start_m, n)
         lo = hi / 2.0
         for _ in range(20):
             mid = 0.5 * (lo + hi)
             lo, hi = (lo, mid) if holds(mid) else (mid, hi)
         return hi
+
+    def _check_growth(self, size_m: float, start_m: float, n: int) -> None:
+        """InputDataError once the size needed is :data:`MAX_SIZE_GROWTH` times what the
+        figure's length (or area) alone needs: its parts lie too close together."""
+        if size_m > MAX_SIZE_GROWTH * start_m:
+            raise InputDataError(
+                f"{self.what}: its outlines lie too close together to hold {n} drones "
+                f"{self.spacing_m:g} m apart at any sensible size (over {size_m:.0f} m across): "
+                "draw it with thicker lines or simpler, or fill it"
+            )
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import json
 from typing import Any
 
 from swarmpaint import config
+from swarmpaint.session.modes import GestureMap
 
 
 def register(sub: Any) -> None:
@@ -48,6 +49,7 @@ def to_markdown(cfg: config.Config) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     cfg = config.load(args.config)
+    GestureMap(cfg)  # one gesture doing two things in a mode is refused here too, in one line
     if args.toml:
         print(to_toml(cfg), end="")
     elif args.markdown:

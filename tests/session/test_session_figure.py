@@ -364,3 +364,17 @@ def test_a_tip_that_is_not_a_number_is_skipped_by_the_figure_pen(rig):
     r.run(0.1, Gesture.NONE)
     assert r.session.figure is not None
     assert r.session.figure.source == "hand"
+
+
+@pytest.mark.parametrize("mode", ["hover", "formation"])
+def test_an_empty_mouse_path_is_refused_in_one_line(rig, mode):
+    from swarmpaint.errors import InputDataError
+
+    r = rig(n_drones=3)
+    if mode == "formation":
+        _in_formation_mode(r)
+    else:
+        r.take_off()
+    with pytest.raises(InputDataError, match="at least one finite") as info:
+        r.session.mouse_path(np.zeros((0, 3)))
+    assert "\n" not in str(info.value)

@@ -888,9 +888,9 @@ class OperatorSession:
         mode and flies it once the suggestion is answered.
         """
         p = np.asarray(points, dtype=float)
-        if p.ndim != 2 or p.shape[1] != 3 or not np.all(np.isfinite(p)):
+        if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0 or not np.all(np.isfinite(p)):
             raise InputDataError(
-                f"mouse_path needs finite (m, 3) rows x_px, y_px, t_s; got {p.shape}"
+                f"mouse_path needs at least one finite (m, 3) row x_px, y_px, t_s; got {p.shape}"
             )
         self._last_operator_s = self._t_s
         if self.mode not in AIRBORNE_MODES:

@@ -12,7 +12,6 @@ import json
 from typing import Any
 
 from swarmpaint import config
-from swarmpaint.session.modes import GestureMap
 
 
 def register(sub: Any) -> None:
@@ -49,7 +48,10 @@ def to_markdown(cfg: config.Config) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     cfg = config.load(args.config)
-    GestureMap(cfg)  # one gesture doing two things in a mode is refused here too, in one line
+    if args.config:  # a file to validate: one gesture doing two things in a mode is refused too
+        from swarmpaint.session.modes import GestureMap  # loads numpy: only when there is a file
+
+        GestureMap(cfg)
     if args.toml:
         print(to_toml(cfg), end="")
     elif args.markdown:

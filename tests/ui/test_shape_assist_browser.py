@@ -306,6 +306,36 @@ def test_the_answers_fit_on_the_camera_view_at_every_window_size(
         context.close()
 
 
+def _play(page: Any, server: OperatorServer, cfg: Config, frames: list[Any]) -> Any:
+    """The page connected, then ``frames`` (a scripted hand) played through the real pipeline
+    into ``server`` in a thread, six times faster than real time; returns the thread."""
+    import threading
+
+    operator_runs = pytest.importorskip("swarmpaint.app.operator_runs")
+    page.goto(server.url)
+    page.wait_for_function("window.swarmpaint.connected")
+    thread = threading.Thread(
+        target=operator_runs.run_recording,
+        args=(cfg, frames, _fast_clock()),
+        kwargs={"publisher": RecordingPublisher(server)},
+        daemon=True,
+    )
+    thread.start()
+    return thread
+
+
+def _wait_for_drones_on(page: Any, slots: np.ndarray) -> None:
+    """Until the 3D view shows a drone within 8 cm of every slot."""
+    page.wait_for_function(
+        """(slots) => {
+          const pos = window.swarmpaint.dronePositions();
+          return slots.every((s) => pos.some((p) => Math.hypot(p[0] - s[0], p[1] - s[1], p[2] - s[2]) < 0.08));
+        }""",
+        arg=slots.tolist(),
+        timeout=60_000,
+    )
+
+
 def _formation_script() -> list[Any]:
     """Take off and formation mode by hand (rock), then a relaxed hand while the mouse draws."""
     demo = pytest.importorskip("swarmpaint.experiments.make_demo_recording")
@@ -326,22 +356,10 @@ def test_a_figure_drawn_in_formation_mode_shows_how_many_fit_and_is_flown(
 ) -> None:
     """Formation mode: a circle drawn with the mouse is offered with a ring per drone and the
     count that fits, in the answers' bar; Fly figure (A) sends the swarm onto it (issue 12)."""
-    import threading
-
-    operator_runs = pytest.importorskip("swarmpaint.app.operator_runs")
     cfg = Config().replace("swarm", n_drones=6)
     frames = _formation_script()
     with OperatorServer(port=0) as server:
-        publisher = RecordingPublisher(server)
-        page.goto(server.url)
-        page.wait_for_function("window.swarmpaint.connected")
-        thread = threading.Thread(
-            target=operator_runs.run_recording,
-            args=(cfg, frames, _fast_clock()),
-            kwargs={"publisher": publisher},
-            daemon=True,
-        )
-        thread.start()
+        thread = _play(page, server, cfg, frames)
         page.wait_for_function("window.swarmpaint.lastSnapshot?.mode === 'formation'")
         a = np.linspace(0.0, 2.0 * np.pi, 90)
         _draw(page, np.column_stack([320 + 150 * np.cos(a), 200 + 150 * np.sin(a)]))
@@ -359,14 +377,7 @@ def test_a_figure_drawn_in_formation_mode_shows_how_many_fit_and_is_flown(
         page.screenshot(path=str(artifacts_dir / "ui_figure_offered.png"))
         assert page.evaluate("window.swarmpaint.lastSnapshot.phase") != "formation"
         page.keyboard.press("a")
-        page.wait_for_function(
-            """(slots) => {
-              const pos = window.swarmpaint.dronePositions();
-              return slots.every((s) => pos.some((p) => Math.hypot(p[0] - s[0], p[1] - s[1], p[2] - s[2]) < 0.08));
-            }""",
-            arg=slots.tolist(),
-            timeout=60_000,
-        )
+        _wait_for_drones_on(page, slots)
         assert page.locator("#assist").is_hidden()
         page.screenshot(path=str(artifacts_dir / "ui_figure_flown.png"))
         thread.join(120)
@@ -404,21 +415,9 @@ def test_a_figure_drawn_by_hand_grows_on_the_camera_view_and_rock_flies_it(
     """Formation mode by hand (issue 12): the scripted hand, read by the real classifier, holds
     the figure pen round a circle; the camera view draws the figure as it grows, the bar offers
     it with rock as the gesture that flies it, and rock sends the swarm onto it."""
-    import threading
-
-    operator_runs = pytest.importorskip("swarmpaint.app.operator_runs")
     cfg = Config().replace("swarm", n_drones=6)
     with OperatorServer(port=0) as server:
-        publisher = RecordingPublisher(server)
-        page.goto(server.url)
-        page.wait_for_function("window.swarmpaint.connected")
-        thread = threading.Thread(
-            target=operator_runs.run_recording,
-            args=(cfg, _hand_figure_script(), _fast_clock()),
-            kwargs={"publisher": publisher},
-            daemon=True,
-        )
-        thread.start()
+        thread = _play(page, server, cfg, _hand_figure_script())
         # The whole circle drawn, the pen still down: the camera view shows it in lime.
         page.wait_for_function(
             """() => {
@@ -429,7 +428,8 @@ def test_a_figure_drawn_by_hand_grows_on_the_camera_view_and_rock_flies_it(
         )
         drawn = np.asarray(page.evaluate("window.swarmpaint.lastSnapshot.path.figure_px"))
         assert np.ptp(drawn, axis=0).min() > 200  # round the whole circle, 260 px across
-        page.wait_for_timeout(300)  # the next animation frames draw it
+        # two animation frames later the canvas shows it
+        page.evaluate("new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)))")
         page.screenshot(path=str(artifacts_dir / "ui_figure_by_hand.png"))
         hint = page.locator("#camera-hint").inner_text()
         assert hint == "draw a figure for the swarm: mouse, or hold one"
@@ -441,13 +441,6 @@ def test_a_figure_drawn_by_hand_grows_on_the_camera_view_and_rock_flies_it(
         assert page.locator("#accept-gesture").inner_text() == "OR ROCK"
         assert page.evaluate("window.swarmpaint.lastSnapshot.path.figure_px.length") == 0
         slots = np.asarray(s["slots_m"])
-        page.wait_for_function(
-            """(slots) => {
-              const pos = window.swarmpaint.dronePositions();
-              return slots.every((s) => pos.some((p) => Math.hypot(p[0] - s[0], p[1] - s[1], p[2] - s[2]) < 0.08));
-            }""",
-            arg=slots.tolist(),
-            timeout=60_000,
-        )
+        _wait_for_drones_on(page, slots)
         assert page.locator("#assist").is_hidden()
         thread.join(120)

@@ -378,3 +378,21 @@ def test_an_empty_mouse_path_is_refused_in_one_line(rig, mode):
     with pytest.raises(InputDataError, match="at least one finite") as info:
         r.session.mouse_path(np.zeros((0, 3)))
     assert "\n" not in str(info.value)
+
+
+def test_a_figure_wider_than_the_hand_spacing_range_flies_at_its_drawn_size(rig):
+    """2 drones on the circle stand 1.125 m apart, above session.max_spacing_m (1 m): the offer
+    and the flight keep the drawn size; the clamp shrinks only what would not fit."""
+    r = rig(n_drones=2)
+    _in_formation_mode(r)
+    r.session.mouse_path(_circle_px(180.0))
+    offer = r.session.figure
+    assert offer.spacing_m > r.cfg.session.max_spacing_m
+    centre, axes = _ellipse_m(r, 180.0)
+    on = np.linalg.norm((offer.slots_m[:, [0, 2]] - centre) / axes, axis=1)
+    np.testing.assert_allclose(on, 1.0, atol=0.01)
+    r.session.request("accept_shape")
+    assert r.session.formation.spacing_m == pytest.approx(offer.spacing_m)
+    r.until(lambda: r.fleet.is_idle and str(r.fleet.state.phase) == "formation", 30.0)
+    nearest = np.linalg.norm(r.fleet.state.positions_m[:, None] - offer.slots_m[None], axis=2)
+    assert nearest.min(axis=0).max() < 0.08

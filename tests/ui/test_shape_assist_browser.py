@@ -336,17 +336,18 @@ def _wait_for_drones_on(page: Any, slots: np.ndarray) -> None:
     )
 
 
-def _formation_script() -> list[Any]:
-    """Take off and formation mode by hand (rock), then a relaxed hand while the mouse draws."""
+def _formation_script(then: list[tuple[Any, ...]] | None = None) -> list[Any]:
+    """Take off and formation mode by hand (rock), then ``then`` (segments as
+    ``(name, seconds, gesture[, pose])``; default: a relaxed hand while the mouse draws)."""
     demo = pytest.importorskip("swarmpaint.experiments.make_demo_recording")
-    segment = demo.Segment
+    rest = then or [("the mouse draws a figure", 150.0, Gesture.NONE)]
     return demo.render(
         [
-            segment("no hand", 1.0, None),
-            segment("take off", 1.8, Gesture.THUMBS_UP),
-            segment("swarm climbs", 3.5, None),
-            segment("formation mode", 1.2, Gesture.ROCK),
-            segment("the mouse draws a figure", 150.0, Gesture.NONE),
+            demo.Segment("no hand", 1.0, None),
+            demo.Segment("take off", 1.8, Gesture.THUMBS_UP),
+            demo.Segment("swarm climbs", 3.5, None),
+            demo.Segment("formation mode", 1.2, Gesture.ROCK),
+            *(demo.Segment(*segment) for segment in rest),
         ]
     )
 
@@ -384,27 +385,22 @@ def test_a_figure_drawn_in_formation_mode_shows_how_many_fit_and_is_flown(
 
 
 def _hand_figure_script() -> list[Any]:
-    """Take off and formation mode by hand, then the figure pen (one) round a circle, held at
-    its end while the page looks, a relaxed hand while the offer shows, and rock to fly it."""
+    """Formation mode by hand, then the figure pen (one) round a circle, held at its end while
+    the page looks, a relaxed hand while the offer shows, and rock to fly it."""
     demo = pytest.importorskip("swarmpaint.experiments.make_demo_recording")
-    segment = demo.Segment
 
     def circle(u: float) -> Any:
         a = 2.0 * np.pi * float(np.clip((u - 0.1) / 0.8, 0.0, 1.0))
         return demo.HandAt(tip_px=(320.0 + 130.0 * np.cos(a), 190.0 + 130.0 * np.sin(a)))
 
-    return demo.render(
+    return _formation_script(
         [
-            segment("no hand", 1.0, None),
-            segment("take off", 1.8, Gesture.THUMBS_UP),
-            segment("swarm climbs", 3.5, None),
-            segment("formation mode", 1.2, Gesture.ROCK),
-            segment("relax", 0.6, Gesture.NONE),
-            segment("draw a circle (one)", 6.0, Gesture.ONE, circle),
-            segment("the pen rests at its end (one)", 40.0, Gesture.ONE, lambda u: circle(1.0)),
-            segment("relax: the figure is offered", 30.0, Gesture.NONE),
-            segment("fly it (rock)", 1.2, Gesture.ROCK),
-            segment("watch", 90.0, Gesture.NONE),
+            ("relax", 0.6, Gesture.NONE),
+            ("draw a circle (one)", 6.0, Gesture.ONE, circle),
+            ("the pen rests at its end (one)", 40.0, Gesture.ONE, lambda u: circle(1.0)),
+            ("relax: the figure is offered", 30.0, Gesture.NONE),
+            ("fly it (rock)", 1.2, Gesture.ROCK),
+            ("watch", 90.0, Gesture.NONE),
         ]
     )
 

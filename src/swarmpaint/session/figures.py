@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
+from swarmpaint.session.formation_control import FormationPose, HandFormationMapper
 from swarmpaint.swarm.contours import contour_slots, how_many_fit, make_contour
 from swarmpaint.swarm.formations import Figure
 from swarmpaint.swarm.safety import goal_bounds
@@ -84,11 +85,17 @@ class FigureOffer:
 
 
 def offer_figure(
-    points_px: npt.ArrayLike, cfg: Config, n_drones: int, depth_m: float, source: str
+    points_px: npt.ArrayLike,
+    cfg: Config,
+    mapper: HandFormationMapper,
+    depth_m: float,
+    source: str,
 ) -> FigureOffer:
     """The figure of a stroke ``(m, 2)`` [screen px] drawn with ``source`` (mouse or hand) for
-    ``n_drones`` at depth ``depth_m``; InputDataError (saying how many fit) when the swarm does
-    not fit on it."""
+    the mapper's drones at depth ``depth_m``, placed where the mapper's clamp will fly it (a
+    stroke drawn to the camera view's edge reaches the zone's edge, beyond the goal box);
+    InputDataError when the swarm does not fit on it, or it does not fit the goal box."""
+    n_drones = mapper.n_drones
     px = np.asarray(points_px, dtype=np.float64)
     world = screen_to_world(px, None, cfg.screen, cfg.zone)
     world[:, 1] = depth_m
@@ -108,25 +115,31 @@ def offer_figure(
             "with fewer crossings"
         ) from None
     fits = max(fits, n_drones)
-    slots = _into_goal_box(slots, cfg)
-    figure, spacing_m = Figure.from_slots(slots, "figure")
+    figure, drawn_spacing_m = Figure.from_slots(slots, "figure")
+    drawn_centre = slots.mean(axis=0)
+    pose = mapper.clamp(FormationPose(drawn_centre, drawn_spacing_m, 0.0), figure)
+
+    def placed(points_m: FloatArray) -> FloatArray:
+        moved: FloatArray = (points_m - drawn_centre) * (
+            pose.spacing_m / drawn_spacing_m
+        ) + pose.center_m
+        return moved
+
+    slots, world = placed(slots), placed(world)
+    _check_goal_box(slots, cfg)
     return FigureOffer(
-        figure, slots.mean(axis=0), spacing_m, slots, fits, px, closed, source, world, fill
+        figure, pose.center_m, pose.spacing_m, slots, fits, px, closed, source, world, fill
     )
 
 
-def _into_goal_box(slots_m: FloatArray, cfg: Config) -> FloatArray:
-    """The slots moved (as little as needed) into the geofence's goal box, where the fleet flies
-    them; InputDataError when the figure is larger than the box. A stroke drawn to the edge of
-    the camera view reaches the zone's edge, beyond the goal box: the offer shows where the
-    drones will really be."""
+def _check_goal_box(slots_m: FloatArray, cfg: Config) -> None:
+    """InputDataError when the figure, placed by the clamp, still leaves the goal box: larger
+    than the box even at the safe spacing."""
     lo, hi = goal_bounds(cfg)
     low, high = slots_m.min(axis=0), slots_m.max(axis=0)
-    if np.any(high - low > hi - lo + 1e-9):
+    if np.any(low < lo - 1e-9) or np.any(high > hi + 1e-9):
         size, room = high - low, hi - lo
         raise InputDataError(
             f"it is {size[0]:.2f} m wide and {size[2]:.2f} m high, more than the "
             f"{room[0]:.2f} m x {room[2]:.2f} m the geofence leaves for goals: draw it smaller"
         )
-    moved: FloatArray = slots_m + (np.clip(low, lo, hi - (high - low)) - low)
-    return moved

@@ -120,11 +120,12 @@ class HandFormationMapper:
         reach_lo, reach_hi = unit.min(axis=0), unit.max(axis=0)
         extent = np.maximum(reach_hi - reach_lo, 1e-12)
         fit = float(np.min((hi - lo) / extent))  # a flat shape has no height to fit
-        smallest = s.min_spacing_m
+        smallest, largest = s.min_spacing_m, s.max_spacing_m
         if isinstance(shape, Figure):  # drawn at the safe spacing or wider: keep its size
             swarm = self.cfg.swarm
             smallest = min(smallest, swarm.safety_distance_m + swarm.safety_margin_m)
-        spacing = float(np.clip(pose.spacing_m, smallest, max(s.max_spacing_m, smallest)))
+            largest = max(largest, pose.spacing_m)
+        spacing = float(np.clip(pose.spacing_m, smallest, max(largest, smallest)))
         spacing = max(min(spacing, fit), smallest)
         c_lo, c_hi = lo - spacing * reach_lo, hi - spacing * reach_hi
         center = np.where(c_lo <= c_hi, np.clip(pose.center_m, c_lo, c_hi), (c_lo + c_hi) / 2.0)

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -243,8 +244,9 @@ class OperatorSession:
         self._suggestion: ShapeSuggestion | None = None
         self._figure: FigureOffer | None = None
         """A figure drawn in formation mode, shown with its slots until answered."""
-        self._figure_stroke: list[FloatArray] | None = None
-        """The figure the hand is drawing in formation mode [screen px]; None: not drawing."""
+        self._figure_stroke: list[list[float]] | None = None
+        """The figure the hand is drawing in formation mode, ``[x, y]`` [screen px] (as the
+        snapshot sends it, so a frame copies a list and converts nothing); None: not drawing."""
         self._follow_ups: list[Callable[[], object]] = []
         """Work that follows the command being executed (an assist after pen up, a mouse path
         flown once its suggestion is answered)."""
@@ -715,22 +717,23 @@ class OperatorSession:
         not a number. A figure as long as a path may be (:data:`MAX_PATH_POINTS`) ends there."""
         pen = self.gesture_map.gesture_for(Mode.FORMATION, "draw_figure")
         stroke = self._figure_stroke
+        assert stroke is not None  # called only while the figure pen is down
         if gesture != pen:
             self._end_figure_stroke()
-        elif self._shows(gesture, pen) and stroke is not None:
-            tip = self._on_screen(pose.index_tip_px)
-            if not np.all(np.isfinite(tip)):
-                return  # a tip the landmarks did not give: skip the frame
-            if not stroke or float(np.hypot(*(tip - stroke[-1]))) >= FIGURE_STEP_PX:
-                stroke.append(tip)
-            if len(stroke) >= MAX_PATH_POINTS:  # as long as a path may be: offered as it is
-                self._end_figure_stroke()
+            return
+        x, y = (float(v) for v in self._on_screen(pose.index_tip_px))
+        if not self._shows(gesture, pen) or not math.isfinite(x + y):
+            return  # a raw flicker, or a tip the landmarks did not give: skip the frame
+        if not stroke or math.hypot(x - stroke[-1][0], y - stroke[-1][1]) >= FIGURE_STEP_PX:
+            stroke.append([x, y])
+        if len(stroke) >= MAX_PATH_POINTS:  # as long as a path may be: offered as it is
+            self._end_figure_stroke()
 
     def _end_figure_stroke(self) -> None:
         """End the figure the hand is drawing, if any, and offer it."""
         stroke, self._figure_stroke = self._figure_stroke, None
         if stroke is not None and self.mode == Mode.FORMATION:
-            self._offer_figure(np.reshape(stroke, (-1, 2)), "hand")
+            self._offer_figure(np.array(stroke, dtype=float).reshape(-1, 2), "hand")
 
     def _offer_figure(self, points_px: FloatArray, source: str) -> None:
         positions = np.asarray(self.fleet.state.positions_m, dtype=float)
@@ -738,7 +741,8 @@ class OperatorSession:
             float(positions[:, 1].mean()) if self.formation is None else self.formation.center_m[1]
         )
         try:
-            self._figure = offer_figure(points_px, self.cfg, len(positions), depth_m, source)
+            mapper = self._formation_mapper()
+            self._figure = offer_figure(points_px, self.cfg, mapper, depth_m, source)
         except InputDataError as exc:
             self._figure = None
             self._ignore("figure", f"figure not taken: {exc}")
@@ -962,7 +966,7 @@ class OperatorSession:
             "pending": self._pending,
             "path": {
                 "strokes_px": [s.tolist() for s in self.path.strokes],
-                "figure_px": np.reshape(self._figure_stroke or [], (-1, 2)).tolist(),
+                "figure_px": list(self._figure_stroke or []),
                 "shapes": self.path.shapes,
                 "processed_m": []
                 if self.processed_path is None

@@ -118,6 +118,10 @@ def spread_along(contours: Sequence[Contour], n: int) -> FloatArray:
     return np.vstack([_stations(c, int(m)) for c, m in zip(contours, counts, strict=True) if m])
 
 
+EXACT_CHECKS = 32
+"""Counts below the upper bound that :func:`how_many_fit` tries one by one."""
+
+
 def how_many_fit(
     contours: Sequence[Contour] | Contour,
     spacing_m: float,
@@ -154,10 +158,6 @@ def how_many_fit(
         middle = (found + failing) // 2
         found, failing = (middle, failing) if fits(middle) else (found, middle)
     return found
-
-
-EXACT_CHECKS = 32
-"""Counts below the upper bound that :func:`how_many_fit` tries one by one."""
 
 
 def contour_slots(

@@ -220,8 +220,9 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
             text=True,
         )
         assert recorder.stdout is not None
-        # its first line comes once its imports are done, as it joins the bus: only then take off
-        assert "recording swarm" in recorder.stdout.readline()
+        assert "waiting for swarm 'default'" in recorder.stdout.readline()
+        # its second line comes once the first fleet state is in the recording: only then take off
+        assert "recording swarm 'default' (3 drones)" in recorder.stdout.readline()
         fleet = _operator(cfg, "alice")
         fleet.open()
         fleet.take_off()

@@ -37,10 +37,14 @@ def _run(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     check_mcap_output(args.out)
     stop = threading.Event()
-    print(f"recording swarm {cfg.bus.swarm!r} on {cfg.bus.endpoint} to {args.out}", flush=True)
+    print(f"waiting for swarm {cfg.bus.swarm!r} on {cfg.bus.endpoint}", flush=True)
+
+    def joined(drones: int) -> None:
+        print(f"recording swarm {cfg.bus.swarm!r} ({drones} drones) to {args.out}", flush=True)
+
     try:
         with stop_on_signals():
-            count = record_bus(cfg, args.out, args.seconds, stop)
+            count = record_bus(cfg, args.out, args.seconds, stop, on_first=joined)
     except (Interrupted, KeyboardInterrupt):
         print(f"stopped: {args.out} is complete")
         return 0

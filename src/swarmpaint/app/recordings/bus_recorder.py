@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -29,10 +30,15 @@ POLL_S = 0.2
 
 
 def record_bus(
-    cfg: Config, out: str | Path, seconds: float | None = None, stop: threading.Event | None = None
+    cfg: Config,
+    out: str | Path,
+    seconds: float | None = None,
+    stop: threading.Event | None = None,
+    on_first: Callable[[int], None] | None = None,
 ) -> int:
     """Record the fleet of ``cfg.bus`` to ``out`` until ``stop`` is set, or for ``seconds`` of
-    fleet time; returns the fleet states written."""
+    fleet time; returns the fleet states written. ``on_first(drones)`` is called when the first
+    fleet state is in the recording: from then on nothing the flight publishes is missed."""
     swarm = check_name(cfg.bus.swarm, "bus.swarm")
     stop = stop if stop is not None else threading.Event()
     inbox: queue.Queue[bytes] = queue.Queue()
@@ -63,7 +69,10 @@ def record_bus(
                     writer.write(TOPIC_PATH, state.time_s, PathMessage(state.time_s, version, path))
                 writer.write(TOPIC_FLEET, state.time_s, replace(state, path=path))
                 count += 1
-                first_s = state.time_s if first_s is None else first_s
+                if first_s is None:
+                    first_s = state.time_s
+                    if on_first is not None:
+                        on_first(state.n_drones)
                 if seconds is not None and state.time_s - first_s >= seconds:
                     break
         subscriber.undeclare()

@@ -463,6 +463,26 @@ def test_fit_shape_works_in_metres_so_a_screen_square_is_a_flown_rectangle():
     assert ideal.changes_nothing  # already ideal: nothing to ask
 
 
+def test_with_a_grid_the_suggested_square_has_its_corners_on_the_grid_in_metres():
+    """A 1 m square (320 x 240 px) drawn 2 cm right of and 2 cm above x -0.5..0.5 m, z 0.5..1.5 m
+    lands on the lines of a 0.25 m grid; with no grid it stays where it was drawn."""
+    t = np.linspace(0.0, 4.0, 400)
+    corners_px = np.array([[160, 120], [480, 120], [480, 360], [160, 360]], float)
+    loop = np.vstack([corners_px, corners_px[:1]])
+    side = np.minimum(t.astype(int), 3)
+    drawn = loop[side] + (loop[side + 1] - loop[side]) * (t - side)[:, None]
+    drawn += [6.4, -4.8] + 1.5 * np.column_stack([np.sin(1.3 * t), np.cos(0.8 * t)])
+    snapped = fit_shape(drawn, Config().replace("trajectory", snap_grid_m=0.25))
+    assert snapped is not None
+    assert snapped.label == "square"
+    box_m = np.sort(_plane(snapped.corners_px, Config()), axis=0)[[0, -1]]
+    np.testing.assert_allclose(box_m, [[-0.5, 0.5], [0.5, 1.5]], atol=1e-9)
+    kept = fit_shape(drawn, Config())
+    assert kept is not None
+    kept_m = np.sort(_plane(kept.corners_px, Config()), axis=0)[[0, -1]]
+    np.testing.assert_allclose(kept_m, [[-0.48, 0.52], [0.52, 1.52]], atol=0.01)
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     st.lists(st.tuples(st.floats(0, 640), st.floats(0, 480)), min_size=2, max_size=40),

@@ -274,11 +274,12 @@ def test_a_nearly_square_rectangle_becomes_a_square_with_its_centre() -> None:
     assert sorted(wide_sides) == pytest.approx([1.0, 1.0, 1.6, 1.6], rel=0.01)
 
 
-def test_sizes_snap_to_the_grid_when_close() -> None:
+def test_sizes_and_places_snap_to_the_grid_when_close() -> None:
     square = fit_stroke(_polygon_stroke(SQUARE * 0.97), grid=0.5)
     sides = np.linalg.norm(np.roll(square.corners, -1, axis=0) - square.corners, axis=1)
     assert sides == pytest.approx([1.0] * 4, abs=1e-9)
-    assert_allclose(square.corners.mean(axis=0), [0.485, 0.485], atol=0.005)
+    # sized about its centre (0.485), then moved so that its edges lie on the grid's lines
+    assert_allclose(np.sort(square.corners, axis=0), [[0, 0], [0, 0], [1, 1], [1, 1]], atol=1e-9)
     circle = fit_stroke(_ellipse_stroke(0.52, 0.52), grid=0.25)
     radius = np.linalg.norm(circle.points - circle.points[:-1].mean(axis=0), axis=1)
     assert radius == pytest.approx(0.5, abs=1e-4)  # on the chords of a 256-gon
@@ -286,6 +287,21 @@ def test_sizes_snap_to_the_grid_when_close() -> None:
     assert np.linalg.norm(loose.points[0] - loose.points[:-1].mean(axis=0)) == pytest.approx(
         0.62, abs=0.01
     )
+
+
+def test_a_triangle_drawn_near_the_grid_gets_its_box_on_the_grid() -> None:
+    drawn = TRIANGLE * [1.04, 0.96] + [0.03, 0.52]  # 1.04 m x 0.96 m, 3 cm right, 2 cm up
+    fit = fit_stroke(_noisy(_polygon_stroke(drawn), 3), grid=0.5)
+    assert fit.kind is ShapeKind.POLYGON
+    assert len(fit.corners) == 3
+    assert_allclose(fit.points.min(axis=0), [0.0, 0.5], atol=1e-9)
+    assert_allclose(fit.points.max(axis=0), [1.0, 1.5], atol=1e-9)
+
+
+def test_a_shape_away_from_the_grid_lines_is_not_moved_by_the_grid() -> None:
+    """Edges and sizes 0.125 m from every multiple of a 0.5 m grid (more than 15 % of a step)."""
+    stroke = _noisy(_polygon_stroke(TRIANGLE * 0.75 + [0.375, 0.375]), 5)
+    assert_allclose(fit_stroke(stroke, grid=0.5).points, fit_stroke(stroke).points, atol=1e-12)
 
 
 @pytest.mark.parametrize(

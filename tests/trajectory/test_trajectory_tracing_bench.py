@@ -61,6 +61,9 @@ def test_ours_beats_the_paper_pipeline_on_a_fixed_seed(shape: TraceShape) -> Non
     assert result["ours"]["max_m"] < result["paper"]["max_m"]
     assert result["ours"]["rmse_m"] < result["paper"]["rmse_m"]
     assert result["ratio_ours_paper"]["mean_m"] < 1.0
+    # the shape assist beats every smoother, and a grid the pattern lies on beats the assist
+    assert result["assisted_grid"]["mean_m"] < result["assisted"]["mean_m"]
+    assert result["assisted"]["mean_m"] < result["ours"]["mean_m"]
 
 
 def test_simulated_drone_flies_the_processed_path() -> None:
@@ -78,7 +81,10 @@ def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert set(result["shapes"]) == {"square", "circle", "triangle", "free"}
     assert set(result["confusion"]) == set(result["shapes"])
     assert all(sum(row.values()) == 1 for row in result["confusion"].values())
-    assert set(result["assisted_meets_goal"]) == {"square", "circle", "triangle"}
+    assert set(result["assisted_meets_goal"]) == {"assisted", "assisted_grid"}
+    assert set(result["assisted_meets_goal"]["assisted_grid"]) == {"square", "circle", "triangle"}
+    assert set(result["off_grid"]) == {"square", "circle", "triangle"}
+    assert all(o["assisted_grid_m"] > 0.0 for o in result["off_grid"].values())
     named = result["shapes"]["square"]["template_named"]
     assert set(named) == {"free", "square", "circle", "triangle"}
     assert sum(named.values()) == 1

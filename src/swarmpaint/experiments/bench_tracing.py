@@ -69,6 +69,13 @@ BOUND_SAMPLES = 200
 """Samples of the stroke and of the true shape in the least-squares fit of the bound row."""
 ASSIST_GOAL_M = 0.031
 """Mean error the assisted path should reach on Table I's shapes: the paper's mouse (Table I)."""
+GRID_M = 0.5
+"""``trajectory.snap_grid_m`` of the *assisted, grid* row: the tracing task's 1 m patterns, centred
+1 m above the floor, have the edges of their bounding boxes on this grid's lines."""
+OFF_GRID_MODEL = {"size_m": 0.75, "center_m": (0.5, 0.0, 1.0)}
+"""Where the off-grid check draws the patterns: every edge of their boxes and every size 12.5 cm
+from the grid's lines and multiples (more than the 7.5 cm the grid snaps), so a grid should
+change nothing."""
 TIMING_REPEATS = 5
 """Runs of each smoother on the longest path; the fastest is reported (the least disturbed)."""
 
@@ -241,6 +248,7 @@ def run_shape(
     per_trace = [_score_trace(tr, cfg, ours) for tr in traces]
     methods = {m: _mean_stats([s[m] for s in per_trace]) for m in per_trace[0]}
     assisted, recognised = _score_assisted(traces, cfg, ours)
+    on_grid, _ = _score_assisted(traces, cfg.replace("trajectory", snap_grid_m=GRID_M), ours)
     bound = _mean_stats(
         [distance_stats(true_shape_path(tr, cfg).points_m, tr.true_polyline_m) for tr in traces]
     )
@@ -264,6 +272,7 @@ def run_shape(
         "paper": methods["paper"],
         "ours": methods[ours],
         "assisted": assisted,
+        "assisted_grid": on_grid,
         "true_shape_fit": bound,
         "template": _mean_stats(
             [
@@ -278,6 +287,22 @@ def run_shape(
         "ratio_ours_paper": {k: methods[ours][k] / methods["paper"][k] for k in METRICS},
         "samples_per_trace": float(np.mean([len(tr.t_s) for tr in traces])),
     }
+
+
+def off_grid(cfg: Config, seed: int, trials: int, ours: str, model: HandModel) -> dict[str, Any]:
+    """Mean assisted error [m] without and with the grid on Table I's patterns drawn off the grid
+    (:data:`OFF_GRID_MODEL`), per shape: what the grid costs where the drawing is not on it."""
+    placed = dataclasses.replace(model, **OFF_GRID_MODEL)  # type: ignore[arg-type]
+    gridded = cfg.replace("trajectory", snap_grid_m=GRID_M)
+    out = {}
+    for shape in TABLE_I_SHAPES:
+        rng = np.random.default_rng([seed, list(TraceShape).index(shape), 1])
+        traces = [simulate_trace(shape, cfg, rng, placed) for _ in range(trials)]
+        out[shape.value] = {
+            "assisted_m": _score_assisted(traces, cfg, ours)[0]["mean_m"],
+            "assisted_grid_m": _score_assisted(traces, gridded, ours)[0]["mean_m"],
+        }
+    return out
 
 
 def longest_trace(cfg: Config, seed: int, model: HandModel) -> Trace:
@@ -329,9 +354,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "confusion": {name: s["recognised"] for name, s in shapes.items()},
         "assist_goal_m": ASSIST_GOAL_M,
         "assisted_meets_goal": {
-            shape.value: shapes[shape.value]["assisted"]["mean_m"] <= ASSIST_GOAL_M
-            for shape in TABLE_I_SHAPES
+            row: {
+                shape.value: shapes[shape.value][row]["mean_m"] <= ASSIST_GOAL_M
+                for shape in TABLE_I_SHAPES
+            }
+            for row in ("assisted", "assisted_grid")
         },
+        "grid_m": GRID_M,
+        "off_grid": off_grid(cfg, int(args.seed), trials, args.method, model),
         "free_assisted_vs_best_smoother": _free_vs_best(shapes[TraceShape.FREE.value]),
         "processing_samples": MAX_PATH_POINTS,
         "processing_ms": processing_ms(cfg, longest_trace(cfg, int(args.seed), model)),
@@ -373,6 +403,7 @@ def format_text(result: dict[str, Any]) -> str:
         ("paper (alpha-beta 0.7)", "paper"),
         (f"ours ({ours})", "ours"),
         ("assisted (shape fit)", "assisted"),
+        (f"assisted, {GRID_M:g} m grid", "assisted_grid"),
         ("bound: true shape fit", "true_shape_fit"),
         ("$1 template + box", "template"),
     ]
@@ -439,9 +470,18 @@ def _confusion_lines(result: dict[str, Any]) -> list[str]:
         lines.append(f"  {name:20}" + "".join(f"{s['template_named'][k]:9d}" for k in names))
     goal = result["assisted_meets_goal"]
     free = result["free_assisted_vs_best_smoother"]
+    off = result["off_grid"]
     lines += [
         f"assisted mean error <= {100 * result['assist_goal_m']:.1f} cm (the paper's mouse): "
-        + ", ".join(f"{name} {ok}" for name, ok in goal.items()),
+        + ", ".join(f"{name} {ok}" for name, ok in goal["assisted"].items())
+        + f"; with the {result['grid_m']:g} m grid: "
+        + ", ".join(f"{name} {ok}" for name, ok in goal["assisted_grid"].items()),
+        "off the grid (0.75 m patterns, box edges 12.5 cm from its lines), assisted mean "
+        "without / with the grid [cm]: "
+        + ", ".join(
+            f"{name} {100 * o['assisted_m']:.2f} / {100 * o['assisted_grid_m']:.2f}"
+            for name, o in off.items()
+        ),
         f"free curves: assisted {100 * free['assisted_mean_m']:.2f} cm vs the best smoother "
         f"({free['best_smoother']}) {100 * free['best_mean_m']:.2f} cm, ratio {free['ratio']:.3f}",
     ]

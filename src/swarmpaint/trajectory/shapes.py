@@ -31,8 +31,8 @@ The method, step by step (the Trajectory page of the documentation has the measu
    ``snap_angle_deg`` of 90 degrees become right angles (the sides they join share one
    orientation, the length-weighted circular mean of their directions modulo 90 degrees, each
    side keeping its own least-squares offset), an orientation that close to level or upright
-   becomes so, a near-square rectangle (:data:`EQUAL_SIDES`) a square, and sizes snap to the
-   ``grid``; recognition sees the shape as drawn, so snapping never makes a shape free;
+   becomes so, a near-square rectangle (:data:`EQUAL_SIDES`) a square, sizes snap to the
+   ``grid`` and then the shape's bounding box onto its lines (:func:`grid_shift`); recognition sees the shape as drawn, so snapping never makes a shape free;
 5. the outline is sampled densely, in the stroke's direction of travel, from its point nearest
    the stroke's start.
 """
@@ -86,6 +86,11 @@ CORNER_GAP = 0.12
 """A fitted corner farther than this fraction of its shorter side from the stroke was not drawn."""
 GRID_TOLERANCE = 0.15
 """Sizes within this fraction of the grid step of a multiple of it snap to that multiple."""
+GRID_PLACE_TOLERANCE = 0.10
+"""A shape's bounding-box edge within this fraction of the grid step of a grid line moves onto it.
+Tighter than :data:`GRID_TOLERANCE`: a hand's drift moves a whole shape more than it changes its
+size, and on ``swarmpaint bench tracing`` 15 % moved shapes drawn 12.5 cm off the lines onto them
+(0.4-1.1 cm worse) where 10 % costs them 0.1-0.3 cm and still lands the shapes drawn on the grid."""
 DENSE_STEPS = 720
 """The returned outline has points at most the stroke's size over this apart."""
 CURVE_STEPS = 256
@@ -157,8 +162,10 @@ def fit_stroke(
 ) -> ShapeFit:
     """Classify one stroke ``(n, 2)`` and fit its ideal shape (module docstring).
 
-    ``grid`` > 0 snaps sizes (side lengths, radius) to multiples of ``grid`` when within
-    :data:`GRID_TOLERANCE` of a step of a multiple; corners within ``snap_angle_deg`` of 90 degrees
+    ``grid`` > 0 snaps sizes (side lengths, radius, a polygon's width and height) to multiples
+    of ``grid`` when within :data:`GRID_TOLERANCE` of a step of a multiple, then moves the shape
+    so that its bounding box's edges lie on the grid's lines when within
+    :data:`GRID_PLACE_TOLERANCE` of a step; corners within ``snap_angle_deg`` of 90 degrees
     snap to right angles. Raises :class:`InputDataError` for fewer than 2 points or non-finite
     points.
     """
@@ -197,7 +204,27 @@ def _snapped(best: _Candidate, u: FloatArray, ctx: _Context) -> tuple[FloatArray
     fitted = _attempt(best.fitter, u, ctx)
     if fitted is None or fitted[0] is not best.kind:
         return best.outline, best.corners
-    return fitted[1], fitted[2]
+    shift = grid_shift(fitted[1], ctx.grid)
+    return fitted[1] + shift, fitted[2] + shift
+
+
+def grid_shift(outline: FloatArray, grid: float) -> FloatArray:
+    """The move ``(2,)`` that puts the edges of ``outline``'s bounding box on grid lines.
+
+    On each axis the edge nearer a line of the ``grid`` moves onto it when within
+    :data:`GRID_PLACE_TOLERANCE` of a step: a shape whose size is on the grid then has both edges on it
+    (a 1 m square drawn 3 cm off lands on the lines). Zero where no edge is that close, and with
+    no grid."""
+    shift = np.zeros(2)
+    if grid <= 0.0:
+        return shift
+    for k in range(2):
+        edges = np.array([outline[:, k].min(), outline[:, k].max()])
+        moves = np.round(edges / grid) * grid - edges
+        nearest = float(moves[np.argmin(np.abs(moves))])
+        if abs(nearest) <= GRID_PLACE_TOLERANCE * grid:
+            shift[k] = nearest
+    return shift
 
 
 def _attempt(
@@ -747,16 +774,18 @@ def _project(p: FloatArray, normal: FloatArray, offset: float) -> FloatArray:
 
 def _regularised(vertices: FloatArray, closed: bool, grid: float) -> FloatArray:
     """Sizes made regular: a rectangle with sides within :data:`EQUAL_SIDES` of each other
-    becomes a square, and its sides snap to the grid; another polygon or polyline is scaled about
-    its centroid so that its longest side lies on the grid (when close)."""
+    becomes a square, and its sides snap to the grid; another polygon or polyline is stretched
+    about its bounding box's centre so that the box's width and height, each when close, are
+    multiples of the grid (the box a drawing tool's handles would snap)."""
     if closed and len(vertices) == 4 and _is_rectangle(vertices):
         return _rectangle_sized(vertices, grid)
     if grid <= 0.0:
         return vertices
-    loop = np.vstack([vertices, vertices[:1]]) if closed else vertices
-    longest = float(np.max(np.linalg.norm(np.diff(loop, axis=0), axis=1)))
-    factor = snap_to_grid(longest, grid) / longest
-    centre = vertices.mean(axis=0)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    size = hi - lo
+    snapped = np.array([snap_to_grid(float(v), grid) if v > 0.0 else 0.0 for v in size])
+    factor = np.divide(snapped, size, out=np.ones(2), where=size > 0.0)
+    centre = 0.5 * (lo + hi)
     return np.asarray(centre + factor * (vertices - centre), dtype=np.float64)
 
 

@@ -165,6 +165,39 @@ def test_keep_as_drawn_flies_the_stroke_itself(page: Any, artifacts_dir: Path) -
     assert _distance_to_polyline(path_m, square_m).max() > 0.02
 
 
+def test_with_a_grid_the_grid_is_drawn_and_the_square_lands_on_its_lines(
+    page: Any, artifacts_dir: Path
+) -> None:
+    """``trajectory.snap_grid_m = 0.5``: the camera view draws the grid's six inner lines while
+    drawing (none before), and the wobbly square, drifting up to 10 px off, is suggested with
+    its corners on the lines: exactly :data:`CORNERS_PX`."""
+    grid = Config().replace("trajectory", snap_grid_m=0.5)
+    with live_pipeline(base=grid) as (server, _):
+        page.goto(server.url)
+        _take_off(page)
+        assert page.locator("#camera").get_attribute("data-grid-lines") == "0"  # hover mode
+        _draw(page, _wobbly_square_px())
+        s = _suggestion(page)
+        assert page.locator("#camera").get_attribute("data-grid-lines") == "6"
+        assert s["label"] == "square"
+        np.testing.assert_allclose(
+            np.sort(s["corners_px"], axis=0)[[0, -1]], [[160, 120], [480, 360]], atol=1e-6
+        )
+        lit = page.evaluate(
+            """() => {
+              const c = document.getElementById("camera").getContext("2d");
+              let lit = 0;  // pixels of the line x = -0.5 m above the square that are light
+              for (let y = 0; y < 100; y++) {
+                const [r, g, b] = c.getImageData(160, y, 1, 1).data;
+                if (Math.min(r, g, b) > 90) lit++;
+              }
+              return lit;
+            }"""
+        )
+        page.locator("#camera").screenshot(path=str(artifacts_dir / "ui_shape_grid_camera.png"))
+    assert lit >= 20  # the grid's light dashes (3 px in 8) over the dark background
+
+
 def _hand_script() -> list[Any]:
     """Take off, drawing mode, the wobbly square drawn by hand in 7 s, pen up, four (accept),
     okay (fly), watch it flown, land: a scripted synthetic hand, as the demo's."""

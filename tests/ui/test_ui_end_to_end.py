@@ -64,11 +64,14 @@ def _fast_clock() -> Any:
 
 
 @contextmanager
-def live_pipeline(n_drones: int = 3) -> Iterator[tuple[OperatorServer, RecordingPublisher]]:
-    """Server + runtime (no camera frames: mouse drawing and buttons only) in a thread."""
+def live_pipeline(
+    n_drones: int = 3, base: Config | None = None
+) -> Iterator[tuple[OperatorServer, RecordingPublisher]]:
+    """Server + runtime (no camera frames: mouse drawing and buttons only) in a thread, on the
+    configuration ``base`` (default: the defaults)."""
     # Mouse and buttons only, no camera: the failsafe (land when no hand or camera is seen for
     # session.hand_lost_land_s) must not land the swarm while the test takes its time.
-    cfg = Config().replace("session", hand_lost_land_s=3600.0)
+    cfg = (base or Config()).replace("session", hand_lost_land_s=3600.0)
     backend = simulator.QuadrotorSimulator(n_drones, cfg.vehicle, cfg.zone)
     stop = threading.Event()
     failures: list[BaseException] = []

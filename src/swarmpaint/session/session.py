@@ -972,6 +972,7 @@ class OperatorSession:
                 if self.processed_path is None
                 else self.processed_path.points_m.tolist(),
                 "suggestion": self._suggestion_snapshot(),
+                "snap_grid_m": self.cfg.trajectory.snap_grid_m,
             },
             # numpy, not lists: the operator server sends these as binary (a list of 16 000
             # positions alone took longer to build than a control tick).

@@ -2,8 +2,8 @@
 // (21 MediaPipe landmarks), the drawn strokes (raw, or fitted shapes put in by shape assist), a
 // suggested shape over its stroke (dashed, with its corners, direction and name), the processed
 // path mapped back to screen pixels through the inverse of Eq. 1 (up is up), a user study's
-// ground-truth pattern through the same mapping (red, under the strokes), and mouse drawing, the
-// paper's baseline input.
+// ground-truth pattern through the same mapping (red, under the strokes), the shape assist's
+// snapping grid while drawing, and mouse drawing, the paper's baseline input.
 
 import { droneCss, EMERGENCY_COLOUR, LANDED_COLOUR, SUGGESTION_COLOUR } from "./palette.js";
 import { PATTERN_COLOUR } from "./study.js";
@@ -18,6 +18,7 @@ const BONES = [
 const FINGER_COLOURS = ["#fbbf24", "#38bdf8", "#a78bfa", "#f472b6", "#4ade80"];
 const PEN_TIP = 8;
 const FITTED_COLOUR = "#d9f99d"; // a fitted shape put in the drawn path
+const GRID_COLOUR = "rgba(226, 232, 240, 0.55)"; // the shape assist's snapping grid
 const MAX_PATH_POINTS = 5000; // the server refuses longer paths (swarmpaint.ui.protocol)
 
 // At most `max` of the points, evenly spread, first and last kept.
@@ -133,6 +134,7 @@ export class CameraView {
     this.drawBackground(ctx, w, h);
     const snap = this.snapshot;
     if (snap) {
+      this.drawSnapGrid(ctx, snap.path?.snap_grid_m || 0, String(snap.mode || "").toLowerCase());
       this.drawPattern(ctx, snap.study?.pattern_m || []);
       const strokes = snap.path?.strokes_px || [];
       const shapes = snap.path?.shapes || [];
@@ -175,6 +177,40 @@ export class CameraView {
     ctx.textAlign = "center";
     const hasHands = (this.snapshot?.camera?.hands || []).length > 0;
     ctx.fillText(hasHands ? "landmarks only (no camera image)" : "no camera image", w / 2, h * 0.08);
+  }
+
+  // The shape assist's grid (trajectory.snap_grid_m) while drawing: the lines fitted shapes snap
+  // to, at multiples of the step in x and height [world m]; the canvas's data-grid-lines says
+  // how many were drawn (none when there is no grid, another mode, or lines under 4 px apart).
+  drawSnapGrid(ctx, step_m, mode) {
+    const size = this.snapshot?.zone?.size_m || [2, 2, 2];
+    const stepPx = step_m * Math.min(this.widthPx / size[0], this.heightPx / size[2]);
+    const lines = [];
+    if (stepPx >= 4 && mode === "draw") {
+      const eps = 1e-9;
+      for (let k = Math.ceil((-size[0] / 2 + eps) / step_m); k * step_m < size[0] / 2 - eps; k++) {
+        lines.push([[k * step_m, 0, 0], [k * step_m, 0, size[2]]]);
+      }
+      for (let k = Math.ceil(eps / step_m); k * step_m < size[2] - eps; k++) {
+        lines.push([[-size[0] / 2, 0, k * step_m], [size[0] / 2, 0, k * step_m]]);
+      }
+    }
+    this.canvas.dataset.gridLines = String(lines.length);
+    if (!lines.length) return;
+    ctx.save();
+    ctx.strokeStyle = GRID_COLOUR;
+    ctx.lineWidth = this.widthPx / 640;
+    ctx.setLineDash([3, 5]);
+    ctx.beginPath();
+    const crisp = (v) => Math.round(v) + 0.5; // a 1 px line on one pixel column or row
+    for (const [a, b] of lines) {
+      const [ax, ay] = this.worldToScreen(a).map(crisp);
+      const [bx, by] = this.worldToScreen(b).map(crisp);
+      ctx.moveTo(ax, ay);
+      ctx.lineTo(bx, by);
+    }
+    ctx.stroke();
+    ctx.restore();
   }
 
   // A user study's ground-truth pattern [world m], under the strokes so the trace shows on top;

@@ -73,3 +73,13 @@ def test_stream_figures_count_real_misses_and_false_commands() -> None:
     assert figures.wrong_in_held == 3
     assert figures.false_commands == 1
     assert figures.none_minutes >= 10.0 / 60.0
+
+
+def test_the_switch_delay_is_the_smoothing_plus_the_confirmation() -> None:
+    """From none to a certain 'one': stable once the smoothed probability passes min_confidence
+    (1 - exp(-t / smoothing_s) = 0.7 after 1.2 smoothing_s) and two updates confirm it."""
+    for smoothing_s in (0.15, 0.35):
+        cfg = CFG.replace("gestures", smoothing_s=smoothing_s)
+        delay_s = fc.switch_delay_s(cfg)
+        assert smoothing_s * np.log(1 / 0.3) <= delay_s <= smoothing_s * np.log(1 / 0.3) + 0.1
+    assert fc.switch_delay_s(CFG.replace("gestures", min_confidence=1.0)) == float("inf")

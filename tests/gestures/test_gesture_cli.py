@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from swarmpaint.app.cli import main
+from swarmpaint.config import Config
 from swarmpaint.gestures import training
 from swarmpaint.gestures.csvio import write_csv
 
@@ -150,4 +151,12 @@ def test_bench_gestures_validates_by_source(
     assert streams["none_minutes"] >= 3 * 2.0 - 1e-9  # two minutes of none per source
     assert streams["held_streams"] == 3 * 8 * 5
     assert 0 <= streams["missed"] <= streams["held_streams"]
+    # the sweep replays the very same streams: the default smoothing's row is the main figures
+    sweep = {r["smoothing_s"]: r for r in streams["smoothing_sweep"]}
+    assert set(sweep) == {0.15, 0.25, 0.35}
+    default = sweep[Config().gestures.smoothing_s]
+    assert {k: default[k] for k in ("false_commands", "missed", "switch_delay_s")} == {
+        k: streams[k] for k in ("false_commands", "missed", "switch_delay_s")
+    }
+    assert sweep[0.35]["switch_delay_s"] > sweep[0.15]["switch_delay_s"] + 0.2
     assert result["real"]["available"] is False  # no fixtures in that folder

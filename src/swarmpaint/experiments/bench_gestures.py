@@ -10,6 +10,7 @@ classifier in microseconds; MediaPipe's cost per frame on the real video.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import logging
 import time
@@ -64,6 +65,9 @@ PHOTO_LABELS: dict[str, Gesture] = {
     "hands.jpg": Gesture.FIVE,
 }
 ASL_VIDEO_FPS = 25.0
+SMOOTHING_SWEEP_S = (0.15, 0.25, 0.35)
+"""``gestures.smoothing_s`` values the streams are replayed with: fewer false commands against a
+later stable gesture, measured on the same streams."""
 """Frame rate of the fixtures' sign-language video (``asl_hand.25fps.mp4``)."""
 
 
@@ -207,16 +211,31 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
 
 
 def _streams(loso: LosoResult, cfg: Config) -> dict[str, Any]:
-    """False and missed commands in streams of every source, classified by its fold's model."""
+    """False and missed commands in streams of every source, classified by its fold's model;
+    then the same streams with each smoothing of :data:`SMOOTHING_SWEEP_S`."""
+    seen: dict[tuple[int, bytes], npt.NDArray[np.float64]] = {}
     sources = []
     for i, model in enumerate(loso.models):
         hands = loso.real.source(i)
 
-        def classify(lm: npt.NDArray[np.float64], m: GestureClassifier = model) -> Any:
-            return m.probabilities(features(lm))
+        def classify(lm: npt.NDArray[np.float64], m: GestureClassifier = model, i: int = i) -> Any:
+            # the sweep replays the same streams (same seed): each is classified once
+            key = (i, hashlib.sha1(np.ascontiguousarray(lm).tobytes()).digest())
+            if key not in seen:
+                seen[key] = m.probabilities(features(lm))
+            return seen[key]
 
         sources.append((classify, hands.landmarks, hands.labels))
-    figures = fc.stream_figures(sources, cfg)
+    figures = _stream_row(fc.stream_figures(sources, cfg), cfg)
+    figures["smoothing_sweep"] = []
+    for smoothing_s in SMOOTHING_SWEEP_S:
+        smoothed = cfg.replace("gestures", smoothing_s=smoothing_s)
+        row = _stream_row(fc.stream_figures(sources, smoothed), smoothed)
+        figures["smoothing_sweep"].append({"smoothing_s": smoothing_s, **row})
+    return figures
+
+
+def _stream_row(figures: fc.StreamFigures, cfg: Config) -> dict[str, Any]:
     return {
         "none_minutes": figures.none_minutes,
         "false_commands": figures.false_commands,
@@ -224,6 +243,7 @@ def _streams(loso: LosoResult, cfg: Config) -> dict[str, Any]:
         "held_streams": figures.held_streams,
         "missed": figures.missed,
         "wrong_in_held": figures.wrong_in_held,
+        "switch_delay_s": fc.switch_delay_s(cfg),
     }
 
 
@@ -272,7 +292,14 @@ def _real_lines(loso: dict[str, Any], streams: dict[str, Any]) -> list[str]:
         f"streams of unseen sources: {streams['false_commands']} false commands in "
         f"{streams['none_minutes']:.1f} min of real none hands with transitions "
         f"({streams['false_per_minute']:.2f}/min); held gestures: {streams['missed']} of "
-        f"{streams['held_streams']} missed, {streams['wrong_in_held']} other commands fired",
+        f"{streams['held_streams']} missed, {streams['wrong_in_held']} other commands fired; "
+        f"a clean switch is stable after {streams['switch_delay_s']:.2f} s",
+        "  the same streams by gestures.smoothing_s: "
+        + "; ".join(
+            f"{r['smoothing_s']:.2f} s: {r['false_commands']} false, {r['missed']} missed, "
+            f"switch {r['switch_delay_s']:.2f} s"
+            for r in streams["smoothing_sweep"]
+        ),
     ]
 
 

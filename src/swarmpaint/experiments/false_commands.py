@@ -185,3 +185,16 @@ def stream_figures(
                 missed += not fired(holds, cfg, meant)
                 wrong += false_commands(holds, cfg, meant)
     return StreamFigures(minutes, false, held, missed, wrong)
+
+
+def switch_delay_s(cfg: Config, rate_hz: float = FRAME_RATE_HZ) -> float:
+    """How long after a clean switch from ``none`` to a certain gesture it becomes stable [s]:
+    what the stabilizer adds to every command's hold time."""
+    p = np.zeros((round(3.0 * rate_hz), len(GESTURES)))
+    switch = round(1.0 * rate_hz)
+    p[:switch, GESTURES.index(Gesture.NONE)] = 1.0
+    p[switch:, GESTURES.index(Gesture.ONE)] = 1.0
+    holds = stable_holds(p, cfg, rate_hz)
+    if holds[-1].gesture is not Gesture.ONE:
+        return float("inf")
+    return float(sum(h.duration_s for h in holds[:-1]) - switch / rate_hz)

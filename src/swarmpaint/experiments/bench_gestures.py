@@ -65,10 +65,10 @@ PHOTO_LABELS: dict[str, Gesture] = {
     "hands.jpg": Gesture.FIVE,
 }
 ASL_VIDEO_FPS = 25.0
+"""Frame rate of the fixtures' sign-language video (``asl_hand.25fps.mp4``)."""
 SMOOTHING_SWEEP_S = (0.15, 0.25, 0.35)
 """``gestures.smoothing_s`` values the streams are replayed with: fewer false commands against a
 later stable gesture, measured on the same streams."""
-"""Frame rate of the fixtures' sign-language video (``asl_hand.25fps.mp4``)."""
 
 
 def fixture_hands(fixtures: Path) -> list[tuple[str, npt.NDArray[np.float64], Gesture]]:

@@ -32,7 +32,8 @@ The method, step by step (the Trajectory page of the documentation has the measu
    orientation, the length-weighted circular mean of their directions modulo 90 degrees, each
    side keeping its own least-squares offset), an orientation that close to level or upright
    becomes so, a near-square rectangle (:data:`EQUAL_SIDES`) a square, sizes snap to the
-   ``grid`` and then the shape's bounding box onto its lines (:func:`grid_shift`); recognition sees the shape as drawn, so snapping never makes a shape free;
+   ``grid`` and then the shape's bounding box onto its lines (:func:`grid_shift`); recognition
+   sees the shape as drawn, so snapping never makes a shape free;
 5. the outline is sampled densely, in the stroke's direction of travel, from its point nearest
    the stroke's start.
 """
@@ -89,8 +90,9 @@ GRID_TOLERANCE = 0.15
 GRID_PLACE_TOLERANCE = 0.10
 """A shape's bounding-box edge within this fraction of the grid step of a grid line moves onto it.
 Tighter than :data:`GRID_TOLERANCE`: a hand's drift moves a whole shape more than it changes its
-size, and on ``swarmpaint bench tracing`` 15 % moved shapes drawn 12.5 cm off the lines onto them
-(0.4-1.1 cm worse) where 10 % costs them 0.1-0.3 cm and still lands the shapes drawn on the grid."""
+size. On ``swarmpaint bench tracing``, 15 % moved hand-drawn shapes meant 12.5 cm off the lines
+onto them (mean error 0.3-0.9 cm worse than with no grid); 10 % costs them 0.2-0.5 cm and still
+lands the shapes drawn on the grid."""
 DENSE_STEPS = 720
 """The returned outline has points at most the stroke's size over this apart."""
 CURVE_STEPS = 256
@@ -212,9 +214,9 @@ def grid_shift(outline: FloatArray, grid: float) -> FloatArray:
     """The move ``(2,)`` that puts the edges of ``outline``'s bounding box on grid lines.
 
     On each axis the edge nearer a line of the ``grid`` moves onto it when within
-    :data:`GRID_PLACE_TOLERANCE` of a step: a shape whose size is on the grid then has both edges on it
-    (a 1 m square drawn 3 cm off lands on the lines). Zero where no edge is that close, and with
-    no grid."""
+    :data:`GRID_PLACE_TOLERANCE` of a step: a shape whose size is on the grid then has both
+    edges on it (a 1 m square drawn 3 cm off lands on the lines). Zero where no edge is that
+    close, and with no grid."""
     shift = np.zeros(2)
     if grid <= 0.0:
         return shift

@@ -196,6 +196,14 @@ def test_out_of_range_alpha_always_rejected(alpha: float) -> None:
         config.Config().replace("trajectory", alpha=alpha)
 
 
+def test_a_snapping_grid_coarser_than_half_the_zone_is_refused() -> None:
+    assert config.Config().replace("trajectory", snap_grid_m=1.0).trajectory.snap_grid_m == 1.0
+    with pytest.raises(
+        ConfigError, match=r"snap_grid_m = 1\.5 m is coarser than half the flight zone \(1 m\)"
+    ):
+        config.Config().replace("trajectory", snap_grid_m=1.5)
+
+
 def test_describe_lists_every_field_with_unit() -> None:
     rows = {name: unit for name, _, unit, _ in config.describe()}
     assert rows["swarm.r0_m"] == "m"

@@ -72,6 +72,7 @@ def test_stream_figures_count_real_misses_and_false_commands() -> None:
     assert figures.missed == 3
     assert figures.wrong_in_held == 3
     assert figures.false_commands == 1
+    assert figures.false_by_source == (1,)
     assert figures.none_minutes >= 10.0 / 60.0
 
 

@@ -151,6 +151,8 @@ def test_bench_gestures_validates_by_source(
     assert streams["none_minutes"] >= 3 * 2.0 - 1e-9  # two minutes of none per source
     assert streams["held_streams"] == 3 * 8 * 5
     assert 0 <= streams["missed"] <= streams["held_streams"]
+    assert sum(streams["false_by_source"].values()) == streams["false_commands"]
+    assert set(streams["false_by_source"]) <= {r["source"] for r in loso["sources"]}
     # the sweep replays the very same streams: the default smoothing's row is the main figures
     sweep = {r["smoothing_s"]: r for r in streams["smoothing_sweep"]}
     assert set(sweep) == {0.15, 0.25, 0.35}

@@ -226,7 +226,11 @@ def _streams(loso: LosoResult, cfg: Config) -> dict[str, Any]:
             return seen[key]
 
         sources.append((classify, hands.landmarks, hands.labels))
-    figures = _stream_row(fc.stream_figures(sources, cfg), cfg)
+    main = fc.stream_figures(sources, cfg)
+    figures = _stream_row(main, cfg)
+    figures["false_by_source"] = {
+        name: n for name, n in zip(loso.real.sources, main.false_by_source, strict=True) if n
+    }
     figures["smoothing_sweep"] = []
     for smoothing_s in SMOOTHING_SWEEP_S:
         smoothed = cfg.replace("gestures", smoothing_s=smoothing_s)
@@ -294,6 +298,8 @@ def _real_lines(loso: dict[str, Any], streams: dict[str, Any]) -> list[str]:
         f"({streams['false_per_minute']:.2f}/min); held gestures: {streams['missed']} of "
         f"{streams['held_streams']} missed, {streams['wrong_in_held']} other commands fired; "
         f"a clean switch is stable after {streams['switch_delay_s']:.2f} s",
+        "  false commands by source: "
+        + (", ".join(f"{k} {v}" for k, v in streams["false_by_source"].items()) or "none"),
         "  the same streams by gestures.smoothing_s: "
         + "; ".join(
             f"{r['smoothing_s']:.2f} s: {r['false_commands']} false, {r['missed']} missed, "

@@ -146,6 +146,8 @@ class StreamFigures:
     missed: int
     wrong_in_held: int
     """Commands of another gesture fired during a held stream."""
+    false_by_source: tuple[int, ...] = ()
+    """:attr:`false_commands` of each source's ``none`` stream, in the order of the sources."""
 
     @property
     def false_per_minute(self) -> float:
@@ -166,13 +168,15 @@ def stream_figures(
     ``held_per_class`` held streams (the longest hold plus 1 s) of every command it shows."""
     rng = np.random.default_rng(seed)
     times = hold_times_s(cfg)
-    minutes, false, held, missed, wrong = 0.0, 0, 0, 0, 0
+    minutes, held, missed, wrong = 0.0, 0, 0, 0
+    false: list[int] = []
     for classify, hands, labels in sources:
         none = hands[labels == Gesture.NONE.value]
+        false.append(0)
         if len(none):
             others = hands[labels != Gesture.NONE.value]
             stream = none_stream(none, others if len(others) else none, rng, none_s, rate_hz)
-            false += false_commands(stable_holds(classify(stream), cfg, rate_hz), cfg)
+            false[-1] = false_commands(stable_holds(classify(stream), cfg, rate_hz), cfg)
             minutes += len(stream) / rate_hz / 60.0
         for name in sorted(set(labels.tolist()) - {Gesture.NONE.value}):
             meant = Gesture(name)
@@ -184,7 +188,7 @@ def stream_figures(
                 held += 1
                 missed += not fired(holds, cfg, meant)
                 wrong += false_commands(holds, cfg, meant)
-    return StreamFigures(minutes, false, held, missed, wrong)
+    return StreamFigures(minutes, sum(false), held, missed, wrong, tuple(false))
 
 
 def switch_delay_s(cfg: Config, rate_hz: float = FRAME_RATE_HZ) -> float:

@@ -646,11 +646,11 @@ def _geometry_problems(cfg: Config) -> Iterator[str]:
             f"less swarm.goal_margin_m = {swarm.goal_margin_m:g} m): lower it or raise "
             "zone.size_z_m"
         )
-    widest_grid_m = 0.5 * min(zone.size_x_m, zone.size_z_m)
-    if cfg.trajectory.snap_grid_m > widest_grid_m:
+    largest_step_m = 0.5 * min(zone.size_x_m, zone.size_z_m)
+    if cfg.trajectory.snap_grid_m > largest_step_m:
         yield (
             f"trajectory.snap_grid_m = {cfg.trajectory.snap_grid_m:g} m is coarser than half the "
-            f"flight zone ({widest_grid_m:g} m): its lines would lie outside the zone and pull "
+            f"flight zone ({largest_step_m:g} m): its lines would lie outside the zone and pull "
             "drawn shapes towards them; give a smaller step, or 0 for no grid"
         )
 

@@ -5,7 +5,8 @@ light-show sizes) hovering in a grid formation 0.6 m apart that turns slowly abo
 (rim speed at most 0.5 m/s, goal velocities fed forward), it times the swarm controller (k-d
 tree neighbours, safety filter, right-hand rule) and the quadrotor simulator (200 Hz physics, so
 4 physics steps per 50 Hz control tick) separately, as the median over the timed ticks, and
-gives the real-time factor at the configured control rate: ``(1 / control_rate_hz) / (controller + simulator time)``.
+gives the real-time factor at the configured control rate:
+``(1 / control_rate_hz) / (controller + simulator time)``.
 
 The paper's method evaluates the repulsion over all pairs. It is timed too, as the controller with
 ``neighbours="dense"`` and ``avoidance="paper"``, against the same potential field with k-d tree

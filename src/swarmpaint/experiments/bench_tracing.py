@@ -72,10 +72,11 @@ ASSIST_GOAL_M = 0.031
 GRID_M = 0.5
 """``trajectory.snap_grid_m`` of the *assisted, grid* row: the tracing task's 1 m patterns, centred
 1 m above the floor, have the edges of their bounding boxes on this grid's lines."""
-OFF_GRID_MODEL = {"size_m": 0.75, "center_m": (0.5, 0.0, 1.0)}
-"""Where the off-grid check draws the patterns: every edge of their boxes and every size 12.5 cm
-from the grid's lines and multiples (more than the 7.5 cm the grid snaps), so a grid should
-change nothing."""
+OFF_GRID_SIZE_M = 0.75
+OFF_GRID_CENTER_M = (0.5, 0.0, 1.0)
+"""Size and centre of the patterns of the off-grid check: every edge of their boxes and every
+size 12.5 cm from the grid's lines and multiples, beyond what the grid snaps (5 cm for a place,
+7.5 cm for a size), so whatever the grid changes there is its price."""
 TIMING_REPEATS = 5
 """Runs of each smoother on the longest path; the fastest is reported (the least disturbed)."""
 
@@ -291,8 +292,8 @@ def run_shape(
 
 def off_grid(cfg: Config, seed: int, trials: int, ours: str, model: HandModel) -> dict[str, Any]:
     """Mean assisted error [m] without and with the grid on Table I's patterns drawn off the grid
-    (:data:`OFF_GRID_MODEL`), per shape: what the grid costs where the drawing is not on it."""
-    placed = dataclasses.replace(model, **OFF_GRID_MODEL)  # type: ignore[arg-type]
+    (:data:`OFF_GRID_SIZE_M`), per shape: what the grid costs where the drawing is not on it."""
+    placed = dataclasses.replace(model, size_m=OFF_GRID_SIZE_M, center_m=OFF_GRID_CENTER_M)
     gridded = cfg.replace("trajectory", snap_grid_m=GRID_M)
     out = {}
     for shape in TABLE_I_SHAPES:
@@ -403,7 +404,7 @@ def format_text(result: dict[str, Any]) -> str:
         ("paper (alpha-beta 0.7)", "paper"),
         (f"ours ({ours})", "ours"),
         ("assisted (shape fit)", "assisted"),
-        (f"assisted, {GRID_M:g} m grid", "assisted_grid"),
+        (f"assisted, {result['grid_m']:g} m grid", "assisted_grid"),
         ("bound: true shape fit", "true_shape_fit"),
         ("$1 template + box", "template"),
     ]
@@ -476,8 +477,8 @@ def _confusion_lines(result: dict[str, Any]) -> list[str]:
         + ", ".join(f"{name} {ok}" for name, ok in goal["assisted"].items())
         + f"; with the {result['grid_m']:g} m grid: "
         + ", ".join(f"{name} {ok}" for name, ok in goal["assisted_grid"].items()),
-        "off the grid (0.75 m patterns, box edges 12.5 cm from its lines), assisted mean "
-        "without / with the grid [cm]: "
+        f"off the grid ({OFF_GRID_SIZE_M:g} m patterns, box edges 12.5 cm from its lines), "
+        "assisted mean without / with the grid [cm]: "
         + ", ".join(
             f"{name} {100 * o['assisted_m']:.2f} / {100 * o['assisted_grid_m']:.2f}"
             for name, o in off.items()

@@ -13,7 +13,9 @@ from swarmpaint.experiments.loso import (
     summary,
 )
 from swarmpaint.gestures import training
+from swarmpaint.gestures.features import canonical_frame
 from swarmpaint.gestures.realdata import RealHands
+from swarmpaint.gestures.synthetic import SyntheticHand
 from swarmpaint.gestures.types import GESTURES, Gesture
 
 TINY = training.Recipe(synthetic_per_class=0, epochs=3, rounds=1, hidden=(16,), real_copies=0)
@@ -43,9 +45,23 @@ def test_no_fold_sees_the_source_it_scores() -> None:
     np.testing.assert_allclose(result.probabilities.sum(axis=1), 1.0, atol=1e-9)
 
 
-def _hand_made(probs: list[list[float]], labels: list[str], person: list[int]) -> LosoResult:
+TWO = next(
+    h
+    for h in SyntheticHand(n_people=2, seed=8).sample(Gesture.TWO, np.random.default_rng(1), 20)
+    if canonical_frame(h[None, :, :2])[0][0, 4, 0] < 0.2
+)[:, :2]
+"""A V sign with the thumb folded."""
+
+
+def _hand_made(
+    probs: list[list[float]],
+    labels: list[str],
+    person: list[int],
+    landmarks: np.ndarray | None = None,
+) -> LosoResult:
     n = len(labels)
-    hands = training.LabelledHands(np.zeros((n, 21, 2)), np.array(labels), np.array(person))
+    lm = np.repeat(TWO[None], n, axis=0) if landmarks is None else landmarks
+    hands = training.LabelledHands(lm, np.array(labels), np.array(person))
     full = np.zeros((n, len(GESTURES)))
     full[:, : len(probs[0])] = probs
     return LosoResult(RealHands(hands, ("a", "b")), full, ())
@@ -76,3 +92,21 @@ def test_summary_and_threshold_follow_the_probabilities() -> None:
     text = format_summary(s)
     assert "worst 66.67 % (b)" in text
     assert "none accepted as a command (pooled): 33.33 %" in text
+
+
+def test_hands_whose_thumb_contradicts_their_label_are_scored_apart_as_well() -> None:
+    """A source's "two" shown with the thumb out (three by the gesture table) and read as
+    three counts as wrong in the main figures, and is left out of the thumb-agrees ones."""
+    out = training.thumb_swap(TWO[None], np.array([0.9]))[0]
+    landmarks = np.stack([TWO, out, TWO, TWO])
+    two, three = GESTURES.index(Gesture.TWO), GESTURES.index(Gesture.THREE)
+    rows = np.zeros((4, len(GESTURES)))
+    rows[[0, 2, 3], two] = 1.0
+    rows[1, three] = 1.0
+    s = summary(_hand_made(rows.tolist(), ["two"] * 4, [0, 0, 1, 1], landmarks), 0.7)
+    assert s["sources"][0]["accuracy"] == 0.5
+    agrees = s["thumb_agrees"]
+    assert (agrees["n"], agrees["left_out"]) == (3, 1)
+    assert agrees["mean_accuracy"] == agrees["worst_accuracy"] == 1.0
+    assert agrees["recall"]["two"] == 1.0
+    assert "on the 3 hands whose thumb agrees with their label (1 left out)" in format_summary(s)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from swarmpaint.errors import InputDataError
 from swarmpaint.gestures import training
-from swarmpaint.gestures.features import N_FEATURES, ORIENTATION, features
+from swarmpaint.gestures.features import N_FEATURES, ORIENTATION, canonical_frame, features
 from swarmpaint.gestures.synthetic import SyntheticHand
 from swarmpaint.gestures.types import Gesture
 
@@ -60,6 +60,56 @@ def test_screening_drops_thumb_out_twos_and_fours_and_thumb_in_fives() -> None:
     assert kept(one, "one") == 1.0  # other classes are not screened
 
 
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_a_thumb_swap_moves_the_thumb_tip_alone_and_keeps_the_hand_where_it_was(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    hands = training.augment(HANDS, rng)  # rolled and stretched: any image orientation
+    target = rng.uniform(-0.3, 1.1, len(hands))
+    before, up, mirror = canonical_frame(hands)
+    after, up_after, mirror_after = canonical_frame(training.thumb_swap(hands, target))
+    np.testing.assert_allclose(up_after, up, atol=1e-9)
+    np.testing.assert_array_equal(mirror_after, mirror)
+    others = np.r_[0:2, 5:21]
+    np.testing.assert_allclose(after[:, others], before[:, others], atol=1e-9)
+    bones = np.diff(before[:, 1:5], axis=1), np.diff(after[:, 1:5], axis=1)
+    np.testing.assert_allclose(*(np.linalg.norm(b, axis=-1) for b in bones), atol=1e-9)
+    reach = np.linalg.norm(before[:, 4] - before[:, 1], axis=-1)
+    reachable = np.abs(target - before[:, 1, 0]) <= reach
+    np.testing.assert_allclose(after[reachable, 4, 0], target[reachable], atol=1e-9)
+
+
+def test_thumb_swapped_hands_carry_the_label_the_gesture_table_gives_them() -> None:
+    """Horns with the thumb out are "I love you" (none), four with the thumb out is five, five
+    with it folded is four, two with it out is three: each swapped copy has its thumb in the
+    swap's range and its new label; screening keeps it under the new label and drops it under
+    the old one (horns: from 0.5 palm units, short of the screening bound, see THUMB_SWAPS)."""
+    gen = SyntheticHand(n_people=8, seed=2)
+    rng = np.random.default_rng(3)
+    shown = (Gesture.ROCK, Gesture.FOUR, Gesture.FIVE, Gesture.TWO)
+    hands = {g: gen.sample(g, rng, 60)[..., :2] for g in shown}
+    labels = np.concatenate([np.full(60, g.value) for g in hands])
+    real = training.LabelledHands(
+        np.concatenate(list(hands.values())), labels, np.arange(len(labels))
+    )
+    recipe = training.Recipe(synthetic_per_class=0, real_copies=0, real_class_min=0)
+    data = training._recipe_data(recipe, 1, real, 0)
+    swapped = data.take(np.arange(len(data.labels)) >= len(labels))
+    assert len(np.unique(swapped.person)) == len(swapped.person) > 0.8 * len(labels)
+    old = labels[swapped.person]
+    ranges = {label: (new, span) for label, _, new, span in training.THUMB_SWAPS}
+    assert [ranges[o][0] for o in old] == swapped.labels.tolist()
+    thumb_x = canonical_frame(swapped.landmarks)[0][:, 4, 0]
+    for label in ("rock", "four", "five", "two"):
+        (lo, hi), moved = ranges[label][1], old == label
+        assert np.all((thumb_x[moved] >= lo - 1e-9) & (thumb_x[moved] <= hi + 1e-9)), label
+        kept = training.screen(swapped.take(moved))
+        assert len(kept.labels) == moved.sum(), label
+        as_old = training.LabelledHands(swapped.landmarks[moved], old[moved], swapped.person[moved])
+        dropped = moved.sum() - len(training.screen(as_old).labels)
+        assert dropped == moved.sum() or (label == "rock" and dropped > 0.5 * moved.sum())
+
+
 def test_the_recipe_is_reproducible_and_makes_an_ensemble() -> None:
     real = training.synthetic_hands(15, seed=21, n_people=4)
     recipe = training.Recipe(
@@ -89,7 +139,11 @@ def test_hands_of_a_convention_get_copies_up_to_their_own_minimum() -> None:
     labels = np.where(person == 7, "none", base.labels)
     real = training.LabelledHands(base.landmarks[..., :2], labels, person, conventions)
     recipe = training.Recipe(
-        synthetic_per_class=0, real_copies=0, real_class_min=0, real_convention_min=40
+        synthetic_per_class=0,
+        real_copies=0,
+        real_class_min=0,
+        real_convention_min=40,
+        thumb_swaps=0,
     )
     data = training._recipe_data(recipe, 1, real, 0)
     assert np.sum(data.person == 7) == 40

@@ -20,7 +20,7 @@ import numpy.typing as npt
 from swarmpaint.gestures.classifier import GestureClassifier
 from swarmpaint.gestures.features import features
 from swarmpaint.gestures.realdata import RealHands
-from swarmpaint.gestures.training import Recipe, metrics, train_recipe
+from swarmpaint.gestures.training import Recipe, metrics, thumb_contradicts, train_recipe
 from swarmpaint.gestures.types import GESTURES, Gesture
 
 FloatArray = npt.NDArray[np.float64]
@@ -117,6 +117,29 @@ def summary(result: LosoResult, threshold: float) -> dict[str, Any]:
         "worst_accuracy": float(accuracy[worst]),
         "worst_source": rows[worst]["source"],
         "pooled": pooled,
+        "thumb_agrees": _thumb_agrees(result, pred),
+    }
+
+
+def _thumb_agrees(result: LosoResult, pred: npt.NDArray[np.str_]) -> dict[str, Any]:
+    """The same scores on the hands whose thumb agrees with their label: the rows screening
+    drops from training (:func:`~swarmpaint.gestures.training.thumb_contradicts`, e.g. a two
+    shown with the thumb out, three by the gesture table) left out of scoring too."""
+    hands = result.real.hands
+    keep = ~thumb_contradicts(hands.landmarks, hands.labels)
+    accuracy = {
+        name: float(np.mean(pred[k] == hands.labels[k]))
+        for i, name in enumerate(result.real.sources)
+        if (k := keep & (hands.person == i)).any()
+    }
+    worst = min(accuracy, key=accuracy.__getitem__)
+    return {
+        "n": int(keep.sum()),
+        "left_out": int((~keep).sum()),
+        "mean_accuracy": float(np.mean(list(accuracy.values()))),
+        "worst_accuracy": accuracy[worst],
+        "worst_source": worst,
+        "recall": metrics(hands.labels[keep], pred[keep])["recall"],
     }
 
 
@@ -135,10 +158,23 @@ def format_summary(s: dict[str, Any]) -> str:
     recall = "  ".join(
         f"{name} {100 * v:.1f}" for name, v in pooled["recall"].items() if v is not None
     )
+    rate = pooled["none_accepted_rate"]
     lines += [
         f"  mean source {100 * s['mean_accuracy']:.2f} %, worst {100 * s['worst_accuracy']:.2f} % "
         f"({s['worst_source']}), pooled {100 * pooled['accuracy']:.2f} %",
-        f"  none accepted as a command (pooled): {100 * pooled['none_accepted_rate']:.2f} %",
+        "  none accepted as a command (pooled): "
+        + ("-" if rate is None else f"{100 * rate:.2f} %"),
         f"  recall % (pooled): {recall}",
     ]
+    if "thumb_agrees" in s:
+        a = s["thumb_agrees"]
+        recall = "  ".join(
+            f"{name} {100 * v:.1f}" for name, v in a["recall"].items() if v is not None
+        )
+        lines += [
+            f"  on the {a['n']} hands whose thumb agrees with their label ({a['left_out']} left "
+            f"out): mean source {100 * a['mean_accuracy']:.2f} %, worst "
+            f"{100 * a['worst_accuracy']:.2f} % ({a['worst_source']})",
+            f"    recall %: {recall}",
+        ]
     return "\n".join(lines)

@@ -210,6 +210,7 @@ RECIPES: dict[Gesture, tuple[PoseRecipe, ...]] = {
         PoseRecipe((_K, _K, _K, _K), _T.HALF, name="claw"),
         PoseRecipe((_H, _H, _H, _H), _T.ACROSS, name="half-open, thumb in"),
         PoseRecipe((_F, _E, _F, _F), _T.ACROSS, name="middle finger"),
+        PoseRecipe((_F, _E, _F, _F), _T.WIDE, name="middle finger, thumb out", weight=0.5),
         PoseRecipe((_F, _F, _F, _E), _T.ACROSS, name="little finger"),
         PoseRecipe((_K, _F, _F, _F), _T.SIDE, name="hooked index"),
         PoseRecipe((_F, _E, _E, _F), _T.ACROSS, name="middle and ring", weight=0.5),

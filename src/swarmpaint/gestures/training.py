@@ -169,22 +169,90 @@ def augment(
     return np.asarray(out + rng.normal(0.0, jitter, out.shape) * extent[:, None, None])
 
 
-def screen(data: LabelledHands) -> LabelledHands:
-    """Drop hands whose thumb contradicts their label (SwarmPaint's gesture table): two, four and
+THUMB_SWAPS: tuple[tuple[str, str, str, tuple[float, float]], ...] = (
+    (Gesture.ROCK.value, "", Gesture.NONE.value, (0.5, 1.0)),
+    (Gesture.NONE.value, "ily", Gesture.ROCK.value, (-0.2, 0.3)),
+    (Gesture.FOUR.value, "", Gesture.FIVE.value, (0.7, 1.0)),
+    (Gesture.FIVE.value, "", Gesture.FOUR.value, (-0.2, 0.25)),
+    (Gesture.TWO.value, "", Gesture.THREE.value, (0.75, 1.05)),
+    (Gesture.THREE.value, "three_tim", Gesture.TWO.value, (-0.2, 0.3)),
+)
+"""Real hands made into the gesture that differs from them by the thumb alone: (label,
+convention, new label, range of the thumb tip across the palm frame, in palm units towards the
+thumb side). Horns with the thumb out are "I love you" (none), four with the thumb out is five,
+two with the thumb out is three (thumb + index + middle), and each the other way back. The
+ranges keep clear of :data:`THUMB_OUT` and :data:`THUMB_IN`, but for horns: real horns keep the
+thumb within 0.45 palm units (95 % of them), and "I love you" hands of people never seen were
+read as rock from 0.55 up, so their copies start at 0.5."""
+
+
+def thumb_swap(landmarks: npt.ArrayLike, thumb_x: npt.ArrayLike) -> FloatArray:
+    """Hands (m, 21, 2|3) with the thumb (landmarks 2-4) turned rigidly about its base (1) until
+    its tip lies at ``thumb_x`` (m,) across the palm frame (as far as the thumb reaches), (m, 21, 2)
+    in the hands' own image orientation."""
+    xy = np.asarray(landmarks, float)[..., :2]
+    xy = xy - xy[:, :1]
+    local, up, mirror = canonical_frame(xy)
+    base, tip = local[:, 1], local[:, 4]
+    reach = np.linalg.norm(tip - base, axis=-1)
+    start = np.arctan2(tip[:, 1] - base[:, 1], tip[:, 0] - base[:, 0])
+    turn = np.arccos(np.clip((np.asarray(thumb_x, float) - base[:, 0]) / reach, -1.0, 1.0))
+    # of the two angles that put the tip there, the one nearer where the thumb is
+    delta = [np.angle(np.exp(1j * (sign * turn - start))) for sign in (1.0, -1.0)]
+    rot = np.where(np.abs(delta[0]) <= np.abs(delta[1]), delta[0], delta[1])[:, None]
+    c, s = np.cos(rot), np.sin(rot)
+    d = local[:, 2:5] - base[:, None]
+    local = local.copy()
+    local[:, 2:5] = base[:, None] + np.stack(
+        [c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], -1
+    )
+    side = np.stack([-up[:, 1], up[:, 0]], -1)
+    return np.asarray(
+        (local[..., :1] * mirror[:, None, None]) * side[:, None] + local[..., 1:] * up[:, None]
+    )
+
+
+def _thumb_swaps(real: LabelledHands, rng: np.random.Generator, copies: int) -> list[LabelledHands]:
+    """``copies`` augmented, then thumb-swapped copies (:data:`THUMB_SWAPS`) of every real hand
+    they apply to; copies whose thumb is too short to reach the swap's range are left out."""
+    conventions = (
+        real.conventions if real.conventions is not None else np.full(len(real.labels), "")
+    )
+    out = []
+    for label, convention, new, (lo, hi) in THUMB_SWAPS:
+        rows = np.flatnonzero((real.labels == label) & (conventions == convention))
+        for _ in range(copies if len(rows) else 0):
+            moved = thumb_swap(augment(real.landmarks[rows], rng), rng.uniform(lo, hi, len(rows)))
+            thumb_x = canonical_frame(moved)[0][:, 4, 0]
+            there = (thumb_x >= lo - 1e-9) & (thumb_x <= hi + 1e-9)
+            out.append(
+                LabelledHands(moved[there], np.full(there.sum(), new), real.person[rows][there])
+            )
+    return out
+
+
+def thumb_contradicts(
+    landmarks: npt.ArrayLike, labels: npt.NDArray[np.str_]
+) -> npt.NDArray[np.bool_]:
+    """Hands whose thumb contradicts their label (SwarmPaint's gesture table): two, four and
     rock with the thumb out (thumb + index + middle is three, thumb + index + little is "I love
-    you", none), five with the thumb folded (four).
+    you", none), five with the thumb folded (four)."""
+    if len(labels) == 0:
+        return np.zeros(0, dtype=bool)
+    thumb_x = canonical_frame(np.asarray(landmarks, float)[..., :2])[0][:, 4, 0]
+    thumb_in = [Gesture.TWO.value, Gesture.FOUR.value, Gesture.ROCK.value]
+    return np.asarray(
+        (np.isin(labels, thumb_in) & (thumb_x > THUMB_OUT))
+        | ((labels == Gesture.FIVE.value) & (thumb_x < THUMB_IN))
+    )
+
+
+def screen(data: LabelledHands) -> LabelledHands:
+    """The hands whose thumb does not contradict their label (:func:`thumb_contradicts`).
 
     Real recordings label whole bursts, and people hold the thumb loosely; trained on as they
     are, such rows teach the network that the thumb does not matter."""
-    labels = data.labels
-    if len(labels) == 0:
-        return data
-    thumb_x = canonical_frame(np.asarray(data.landmarks, float)[..., :2])[0][:, 4, 0]
-    thumb_in = [Gesture.TWO.value, Gesture.FOUR.value, Gesture.ROCK.value]
-    bad = (np.isin(labels, thumb_in) & (thumb_x > THUMB_OUT)) | (
-        (labels == Gesture.FIVE.value) & (thumb_x < THUMB_IN)
-    )
-    return data.take(~bad)
+    return data.take(~thumb_contradicts(data.landmarks, data.labels))
 
 
 @dataclass(frozen=True)
@@ -193,7 +261,7 @@ class Recipe:
     the network. The shipped model is this recipe with ``members`` networks; leave-one-source-out
     validation (:mod:`swarmpaint.experiments.loso`) trains it with one."""
 
-    synthetic_per_class: int = 1000
+    synthetic_per_class: int = 1500
     synthetic_people: int = 64
     none_factor: float = 3.0
     """Synthetic ``none`` hands relative to each command gesture (it is many poses, not one)."""
@@ -209,6 +277,8 @@ class Recipe:
     get extra augmented copies up to about this many. They come from two sources, and lost
     among the other ``none`` hands they were read as rock for people the network never saw.
     (Copying thumb + index + middle threes as well cost four 3.6 points of recall.)"""
+    thumb_swaps: int = 1
+    """Thumb-swapped copies (:data:`THUMB_SWAPS`) of every real hand they apply to."""
     hidden: tuple[int, ...] = (128, 64)
     epochs: int = 20
     alpha: float = 1e-3
@@ -235,6 +305,7 @@ def _recipe_data(recipe: Recipe, seed: int, real: LabelledHands | None, draw: in
         for _ in range(recipe.real_copies):
             sets.append(LabelledHands(augment(real.landmarks, rng), real.labels, real.person))
         sets += _rare_copies(real, real.labels, recipe.real_class_min, rng)
+        sets += _thumb_swaps(real, rng, recipe.thumb_swaps)
         if real.conventions is not None:
             named = (real.conventions != "") & (real.labels == Gesture.NONE.value)
             sets += _rare_copies(real, real.conventions, recipe.real_convention_min, rng, named)

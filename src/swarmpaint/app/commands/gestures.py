@@ -34,12 +34,13 @@ WEIGHT_DTYPE_NAMES = ("float16", "float32")
 SHIPPED_MEMBERS = 3
 """Networks in the shipped model's ensemble (``train --members``)."""
 RECIPE_DEFAULTS: dict[str, Any] = {
-    "synthetic_per_class": 1000,
+    "synthetic_per_class": 1500,
     "synthetic_people": 64,
     "rounds": 4,
     "none_factor": 3.0,
     "real_copies": 1,
     "real_class_min": 5000,
+    "thumb_swaps": 1,
     "epochs": 20,
     "alpha": 1e-3,
     "hidden": (128, 64),
@@ -196,6 +197,13 @@ def _add_train(tools: Any) -> None:
         f"(default {RECIPE_DEFAULTS['real_class_min']})",
     )
     p.add_argument(
+        "--thumb-swaps",
+        **counts,
+        help="copies of every real hand that differs from another gesture by the thumb alone "
+        "(horns, four, five, two, thumb-out three) with the thumb moved and the label changed "
+        f"(default {RECIPE_DEFAULTS['thumb_swaps']})",
+    )
+    p.add_argument(
         "--epochs", type=number_type(int, 1, 100_000), help=f"default {RECIPE_DEFAULTS['epochs']}"
     )
     p.add_argument(
@@ -286,6 +294,7 @@ def _recipe(args: argparse.Namespace) -> Any:
         "none_factor": args.none_factor,
         "real_copies": args.real_copies,
         "real_class_min": args.real_class_min,
+        "thumb_swaps": args.thumb_swaps,
         "epochs": args.epochs,
         "alpha": args.alpha,
         "seed": args.seed,

@@ -59,10 +59,10 @@ def test_sign_language_video_rarely_looks_like_a_command(fixtures_dir: Path) -> 
 @pytest.mark.fixtures
 def test_sign_language_video_holds_nothing_but_its_index_up_letters(fixtures_dir: Path) -> None:
     """Through the real stabilizer and hold rules, the only holds long enough for a command are
-    the video's two index-up letters: ASL "D" is SwarmPaint's "one" shape, held as one; "K"
-    shows the index up and the middle finger bent towards the camera, held as one or, by the
-    shipped model, as rock for less than a mode change's hold (it could only answer a pending
-    shape suggestion, whose hold is the shortest)."""
+    the video's two index-up letters: "K" (index up, the middle finger held out forwards under
+    it), held as one, and "D" (SwarmPaint's "one" shape), held as one or, by an earlier model,
+    as rock for less than a mode change's hold (it could only answer a pending shape
+    suggestion, whose hold is the shortest)."""
     from swarmpaint.config import Config
     from swarmpaint.experiments import false_commands as fc
     from swarmpaint.experiments.bench_gestures import ASL_VIDEO_FPS

@@ -155,26 +155,23 @@ def format_summary(s: dict[str, Any]) -> str:
         rate = r["none_accepted_rate"]
         none = "-" if rate is None else f"{100 * rate:.1f} %"
         lines.append(f"  {r['source'][:56]:56} {r['n']:5d} {100 * r['accuracy']:7.1f} % {none:>9}")
-    recall = "  ".join(
-        f"{name} {100 * v:.1f}" for name, v in pooled["recall"].items() if v is not None
-    )
     rate = pooled["none_accepted_rate"]
     lines += [
         f"  mean source {100 * s['mean_accuracy']:.2f} %, worst {100 * s['worst_accuracy']:.2f} % "
         f"({s['worst_source']}), pooled {100 * pooled['accuracy']:.2f} %",
         "  none accepted as a command (pooled): "
         + ("-" if rate is None else f"{100 * rate:.2f} %"),
-        f"  recall % (pooled): {recall}",
+        f"  recall % (pooled): {_recall_text(pooled['recall'])}",
     ]
-    if "thumb_agrees" in s:
-        a = s["thumb_agrees"]
-        recall = "  ".join(
-            f"{name} {100 * v:.1f}" for name, v in a["recall"].items() if v is not None
-        )
-        lines += [
-            f"  on the {a['n']} hands whose thumb agrees with their label ({a['left_out']} left "
-            f"out): mean source {100 * a['mean_accuracy']:.2f} %, worst "
-            f"{100 * a['worst_accuracy']:.2f} % ({a['worst_source']})",
-            f"    recall %: {recall}",
-        ]
+    a = s["thumb_agrees"]
+    lines += [
+        f"  on the {a['n']} hands whose thumb agrees with their label ({a['left_out']} left "
+        f"out): mean source {100 * a['mean_accuracy']:.2f} %, worst "
+        f"{100 * a['worst_accuracy']:.2f} % ({a['worst_source']})",
+        f"    recall %: {_recall_text(a['recall'])}",
+    ]
     return "\n".join(lines)
+
+
+def _recall_text(recall: dict[str, float | None]) -> str:
+    return "  ".join(f"{name} {100 * v:.1f}" for name, v in recall.items() if v is not None)

@@ -141,13 +141,17 @@ class StreamFigures:
     """False commands in streams without a meant command, missed commands in held ones."""
 
     none_minutes: float
-    false_commands: int
+    false_by_source: tuple[int, ...]
+    """False commands of each source's ``none`` stream, in the order of the sources."""
     held_streams: int
     missed: int
     wrong_in_held: int
     """Commands of another gesture fired during a held stream."""
-    false_by_source: tuple[int, ...] = ()
-    """:attr:`false_commands` of each source's ``none`` stream, in the order of the sources."""
+
+    @property
+    def false_commands(self) -> int:
+        """False commands in all ``none`` streams."""
+        return sum(self.false_by_source)
 
     @property
     def false_per_minute(self) -> float:
@@ -188,7 +192,7 @@ def stream_figures(
                 held += 1
                 missed += not fired(holds, cfg, meant)
                 wrong += false_commands(holds, cfg, meant)
-    return StreamFigures(minutes, sum(false), held, missed, wrong, tuple(false))
+    return StreamFigures(minutes, tuple(false), held, missed, wrong)
 
 
 def switch_delay_s(cfg: Config, rate_hz: float = FRAME_RATE_HZ) -> float:

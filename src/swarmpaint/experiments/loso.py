@@ -107,17 +107,22 @@ def summary(result: LosoResult, threshold: float) -> dict[str, Any]:
                 "classes": sorted(set(truth[k].tolist())),
             }
         )
-    pooled = metrics(truth, pred)
-    accuracy = np.array([r["accuracy"] for r in rows])
-    worst = int(accuracy.argmin())
     return {
         "threshold": threshold,
         "sources": rows,
-        "mean_accuracy": float(accuracy.mean()),
-        "worst_accuracy": float(accuracy[worst]),
-        "worst_source": rows[worst]["source"],
-        "pooled": pooled,
+        **_mean_and_worst({r["source"]: r["accuracy"] for r in rows}),
+        "pooled": metrics(truth, pred),
         "thumb_agrees": _thumb_agrees(result, pred),
+    }
+
+
+def _mean_and_worst(accuracy: dict[str, float]) -> dict[str, Any]:
+    """Mean accuracy over sources, and the worst source with its accuracy."""
+    worst = min(accuracy, key=accuracy.__getitem__)
+    return {
+        "mean_accuracy": float(np.mean(list(accuracy.values()))),
+        "worst_accuracy": float(accuracy[worst]),
+        "worst_source": worst,
     }
 
 
@@ -132,13 +137,10 @@ def _thumb_agrees(result: LosoResult, pred: npt.NDArray[np.str_]) -> dict[str, A
         for i, name in enumerate(result.real.sources)
         if (k := keep & (hands.person == i)).any()
     }
-    worst = min(accuracy, key=accuracy.__getitem__)
     return {
         "n": int(keep.sum()),
         "left_out": int((~keep).sum()),
-        "mean_accuracy": float(np.mean(list(accuracy.values()))),
-        "worst_accuracy": accuracy[worst],
-        "worst_source": worst,
+        **_mean_and_worst(accuracy),
         "recall": metrics(hands.labels[keep], pred[keep])["recall"],
     }
 

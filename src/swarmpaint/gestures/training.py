@@ -194,7 +194,7 @@ def thumb_swap(landmarks: npt.ArrayLike, thumb_x: npt.ArrayLike) -> FloatArray:
     xy = xy - xy[:, :1]
     local, up, mirror = canonical_frame(xy)
     base, tip = local[:, 1], local[:, 4]
-    reach = np.linalg.norm(tip - base, axis=-1)
+    reach = np.maximum(np.linalg.norm(tip - base, axis=-1), 1e-12)  # a tip on its base stays
     start = np.arctan2(tip[:, 1] - base[:, 1], tip[:, 0] - base[:, 0])
     turn = np.arccos(np.clip((np.asarray(thumb_x, float) - base[:, 0]) / reach, -1.0, 1.0))
     # of the two angles that put the tip there, the one nearer where the thumb is

@@ -11,8 +11,9 @@ slots (issue 12).
   opaque part (alpha at least half) of an image with transparent pixels (none, when all are),
   else the side of Otsu's threshold that is not the background (the one that covers most of the
   image's border): dark on light or light on dark both work. Each boundary of the figure (outer
-  outlines and holes, ``cv2.findContours``) is a closed contour, simplified to within SIMPLIFY_FRACTION of the image's size; specks smaller than
-  MIN_AREA_FRACTION of the image are left out. Filled by the even-odd rule, a letter's hole stays
+  outlines and holes, ``cv2.findContours``) is a closed contour, simplified to within
+  SIMPLIFY_FRACTION of the image's size; specks smaller than MIN_AREA_FRACTION of the image are
+  left out. Filled by the even-odd rule, a letter's hole stays
   empty. The contours are in pixels, y up, centred, like an SVG's.
 * CSV: one slot per row, ``x_m,y_m,z_m`` [m] (a header row with those names is optional).
 

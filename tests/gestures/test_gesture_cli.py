@@ -10,6 +10,7 @@ import pytest
 
 from swarmpaint.app.cli import main
 from swarmpaint.config import Config
+from swarmpaint.experiments.loso import format_summary
 from swarmpaint.gestures import training
 from swarmpaint.gestures.csvio import write_csv
 
@@ -130,13 +131,18 @@ def test_train_refuses_a_corpus_that_is_not_a_folder(
     assert "is not a folder" in capsys.readouterr().err
 
 
+def _small_bench(tmp_path: Path) -> list[str]:
+    """`bench gestures` on a small corpus written to ``tmp_path``, with tiny folds."""
+    corpus = _write_corpus(tmp_path / "real")
+    argv = ["bench", "gestures", "--real", str(corpus), "--no-mediapipe", "--n", "10"]
+    return [*argv, "--jobs", "1", "--epochs", "2", "--synthetic", "10", "--fixtures", str(tmp_path)]
+
+
 def test_bench_gestures_validates_by_source(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """A small corpus: one fold per source, each scored by a model that never saw it."""
-    corpus = _write_corpus(tmp_path / "real")
-    argv = ["bench", "gestures", "--real", str(corpus), "--no-mediapipe", "--n", "10"]
-    argv += ["--jobs", "1", "--epochs", "2", "--synthetic", "10", "--fixtures", str(tmp_path)]
+    argv = _small_bench(tmp_path)
     assert main([*argv, "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     loso = result["loso"]
@@ -162,3 +168,19 @@ def test_bench_gestures_validates_by_source(
     }
     assert sweep[0.35]["switch_delay_s"] > sweep[0.15]["switch_delay_s"] + 0.2
     assert result["real"]["available"] is False  # no fixtures in that folder
+    assert loso["seed"] == training.Recipe().seed
+
+
+def test_bench_gestures_repeats_its_figures_for_a_seed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The same --seed gives the same table to the digit; the seed is printed with it."""
+    argv = _small_bench(tmp_path)
+    runs = []
+    for _ in range(2):
+        assert main([*argv, "--seed", "7", "--json"]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert runs[0]["loso"]["seed"] == 7
+    assert runs[0]["loso"] == runs[1]["loso"]
+    assert runs[0]["streams"] == runs[1]["streams"]
+    assert "threshold 0.70, seed 7):" in format_summary(runs[0]["loso"])

@@ -121,6 +121,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="synthetic hands per gesture in each fold (default: the shipped recipe's)",
     )
     parser.add_argument(
+        "--seed",
+        type=number_type(int, 0, 2**31 - 1),
+        help="training seed of every fold (default: the shipped recipe's); another seed shows "
+        "how far the figures move with the draw of synthetic hands and initial weights",
+    )
+    parser.add_argument(
         "--max-none-accepted",
         type=number_type(float, 0.0, 1.0),
         default=0.01,
@@ -198,7 +204,7 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
         why = "skipped (--no-loso)" if args.no_loso else f"no real hand corpus at {folder}"
         return {"available": False, "reason": why}, {"available": False, "reason": why}
     real = load_real_hands(folder)
-    given = {"epochs": args.epochs, "synthetic_per_class": args.synthetic}
+    given = {"epochs": args.epochs, "synthetic_per_class": args.synthetic, "seed": args.seed}
     recipe = replace(Recipe(), **{k: v for k, v in given.items() if v is not None})
     loso = leave_one_source_out(
         real, recipe, args.jobs, lambda done, name: log.info("fold %d: %s", done, name)
@@ -207,6 +213,7 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
     figures = summary(loso, cfg.gestures.min_confidence)
     figures["suggested_threshold"] = choose_threshold(loso, args.max_none_accepted)
     figures["max_none_accepted"] = args.max_none_accepted
+    figures["seed"] = recipe.seed
     return figures, _streams(loso, cfg)
 
 

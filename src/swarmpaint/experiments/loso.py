@@ -148,9 +148,10 @@ def _thumb_agrees(result: LosoResult, pred: npt.NDArray[np.str_]) -> dict[str, A
 def format_summary(s: dict[str, Any]) -> str:
     """The leave-one-source-out table as text."""
     pooled = s["pooled"]
+    seed = f", seed {s['seed']}" if "seed" in s else ""
     lines = [
         f"leave-one-source-out on real hands ({len(s['sources'])} sources, {pooled['n']} hands, "
-        f"threshold {s['threshold']:.2f}):",
+        f"threshold {s['threshold']:.2f}{seed}):",
         f"  {'source':56} {'hands':>5} {'accuracy':>8} {'none acc.':>9}",
     ]
     for r in s["sources"]:

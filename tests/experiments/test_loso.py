@@ -2,19 +2,28 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from swarmpaint.experiments.loso import (
+    CALIBRATION_ROWS,
     LosoResult,
+    calibrated,
+    calibration_rows,
     choose_threshold,
+    format_calibrated,
     format_summary,
     leave_one_source_out,
+    predict,
     summary,
 )
 from swarmpaint.gestures import training
-from swarmpaint.gestures.features import canonical_frame
-from swarmpaint.gestures.realdata import RealHands
+from swarmpaint.gestures.classifier import load_default
+from swarmpaint.gestures.features import canonical_frame, features
+from swarmpaint.gestures.realdata import RealHands, load_real_hands
 from swarmpaint.gestures.synthetic import SyntheticHand
 from swarmpaint.gestures.types import GESTURES, Gesture
 
@@ -110,3 +119,47 @@ def test_hands_whose_thumb_contradicts_their_label_are_scored_apart_as_well() ->
     assert agrees["mean_accuracy"] == agrees["worst_accuracy"] == 1.0
     assert agrees["recall"]["two"] == 1.0
     assert "on the 3 hands whose thumb agrees with their label (1 left out)" in format_summary(s)
+
+
+def test_calibration_takes_the_first_fifth_of_each_gesture_up_to_three_seconds() -> None:
+    labels = np.array(["one"] * 1000 + ["two"] * 40 + ["okay"] * 29 + ["one"] * 5)
+    take = calibration_rows(labels)
+    one = np.flatnonzero(labels == "one")
+    assert np.flatnonzero(take & (labels == "one")).tolist() == one[:CALIBRATION_ROWS].tolist()
+    assert np.flatnonzero(take & (labels == "two")).tolist() == list(range(1000, 1008))
+    assert not take[labels == "okay"].any()  # a fifth of 29 is fewer than a calibration needs
+
+
+@pytest.mark.fixtures
+def test_calibrated_figures_score_the_rows_after_the_calibration(real_hands_dir: Path) -> None:
+    """One real person twice: as recorded, and as someone who showed two for four and four
+    for two while the calibration recorded, then flew the right way. Their calibration looks
+    better on its own held-back hands and is accepted; the later rows show the harm."""
+    real = load_real_hands(real_hands_dir)
+    person = real.source(real.sources.index("BubuPenguin__OpenCV-Workshop"))
+    take = calibration_rows(person.labels)
+    two, four = (np.flatnonzero(take & (person.labels == g)) for g in ("two", "four"))
+    k = min(len(two), len(four))
+    landmarks = person.landmarks.copy()
+    landmarks[two[:k]], landmarks[four[:k]] = person.landmarks[four[:k]], person.landmarks[two[:k]]
+    labels = person.labels
+    changed = training.LabelledHands(landmarks, labels, np.ones(len(labels), int))
+    people = training.merge(person.take(slice(None)), changed)
+    model = load_default()
+    both = RealHands(replace(people, person=np.repeat([0, 1], len(labels))), ("as is", "changed"))
+    c = calibrated(
+        LosoResult(both, np.zeros((len(both.hands.labels), len(GESTURES))), (model,) * 2), 0.7
+    )
+    as_is, swapped = c["sources"]
+    assert as_is["calibration_rows"] == int(take.sum())
+    assert as_is["calibration_rows"] + as_is["n"] == len(labels)
+    later = person.take(~take)
+    first = predict(model.probabilities(features(later.landmarks)), 0.7)
+    assert as_is["before"] == swapped["before"] == pytest.approx(np.mean(first == later.labels))
+    for r in c["sources"]:
+        if r["verdict"] != "accepted":
+            assert r["after"] == r["before"]  # a refused calibration changes nothing
+    assert swapped["verdict"] == "accepted"
+    assert swapped["after"] < swapped["before"] - 0.05
+    assert c["after"]["recall"]["two"] < c["before"]["recall"]["two"]
+    assert "changed" in format_calibrated(c)

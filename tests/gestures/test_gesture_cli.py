@@ -169,6 +169,11 @@ def test_bench_gestures_validates_by_source(
     assert sweep[0.35]["switch_delay_s"] > sweep[0.15]["switch_delay_s"] + 0.2
     assert result["real"]["available"] is False  # no fixtures in that folder
     assert loso["seed"] == training.Recipe().seed
+    # 12 hands a gesture are too few to calibrate on a fifth of them: nothing is calibrated
+    cal = loso["calibrated"]
+    assert cal["accepted"] == 0
+    assert [r["n"] for r in cal["sources"]] == [r["n"] for r in loso["sources"]]
+    assert all(r["after"] == r["before"] for r in cal["sources"])
 
 
 def test_bench_gestures_repeats_its_figures_for_a_seed(

@@ -28,7 +28,9 @@ from swarmpaint.experiments import false_commands as fc
 from swarmpaint.experiments.fixtures import default_fixtures_dir, default_real_hands_dir
 from swarmpaint.experiments.loso import (
     LosoResult,
+    calibrated,
     choose_threshold,
+    format_calibrated,
     format_summary,
     leave_one_source_out,
     summary,
@@ -214,6 +216,7 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
     figures["suggested_threshold"] = choose_threshold(loso, args.max_none_accepted)
     figures["max_none_accepted"] = args.max_none_accepted
     figures["seed"] = recipe.seed
+    figures["calibrated"] = calibrated(loso, cfg.gestures.min_confidence)
     return figures, _streams(loso, cfg)
 
 
@@ -300,6 +303,7 @@ def _real_lines(loso: dict[str, Any], streams: dict[str, Any]) -> list[str]:
     return [
         format_summary(loso),
         _suggestion(loso),
+        format_calibrated(loso["calibrated"]),
         f"streams of unseen sources: {streams['false_commands']} false commands in "
         f"{streams['none_minutes']:.1f} min of real none hands with transitions "
         f"({streams['false_per_minute']:.2f}/min); held gestures: {streams['missed']} of "

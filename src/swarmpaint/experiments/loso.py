@@ -6,6 +6,8 @@ one webcam. For each source S a model is trained by the shipped recipe
 say how the recipe does on a person it never saw. Rows inside a source are correlated bursts, so
 no split is ever by row. The rejection threshold of the shipped model is chosen here
 (:func:`choose_threshold`), from how often real ``none`` hands of unseen people are accepted.
+:func:`calibrated` asks what a one-minute calibration (:mod:`swarmpaint.gestures.calibration`)
+adds for each of these people.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.errors import InputDataError
+from swarmpaint.gestures.calibration import MIN_HANDS, calibrate
 from swarmpaint.gestures.classifier import GestureClassifier
 from swarmpaint.gestures.features import features
 from swarmpaint.gestures.realdata import RealHands
@@ -145,6 +149,81 @@ def _thumb_agrees(result: LosoResult, pred: npt.NDArray[np.str_]) -> dict[str, A
     }
 
 
+CALIBRATION_ROWS = 90
+"""Most rows of a gesture a calibration records: 3 s at 30 frames a second, as `calibrate` does."""
+CALIBRATION_SHARE = 0.2
+"""Most of a source's rows of a gesture a calibration takes, so that most are left to score."""
+
+
+def calibration_rows(labels: npt.NDArray[np.str_]) -> npt.NDArray[np.bool_]:
+    """Per gesture, the first rows (in recording order) that a calibration of this person
+    records: a fifth of them, at most :data:`CALIBRATION_ROWS`; a gesture with too few rows to
+    give :data:`~swarmpaint.gestures.calibration.MIN_HANDS` so is not calibrated."""
+    take = np.zeros(len(labels), bool)
+    for name in set(labels.tolist()):
+        rows = np.flatnonzero(labels == name)
+        k = min(CALIBRATION_ROWS, int(CALIBRATION_SHARE * len(rows)))
+        if k >= MIN_HANDS:
+            take[rows[:k]] = True
+    return take
+
+
+def calibrated(result: LosoResult, threshold: float) -> dict[str, Any]:
+    """Every fold's model calibrated to its source's first rows (:func:`calibration_rows`), as
+    ``swarmpaint calibrate`` would to that person, and both scored on the source's other rows.
+
+    A calibration that :func:`~swarmpaint.gestures.calibration.calibrate` refuses leaves the
+    model as it was, as it does for an operator. The later rows show what a calibration is worth
+    when the person goes on showing their gestures as they did (or not) while it recorded."""
+    truth, before, after = [], [], []
+    rows: list[dict[str, Any]] = []
+    for i, model in enumerate(result.models):
+        hands = result.real.source(i)
+        take = calibration_rows(hands.labels)
+        verdict, adapted = "not calibrated (too few rows of every gesture)", model
+        if take.any():
+            try:
+                c = calibrate(model, hands.take(take), threshold)
+                adapted, verdict = c.model, "accepted" if c.accepted else "refused"
+            except InputDataError as exc:  # a gesture the fold never saw
+                verdict = f"not calibrated ({exc})"
+        X = features(hands.landmarks[~take])
+        b, a = (
+            predict(model.probabilities(X), threshold),
+            predict(adapted.probabilities(X), threshold),
+        )
+        y = hands.labels[~take]
+        truth.append(y)
+        before.append(b)
+        after.append(a)
+        rows.append(
+            {
+                "source": result.real.sources[i],
+                "calibration_rows": int(take.sum()),
+                "n": len(y),
+                "verdict": verdict,
+                "before": float(np.mean(b == y)),
+                "after": float(np.mean(a == y)),
+            }
+        )
+    y_all = np.concatenate(truth)
+    pooled = {
+        k: metrics(y_all, np.concatenate(p)) for k, p in (("before", before), ("after", after))
+    }
+    return {
+        "sources": rows,
+        "accepted": sum(r["verdict"] == "accepted" for r in rows),
+        **{
+            k: {
+                **_mean_and_worst({r["source"]: r[k] for r in rows}),
+                "none_accepted_rate": pooled[k]["none_accepted_rate"],
+                "recall": pooled[k]["recall"],
+            }
+            for k in ("before", "after")
+        },
+    }
+
+
 def format_summary(s: dict[str, Any]) -> str:
     """The leave-one-source-out table as text."""
     pooled = s["pooled"]
@@ -174,6 +253,37 @@ def format_summary(s: dict[str, Any]) -> str:
         f"    recall %: {_recall_text(a['recall'])}",
     ]
     return "\n".join(lines)
+
+
+def format_calibrated(c: dict[str, Any]) -> str:
+    """The calibrated figures (:func:`calibrated`) as text."""
+    b, a = c["before"], c["after"]
+
+    def pct(v: float | None) -> str:
+        return "-" if v is None else f"{100 * v:.2f}"
+
+    moved = [r for r in c["sources"] if abs(r["after"] - r["before"]) >= 0.01]
+    worst = " -> ".join(dict.fromkeys([b["worst_source"], a["worst_source"]]))
+    return "\n".join(
+        [
+            f"calibrated to each person (the first fifth of each gesture's rows, at most "
+            f"{CALIBRATION_ROWS}; {c['accepted']} of {len(c['sources'])} calibrations accepted), "
+            f"scored on their other {sum(r['n'] for r in c['sources'])} hands, before -> after:",
+            f"  mean source {pct(b['mean_accuracy'])} -> {pct(a['mean_accuracy'])} %, worst "
+            f"{pct(b['worst_accuracy'])} -> {pct(a['worst_accuracy'])} % ({worst}), none "
+            f"accepted {pct(b['none_accepted_rate'])} -> {pct(a['none_accepted_rate'])} %",
+            f"  recall % before: {_recall_text(b['recall'])}",
+            f"  recall % after:  {_recall_text(a['recall'])}",
+            "  sources moved by 1 point or more: "
+            + (
+                ", ".join(
+                    f"{r['source']} {100 * r['before']:.1f} -> {100 * r['after']:.1f}"
+                    for r in moved
+                )
+                or "none"
+            ),
+        ]
+    )
 
 
 def _recall_text(recall: dict[str, float | None]) -> str:

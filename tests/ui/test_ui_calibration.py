@@ -234,3 +234,59 @@ def test_the_calibration_result_keeps_the_emergency_button_in_view(
                 page.screenshot(path=str(artifacts_dir / "ui_calibration_result_1366x768.png"))
     finally:
         context.close()
+
+
+RECORDING_THREE = {
+    "stage": "recording",
+    "phase": "hold",
+    "gesture": "three",
+    "step": 3,
+    "steps": 9,
+    "left_s": 2.1,
+    "step_progress": 0.3,
+    "progress": 0.3,
+    "hand_seen": True,
+    "next": "four",
+}
+PROMPT = ("#calib-do", "#calib-gesture", "#calib-desc", "#calib-count", "#calib-bar", "#calib-hand")
+
+
+def _overlap(a: dict[str, float], b: dict[str, float]) -> bool:
+    return not (
+        a["x"] + a["width"] <= b["x"]
+        or b["x"] + b["width"] <= a["x"]
+        or a["y"] + a["height"] <= b["y"]
+        or b["y"] + b["height"] <= a["y"]
+    )
+
+
+@pytest.mark.browser
+@pytest.mark.parametrize(("width", "height", "mobile"), VIEWPORTS, ids=lambda v: str(v))
+def test_the_prompt_is_in_view_and_nothing_covers_it(
+    browser: Any, server: OperatorServer, width: int, height: int, mobile: bool
+) -> None:
+    """At every screen size the whole prompt of a gesture is inside the calibration panel,
+    without scrolling it, and the Cancel button covers none of it (a phone-wide camera view
+    is too short for the button below the prompt)."""
+    context = browser.new_context(
+        viewport={"width": width, "height": height}, is_mobile=mobile, has_touch=mobile
+    )
+    page = context.new_page()
+    try:
+        page.goto(server.url)
+        page.wait_for_function("window.swarmpaint.connected")
+        server.publish({**busy_snapshot(), "calibration": RECORDING_THREE})
+        page.wait_for_function("window.swarmpaint.calibrationSeen.includes('three')")
+        panel = page.locator("#calib").bounding_box()
+        cancel = page.locator("#btn-calib-cancel").bounding_box()
+        assert panel is not None
+        assert cancel is not None
+        for part in PROMPT:
+            box = page.locator(part).bounding_box()
+            assert box is not None
+            assert box["y"] >= panel["y"], part
+            assert box["y"] + box["height"] <= panel["y"] + panel["height"] + 0.5, part
+            assert not _overlap(box, cancel), f"Cancel covers {part} at {width} x {height}"
+        assert _inside(cancel, width, height)
+    finally:
+        context.close()

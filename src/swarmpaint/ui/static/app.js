@@ -285,7 +285,7 @@ function renderEvents(events) {
 const GESTURE_LOOKS = {
   one: "index finger up",
   two: "index and middle finger up (V)",
-  three: "three fingers up",
+  three: "three fingers up, the way you will use it",
   four: "four fingers up, thumb folded",
   five: "open palm, all five fingers",
   okay: "thumb and index tips touching, three fingers up",

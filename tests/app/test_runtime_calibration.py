@@ -117,8 +117,9 @@ def test_calibration_from_the_screen_swaps_the_model_and_saves_it(
         assert not np.allclose(mine.coefs[-1], before.coefs[-1])
     # the screen showed every prompt in the schedule's order, then adapting, then the table
     shown = [s["calibration"] for s in snaps if s.get("calibration")]
-    prompts = [c["gesture"] for c in shown if c["stage"] == "recording"]
-    assert list(dict.fromkeys(prompts)) == [s.gesture.value for s in steps]
+    prompts = [(c["gesture"], c["way"]) for c in shown if c["stage"] == "recording"]
+    assert list(dict.fromkeys(prompts)) == [(s.gesture.value, s.way) for s in steps]
+    assert ("three", "thumb + index + middle") in prompts  # three is asked for both ways
     assert any(c["stage"] == "adapting" for c in shown)
     final = snaps[-1]["calibration"]
     assert final["stage"] == "accepted"
@@ -202,7 +203,7 @@ def test_cancel_ends_it_with_nothing_changed_and_gestures_count_again(tmp_path: 
         snap = rt.snapshot()["calibration"]
         assert snap["stage"] == "recording"
         assert snap["gesture"] == "one"
-        assert snap["steps"] == 9
+        assert snap["steps"] == 10  # eight gestures, three twice (both ways), none
         assert snap["hand_seen"] is True
         # 4 s in: step one (1.5 s lead-in, 3 s recording) is recording, 2.5 s of 3 s done
         assert snap["phase"] == "hold"

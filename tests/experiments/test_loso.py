@@ -18,9 +18,11 @@ from swarmpaint.experiments.loso import (
     format_summary,
     leave_one_source_out,
     predict,
+    real_ways,
     summary,
 )
 from swarmpaint.gestures import training
+from swarmpaint.gestures.calibration import WAYS
 from swarmpaint.gestures.classifier import load_default
 from swarmpaint.gestures.features import canonical_frame, features
 from swarmpaint.gestures.realdata import RealHands, load_real_hands
@@ -128,6 +130,20 @@ def test_calibration_takes_the_first_fifth_of_each_gesture_up_to_three_seconds()
     assert np.flatnonzero(take & (labels == "one")).tolist() == one[:CALIBRATION_ROWS].tolist()
     assert np.flatnonzero(take & (labels == "two")).tolist() == list(range(1000, 1008))
     assert not take[labels == "okay"].any()  # a fifth of 29 is fewer than a calibration needs
+    # each way of showing three is a recording of its own
+    three = np.array(["three"] * 100)
+    ways = np.array(["index + middle + ring"] * 60 + ["thumb + index + middle"] * 40)
+    assert np.flatnonzero(calibration_rows(three, ways)).tolist() == [
+        *range(12),
+        *range(60, 68),
+    ]
+    hands = training.LabelledHands(
+        np.zeros((4, 21, 2)),
+        np.array(["three", "three", "none", "two"]),
+        np.zeros(4, int),
+        np.array(["three_tim", "", "ily", ""]),
+    )
+    assert real_ways(hands).tolist() == [*WAYS[Gesture.THREE][::-1], "", ""]
 
 
 @pytest.mark.fixtures

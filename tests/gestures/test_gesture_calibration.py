@@ -98,13 +98,27 @@ def test_a_calibration_that_makes_a_gesture_worse_is_refused(real_hands_dir: Pat
 
 def test_the_schedule_and_collection_follow_the_clock() -> None:
     steps = calibration.schedule(lead_in_s=1.0, seconds_s=2.0, none_s=3.0)
-    assert [s.gesture for s in steps] == list(calibration.CALIBRATION_ORDER)
+    assert list(dict.fromkeys(s.gesture for s in steps)) == list(calibration.CALIBRATION_ORDER)
+    # three is asked for once each way, one after the other
+    assert [s.name for s in steps if s.gesture is Gesture.THREE] == [
+        "three (index + middle + ring)",
+        "three (thumb + index + middle)",
+    ]
     assert steps[0] == calibration.Step(Gesture.ONE, 0.0, 1.0, 3.0)
-    assert steps[-1].end_s == pytest.approx(8 * 3.0 + 4.0)
+    assert steps[-1].end_s == pytest.approx(9 * 3.0 + 4.0)
     hand = np.ones((21, 3))
-    stream = [(k / 10, hand) for k in range(280)]
+    stream = [(k / 10, hand) for k in range(310)]
     data = calibration.collect(steps, stream)
     assert np.sum(data.labels == "one") == 20  # 1.0 .. 3.0 s at 10 Hz, lead-in dropped
+    assert np.sum(data.labels == "three") == 40
+    assert data.conventions is not None
+    assert np.sum(data.conventions == "thumb + index + middle") == 20
     assert np.sum(data.labels == "none") == 30
     with pytest.raises(InputDataError, match="too few hands of none"):
-        calibration.collect(steps, stream[:250])
+        calibration.collect(steps, stream[:280])
+    # a way of three not shown is named
+    gap = [(t_s, h) for t_s, h in stream if not 10.0 <= t_s < 12.0]
+    with pytest.raises(
+        InputDataError, match=r"too few hands of three \(thumb \+ index \+ middle\)"
+    ):
+        calibration.collect(steps, gap)

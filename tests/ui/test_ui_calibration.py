@@ -240,8 +240,9 @@ RECORDING_THREE = {
     "stage": "recording",
     "phase": "hold",
     "gesture": "three",
-    "step": 3,
-    "steps": 9,
+    "way": "thumb + index + middle",
+    "step": 4,
+    "steps": 10,
     "left_s": 2.1,
     "step_progress": 0.3,
     "progress": 0.3,
@@ -277,6 +278,9 @@ def test_the_prompt_is_in_view_and_nothing_covers_it(
         page.wait_for_function("window.swarmpaint.connected")
         server.publish({**busy_snapshot(), "calibration": RECORDING_THREE})
         page.wait_for_function("window.swarmpaint.calibrationSeen.includes('three')")
+        assert (
+            page.locator("#calib-desc").inner_text() == "three fingers up: thumb + index + middle"
+        )
         panel = page.locator("#calib").bounding_box()
         cancel = page.locator("#btn-calib-cancel").bounding_box()
         assert panel is not None

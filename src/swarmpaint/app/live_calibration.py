@@ -91,7 +91,7 @@ class LiveCalibration:
         self.hand_seen = False
         """Whether the latest frame showed a hand."""
         self._hands: list[tuple[float, FloatArray]] = []
-        self._counts = {s.gesture.value: 0 for s in self.steps}
+        self._counts = {s.name: 0 for s in self.steps}
         self._last_kept_s = -np.inf
         self._lock = threading.Lock()
         self._cancelled = False
@@ -133,7 +133,7 @@ class LiveCalibration:
             return
         self._last_kept_s = rel_s
         self._hands.append((rel_s, np.asarray(landmarks_px, dtype=float)[:, :2].copy()))
-        self._counts[step.gesture.value] += 1
+        self._counts[step.name] += 1
 
     def advance(self, t_s: float) -> Outcome | None:
         """At loop time ``t_s``: end the recording when the schedule is over (start the fit),
@@ -217,7 +217,7 @@ class LiveCalibration:
         """The operator screen's ``calibration`` field at loop time ``t_s`` [s]."""
         snap: dict[str, Any] = {
             "stage": str(self.stage),
-            "gestures": [s.gesture.value for s in self.steps],
+            "gestures": [s.name for s in self.steps],
             "hands": dict(self._counts),
             "min_hands": MIN_HANDS,
         }
@@ -238,9 +238,10 @@ class LiveCalibration:
         from_s, until_s = (step.record_s, step.end_s) if holding else (step.start_s, step.record_s)
         return {
             "gesture": step.gesture.value,
+            "way": step.way,
             "step": k + 1,
             "steps": len(self.steps),
-            "next": self.steps[k + 1].gesture.value if k + 1 < len(self.steps) else None,
+            "next": self.steps[k + 1].name if k + 1 < len(self.steps) else None,
             "phase": "hold" if holding else "get_ready",
             "left_s": round(max(until_s - rel_s, 0.0), 2),
             "step_progress": _share(rel_s - from_s, until_s - from_s),

@@ -20,11 +20,17 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.errors import InputDataError
-from swarmpaint.gestures.calibration import MIN_HANDS, calibrate
+from swarmpaint.gestures.calibration import MIN_HANDS, WAYS, calibrate
 from swarmpaint.gestures.classifier import GestureClassifier
 from swarmpaint.gestures.features import features
 from swarmpaint.gestures.realdata import RealHands
-from swarmpaint.gestures.training import Recipe, metrics, thumb_contradicts, train_recipe
+from swarmpaint.gestures.training import (
+    LabelledHands,
+    Recipe,
+    metrics,
+    thumb_contradicts,
+    train_recipe,
+)
 from swarmpaint.gestures.types import GESTURES, Gesture
 
 FloatArray = npt.NDArray[np.float64]
@@ -155,17 +161,32 @@ CALIBRATION_SHARE = 0.2
 """Most of a source's rows of a gesture a calibration takes, so that most are left to score."""
 
 
-def calibration_rows(labels: npt.NDArray[np.str_]) -> npt.NDArray[np.bool_]:
-    """Per gesture, the first rows (in recording order) that a calibration of this person
-    records: a fifth of them, at most :data:`CALIBRATION_ROWS`; a gesture with too few rows to
-    give :data:`~swarmpaint.gestures.calibration.MIN_HANDS` so is not calibrated."""
+def calibration_rows(
+    labels: npt.NDArray[np.str_], ways: npt.NDArray[np.str_] | None = None
+) -> npt.NDArray[np.bool_]:
+    """Per gesture and way of showing it (``ways``), the first rows (in recording order) that a
+    calibration of this person records: a fifth of them, at most :data:`CALIBRATION_ROWS`; one
+    with too few rows to give :data:`~swarmpaint.gestures.calibration.MIN_HANDS` so is not
+    calibrated."""
+    ways = np.full(len(labels), "") if ways is None else ways
     take = np.zeros(len(labels), bool)
-    for name in set(labels.tolist()):
-        rows = np.flatnonzero(labels == name)
+    for name, way in set(zip(labels.tolist(), ways.tolist(), strict=True)):
+        rows = np.flatnonzero((labels == name) & (ways == way))
         k = min(CALIBRATION_ROWS, int(CALIBRATION_SHARE * len(rows)))
         if k >= MIN_HANDS:
             take[rows[:k]] = True
     return take
+
+
+def real_ways(hands: LabelledHands) -> npt.NDArray[np.str_]:
+    """The way each real hand shows its gesture (:data:`~swarmpaint.gestures.calibration.WAYS`):
+    the corpus marks its thumb + index + middle threes (``three_tim``)."""
+    conventions = (
+        hands.conventions if hands.conventions is not None else np.full(len(hands.labels), "")
+    )
+    first, second = WAYS[Gesture.THREE]
+    way = np.where(conventions == "three_tim", second, first)
+    return np.where(hands.labels == Gesture.THREE.value, way, "").astype(np.str_)
 
 
 def calibrated(result: LosoResult, threshold: float) -> dict[str, Any]:
@@ -179,11 +200,15 @@ def calibrated(result: LosoResult, threshold: float) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     for i, model in enumerate(result.models):
         hands = result.real.source(i)
-        take = calibration_rows(hands.labels)
+        ways = real_ways(hands)
+        take = calibration_rows(hands.labels, ways)
         verdict, adapted = "not calibrated (too few rows of every gesture)", model
         if take.any():
+            recorded = LabelledHands(
+                hands.landmarks[take], hands.labels[take], hands.person[take], ways[take]
+            )
             try:
-                c = calibrate(model, hands.take(take), threshold)
+                c = calibrate(model, recorded, threshold)
                 adapted, verdict = c.model, "accepted" if c.accepted else "refused"
             except InputDataError as exc:  # a gesture the fold never saw
                 verdict = f"not calibrated ({exc})"
@@ -266,7 +291,8 @@ def format_calibrated(c: dict[str, Any]) -> str:
     worst = " -> ".join(dict.fromkeys([b["worst_source"], a["worst_source"]]))
     return "\n".join(
         [
-            f"calibrated to each person (the first fifth of each gesture's rows, at most "
+            f"calibrated to each person (the first fifth of each gesture's rows, each way of three "
+            f"apart, at most "
             f"{CALIBRATION_ROWS}; {c['accepted']} of {len(c['sources'])} calibrations accepted), "
             f"scored on their other {sum(r['n'] for r in c['sources'])} hands, before -> after:",
             f"  mean source {pct(b['mean_accuracy'])} -> {pct(a['mean_accuracy'])} %, worst "

@@ -7,8 +7,9 @@ multinomial logistic regression on the network's last hidden layer, pulled towar
 weights (an L2 penalty on the change) and trained together with synthetic hands of every class,
 so that it learns the person without forgetting everyone else. The hidden layers are kept.
 
-Each gesture's recording is split in time: its first two thirds train, its last third is held
-back. :func:`calibrate` compares the model before and after on the held-back hands and refuses
+A gesture that people show in more than one way (:data:`WAYS`: three) is recorded once each
+way, so that the calibration learns and judges both. Each recording is split in time: its first
+two thirds train, its last third is held back. :func:`calibrate` compares the model before and after on the held-back hands and refuses
 the calibration (``accepted`` False) when any class is recognised less often afterwards or more
 ``none`` hands are accepted as a command.
 """
@@ -33,6 +34,12 @@ FloatArray = npt.NDArray[np.float64]
 
 CALIBRATION_ORDER: tuple[Gesture, ...] = (*GESTURES[:-1], Gesture.NONE)
 """The order in which a calibration asks for the gestures: the eight commands, then ``none``."""
+WAYS: dict[Gesture, tuple[str, ...]] = {
+    Gesture.THREE: ("index + middle + ring", "thumb + index + middle"),
+}
+"""The gestures that the gesture table lets people show in more than one way, and the ways. A
+calibration on one way of three alone taught the model that person's three and cost them the
+other way: 8 points for the one person of the real corpus who showed both."""
 HELD_BACK = 1.0 / 3.0
 """Share of each gesture's recording (its end) held back to judge the calibration."""
 MIN_HANDS = 6
@@ -77,13 +84,16 @@ class Calibration:
 
 
 def split_in_time(data: LabelledHands) -> tuple[LabelledHands, LabelledHands]:
-    """Per class, the first two thirds of its hands (in recording order) and the last third."""
+    """Per class and way of showing it (``data.conventions``: the :data:`WAYS`), the first two
+    thirds of its hands (in recording order) and the last third."""
     train, held = np.zeros(len(data.labels), bool), np.zeros(len(data.labels), bool)
-    for name in sorted(set(data.labels.tolist())):
-        idx = np.flatnonzero(data.labels == name)
+    ways = data.conventions if data.conventions is not None else np.full(len(data.labels), "")
+    for name, way in sorted(set(zip(data.labels.tolist(), ways.tolist(), strict=True))):
+        idx = np.flatnonzero((data.labels == name) & (ways == way))
         if len(idx) < MIN_HANDS:
+            shown = f"{name!r} ({way})" if way else repr(name)
             raise InputDataError(
-                f"calibration has {len(idx)} hands of {name!r}; it needs at least {MIN_HANDS}: "
+                f"calibration has {len(idx)} hands of {shown}; it needs at least {MIN_HANDS}: "
                 "hold the gesture in view of the camera for the whole count"
             )
         cut = len(idx) - max(round(HELD_BACK * len(idx)), 1)
@@ -185,16 +195,23 @@ def calibrate(
     return Calibration(adapted, before, after, counts, True, reason)
 
 
-def recorded_hands(gestures: Sequence[Gesture], hands: Sequence[FloatArray]) -> LabelledHands:
-    """The hands recorded for each gesture (in order) as one labelled set."""
-    if len(gestures) != len(hands):
+def recorded_hands(
+    gestures: Sequence[Gesture], hands: Sequence[FloatArray], ways: Sequence[str] = ()
+) -> LabelledHands:
+    """The hands recorded for each gesture (in order) as one labelled set; ``ways`` (one per
+    recording, default none) says which way of showing its gesture each is (:data:`WAYS`)."""
+    ways = list(ways) or [""] * len(gestures)
+    if not len(gestures) == len(hands) == len(ways):
         raise InputDataError(f"{len(gestures)} gestures for {len(hands)} recordings")
     parts = [np.asarray(h, float)[..., :2].reshape(-1, 21, 2) for h in hands]
     labels = np.concatenate(
         [np.full(len(p), g.value) for g, p in zip(gestures, parts, strict=True)]
     )
+    way = np.concatenate([np.full(len(p), w) for w, p in zip(ways, parts, strict=True)])
     lm = np.concatenate(parts) if parts else np.zeros((0, 21, 2))
-    return LabelledHands(lm, labels.astype(np.str_), np.zeros(len(labels), dtype=np.intp))
+    return LabelledHands(
+        lm, labels.astype(np.str_), np.zeros(len(labels), dtype=np.intp), way.astype(np.str_)
+    )
 
 
 @dataclass(frozen=True)
@@ -206,6 +223,13 @@ class Step:
     start_s: float
     record_s: float
     end_s: float
+    way: str = ""
+    """Which way of showing the gesture (:data:`WAYS`); empty for a gesture with one."""
+
+    @property
+    def name(self) -> str:
+        """The gesture and the way, as a prompt names them: ``three (thumb + index + middle)``."""
+        return f"{self.gesture.value} ({self.way})" if self.way else self.gesture.value
 
 
 def schedule(
@@ -214,15 +238,16 @@ def schedule(
     none_s: float = 5.0,
     gestures: Sequence[Gesture] = CALIBRATION_ORDER[:-1],
 ) -> tuple[Step, ...]:
-    """The calibration's steps: each of ``gestures`` (in :data:`CALIBRATION_ORDER`), then relaxed
-    ``none`` hands, is announced, given ``lead_in_s`` to get into, then recorded for
-    ``seconds_s`` (``none_s`` for relaxed hands)."""
+    """The calibration's steps: each of ``gestures`` (in :data:`CALIBRATION_ORDER`, once for
+    each of its :data:`WAYS`), then relaxed ``none`` hands, is announced, given ``lead_in_s`` to
+    get into, then recorded for ``seconds_s`` (``none_s`` for relaxed hands)."""
     wanted = set(gestures) | {Gesture.NONE}
     steps, t_s = [], 0.0
     for gesture in (g for g in CALIBRATION_ORDER if g in wanted):
         hold_s = none_s if gesture is Gesture.NONE else seconds_s
-        steps.append(Step(gesture, t_s, t_s + lead_in_s, t_s + lead_in_s + hold_s))
-        t_s += lead_in_s + hold_s
+        for way in WAYS.get(gesture, ("",)):
+            steps.append(Step(gesture, t_s, t_s + lead_in_s, t_s + lead_in_s + hold_s, way))
+            t_s += lead_in_s + hold_s
     return tuple(steps)
 
 
@@ -235,15 +260,17 @@ def collect(
     steps: Sequence[Step], hands: Iterable[tuple[float, FloatArray | None]]
 ) -> LabelledHands:
     """The hands (t_s, landmarks (21, k) or None) recorded during each step, labelled."""
-    parts: dict[Gesture, list[FloatArray]] = {s.gesture: [] for s in steps}
+    parts: dict[Step, list[FloatArray]] = {s: [] for s in steps}
     for t_s, landmarks in hands:
         step = step_at(steps, t_s)
         if step is not None and landmarks is not None and t_s >= step.record_s:
-            parts[step.gesture].append(np.asarray(landmarks, float)[:, :2])
-    missing = [g.value for g, p in parts.items() if len(p) < MIN_HANDS]
+            parts[step].append(np.asarray(landmarks, float)[:, :2])
+    missing = [s.name for s, p in parts.items() if len(p) < MIN_HANDS]
     if missing:
         raise InputDataError(
             f"calibration saw too few hands of {', '.join(missing)} (at least {MIN_HANDS} "
             "each): keep the hand in view of the camera while each gesture is recorded"
         )
-    return recorded_hands(list(parts), [np.array(p) for p in parts.values()])
+    return recorded_hands(
+        [s.gesture for s in parts], [np.array(p) for p in parts.values()], [s.way for s in parts]
+    )

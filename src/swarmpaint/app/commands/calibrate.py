@@ -1,7 +1,7 @@
 """``swarmpaint calibrate``: adapt the gesture model to one operator in about a minute.
 
-Every gesture of the map is asked for in turn (:func:`swarmpaint.gestures.calibration.schedule`),
-about 3 s each and 5 s of relaxed hands; the model's output layers are fine-tuned to the person
+Every gesture of the map is asked for in turn (:func:`swarmpaint.gestures.calibration.schedule`;
+three once each way), about 3 s each and 5 s of relaxed hands; the model's output layers are fine-tuned to the person
 (:func:`swarmpaint.gestures.calibration.calibrate`), the per-gesture result before and after is
 printed, and the personal model is saved only when no gesture got worse on the person's
 held-back hands. ``run --model FILE`` (or ``gestures.model`` in the configuration) flies with it.
@@ -139,7 +139,7 @@ def _live(camera: int | str, steps: Any, cfg: Any) -> Iterator[tuple[float, Any]
 
 def _show(cv2: Any, image: Any, step: Any, t_s: float, hand: bool, mirror: bool) -> None:
     view = cv2.flip(image, 1) if mirror else image.copy()
-    name = step.gesture.value.replace("_", " ").upper()
+    name = step.name.replace("_", " ").upper()
     if t_s < step.record_s:
         text = f"show {name} in {step.record_s - t_s:.1f} s"
     else:

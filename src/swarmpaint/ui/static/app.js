@@ -285,7 +285,7 @@ function renderEvents(events) {
 const GESTURE_LOOKS = {
   one: "index finger up",
   two: "index and middle finger up (V)",
-  three: "three fingers up, the way you will use it",
+  three: "three fingers up",
   four: "four fingers up, thumb folded",
   five: "open palm, all five fingers",
   okay: "thumb and index tips touching, three fingers up",
@@ -321,7 +321,8 @@ function renderCalibrationPrompt(c, map) {
   $("calib-step").textContent = `gesture ${c.step} of ${c.steps}`;
   $("calib-do").textContent = holding ? "hold it" : "get ready: show";
   $("calib-gesture").textContent = pretty(c.gesture);
-  $("calib-desc").textContent = GESTURE_LOOKS[c.gesture] || "";
+  // a gesture shown in more than one way (three) is asked for once each way
+  $("calib-desc").textContent = c.way ? `${GESTURE_LOOKS[c.gesture]}: ${c.way}` : GESTURE_LOOKS[c.gesture] || "";
   const uses = map.filter((r) => lower(r.gesture) === c.gesture).map((r) => `${pretty(r.command)} (${pretty(r.mode)})`);
   $("calib-map").textContent = uses.length ? `in the gesture map: ${uses.join(" · ")}` : "";
   $("calib-count").textContent = holding ? `recording: ${c.left_s.toFixed(1)} s left` : `recording starts in ${c.left_s.toFixed(1)} s`;

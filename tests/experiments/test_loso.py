@@ -179,3 +179,14 @@ def test_calibrated_figures_score_the_rows_after_the_calibration(real_hands_dir:
     assert swapped["after"] < swapped["before"] - 0.05
     assert c["after"]["recall"]["two"] < c["before"]["recall"]["two"]
     assert "changed" in format_calibrated(c)
+
+
+def test_folds_of_several_networks_average_the_folds_of_their_seeds() -> None:
+    """``members`` 2 from seed 5 is the mean of the one-network folds of seeds 5 and 6: what the
+    bench measures with ``--members 3`` is the shipped ensemble's recipe, fold by fold."""
+    real = _corpus()
+    pair = leave_one_source_out(real, replace(TINY, members=2, seed=5))
+    single = [leave_one_source_out(real, replace(TINY, seed=s)) for s in (5, 6)]
+    assert all(len(m.networks_) == 2 for m in pair.models)
+    mean = (single[0].probabilities + single[1].probabilities) / 2
+    np.testing.assert_allclose(pair.probabilities, mean, atol=1e-9)

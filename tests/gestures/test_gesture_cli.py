@@ -189,3 +189,8 @@ def test_bench_gestures_repeats_its_figures_for_a_seed(
     assert runs[0]["loso"] == runs[1]["loso"]
     assert runs[0]["streams"] == runs[1]["streams"]
     assert "threshold 0.70, seed 7):" in format_summary(runs[0]["loso"])
+    assert runs[0]["loso"]["members"] == 1
+    assert main([*argv, "--members", "2", "--json"]) == 0
+    pair = json.loads(capsys.readouterr().out)["loso"]
+    assert pair["members"] == 2
+    assert "seed 1, 2 networks a fold):" in format_summary(pair)

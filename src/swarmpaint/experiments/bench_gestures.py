@@ -37,7 +37,7 @@ from swarmpaint.experiments.loso import (
 )
 from swarmpaint.experiments.mediapipe_cost import format_mediapipe, measure_mediapipe
 from swarmpaint.gestures import training
-from swarmpaint.gestures.classifier import GestureClassifier, load_default
+from swarmpaint.gestures.classifier import MAX_NETWORKS, GestureClassifier, load_default
 from swarmpaint.gestures.features import features
 from swarmpaint.gestures.images import classify_image
 from swarmpaint.gestures.realdata import load_real_hands
@@ -129,6 +129,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "how far the figures move with the draw of synthetic hands and initial weights",
     )
     parser.add_argument(
+        "--members",
+        type=number_type(int, 1, MAX_NETWORKS),
+        help="networks of each fold's model, averaged as in the shipped ensemble; member k uses "
+        "seed SEED+k (default 1: a third of the time of the shipped 3)",
+    )
+    parser.add_argument(
         "--max-none-accepted",
         type=number_type(float, 0.0, 1.0),
         default=0.01,
@@ -206,7 +212,12 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
         why = "skipped (--no-loso)" if args.no_loso else f"no real hand corpus at {folder}"
         return {"available": False, "reason": why}, {"available": False, "reason": why}
     real = load_real_hands(folder)
-    given = {"epochs": args.epochs, "synthetic_per_class": args.synthetic, "seed": args.seed}
+    given = {
+        "epochs": args.epochs,
+        "synthetic_per_class": args.synthetic,
+        "seed": args.seed,
+        "members": args.members,
+    }
     recipe = replace(Recipe(), **{k: v for k, v in given.items() if v is not None})
     loso = leave_one_source_out(
         real, recipe, args.jobs, lambda done, name: log.info("fold %d: %s", done, name)
@@ -216,6 +227,7 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
     figures["suggested_threshold"] = choose_threshold(loso, args.max_none_accepted)
     figures["max_none_accepted"] = args.max_none_accepted
     figures["seed"] = recipe.seed
+    figures["members"] = recipe.members
     figures["calibrated"] = calibrated(loso, cfg.gestures.min_confidence)
     return figures, _streams(loso, cfg)
 

@@ -253,6 +253,8 @@ def format_summary(s: dict[str, Any]) -> str:
     """The leave-one-source-out table as text."""
     pooled = s["pooled"]
     seed = f", seed {s['seed']}" if "seed" in s else ""
+    if s.get("members", 1) > 1:
+        seed += f", {s['members']} networks a fold"
     lines = [
         f"leave-one-source-out on real hands ({len(s['sources'])} sources, {pooled['n']} hands, "
         f"threshold {s['threshold']:.2f}{seed}):",

@@ -293,9 +293,9 @@ def format_calibrated(c: dict[str, Any]) -> str:
     worst = " -> ".join(dict.fromkeys([b["worst_source"], a["worst_source"]]))
     return "\n".join(
         [
-            f"calibrated to each person (the first fifth of each gesture's rows, each way of three "
-            f"apart, at most "
-            f"{CALIBRATION_ROWS}; {c['accepted']} of {len(c['sources'])} calibrations accepted), "
+            "calibrated to each person (the first fifth of each gesture's rows, each way of "
+            f"three apart, at most {CALIBRATION_ROWS}; {c['accepted']} of {len(c['sources'])} "
+            "calibrations accepted), "
             f"scored on their other {sum(r['n'] for r in c['sources'])} hands, before -> after:",
             f"  mean source {pct(b['mean_accuracy'])} -> {pct(a['mean_accuracy'])} %, worst "
             f"{pct(b['worst_accuracy'])} -> {pct(a['worst_accuracy'])} % ({worst}), none "

@@ -9,9 +9,9 @@ so that it learns the person without forgetting everyone else. The hidden layers
 
 A gesture that people show in more than one way (:data:`WAYS`: three) is recorded once each
 way, so that the calibration learns and judges both. Each recording is split in time: its first
-two thirds train, its last third is held back. :func:`calibrate` compares the model before and after on the held-back hands and refuses
-the calibration (``accepted`` False) when any class is recognised less often afterwards or more
-``none`` hands are accepted as a command.
+two thirds train, its last third is held back. :func:`calibrate` compares the model before and
+after on the held-back hands and refuses the calibration (``accepted`` False) when any class is
+recognised less often afterwards or more ``none`` hands are accepted as a command.
 """
 
 from __future__ import annotations

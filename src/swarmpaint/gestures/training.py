@@ -39,7 +39,9 @@ class LabelledHands:
 
     ``conventions`` (m,), where given, names the hands whose label is a convention of the
     gesture table rather than the recorder's own class (``ily``: I love you, labelled none;
-    ``three_tim``: thumb + index + middle, labelled three); empty for all others."""
+    ``three_tim``: thumb + index + middle, labelled three); empty for all others. In a
+    calibration's recording it names the way each hand shows its gesture
+    (:data:`swarmpaint.gestures.calibration.WAYS`)."""
 
     landmarks: FloatArray
     labels: npt.NDArray[np.str_]

@@ -1,12 +1,12 @@
 """``swarmpaint calibrate``: adapt the gesture model to one operator in about a minute.
 
 Every gesture of the map is asked for in turn (:func:`swarmpaint.gestures.calibration.schedule`;
-three once each way), about 3 s each and 5 s of relaxed hands; the model's output layers are fine-tuned to the person
-(:func:`swarmpaint.gestures.calibration.calibrate`), the per-gesture result before and after is
-printed, and the personal model is saved only when no gesture got worse on the person's
-held-back hands. ``run --model FILE`` (or ``gestures.model`` in the configuration) flies with it.
-A landmark recording can stand in for the camera (``--recording``): its frames are taken on the
-same schedule, from its first frame on.
+three once each way), about 3 s each and 5 s of relaxed hands; the model's output layers are
+fine-tuned to the person (:func:`swarmpaint.gestures.calibration.calibrate`), the per-gesture
+result before and after is printed, and the personal model is saved only when no gesture got
+worse on the person's held-back hands. ``run --model FILE`` (or ``gestures.model`` in the
+configuration) flies with it. A landmark recording can stand in for the camera
+(``--recording``): its frames are taken on the same schedule, from its first frame on.
 """
 
 from __future__ import annotations

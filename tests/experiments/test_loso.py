@@ -160,7 +160,7 @@ def test_calibrated_figures_score_the_rows_after_the_calibration(real_hands_dir:
     landmarks[two[:k]], landmarks[four[:k]] = person.landmarks[four[:k]], person.landmarks[two[:k]]
     labels = person.labels
     changed = training.LabelledHands(landmarks, labels, np.ones(len(labels), int))
-    people = training.merge(person.take(slice(None)), changed)
+    people = training.merge(person, changed)
     model = load_default()
     both = RealHands(replace(people, person=np.repeat([0, 1], len(labels))), ("as is", "changed"))
     c = calibrated(

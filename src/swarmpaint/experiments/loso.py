@@ -181,11 +181,8 @@ def calibration_rows(
 def real_ways(hands: LabelledHands) -> npt.NDArray[np.str_]:
     """The way each real hand shows its gesture (:data:`~swarmpaint.gestures.calibration.WAYS`):
     the corpus marks its thumb + index + middle threes (``three_tim``)."""
-    conventions = (
-        hands.conventions if hands.conventions is not None else np.full(len(hands.labels), "")
-    )
     first, second = WAYS[Gesture.THREE]
-    way = np.where(conventions == "three_tim", second, first)
+    way = np.where(hands.named_conventions() == "three_tim", second, first)
     return np.where(hands.labels == Gesture.THREE.value, way, "").astype(np.str_)
 
 

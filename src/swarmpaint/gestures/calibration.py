@@ -87,7 +87,7 @@ def split_in_time(data: LabelledHands) -> tuple[LabelledHands, LabelledHands]:
     """Per class and way of showing it (``data.conventions``: the :data:`WAYS`), the first two
     thirds of its hands (in recording order) and the last third."""
     train, held = np.zeros(len(data.labels), bool), np.zeros(len(data.labels), bool)
-    ways = data.conventions if data.conventions is not None else np.full(len(data.labels), "")
+    ways = data.named_conventions()
     for name, way in sorted(set(zip(data.labels.tolist(), ways.tolist(), strict=True))):
         idx = np.flatnonzero((data.labels == name) & (ways == way))
         if len(idx) < MIN_HANDS:

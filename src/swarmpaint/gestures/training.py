@@ -53,6 +53,12 @@ class LabelledHands:
         kept = None if self.conventions is None else self.conventions[rows]
         return LabelledHands(self.landmarks[rows], self.labels[rows], self.person[rows], kept)
 
+    def named_conventions(self) -> npt.NDArray[np.str_]:
+        """``conventions``, or ``""`` for every hand where none are given."""
+        if self.conventions is None:
+            return np.full(len(self.labels), "").astype(np.str_)
+        return self.conventions
+
 
 def synthetic_hands(
     n_per_class: int,
@@ -88,9 +94,7 @@ def merge(*sets: LabelledHands) -> LabelledHands:
     k = min(s.landmarks.shape[2] for s in sets)
     conventions = None
     if any(s.conventions is not None for s in sets):
-        conventions = np.concatenate(
-            [np.full(len(s.labels), "") if s.conventions is None else s.conventions for s in sets]
-        ).astype(np.str_)
+        conventions = np.concatenate([s.named_conventions() for s in sets]).astype(np.str_)
     return LabelledHands(
         np.concatenate([s.landmarks[..., :k] for s in sets]),
         np.concatenate([s.labels for s in sets]),
@@ -217,9 +221,7 @@ def thumb_swap(landmarks: npt.ArrayLike, thumb_x: npt.ArrayLike) -> FloatArray:
 def _thumb_swaps(real: LabelledHands, rng: np.random.Generator, copies: int) -> list[LabelledHands]:
     """``copies`` augmented, then thumb-swapped copies (:data:`THUMB_SWAPS`) of every real hand
     they apply to; copies whose thumb is too short to reach the swap's range are left out."""
-    conventions = (
-        real.conventions if real.conventions is not None else np.full(len(real.labels), "")
-    )
+    conventions = real.named_conventions()
     out = []
     for label, convention, new, (lo, hi) in THUMB_SWAPS:
         rows = np.flatnonzero((real.labels == label) & (conventions == convention))

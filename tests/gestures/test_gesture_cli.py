@@ -10,6 +10,7 @@ import pytest
 
 from swarmpaint.app.cli import main
 from swarmpaint.config import Config
+from swarmpaint.experiments.bench_gestures import format_text
 from swarmpaint.experiments.loso import format_summary
 from swarmpaint.gestures import training
 from swarmpaint.gestures.csvio import write_csv
@@ -174,6 +175,26 @@ def test_bench_gestures_validates_by_source(
     assert cal["accepted"] == 0
     assert [r["n"] for r in cal["sources"]] == [r["n"] for r in loso["sources"]]
     assert all(r["after"] == r["before"] for r in cal["sources"])
+
+
+def test_bench_gestures_scores_the_suggested_threshold_too(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Any none acceptance allowed: 0.50 is suggested, and the same folds and streams are scored
+    at it. A lower threshold accepts every hand the default accepts, and more."""
+    argv = [*_small_bench(tmp_path), "--max-none-accepted", "1.0"]
+    assert main([*argv, "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    loso = result["loso"]
+    at = loso["at_suggested"]
+    assert loso["suggested_threshold"] == at["threshold"] == 0.5
+    assert at["none_accepted_rate"] >= loso["pooled"]["none_accepted_rate"]
+    assert 0.0 <= at["worst_accuracy"] <= at["mean_accuracy"] <= 1.0
+    assert 0 <= at["missed"] <= result["streams"]["held_streams"]
+    assert 0.0 <= at["heldout_synthetic_accuracy"] <= 1.0
+    text = format_text(result)
+    assert "lowest threshold with real none accepted <= 100.0 %: 0.50; scored at it:" in text
+    assert f"held-out synthetic people {100 * at['heldout_synthetic_accuracy']:.2f} %" in text
 
 
 def test_bench_gestures_repeats_its_figures_for_a_seed(

@@ -15,6 +15,7 @@ import json
 import logging
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,8 @@ from swarmpaint.experiments.loso import (
     format_calibrated,
     format_summary,
     leave_one_source_out,
+    predict,
+    recall_text,
     summary,
 )
 from swarmpaint.experiments.mediapipe_cost import format_mediapipe, measure_mediapipe
@@ -224,34 +227,61 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
     )
     cfg = Config()
     figures = summary(loso, cfg.gestures.min_confidence)
-    figures["suggested_threshold"] = choose_threshold(loso, args.max_none_accepted)
+    suggested = choose_threshold(loso, args.max_none_accepted)
+    figures["suggested_threshold"] = suggested
     figures["max_none_accepted"] = args.max_none_accepted
     figures["seed"] = recipe.seed
     figures["members"] = recipe.members
     figures["calibrated"] = calibrated(loso, cfg.gestures.min_confidence)
-    return figures, _streams(loso, cfg)
+    sources = _stream_sources(loso)
+    if suggested is not None and suggested != cfg.gestures.min_confidence:
+        figures["at_suggested"] = _at_threshold(loso, sources, cfg, suggested)
+    return figures, _streams(sources, loso.real.sources, cfg)
 
 
-def _streams(loso: LosoResult, cfg: Config) -> dict[str, Any]:
-    """False and missed commands in streams of every source, classified by its fold's model;
-    then the same streams with each smoothing of :data:`SMOOTHING_SWEEP_S`."""
+def _at_threshold(
+    loso: LosoResult, sources: list[fc.Source], cfg: Config, threshold: float
+) -> dict[str, Any]:
+    """The headline figures had ``gestures.min_confidence`` been ``threshold``: the same folds
+    and streams, scored again."""
+    s = summary(loso, threshold)
+    streams = fc.stream_figures(sources, cfg.replace("gestures", min_confidence=threshold))
+    return {
+        "threshold": threshold,
+        **{k: s[k] for k in ("mean_accuracy", "worst_accuracy", "worst_source")},
+        "pooled_accuracy": s["pooled"]["accuracy"],
+        "none_accepted_rate": s["pooled"]["none_accepted_rate"],
+        "recall": s["pooled"]["recall"],
+        "false_commands": streams.false_commands,
+        "missed": streams.missed,
+    }
+
+
+def _stream_sources(loso: LosoResult) -> list[fc.Source]:
+    """Every source's hands, classified by its fold's model; each stream hand is classified once
+    however often the streams are replayed (another smoothing or threshold, same seed)."""
     seen: dict[tuple[int, bytes], npt.NDArray[np.float64]] = {}
-    sources = []
+    sources: list[fc.Source] = []
     for i, model in enumerate(loso.models):
         hands = loso.real.source(i)
 
         def classify(lm: npt.NDArray[np.float64], m: GestureClassifier = model, i: int = i) -> Any:
-            # the sweep replays the same streams (same seed): each is classified once
             key = (i, hashlib.sha1(np.ascontiguousarray(lm).tobytes()).digest())
             if key not in seen:
                 seen[key] = m.probabilities(features(lm))
             return seen[key]
 
         sources.append((classify, hands.landmarks, hands.labels))
+    return sources
+
+
+def _streams(sources: list[fc.Source], names: Sequence[str], cfg: Config) -> dict[str, Any]:
+    """False and missed commands in the streams of every source (named ``names``); then the
+    same streams with each smoothing of :data:`SMOOTHING_SWEEP_S`."""
     main = fc.stream_figures(sources, cfg)
     figures = _stream_row(main, cfg)
     figures["false_by_source"] = {
-        name: n for name, n in zip(loso.real.sources, main.false_by_source, strict=True) if n
+        name: n for name, n in zip(names, main.false_by_source, strict=True) if n
     }
     figures["smoothing_sweep"] = []
     for smoothing_s in SMOOTHING_SWEEP_S:
@@ -276,7 +306,8 @@ def _stream_row(figures: fc.StreamFigures, cfg: Config) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Measure every figure; parts whose data is missing say why instead."""
     model = load_default() if args.model is None else GestureClassifier.load(args.model)
-    held_out = training.evaluate(model, training.synthetic_hands(args.n, training.TEST_SEED))
+    synthetic = training.synthetic_hands(args.n, training.TEST_SEED)
+    held_out = training.evaluate(model, synthetic)
     result: dict[str, Any] = {
         "model": args.model or "shipped",
         "networks": len(model.networks_),
@@ -289,6 +320,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "cost": _cost_us(model),
     }
     result["loso"], result["streams"] = _real_figures(args)
+    if "at_suggested" in result["loso"]:
+        at = result["loso"]["at_suggested"]
+        p = model.probabilities(features(synthetic.landmarks))
+        at["heldout_synthetic_accuracy"] = float(
+            np.mean(predict(p, at["threshold"]) == synthetic.labels)
+        )
     fixtures = Path(args.fixtures) if args.fixtures else default_fixtures_dir()
     if not (fixtures / "landmarks").is_dir():
         result["real"] = {"available": False, "reason": f"no fixtures at {fixtures}"}
@@ -306,7 +343,23 @@ def _suggestion(loso: dict[str, Any]) -> str:
     target = f"real none accepted <= {100 * loso['max_none_accepted']:.1f} %"
     if loso["suggested_threshold"] is None:
         return f"  no threshold up to 0.95 keeps {target}"
-    return f"  lowest threshold with {target}: {loso['suggested_threshold']:.2f}"
+    line = f"  lowest threshold with {target}: {loso['suggested_threshold']:.2f}"
+    at = loso.get("at_suggested")
+    if at is None:
+        return line
+    synthetic = at.get("heldout_synthetic_accuracy")
+    return "\n".join(
+        [
+            line + "; scored at it:",
+            f"    mean source {100 * at['mean_accuracy']:.2f} %, worst "
+            f"{100 * at['worst_accuracy']:.2f} % ({at['worst_source']}), pooled "
+            f"{100 * at['pooled_accuracy']:.2f} %, none accepted "
+            f"{100 * at['none_accepted_rate']:.2f} %; streams: {at['false_commands']} false "
+            f"commands, {at['missed']} missed"
+            + ("" if synthetic is None else f"; held-out synthetic people {100 * synthetic:.2f} %"),
+            f"    recall % (pooled): {recall_text(at['recall'])}",
+        ]
+    )
 
 
 def _real_lines(loso: dict[str, Any], streams: dict[str, Any]) -> list[str]:

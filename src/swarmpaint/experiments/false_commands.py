@@ -34,6 +34,8 @@ from swarmpaint.session.modes import GestureMap, Mode
 FloatArray = npt.NDArray[np.float64]
 Classify = Callable[[FloatArray], FloatArray]
 """Landmarks (m, 21, 2) -> probabilities (m, 9) in :data:`GESTURES` order."""
+Source = tuple[Classify, FloatArray, npt.NDArray[np.str_]]
+"""One source's classifier, its landmarks (m, 21, 2) and labels (m,) in recording order."""
 
 FRAME_RATE_HZ = 30.0
 TRANSITION_S = (0.15, 0.4)
@@ -160,7 +162,7 @@ class StreamFigures:
 
 
 def stream_figures(
-    sources: Sequence[tuple[Classify, FloatArray, npt.NDArray[np.str_]]],
+    sources: Sequence[Source],
     cfg: Config,
     seed: int = 0,
     none_s: float = 120.0,

@@ -267,14 +267,14 @@ def format_summary(s: dict[str, Any]) -> str:
         f"({s['worst_source']}), pooled {100 * pooled['accuracy']:.2f} %",
         "  none accepted as a command (pooled): "
         + ("-" if rate is None else f"{100 * rate:.2f} %"),
-        f"  recall % (pooled): {_recall_text(pooled['recall'])}",
+        f"  recall % (pooled): {recall_text(pooled['recall'])}",
     ]
     a = s["thumb_agrees"]
     lines += [
         f"  on the {a['n']} hands whose thumb agrees with their label ({a['left_out']} left "
         f"out): mean source {100 * a['mean_accuracy']:.2f} %, worst "
         f"{100 * a['worst_accuracy']:.2f} % ({a['worst_source']})",
-        f"    recall %: {_recall_text(a['recall'])}",
+        f"    recall %: {recall_text(a['recall'])}",
     ]
     return "\n".join(lines)
 
@@ -297,8 +297,8 @@ def format_calibrated(c: dict[str, Any]) -> str:
             f"  mean source {pct(b['mean_accuracy'])} -> {pct(a['mean_accuracy'])} %, worst "
             f"{pct(b['worst_accuracy'])} -> {pct(a['worst_accuracy'])} % ({worst}), none "
             f"accepted {pct(b['none_accepted_rate'])} -> {pct(a['none_accepted_rate'])} %",
-            f"  recall % before: {_recall_text(b['recall'])}",
-            f"  recall % after:  {_recall_text(a['recall'])}",
+            f"  recall % before: {recall_text(b['recall'])}",
+            f"  recall % after:  {recall_text(a['recall'])}",
             "  sources moved by 1 point or more: "
             + (
                 ", ".join(
@@ -311,5 +311,6 @@ def format_calibrated(c: dict[str, Any]) -> str:
     )
 
 
-def _recall_text(recall: dict[str, float | None]) -> str:
+def recall_text(recall: dict[str, float | None]) -> str:
+    """Per-class recall as ``name percent`` pairs, classes without hands left out."""
     return "  ".join(f"{name} {100 * v:.1f}" for name, v in recall.items() if v is not None)

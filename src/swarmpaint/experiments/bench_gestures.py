@@ -1,7 +1,10 @@
 """``swarmpaint bench gestures``: gesture recognition accuracy and per-frame cost (paper III.B).
 
 Figures measured in one run: accuracy of a model (default: the shipped one) on held-out synthetic
-people; on MediaPipe's golden landmarks of real photos (fixtures); on the expected keypoints of
+people; the recipe validated leave-one-source-out on the real corpus (per source, pooled recall,
+``none`` acceptance, calibrated to each person, and again at the lowest threshold that keeps the
+real ``none`` acceptance under its limit) with the false and missed commands of streams of real
+hands; on MediaPipe's golden landmarks of real photos (fixtures); on the expected keypoints of
 ``hands.jpg``; the share of frames of the real sign-language video classified as a command; on
 real photos through MediaPipe when its hand model is available; the per-hand cost of features +
 classifier in microseconds; MediaPipe's cost per frame on the real video.

@@ -38,6 +38,7 @@ _CHAINS = np.array(
 )
 _PROXIMAL = np.array([[1, 2], [5, 6], [9, 10], [13, 14], [17, 18]])
 _POLYGON = np.array([0, 1, 5, 9, 13, 17])
+_POLYGON_NEXT = np.roll(np.arange(len(_POLYGON)), -1)
 _KNUCKLES = np.array([5, 9, 13, 17])
 _PAIRS = np.array(np.triu_indices(N_LANDMARKS, k=1)).T
 _DIRECTIONS = np.array([[2, 4], [5, 8], [9, 12], [17, 20]])
@@ -63,8 +64,19 @@ def _as_batch(landmarks: npt.ArrayLike) -> FloatArray:
     return xy
 
 
+def _norm(v: FloatArray) -> FloatArray:
+    """Euclidean length along the last axis (``np.linalg.norm`` costs several times more on the
+    one-hand arrays of a live frame)."""
+    return np.asarray(np.sqrt(np.einsum("...i,...i->...", v, v)))
+
+
 def _unit(v: FloatArray) -> FloatArray:
-    return np.asarray(v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12))
+    return np.asarray(v / np.maximum(_norm(v), 1e-12)[..., None])
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """z of the 2D cross product, along the last axis."""
+    return np.asarray(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
 
 
 def canonical_frame(xy: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -75,22 +87,19 @@ def canonical_frame(xy: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]
     """
     rel = xy - xy[:, :1]
     axis = rel[:, _KNUCKLES].mean(axis=1)
-    length = np.linalg.norm(axis, axis=-1)
-    width = np.linalg.norm(rel[:, 5] - rel[:, 17], axis=-1)
+    length = _norm(axis)
+    width = _norm(rel[:, 5] - rel[:, 17])
     scale = np.sqrt(0.5 * (length**2 + (2.0 * width) ** 2))
     if np.any(scale < 1e-9):
         raise InputDataError("degenerate hand: all palm landmarks coincide; drop that hand")
     up = _unit(axis)
-    side = np.stack([-up[:, 1], up[:, 0]], -1)
-    local = np.stack([np.sum(rel * side[:, None], -1), np.sum(rel * up[:, None], -1)], -1)
-    poly = local[:, _POLYGON]
-    area = np.sum(
-        poly[:, :, 0] * np.roll(poly[:, :, 1], -1, 1)
-        - np.roll(poly[:, :, 0], -1, 1) * poly[:, :, 1],
-        1,
-    )
+    # x along the side axis (-up_y, up_x), y along the palm axis
+    x = rel[..., 1] * up[:, None, 0] - rel[..., 0] * up[:, None, 1]
+    y = rel[..., 0] * up[:, None, 0] + rel[..., 1] * up[:, None, 1]
+    poly = np.stack([x[:, _POLYGON], y[:, _POLYGON]], -1)
+    area = _cross(poly, poly[:, _POLYGON_NEXT]).sum(axis=1)
     mirror = np.where(area < 0, -1.0, 1.0)
-    local = local * np.stack([mirror, np.ones_like(mirror)], -1)[:, None]
+    local = np.stack([x * mirror[:, None], y], -1)
     return local / scale[:, None, None], up, mirror
 
 
@@ -98,20 +107,18 @@ def _angles(local: FloatArray) -> FloatArray:
     """cos, sin of the signed bends along each finger and of the spread between fingers."""
     bones = _unit(np.diff(local[:, _CHAINS], axis=2))  # (m, 5, 4, 2)
     a, b = bones[:, :, :-1], bones[:, :, 1:]
-    bend = [np.sum(a * b, -1), a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]]
     prox = _unit(local[:, _PROXIMAL[:, 1]] - local[:, _PROXIMAL[:, 0]])
     p, q = prox[:, :-1], prox[:, 1:]
-    spread = [np.sum(p * q, -1), p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]]
     m = local.shape[0]
-    return np.concatenate(
-        [np.stack(bend, -1).reshape(m, -1), np.stack(spread, -1).reshape(m, -1)], 1
-    )
+    bend = np.stack([np.einsum("...i,...i->...", a, b), _cross(a, b)], -1).reshape(m, -1)
+    spread = np.stack([np.einsum("...i,...i->...", p, q), _cross(p, q)], -1).reshape(m, -1)
+    return np.concatenate([bend, spread], 1)
 
 
 def _orientation(xy: FloatArray, up: FloatArray, mirror: FloatArray) -> FloatArray:
     """Palm-axis angle to image up (cos, mirrored sin) and upward components of four fingers."""
     dirs = _unit(xy[:, _DIRECTIONS[:, 1]] - xy[:, _DIRECTIONS[:, 0]])
-    return np.concatenate([np.c_[-up[:, 1], up[:, 0] * mirror], -dirs[..., 1]], 1)
+    return np.concatenate([-up[:, 1:], up[:, :1] * mirror[:, None], -dirs[..., 1]], 1)
 
 
 def features(landmarks: npt.ArrayLike, handedness: Handedness | None = None) -> FloatArray:
@@ -125,6 +132,6 @@ def features(landmarks: npt.ArrayLike, handedness: Handedness | None = None) -> 
     xy = _as_batch(landmarks)
     local, up, mirror = canonical_frame(xy)
     m = xy.shape[0]
-    dist = np.linalg.norm(local[:, _PAIRS[:, 0]] - local[:, _PAIRS[:, 1]], axis=-1)
+    dist = _norm(local[:, _PAIRS[:, 0]] - local[:, _PAIRS[:, 1]])
     parts = [local.reshape(m, -1), _angles(local), dist, _orientation(xy, up, mirror)]
     return np.concatenate(parts, axis=1)

@@ -64,10 +64,15 @@ def _as_batch(landmarks: npt.ArrayLike) -> FloatArray:
     return xy
 
 
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot product along the last axis (``np.sum(a * b, -1)`` and ``np.linalg.norm`` cost several
+    times more on the one-hand arrays of a live frame)."""
+    return np.asarray(np.einsum("...i,...i->...", a, b))
+
+
 def _norm(v: FloatArray) -> FloatArray:
-    """Euclidean length along the last axis (``np.linalg.norm`` costs several times more on the
-    one-hand arrays of a live frame)."""
-    return np.asarray(np.sqrt(np.einsum("...i,...i->...", v, v)))
+    """Euclidean length along the last axis."""
+    return np.asarray(np.sqrt(_dot(v, v)))
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -110,8 +115,8 @@ def _angles(local: FloatArray) -> FloatArray:
     prox = _unit(local[:, _PROXIMAL[:, 1]] - local[:, _PROXIMAL[:, 0]])
     p, q = prox[:, :-1], prox[:, 1:]
     m = local.shape[0]
-    bend = np.stack([np.einsum("...i,...i->...", a, b), _cross(a, b)], -1).reshape(m, -1)
-    spread = np.stack([np.einsum("...i,...i->...", p, q), _cross(p, q)], -1).reshape(m, -1)
+    bend = np.stack([_dot(a, b), _cross(a, b)], -1).reshape(m, -1)
+    spread = np.stack([_dot(p, q), _cross(p, q)], -1).reshape(m, -1)
     return np.concatenate([bend, spread], 1)
 
 

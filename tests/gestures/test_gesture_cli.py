@@ -11,9 +11,11 @@ import pytest
 from swarmpaint.app.cli import main
 from swarmpaint.config import Config
 from swarmpaint.experiments.bench_gestures import format_text
-from swarmpaint.experiments.loso import format_summary
+from swarmpaint.experiments.loso import format_summary, predict
 from swarmpaint.gestures import training
+from swarmpaint.gestures.classifier import load_default
 from swarmpaint.gestures.csvio import write_csv
+from swarmpaint.gestures.features import features
 
 
 def test_train_then_eval_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -189,9 +191,16 @@ def test_bench_gestures_scores_the_suggested_threshold_too(
     at = loso["at_suggested"]
     assert loso["suggested_threshold"] == at["threshold"] == 0.5
     assert at["none_accepted_rate"] >= loso["pooled"]["none_accepted_rate"]
+    # these small folds are unsure of many none hands: at 0.50 strictly more of them pass
+    assert at["none_accepted_rate"] > loso["pooled"]["none_accepted_rate"]
     assert 0.0 <= at["worst_accuracy"] <= at["mean_accuracy"] <= 1.0
     assert 0 <= at["missed"] <= result["streams"]["held_streams"]
     assert 0.0 <= at["heldout_synthetic_accuracy"] <= 1.0
+    # the synthetic figure at 0.50, scored independently; on these hands it is not the 0.70 one
+    hands = training.synthetic_hands(10, training.TEST_SEED)
+    p = load_default().probabilities(features(hands.landmarks))
+    assert at["heldout_synthetic_accuracy"] == float(np.mean(predict(p, 0.5) == hands.labels))
+    assert at["heldout_synthetic_accuracy"] != result["heldout_synthetic"]["accuracy"]
     text = format_text(result)
     assert "lowest threshold with real none accepted <= 100.0 %: 0.50; scored at it:" in text
     assert f"held-out synthetic people {100 * at['heldout_synthetic_accuracy']:.2f} %" in text

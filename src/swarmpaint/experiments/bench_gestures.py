@@ -310,7 +310,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Measure every figure; parts whose data is missing say why instead."""
     model = load_default() if args.model is None else GestureClassifier.load(args.model)
     synthetic = training.synthetic_hands(args.n, training.TEST_SEED)
-    held_out = training.evaluate(model, synthetic)
+    # classified once, scored at the model's threshold and, below, at the suggested one
+    synthetic_p = model.probabilities(features(synthetic.landmarks))
+    held_out = training.metrics(synthetic.labels, predict(synthetic_p, model.min_confidence))
     result: dict[str, Any] = {
         "model": args.model or "shipped",
         "networks": len(model.networks_),
@@ -325,10 +327,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result["loso"], result["streams"] = _real_figures(args)
     if "at_suggested" in result["loso"]:
         at = result["loso"]["at_suggested"]
-        p = model.probabilities(features(synthetic.landmarks))
-        at["heldout_synthetic_accuracy"] = float(
-            np.mean(predict(p, at["threshold"]) == synthetic.labels)
-        )
+        at["heldout_synthetic_accuracy"] = training.metrics(
+            synthetic.labels, predict(synthetic_p, at["threshold"])
+        )["accuracy"]
     fixtures = Path(args.fixtures) if args.fixtures else default_fixtures_dir()
     if not (fixtures / "landmarks").is_dir():
         result["real"] = {"available": False, "reason": f"no fixtures at {fixtures}"}

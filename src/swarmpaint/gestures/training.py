@@ -56,7 +56,7 @@ class LabelledHands:
     def named_conventions(self) -> npt.NDArray[np.str_]:
         """``conventions``, or ``""`` for every hand where none are given."""
         if self.conventions is None:
-            return np.full(len(self.labels), "").astype(np.str_)
+            return np.full(len(self.labels), "")
         return self.conventions
 
 
@@ -94,7 +94,7 @@ def merge(*sets: LabelledHands) -> LabelledHands:
     k = min(s.landmarks.shape[2] for s in sets)
     conventions = None
     if any(s.conventions is not None for s in sets):
-        conventions = np.concatenate([s.named_conventions() for s in sets]).astype(np.str_)
+        conventions = np.concatenate([s.named_conventions() for s in sets])
     return LabelledHands(
         np.concatenate([s.landmarks[..., :k] for s in sets]),
         np.concatenate([s.labels for s in sets]),

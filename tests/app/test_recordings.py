@@ -282,6 +282,25 @@ def test_fleet_playback_shows_the_recorded_flight_on_the_operator_screen(
     assert all(s["path"]["processed_m"] for s in flying)
 
 
+def test_fleet_playback_shows_each_ticks_events_with_that_ticks_fleet(
+    demo: SessionRecording,
+) -> None:
+    """Every state shown (50 Hz): the path and the mode of a tick appear and go with the fleet
+    state that tick stepped to, never one state early."""
+    screen = Screen()
+    play_fleet(
+        demo, screen, ScaledClock(1000.0, SimClock()), publish_hz=Config().swarm.control_rate_hz
+    )
+    assert len(screen.snapshots) == len(demo.of(TOPIC_FLEET))
+    phases = [s["phase"] for s in screen.snapshots]
+    modes = [s["mode"] for s in screen.snapshots]
+    following = [i for i, p in enumerate(phases) if p == "following_path"]
+    assert following == list(range(following[0], following[-1] + 1))
+    assert modes.index("fly_path") == following[0]
+    assert all(screen.snapshots[i]["path"]["processed_m"] for i in following)
+    assert not screen.snapshots[following[-1] + 1]["path"]["processed_m"]
+
+
 def test_the_cli_replays_on_the_operator_screen_and_plays_the_fleet_back(
     demo_mcap: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

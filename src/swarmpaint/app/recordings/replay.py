@@ -350,17 +350,21 @@ def play_fleet(
     """Play the recorded fleet states to ``publisher`` on ``clock``; returns the states shown.
 
     Each snapshot holds the recorded fleet, the mode and events of the recorded commands and the
-    path being flown; nothing is simulated, so any ``clock`` speed shows the same flight.
+    path being flown; nothing is simulated, so any ``clock`` speed shows the same flight. A fleet
+    state is the fleet after its tick's step, so its time is one control period after the loop
+    time that stamps that tick's commands, mode and path: each is shown with the state of its own
+    tick, never with the one before.
     """
     states: list[FleetState] = recording.of(TOPIC_FLEET)
     if not states:
         return 0
     session = OperatorSession(recording.config, RecordedFleet(states[0]))
     events = _Events(recording, session)
+    dt_s = 1.0 / recording.config.swarm.control_rate_hz
     shown, next_s = 0, -math.inf
     for state in states:
         t_s = state.time_s
-        events.until(t_s)
+        events.until(t_s - dt_s)
         if t_s + _EPS_S < next_s:
             continue
         next_s = max(next_s + 1.0 / publish_hz, t_s)

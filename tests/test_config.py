@@ -105,7 +105,7 @@ def test_a_byte_order_mark_is_accepted(tmp_path: Path) -> None:
             ("session.max_spacing_m", "session.min_spacing_m"),
         ),
         (
-            {"gestures": {"leave_confidence": 0.8}},
+            {"gestures": {"leave_confidence": 0.9}},
             ("gestures.leave_confidence", "gestures.min_confidence"),
         ),
         (

@@ -309,7 +309,13 @@ class MocapConfig:
 class GestureConfig:
     """Gesture recognition and the hold-to-confirm rules (docs/gestures.md)."""
 
-    min_confidence: float = param(0.7, lo=0.0, hi=1.0, doc="rejection threshold")
+    min_confidence: float = param(
+        0.8,
+        lo=0.0,
+        hi=1.0,
+        doc="rejection threshold: the lowest that accepts at most 1 % of real none hands of "
+        "people never seen (swarmpaint bench gestures)",
+    )
     smoothing_s: float = param(0.15, unit="s", lo=0.0, hi=5.0, doc="probability smoothing")
     leave_confidence: float = param(
         0.45, lo=0.0, hi=1.0, doc="hysteresis: a stable gesture is kept while above this"

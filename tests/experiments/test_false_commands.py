@@ -78,9 +78,11 @@ def test_stream_figures_count_real_misses_and_false_commands() -> None:
 
 def test_the_switch_delay_is_the_smoothing_plus_the_confirmation() -> None:
     """From none to a certain 'one': stable once the smoothed probability passes min_confidence
-    (1 - exp(-t / smoothing_s) = 0.7 after 1.2 smoothing_s) and two updates confirm it."""
-    for smoothing_s in (0.15, 0.35):
-        cfg = CFG.replace("gestures", smoothing_s=smoothing_s)
-        delay_s = fc.switch_delay_s(cfg)
-        assert smoothing_s * np.log(1 / 0.3) <= delay_s <= smoothing_s * np.log(1 / 0.3) + 0.1
+    (1 - exp(-t / smoothing_s) = c after ln(1 / (1 - c)) smoothing_s) and two updates confirm it."""
+    for threshold in (0.7, CFG.gestures.min_confidence):
+        for smoothing_s in (0.15, 0.35):
+            cfg = CFG.replace("gestures", smoothing_s=smoothing_s, min_confidence=threshold)
+            delay_s = fc.switch_delay_s(cfg)
+            rise_s = smoothing_s * np.log(1 / (1 - threshold))
+            assert rise_s <= delay_s <= rise_s + 0.1
     assert fc.switch_delay_s(CFG.replace("gestures", min_confidence=1.0)) == float("inf")

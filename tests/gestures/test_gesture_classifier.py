@@ -86,6 +86,15 @@ def test_shipped_model_was_trained_on_every_real_source(real_hands_dir: Path) ->
     assert info["recipe"]["members"] == len(load_default().networks_)
 
 
+def test_shipped_model_rejects_at_the_configured_threshold() -> None:
+    """The model file, the recipe that rebuilds it and the live configuration agree on the
+    rejection threshold, so the bench, `gestures eval` and a session reject the same hands."""
+    threshold = GestureConfig().min_confidence
+    assert load_default().min_confidence == threshold
+    assert load_default().metadata_["recipe"]["min_confidence"] == threshold
+    assert training.Recipe().min_confidence == threshold
+
+
 def test_shipped_model_on_scripted_poses() -> None:
     for g in GESTURES:
         for roll in (-0.5, 0.0, 0.5):

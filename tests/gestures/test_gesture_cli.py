@@ -196,7 +196,7 @@ def test_bench_gestures_scores_the_suggested_threshold_too(
     assert 0.0 <= at["worst_accuracy"] <= at["mean_accuracy"] <= 1.0
     assert 0 <= at["missed"] <= result["streams"]["held_streams"]
     assert 0.0 <= at["heldout_synthetic_accuracy"] <= 1.0
-    # the synthetic figure at 0.50, scored independently; on these hands it is not the 0.70 one
+    # the synthetic figure at 0.50, scored independently; on these hands it is not the default one
     hands = training.synthetic_hands(10, training.TEST_SEED)
     p = load_default().probabilities(features(hands.landmarks))
     assert at["heldout_synthetic_accuracy"] == float(np.mean(predict(p, 0.5) == hands.labels))
@@ -218,7 +218,8 @@ def test_bench_gestures_repeats_its_figures_for_a_seed(
     assert runs[0]["loso"]["seed"] == 7
     assert runs[0]["loso"] == runs[1]["loso"]
     assert runs[0]["streams"] == runs[1]["streams"]
-    assert "threshold 0.70, seed 7):" in format_summary(runs[0]["loso"])
+    threshold = Config().gestures.min_confidence
+    assert f"threshold {threshold:.2f}, seed 7):" in format_summary(runs[0]["loso"])
     assert runs[0]["loso"]["members"] == 1
     assert main([*argv, "--members", "2", "--json"]) == 0
     pair = json.loads(capsys.readouterr().out)["loso"]

@@ -82,7 +82,7 @@ class GestureClassifier:
         max_iter: int = 60,
         learning_rate_init: float = 1e-3,
         batch_size: int = 256,
-        min_confidence: float = 0.7,
+        min_confidence: float = GestureConfig().min_confidence,
         random_state: int = 0,
     ) -> None:
         self.hidden_layer_sizes = hidden_layer_sizes

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from swarmpaint.config import GestureConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.files import atomic_write, write_text
 from swarmpaint.gestures.classifier import GestureClassifier
@@ -288,7 +289,7 @@ class Recipe:
     alpha: float = 1e-3
     members: int = 1
     seed: int = TRAIN_SEED
-    min_confidence: float = 0.7
+    min_confidence: float = GestureConfig().min_confidence
 
 
 def _recipe_data(recipe: Recipe, seed: int, real: LabelledHands | None, draw: int) -> LabelledHands:

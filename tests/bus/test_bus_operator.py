@@ -10,10 +10,12 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
+from swarmpaint.app.recordings.replay import ScaledClock, play_fleet
 from swarmpaint.bus import fleet_codec
 from swarmpaint.bus.remote import RemoteFleet
 from swarmpaint.bus.zenoh_session import command_key, open_session
@@ -22,6 +24,8 @@ from swarmpaint.errors import FlightError
 from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS
 from swarmpaint.swarm.fleet import FleetPhase
 from swarmpaint.trajectory.types import TimedPath
+from swarmpaint.ui.protocol import encode_snapshot
+from swarmpaint.vehicles.clock import SimClock
 from swarmpaint.vehicles.emulator import CrazyflieEmulator
 from swarmpaint.vehicles.layout import floor_grid
 
@@ -241,3 +245,27 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
     assert {s.phase for s in states} >= {FleetPhase.TAKING_OFF, FleetPhase.FOLLOWING_PATH}
     flown = [p.path for p in recording.of(TOPIC_PATH) if p.path is not None]
     np.testing.assert_allclose(flown[-1].points_m[[0, -1]], points)
+    # played back state by state, every state that follows the path shows it
+    shown: list[dict[str, Any]] = []
+    play_fleet(
+        recording,
+        _Collect(shown),
+        ScaledClock(1000.0, SimClock()),
+        publish_hz=cfg.swarm.control_rate_hz,
+    )
+    following = [s for s in shown if s["phase"] == "following_path"]
+    assert following
+    assert all(s["path"]["processed_m"] for s in following)
+
+
+class _Collect:
+    """An operator screen that keeps every snapshot as the page would get it."""
+
+    def __init__(self, into: list[dict[str, Any]]) -> None:
+        self.into = into
+
+    def publish(self, snapshot: dict[str, Any]) -> None:
+        self.into.append(json.loads(encode_snapshot(snapshot)))
+
+    def actions(self) -> list[dict[str, Any]]:
+        return []

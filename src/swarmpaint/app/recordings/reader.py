@@ -42,6 +42,8 @@ class SessionRecording:
     """The run's description (source, recording it replayed, ...)."""
     messages: dict[str, list[Any]] = field(default_factory=dict)
     """Decoded messages of every SwarmPaint topic, in file order (loop-time order)."""
+    logged_s: dict[str, list[float]] = field(default_factory=dict)
+    """Loop time each message of :attr:`messages` was written at [s], in the same order."""
     counts: dict[str, int] = field(default_factory=dict)
     """Messages per topic, the Foxglove views included."""
     truncated: bool = False
@@ -114,6 +116,7 @@ class _ReadState:
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.messages: dict[str, list[Any]] = {}
+        self.log_ns: dict[str, list[int]] = {}
         self.counts: dict[str, int] = {}
         self.truncated = False
         self.error = ""
@@ -167,6 +170,7 @@ class _ReadState:
         spec: ChannelSpec | None = CHANNELS.get(topic)
         if spec is not None:
             self.messages.setdefault(topic, []).append(spec.loads(message.data))
+            self.log_ns.setdefault(topic, []).append(message.log_time)
 
     def finish(self, size: int) -> SessionRecording:
         if not self.header_seen:
@@ -180,6 +184,7 @@ class _ReadState:
             config=_config(self.path, metadata),
             meta=_json(self.path, metadata, "meta"),
             messages=self.messages,
+            logged_s={t: [(ns - start_ns) / 1e9 for ns in v] for t, v in self.log_ns.items()},
             counts=self.counts,
             truncated=self.truncated,
             bytes_read=size if self.complete else self.good_offset,

@@ -350,21 +350,20 @@ def play_fleet(
     """Play the recorded fleet states to ``publisher`` on ``clock``; returns the states shown.
 
     Each snapshot holds the recorded fleet, the mode and events of the recorded commands and the
-    path being flown; nothing is simulated, so any ``clock`` speed shows the same flight. A fleet
-    state is the fleet after its tick's step, so its time is one control period after the loop
-    time that stamps that tick's commands, mode and path: each is shown with the state of its own
-    tick, never with the one before.
+    path being flown; nothing is simulated, so any ``clock`` speed shows the same flight. Each
+    state is shown with the commands, mode and path written up to it: those of its own tick (a
+    session's fleet state is the fleet after the tick's step, one control period later than the
+    tick), never those of the next.
     """
     states: list[FleetState] = recording.of(TOPIC_FLEET)
     if not states:
         return 0
     session = OperatorSession(recording.config, RecordedFleet(states[0]))
     events = _Events(recording, session)
-    dt_s = 1.0 / recording.config.swarm.control_rate_hz
     shown, next_s = 0, -math.inf
-    for state in states:
+    for state, logged_s in zip(states, recording.logged_s[TOPIC_FLEET], strict=True):
         t_s = state.time_s
-        events.until(t_s - dt_s)
+        events.until(logged_s)
         if t_s + _EPS_S < next_s:
             continue
         next_s = max(next_s + 1.0 / publish_hz, t_s)

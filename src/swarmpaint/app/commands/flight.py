@@ -38,9 +38,11 @@ def _run(args: argparse.Namespace) -> int:
     from swarmpaint.app.runtime import stop_on_signals
     from swarmpaint.bus.flight import FlightServer
     from swarmpaint.swarm.fleet import Fleet
+    from swarmpaint.vehicles.clock import WallClock
 
     cfg = load_config(args)
-    backend = make_backend(cfg)
+    # the simulator paced to real time, as drones are: operators see it fly at its real speed
+    backend = make_backend(cfg, clock=WallClock())
     stop = threading.Event()
     with stop_on_signals(), Fleet(backend, cfg) as fleet:
         session = getattr(backend, "session", None)  # the bus backend already listens there

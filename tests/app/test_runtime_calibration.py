@@ -79,13 +79,17 @@ def _run(
     model = load_default()
     with make_fleet(cfg) as fleet:
         rt = Runtime(cfg, fleet, ScheduledFrames(frames), SimClock(), model, publisher=screen)
-        rt.run(
-            until=lambda r: r.calibration is not None and r.calibration.finished,
-            max_duration_s=max_s,
-        )
-        if rt.calibration is not None:
-            rt.calibration.join()
+        rt.run(until=_settled, max_duration_s=max_s)
         return rt, [*screen.snapshots, rt.snapshot()], model
+
+
+def _settled(rt: Runtime) -> bool:
+    """The calibration has finished. While its fit runs in the worker thread the simulated loop
+    waits for it, so the next tick picks the outcome up however slow the machine is."""
+    if rt.calibration is None:
+        return False
+    rt.calibration.join()
+    return rt.calibration.finished
 
 
 def _cfg(tmp_path: Path) -> Config:

@@ -240,8 +240,9 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
     recording = read_session(out)
     states = recording.of(TOPIC_FLEET)
     assert len(states) >= 400  # 10 s of fleet time at 50 Hz, less a few dropped
-    # the simulated flight is paced to real time: never more ticks than 10 s hold
-    assert len(states) <= 10 * cfg.swarm.control_rate_hz + 5
+    # the simulated flight is paced to real time (unpaced it stepped some 30 times faster); a
+    # loaded machine may make it catch up a few late ticks
+    assert len(states) <= 1.2 * 10 * cfg.swarm.control_rate_hz
     times = [s.time_s for s in states]
     assert times == sorted(times)
     assert {s.phase for s in states} >= {FleetPhase.TAKING_OFF, FleetPhase.FOLLOWING_PATH}

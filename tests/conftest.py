@@ -9,6 +9,7 @@ allows one at a time).
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from collections.abc import Iterator
@@ -135,3 +136,25 @@ def page(browser: Any) -> Iterator[Any]:
     yield page
     context.close()
     assert errors == [], f"JavaScript errors on the page: {errors}"
+
+
+class PageScreen:
+    """The operator screen's side as a list: every snapshot it was sent, encoded as the page
+    gets it; it sends no action."""
+
+    def __init__(self) -> None:
+        self.snapshots: list[dict[str, Any]] = []
+
+    def publish(self, snapshot: dict[str, Any]) -> None:
+        from swarmpaint.ui.protocol import encode_snapshot
+
+        self.snapshots.append(json.loads(encode_snapshot(snapshot)))
+
+    def actions(self) -> list[dict[str, Any]]:
+        return []
+
+
+@pytest.fixture
+def page_screen() -> PageScreen:
+    """A fresh :class:`PageScreen` for fleet playback tests."""
+    return PageScreen()

@@ -40,7 +40,6 @@ from swarmpaint.config import Config, to_dict
 from swarmpaint.errors import InputDataError
 from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS, bundled_demo_path
 from swarmpaint.swarm.fleet import FleetPhase, FleetState
-from swarmpaint.ui.protocol import encode_snapshot
 from swarmpaint.vehicles.clock import SimClock
 
 DT_S = 1.0 / Config().swarm.control_rate_hz
@@ -246,23 +245,10 @@ def test_a_landmark_recording_replays_as_the_demo_runs_it() -> None:
     assert [c.name for c in run.trace.outcomes if c.accepted] == list(DEMO_COMMANDS)
 
 
-class Screen:
-    """The operator screen's side as a list: every snapshot it was sent, encoded as the page gets it."""
-
-    def __init__(self) -> None:
-        self.snapshots: list[dict[str, Any]] = []
-
-    def publish(self, snapshot: dict[str, Any]) -> None:
-        self.snapshots.append(json.loads(encode_snapshot(snapshot)))
-
-    def actions(self) -> list[dict[str, Any]]:
-        return []
-
-
 def test_fleet_playback_shows_the_recorded_flight_on_the_operator_screen(
-    demo: SessionRecording,
+    demo: SessionRecording, page_screen: Any
 ) -> None:
-    screen = Screen()
+    screen = page_screen
     clock = SimClock()
     shown = play_fleet(demo, screen, ScaledClock(4.0, clock))
     assert shown == len(screen.snapshots) == pytest.approx(demo.end_s * 20 + 1, abs=1)
@@ -283,11 +269,11 @@ def test_fleet_playback_shows_the_recorded_flight_on_the_operator_screen(
 
 
 def test_fleet_playback_shows_each_ticks_events_with_that_ticks_fleet(
-    demo: SessionRecording,
+    demo: SessionRecording, page_screen: Any
 ) -> None:
     """Every state shown (50 Hz): the path and the mode of a tick appear and go with the fleet
     state that tick stepped to, never one state early."""
-    screen = Screen()
+    screen = page_screen
     play_fleet(
         demo, screen, ScaledClock(1000.0, SimClock()), publish_hz=Config().swarm.control_rate_hz
     )

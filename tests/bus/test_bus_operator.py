@@ -24,7 +24,6 @@ from swarmpaint.errors import FlightError
 from swarmpaint.experiments.make_demo_recording import DEMO_COMMANDS
 from swarmpaint.swarm.fleet import FleetPhase
 from swarmpaint.trajectory.types import TimedPath
-from swarmpaint.ui.protocol import encode_snapshot
 from swarmpaint.vehicles.clock import SimClock
 from swarmpaint.vehicles.emulator import CrazyflieEmulator
 from swarmpaint.vehicles.layout import floor_grid
@@ -210,7 +209,7 @@ def test_the_bus_benchmark_times_commands_and_fans_state_out() -> None:
 
 
 def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
-    bus: tuple[Path, Config], tmp_path: Path
+    bus: tuple[Path, Config], tmp_path: Path, page_screen: Any
 ) -> None:
     from swarmpaint.app.recordings.messages import TOPIC_FLEET, TOPIC_PATH
     from swarmpaint.app.recordings.reader import read_session
@@ -249,26 +248,12 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
     flown = [p.path for p in recording.of(TOPIC_PATH) if p.path is not None]
     np.testing.assert_allclose(flown[-1].points_m[[0, -1]], points)
     # played back state by state, every state that follows the path shows it
-    shown: list[dict[str, Any]] = []
     play_fleet(
         recording,
-        _Collect(shown),
+        page_screen,
         ScaledClock(1000.0, SimClock()),
         publish_hz=cfg.swarm.control_rate_hz,
     )
-    following = [s for s in shown if s["phase"] == "following_path"]
+    following = [s for s in page_screen.snapshots if s["phase"] == "following_path"]
     assert following
     assert all(s["path"]["processed_m"] for s in following)
-
-
-class _Collect:
-    """An operator screen that keeps every snapshot as the page would get it."""
-
-    def __init__(self, into: list[dict[str, Any]]) -> None:
-        self.into = into
-
-    def publish(self, snapshot: dict[str, Any]) -> None:
-        self.into.append(json.loads(encode_snapshot(snapshot)))
-
-    def actions(self) -> list[dict[str, Any]]:
-        return []

@@ -43,7 +43,8 @@ class SessionRecording:
     messages: dict[str, list[Any]] = field(default_factory=dict)
     """Decoded messages of every SwarmPaint topic, in file order (loop-time order)."""
     logged_s: dict[str, list[float]] = field(default_factory=dict)
-    """Loop time each message of :attr:`messages` was written at [s], in the same order."""
+    """When each message of :attr:`messages` was written [s], in the same order: its MCAP log
+    time from the recording's start (a session's loop time; the fleet time of a bus recording)."""
     counts: dict[str, int] = field(default_factory=dict)
     """Messages per topic, the Foxglove views included."""
     truncated: bool = False

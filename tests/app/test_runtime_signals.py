@@ -17,7 +17,9 @@ import numpy as np
 import pytest
 
 from swarmpaint.app.operator_runs import make_fleet
-from swarmpaint.app.runtime import Runtime, ScheduledFrames, stop_on_signals, summary_line
+from swarmpaint.app.runtime import Runtime, ScheduledFrames, summary_line
+from swarmpaint.app.signals import Interrupted, signals_deferred, stop_on_signals
+from swarmpaint.app.ticks import TickRecord
 from swarmpaint.config import Config
 from swarmpaint.gestures.synthetic import pose_landmarks
 from swarmpaint.gestures.types import Gesture
@@ -74,6 +76,48 @@ def test_a_signal_ends_the_run_loop_and_a_second_one_is_only_logged(signum: int)
     assert result.duration_s == pytest.approx(6.0, abs=0.05)
     assert [c.name for c in result.commands] == ["take_off"]
     assert summary_line(result).startswith(f"stopped by {name} after 6.0 s: 1 command, ")
+
+
+def _deferred_block(done: list[str]) -> None:
+    with signals_deferred():
+        signal.raise_signal(signal.SIGTERM)  # runs the handler before it returns
+        done.append("the rest of the block")
+    done.append("after the block")
+
+
+def test_a_signal_in_a_deferred_block_stops_where_the_block_ends() -> None:
+    done: list[str] = []
+    with stop_on_signals(), pytest.raises(Interrupted, match="SIGTERM"):
+        _deferred_block(done)
+    assert done == ["the rest of the block"]
+
+
+class Ticks:
+    """A listener that keeps the loop time of every tick it is given, and sends this process
+    SIGTERM while it takes the tick at ``signal_s`` (None: never)."""
+
+    def __init__(self, signal_s: float | None = None) -> None:
+        self.signal_s = signal_s
+        self.t_s: list[float] = []
+
+    def on_tick(self, tick: TickRecord) -> None:
+        self.t_s.append(tick.t_s)
+        if self.signal_s is not None and abs(tick.t_s - self.signal_s) < 1e-9:
+            signal.raise_signal(signal.SIGTERM)
+
+
+def test_a_signal_while_a_tick_is_written_still_gives_that_tick_to_every_listener() -> None:
+    """A recording stopped by a signal holds whole ticks: the signal came while the first
+    listener took the tick at 6 s, and the second listener (a recorder) still gets it."""
+    cfg = Config()
+    first, second = Ticks(signal_s=6.0), Ticks()
+    with stop_on_signals(), make_fleet(cfg) as fleet:
+        frames = ScheduledFrames(_thumbs_up(0.0, 20.0))
+        runtime = Runtime(cfg, fleet, frames, SimClock(), listeners=(first, second))
+        result = runtime.run(max_duration_s=30.0)
+    assert result.stopped_by == "SIGTERM"
+    assert second.t_s[-1] == pytest.approx(6.0)
+    assert len(second.t_s) == round(6.0 * cfg.swarm.control_rate_hz) + 1
 
 
 def _lines(stream: Any) -> queue.Queue[str | None]:

@@ -39,9 +39,9 @@ from swarmpaint.app.runtime import (
     Runtime,
     ScheduledFrames,
     ThreadedFrames,
-    stop_on_signals,
     summary_line,
 )
+from swarmpaint.app.signals import stop_on_signals
 from swarmpaint.app.ticks import TickListener
 from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, InputDataError

@@ -30,9 +30,10 @@ Robustness (a live run goes on for hours and must end cleanly):
   the count;
 - everything kept for the report is of bounded size: the mission recorder's running figures and
   plot trace, the session's latest commands, the formation's running ranges;
-- SIGINT, SIGTERM and SIGHUP (under :func:`stop_on_signals`) end :meth:`Runtime.run` at once
-  with :attr:`RunResult.stopped_by` set; the caller then lands the fleet and closes its files as
-  after any run.
+- SIGINT, SIGTERM and SIGHUP (under :func:`~swarmpaint.app.signals.stop_on_signals`) end
+  :meth:`Runtime.run` at once, with :attr:`RunResult.stopped_by` set, except that a tick being
+  written to the listeners is written whole first; the caller then lands the fleet and closes its
+  files as after any run.
 """
 
 from __future__ import annotations
@@ -41,18 +42,16 @@ import base64
 import logging
 import math
 import queue
-import signal
 import threading
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from types import FrameType
 from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.app.live_calibration import LiveCalibration
+from swarmpaint.app.signals import Interrupted, signals_deferred
 from swarmpaint.app.ticks import CommandOutcome, GestureOutput, TickListener, TickRecord
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
@@ -228,49 +227,6 @@ def check_hands(frame: Frame) -> None:
             )
 
 
-class Interrupted(KeyboardInterrupt):
-    """SIGTERM or SIGHUP (or SIGINT) under :func:`stop_on_signals`: stop as Ctrl-C does."""
-
-    def __init__(self, signal_name: str) -> None:
-        super().__init__(signal_name)
-        self.signal_name = signal_name
-
-
-STOP_SIGNALS = tuple(
-    s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s is not None
-)
-"""The signals that stop a run: Ctrl-C, a service manager's stop, a closed terminal."""
-
-
-@contextmanager
-def stop_on_signals() -> Iterator[None]:
-    """While inside, :data:`STOP_SIGNALS` raise :class:`Interrupted` in the main thread, once.
-
-    So a ``kill`` stops a run exactly as Ctrl-C does: the loop ends, the fleet lands, the
-    recording is closed and the run is reported. A second signal while that happens is only
-    logged, so the landing and the files are finished. Outside the main thread it does nothing.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    received: list[str] = []
-
-    def handler(signum: int, _frame: FrameType | None) -> None:
-        name = signal.Signals(signum).name
-        if received:
-            log.warning("%s: already stopping (landing, closing files)", name)
-            return
-        received.append(name)
-        raise Interrupted(name)
-
-    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for s, old in previous.items():
-            signal.signal(s, old)
-
-
 @dataclass
 class FormationMotion:
     """How far the hand moved, turned and spread the formation: running ranges, O(1) memory."""
@@ -402,7 +358,7 @@ class Runtime:
     ) -> RunResult:
         """Tick until ``until(self)`` is True or ``max_duration_s`` passes (None: forever).
 
-        A KeyboardInterrupt (Ctrl-C, or a signal under :func:`stop_on_signals`) ends the loop
+        A KeyboardInterrupt (Ctrl-C, or a signal under :func:`~swarmpaint.app.signals.stop_on_signals`) ends the loop
         too; the result then names the signal in ``stopped_by``.
         """
         self._start()
@@ -463,17 +419,18 @@ class Runtime:
             fired += self._apply(action)
         state = self.fleet.step(self._dt_s)
         if self.listeners:
-            self._tell(
-                TickRecord(
-                    t_s,
-                    tuple(frames),
-                    tuple(self._gesture_outputs),
-                    tuple(actions),
-                    self._outcomes(fired, notice),
-                    state,
-                    str(session.mode),
+            with signals_deferred():
+                self._tell(
+                    TickRecord(
+                        t_s,
+                        tuple(frames),
+                        tuple(self._gesture_outputs),
+                        tuple(actions),
+                        self._outcomes(fired, notice),
+                        state,
+                        str(session.mode),
+                    )
                 )
-            )
         self.recorder.record(state)
         self._note_formation()
         if self.publisher is not None and t_s + 1e-9 >= self._next_publish_s:

@@ -14,7 +14,7 @@ steps the block after every tick.
 - ``headless``: no operator screen, the simulator's clock (as fast as the CPU allows);
   otherwise the operator screen is served at wall-clock pace, with the webcam unless simulated.
 
-Ctrl-C, SIGTERM and SIGHUP end the loop (:func:`~swarmpaint.app.runtime.stop_on_signals`): the
+Ctrl-C, SIGTERM and SIGHUP end the loop (:func:`~swarmpaint.app.signals.stop_on_signals`): the
 finished trials are already stored, the session is marked ``interrupted``, the fleet lands, and
 running the same participant again resumes.
 """
@@ -37,8 +37,8 @@ from swarmpaint.app.runtime import (
     Publisher,
     Runtime,
     ThreadedFrames,
-    stop_on_signals,
 )
+from swarmpaint.app.signals import stop_on_signals
 from swarmpaint.config import Config
 from swarmpaint.experiments.simulated_participants import (
     SimulatedParticipant,

@@ -49,7 +49,7 @@ def register(sub: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from swarmpaint.app.runtime import Interrupted, stop_on_signals
+    from swarmpaint.app.signals import Interrupted, stop_on_signals
     from swarmpaint.bus.node import Node
     from swarmpaint.vehicles.backend import VehicleBackend
     from swarmpaint.vehicles.clock import WallClock

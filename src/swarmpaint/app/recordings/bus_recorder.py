@@ -18,6 +18,7 @@ from pathlib import Path
 
 from swarmpaint.app.recordings.messages import TOPIC_FLEET, TOPIC_PATH, PathMessage
 from swarmpaint.app.recordings.writer import SessionWriter
+from swarmpaint.app.signals import signals_deferred
 from swarmpaint.bus import fleet_codec
 from swarmpaint.bus.zenoh_session import check_name, fleet_state_key, open_session
 from swarmpaint.config import Config
@@ -64,10 +65,13 @@ def record_bus(
                 if seq <= last_seq:
                     continue
                 last_seq = seq
-                if "path" in info and int(info["path_version"]) != version:
-                    version, path = int(info["path_version"]), carried
-                    writer.write(TOPIC_PATH, state.time_s, PathMessage(state.time_s, version, path))
-                writer.write(TOPIC_FLEET, state.time_s, replace(state, path=path))
+                with signals_deferred():  # a stop signal never splits a state from its path
+                    if "path" in info and int(info["path_version"]) != version:
+                        version, path = int(info["path_version"]), carried
+                        writer.write(
+                            TOPIC_PATH, state.time_s, PathMessage(state.time_s, version, path)
+                        )
+                    writer.write(TOPIC_FLEET, state.time_s, replace(state, path=path))
                 count += 1
                 if first_s is None:
                     first_s = state.time_s

@@ -18,13 +18,13 @@ import pytest
 
 from swarmpaint.app.operator_runs import make_fleet
 from swarmpaint.app.runtime import Runtime, ScheduledFrames, summary_line
-from swarmpaint.app.signals import Interrupted, signals_deferred, stop_on_signals
 from swarmpaint.app.ticks import TickRecord
 from swarmpaint.config import Config
 from swarmpaint.gestures.synthetic import pose_landmarks
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.perception.recording import read_recording
 from swarmpaint.perception.types import Frame, Handedness, HandObservation
+from swarmpaint.signals import Interrupted, signals_deferred, stop_on_signals
 from swarmpaint.vehicles.clock import SimClock
 
 ROOT = Path(__file__).resolve().parents[2]

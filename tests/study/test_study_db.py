@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import signal
 import sqlite3
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from swarmpaint.errors import ConfigError, InputDataError
+from swarmpaint.signals import Interrupted, stop_on_signals
 from swarmpaint.study.db import (
     SCHEMA_VERSION,
     StudyDB,
@@ -172,3 +174,34 @@ def test_answers_replace_and_export_writes_three_csv_files(db: StudyDB, tmp_path
     assert float(by_item[("hand-formation", "mental")]["value"]) == 4.0
     assert by_item[("*", "prefer")]["text"] == "hand-formation"
     assert len(answers) == 3
+
+
+def _signal_during_the_next_statement(db: StudyDB) -> None:
+    """SIGTERM to this process from inside SQLite, while it runs the next statement."""
+    sent: list[int] = []
+
+    def progress() -> int:
+        if not sent:
+            sent.append(signal.SIGTERM)
+            signal.raise_signal(signal.SIGTERM)
+        return 0
+
+    db.conn.set_progress_handler(progress, 1)
+
+
+def test_a_stop_signal_while_a_trial_and_answers_are_stored_waits_for_their_commit(
+    db: StudyDB,
+) -> None:
+    """Ctrl-C or SIGTERM in the middle of a store used to roll back the trial the participant had
+    just finished; now the store commits and the signal stops the run after it."""
+    session = db.start_session("P01")
+    _signal_during_the_next_statement(db)
+    with stop_on_signals(), pytest.raises(Interrupted, match="SIGTERM"):
+        db.add_trial(session, _trial(1, 0.02), keep_best=3)
+    _signal_during_the_next_statement(db)
+    mine, shared = [("tlx", "mental", 4.0, None)], [("comments", "text", None, "fine")]
+    with stop_on_signals(), pytest.raises(Interrupted, match="SIGTERM"):
+        db.add_answers("P01", "hand-drawing", mine, shared)
+    db.conn.set_progress_handler(None, 1)
+    assert [t["repetition"] for t in db.trials("P01")] == [1]
+    assert db.answered("P01") == {("hand-drawing", "tlx"), ("*", "comments")}

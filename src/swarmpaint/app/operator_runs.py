@@ -41,7 +41,6 @@ from swarmpaint.app.runtime import (
     ThreadedFrames,
     summary_line,
 )
-from swarmpaint.app.signals import stop_on_signals
 from swarmpaint.app.ticks import TickListener
 from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, InputDataError
@@ -50,6 +49,7 @@ from swarmpaint.experiments.report import MissionStats, summarize, write_report
 from swarmpaint.perception.recording import RecordingWriter, read_recording
 from swarmpaint.perception.types import Frame
 from swarmpaint.session import Mode
+from swarmpaint.signals import stop_on_signals
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.trajectory.processing import resample_uniform, screen_to_world
 from swarmpaint.vehicles.clock import Clock, SimClock, WallClock

@@ -30,7 +30,7 @@ Robustness (a live run goes on for hours and must end cleanly):
   the count;
 - everything kept for the report is of bounded size: the mission recorder's running figures and
   plot trace, the session's latest commands, the formation's running ranges;
-- SIGINT, SIGTERM and SIGHUP (under :func:`~swarmpaint.app.signals.stop_on_signals`) end
+- SIGINT, SIGTERM and SIGHUP (under :func:`~swarmpaint.signals.stop_on_signals`) end
   :meth:`Runtime.run` at once, with :attr:`RunResult.stopped_by` set, except that a tick being
   written to the listeners is written whole first; the caller then lands the fleet and closes its
   files as after any run.
@@ -51,7 +51,6 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.app.live_calibration import LiveCalibration
-from swarmpaint.app.signals import Interrupted, signals_deferred
 from swarmpaint.app.ticks import CommandOutcome, GestureOutput, TickListener, TickRecord
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
@@ -62,6 +61,7 @@ from swarmpaint.gestures.stabilizer import GestureStabilizer
 from swarmpaint.gestures.types import COMMAND_GESTURES, command_gestures
 from swarmpaint.perception.types import Frame, HandObservation
 from swarmpaint.session import Command, Mode, OperatorSession
+from swarmpaint.signals import Interrupted, signals_deferred
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.vehicles.clock import Clock
 
@@ -358,7 +358,7 @@ class Runtime:
     ) -> RunResult:
         """Tick until ``until(self)`` is True or ``max_duration_s`` passes (None: forever).
 
-        A KeyboardInterrupt (Ctrl-C, or a signal under :func:`~swarmpaint.app.signals.stop_on_signals`) ends the loop
+        A KeyboardInterrupt (Ctrl-C, or a signal under :func:`~swarmpaint.signals.stop_on_signals`) ends the loop
         too; the result then names the signal in ``stopped_by``.
         """
         self._start()

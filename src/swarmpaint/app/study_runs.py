@@ -14,7 +14,7 @@ steps the block after every tick.
 - ``headless``: no operator screen, the simulator's clock (as fast as the CPU allows);
   otherwise the operator screen is served at wall-clock pace, with the webcam unless simulated.
 
-Ctrl-C, SIGTERM and SIGHUP end the loop (:func:`~swarmpaint.app.signals.stop_on_signals`): the
+Ctrl-C, SIGTERM and SIGHUP end the loop (:func:`~swarmpaint.signals.stop_on_signals`): the
 finished trials are already stored, the session is marked ``interrupted``, the fleet lands, and
 running the same participant again resumes.
 """
@@ -38,7 +38,6 @@ from swarmpaint.app.runtime import (
     Runtime,
     ThreadedFrames,
 )
-from swarmpaint.app.signals import stop_on_signals
 from swarmpaint.config import Config
 from swarmpaint.experiments.simulated_participants import (
     SimulatedParticipant,
@@ -46,6 +45,7 @@ from swarmpaint.experiments.simulated_participants import (
     make_person,
 )
 from swarmpaint.session import Mode
+from swarmpaint.signals import stop_on_signals
 from swarmpaint.study import questionnaires as q
 from swarmpaint.study.db import StudyDB, check_participant_id
 from swarmpaint.study.studyfile import PlannedTrial, Study, plan

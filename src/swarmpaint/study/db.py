@@ -33,6 +33,7 @@ import numpy.typing as npt
 from swarmpaint import __version__
 from swarmpaint.errors import ConfigError, InputDataError
 from swarmpaint.files import check_input_file, check_output_dir, write_text
+from swarmpaint.signals import signals_deferred
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -182,7 +183,9 @@ class StudyDB:
 
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:
-        with self.conn as conn:
+        """One transaction, committed on leaving; a stop signal waits for the commit instead of
+        rolling back a trial or questionnaire the participant has just finished."""
+        with signals_deferred(), self.conn as conn:
             yield conn
 
     # -- meta ---------------------------------------------------------------------------
@@ -322,19 +325,24 @@ class StudyDB:
     # -- answers ------------------------------------------------------------------------
 
     def add_answers(
-        self, participant_id: str, condition: str, rows: Sequence[tuple[str, str, Any, Any]]
+        self,
+        participant_id: str,
+        condition: str,
+        rows: Sequence[tuple[str, str, Any, Any]],
+        shared: Sequence[tuple[str, str, Any, Any]] = (),
     ) -> None:
-        """Store answer rows ``(questionnaire, item, value, text)`` in one transaction.
-
-        After the last condition the preference and comments rows go under condition ``*``
-        (the caller passes them so); a row answered again replaces the earlier one.
+        """Store answer rows ``(questionnaire, item, value, text)`` of ``condition``, and the
+        ``shared`` rows under condition ``*`` (the preference and comments, after the last
+        condition), in one transaction: a questionnaire is stored whole or not at all. A row
+        answered again replaces the earlier one.
         """
         stamp = now_utc()
         with self._transaction() as conn:
             conn.executemany(
                 "INSERT OR REPLACE INTO answer (participant_id, condition, questionnaire, item, "
                 "value, text, answered_utc) VALUES (?, ?, ?, ?, ?, ?, ?)",
-                [(participant_id, condition, q, i, v, t, stamp) for q, i, v, t in rows],
+                [(participant_id, condition, q, i, v, t, stamp) for q, i, v, t in rows]
+                + [(participant_id, "*", q, i, v, t, stamp) for q, i, v, t in shared],
             )
 
     def answered(self, participant_id: str) -> set[tuple[str, str]]:

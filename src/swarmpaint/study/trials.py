@@ -43,6 +43,7 @@ from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
 from swarmpaint.session import Mode, OperatorSession
 from swarmpaint.session.formation_control import FormationPose, HandFormationMapper
+from swarmpaint.signals import signals_deferred
 from swarmpaint.study import questionnaires as q
 from swarmpaint.study.db import StudyDB, TrialRecord
 from swarmpaint.study.scoring import pattern_polyline, targeting_score, tracing_score
@@ -253,17 +254,7 @@ class ConditionBlock:
             r for r in rows if not (self.is_last and r.questionnaire in (q.PREFERENCE, q.COMMENTS))
         ]
         shared = [r for r in rows if r not in mine]
-        self.db.add_answers(
-            self.participant_id,
-            self._condition_id,
-            [(r.questionnaire, r.item, r.value, r.text) for r in mine],
-        )
-        if shared:
-            self.db.add_answers(
-                self.participant_id,
-                "*",
-                [(r.questionnaire, r.item, r.value, r.text) for r in shared],
-            )
+        self.db.add_answers(self.participant_id, self._condition_id, mine, shared)
         self.state = "done"
         self.message = "thank you: study finished" if self.is_last else "condition finished"
 
@@ -409,8 +400,9 @@ class ConditionBlock:
     # -- storing -----------------------------------------------------------------------------
 
     def _store(self, record: TrialRecord, session: OperatorSession) -> None:
-        self.db.add_trial(self.session_id, record, self.study.keep_best)
-        self.stored.append(record)
+        with signals_deferred():  # a stop signal never loses the trial just finished
+            self.db.add_trial(self.session_id, record, self.study.keep_best)
+            self.stored.append(record)
         self.last_score = {
             "mean_error_m": record.mean_error_m,
             "max_error_m": record.max_error_m,

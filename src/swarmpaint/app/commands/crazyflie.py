@@ -131,7 +131,7 @@ def _drop_links(specs: list[str]) -> dict[int, float]:
 
 
 def _emulate(args: argparse.Namespace) -> int:
-    from swarmpaint.app.signals import Interrupted, stop_on_signals
+    from swarmpaint.signals import Interrupted, stop_on_signals
     from swarmpaint.vehicles.emulator import CrazyflieEmulator, EmulatorFaults
 
     cfg = load_config(args)

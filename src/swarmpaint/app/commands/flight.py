@@ -35,8 +35,8 @@ def register(sub: Any) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from swarmpaint.app.backends import make_backend
-    from swarmpaint.app.signals import stop_on_signals
     from swarmpaint.bus.flight import FlightServer
+    from swarmpaint.signals import stop_on_signals
     from swarmpaint.swarm.fleet import Fleet
     from swarmpaint.vehicles.clock import WallClock
 

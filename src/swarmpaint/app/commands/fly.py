@@ -79,9 +79,9 @@ def _run(args: argparse.Namespace) -> int:
     # The simulator, the swarm stack and matplotlib load here, not when the parser is built.
     from swarmpaint.app.mission import MISSION_PHASES, LiveView, fly_mission
     from swarmpaint.app.show_runs import SHOW_PHASES
-    from swarmpaint.app.signals import stop_on_signals
     from swarmpaint.experiments.plots import write_plots
     from swarmpaint.experiments.report import summarize, write_report
+    from swarmpaint.signals import stop_on_signals
 
     cfg = load_config(args)
     check_output_dir(args.out, "report folder")

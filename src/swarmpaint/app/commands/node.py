@@ -49,8 +49,8 @@ def register(sub: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from swarmpaint.app.signals import Interrupted, stop_on_signals
     from swarmpaint.bus.node import Node
+    from swarmpaint.signals import Interrupted, stop_on_signals
     from swarmpaint.vehicles.backend import VehicleBackend
     from swarmpaint.vehicles.clock import WallClock
     from swarmpaint.vehicles.layout import floor_grid

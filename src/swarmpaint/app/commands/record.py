@@ -32,7 +32,7 @@ def register(sub: Any) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from swarmpaint.app.recordings.bus_recorder import record_bus
-    from swarmpaint.app.signals import Interrupted, stop_on_signals
+    from swarmpaint.signals import Interrupted, stop_on_signals
 
     cfg = load_config(args)
     check_mcap_output(args.out)

@@ -175,7 +175,7 @@ def _headless(
     recording: SessionRecording, cfg: Config, listeners: tuple[TickListener, ...]
 ) -> Rerun:
     from swarmpaint.app.recordings.replay import rerun
-    from swarmpaint.app.signals import stop_on_signals
+    from swarmpaint.signals import stop_on_signals
     from swarmpaint.vehicles.clock import SimClock
 
     with stop_on_signals():
@@ -199,7 +199,7 @@ def _screen(args: argparse.Namespace, cfg: Config) -> AbstractContextManager[Ope
     import contextlib
     import webbrowser
 
-    from swarmpaint.app.signals import stop_on_signals
+    from swarmpaint.signals import stop_on_signals
     from swarmpaint.ui.server import OperatorServer
 
     @contextlib.contextmanager

@@ -18,11 +18,11 @@ from pathlib import Path
 
 from swarmpaint.app.recordings.messages import TOPIC_FLEET, TOPIC_PATH, PathMessage
 from swarmpaint.app.recordings.writer import SessionWriter
-from swarmpaint.app.signals import signals_deferred
 from swarmpaint.bus import fleet_codec
 from swarmpaint.bus.zenoh_session import check_name, fleet_state_key, open_session
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
+from swarmpaint.signals import signals_deferred
 
 log = logging.getLogger(__name__)
 

@@ -2,8 +2,8 @@
 
 A run stopped by a service manager (SIGTERM) or a closed terminal (SIGHUP) must land the fleet and
 close its files exactly as after Ctrl-C. :func:`stop_on_signals` turns those signals into
-:class:`Interrupted` in the main thread; :func:`signals_deferred` marks a block (one tick written
-to a recording) that a signal waits for instead of interrupting it.
+:class:`Interrupted` in the main thread; :func:`signals_deferred` marks a block (a tick written to
+a recording, a transaction of the study database) that a signal waits for instead of cutting it.
 """
 
 from __future__ import annotations

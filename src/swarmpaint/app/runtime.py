@@ -358,8 +358,9 @@ class Runtime:
     ) -> RunResult:
         """Tick until ``until(self)`` is True or ``max_duration_s`` passes (None: forever).
 
-        A KeyboardInterrupt (Ctrl-C, or a signal under :func:`~swarmpaint.signals.stop_on_signals`) ends the loop
-        too; the result then names the signal in ``stopped_by``.
+        A KeyboardInterrupt (Ctrl-C, or a signal under
+        :func:`~swarmpaint.signals.stop_on_signals`) ends the loop too; the result then names the
+        signal in ``stopped_by``.
         """
         self._start()
         assert self.session is not None

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "swarmpaint"
-BASE = {"config", "errors", "files", "parsing"}
+BASE = {"config", "errors", "files", "parsing", "signals"}
 ALLOWED: dict[str, set[str]] = {
     "trajectory": BASE,
     "vehicles": BASE,

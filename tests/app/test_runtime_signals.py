@@ -118,6 +118,7 @@ def test_a_signal_while_a_tick_is_written_still_gives_that_tick_to_every_listene
     assert result.stopped_by == "SIGTERM"
     assert second.t_s[-1] == pytest.approx(6.0)
     assert len(second.t_s) == round(6.0 * cfg.swarm.control_rate_hz) + 1
+    assert result.recorder.stats.ticks == len(second.t_s)  # the report holds that tick too
 
 
 def _lines(stream: Any) -> queue.Queue[str | None]:

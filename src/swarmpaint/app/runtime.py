@@ -32,7 +32,7 @@ Robustness (a live run goes on for hours and must end cleanly):
   plot trace, the session's latest commands, the formation's running ranges;
 - SIGINT, SIGTERM and SIGHUP (under :func:`~swarmpaint.signals.stop_on_signals`) end
   :meth:`Runtime.run` at once, with :attr:`RunResult.stopped_by` set, except that a tick being
-  written to the listeners is written whole first; the caller then lands the fleet and closes its
+  written to the listeners and the report is written whole first; the caller then lands the fleet and closes its
   files as after any run.
 """
 
@@ -419,8 +419,8 @@ class Runtime:
         for action in actions:
             fired += self._apply(action)
         state = self.fleet.step(self._dt_s)
-        if self.listeners:
-            with signals_deferred():
+        with signals_deferred():  # the report and the recording both hold this tick, or neither
+            if self.listeners:
                 self._tell(
                     TickRecord(
                         t_s,
@@ -432,8 +432,8 @@ class Runtime:
                         str(session.mode),
                     )
                 )
-        self.recorder.record(state)
-        self._note_formation()
+            self.recorder.record(state)
+            self._note_formation()
         if self.publisher is not None and t_s + 1e-9 >= self._next_publish_s:
             period = 1.0 / self.publish_hz
             self._next_publish_s = max(self._next_publish_s + period, t_s)

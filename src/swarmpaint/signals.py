@@ -82,9 +82,8 @@ def signals_deferred() -> Iterator[None]:
     raises :class:`Interrupted` where the block ends instead of wherever it came.
 
     The run loop hands each tick to its listeners (the recording, the live view) and its report
-    inside one, so
-    a recording stopped by a signal holds whole ticks: never a tick's hand frames without their
-    gestures, nor half a message. Keep the block short; Ctrl-C waits for it."""
+    inside one, so a recording stopped by a signal holds whole ticks: never a tick's hand frames
+    without their gestures, nor half a message. Keep the block short; Ctrl-C waits for it."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return

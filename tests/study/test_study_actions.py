@@ -54,6 +54,9 @@ def test_study_answers_keep_condition_and_answers_with_numbers_as_floats() -> No
         ({"answers": {"tlx": {"mental": float("nan")}}}, "answers.tlx.mental must be a finite"),
         ({"answers": {"tlx": {"": 1}}}, "answers.tlx key must be non-empty text"),
         ({"answers": {"comments": "x" * 2001}}, "answers.comments is 2001 characters long"),
+        ({"answers": {"comments": "cut \ud83d"}}, "answers.comments holds half of a character"),
+        ({"answers": {"tlx": {"m\udc00": 1}}}, "answers.tlx key holds half of a character"),
+        ({"condition": "c\ud800"}, "condition holds half of a character"),
         (
             {"answers": {"tlx": {f"i{k}": 1 for k in range(MAX_STUDY_ENTRIES + 1)}}},
             "answers.tlx holds 65 entries",
@@ -115,3 +118,14 @@ def test_the_server_accepts_study_actions_only_while_its_snapshots_carry_a_study
             assert refused["ok"] is False
             assert "no study is running" in refused["reason"]
             assert server.actions() == []
+
+
+def test_a_cut_emoji_in_the_comments_is_refused_over_the_wire_not_stored() -> None:
+    # A browser's JSON.stringify sends half an emoji as the escape \ud83d; SQLite cannot store it.
+    text = json.dumps(_answers_action(answers={**ANSWERS, "comments": "great \ud83d"}))
+    assert "\\ud83d" in text
+    reply, action = reply_to(text, None, study_running=True)
+    assert action is None
+    assert reply is not None
+    assert reply["ok"] is False
+    assert "study_answers.answers.comments holds half of a character" in reply["reason"]

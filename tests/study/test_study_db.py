@@ -205,3 +205,29 @@ def test_a_stop_signal_while_a_trial_and_answers_are_stored_waits_for_their_comm
     db.conn.set_progress_handler(None, 1)
     assert [t["repetition"] for t in db.trials("P01")] == [1]
     assert db.answered("P01") == {("hand-drawing", "tlx"), ("*", "comments")}
+
+
+def test_a_locked_database_is_one_line_and_the_trial_is_stored_once_the_lock_is_gone(
+    tmp_path: Path,
+) -> None:
+    with StudyDB(tmp_path / "s.sqlite", lock_wait_s=0.0) as db:
+        db.bind_study("mini", "name = 'mini'\n")
+        db.participant("P01")
+        session = db.start_session("P01")
+        other = sqlite3.connect(tmp_path / "s.sqlite", isolation_level=None)
+        other.execute("BEGIN EXCLUSIVE")
+        with pytest.raises(InputDataError, match="stayed locked by another program for 0 s"):
+            db.add_trial(session, _trial(1, 0.03), keep_best=3)
+        other.execute("ROLLBACK")
+        other.close()
+        assert db.trials() == []
+        db.add_trial(session, _trial(1, 0.03), keep_best=3)
+        assert [r["repetition"] for r in db.trials()] == [1]
+
+
+def test_a_read_only_database_is_one_line_naming_the_file(db: StudyDB) -> None:
+    db.conn.execute("PRAGMA query_only = ON")
+    with pytest.raises(InputDataError, match=r"s\.sqlite is read-only .*give a copy as --db"):
+        db.participant("P02")
+    with pytest.raises(InputDataError, match="is read-only"):
+        db.add_answers("P01", "hand-drawing", [("tlx", "mental", 3.0, None)])

@@ -132,8 +132,10 @@ def decode_points(blob: bytes) -> FloatArray:
 class StudyDB:
     """An open study database (``with StudyDB(path) as db``; the file is made when missing)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, lock_wait_s: float = 30.0) -> None:
         self.path = Path(path)
+        self.lock_wait_s = lock_wait_s
+        """How long a write waits for another program's lock on the file before it gives up."""
         self._conn: sqlite3.Connection | None = None
 
     def __enter__(self) -> StudyDB:
@@ -148,7 +150,7 @@ class StudyDB:
         if not new:
             check_input_file(self.path, "study database")
         try:
-            conn = sqlite3.connect(self.path, timeout=30.0)
+            conn = sqlite3.connect(self.path, timeout=self.lock_wait_s)
             conn.execute("PRAGMA foreign_keys = ON")
             version = int(conn.execute("PRAGMA user_version").fetchone()[0])
             tables = conn.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]
@@ -184,9 +186,28 @@ class StudyDB:
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:
         """One transaction, committed on leaving; a stop signal waits for the commit instead of
-        rolling back a trial or questionnaire the participant has just finished."""
-        with signals_deferred(), self.conn as conn:
-            yield conn
+        rolling back a trial or questionnaire the participant has just finished. A write SQLite
+        refuses (a read-only or locked file, a full disk) is rolled back and raised as one line."""
+        try:
+            with signals_deferred(), self.conn as conn:
+                yield conn
+        except sqlite3.OperationalError as exc:
+            raise InputDataError(self._write_refused(exc)) from None
+
+    def _write_refused(self, exc: sqlite3.OperationalError) -> str:
+        """What went wrong with a refused write, and what to do."""
+        where = f"study database {self.path}"
+        resume = "then run the same participant again: the study resumes where it stopped"
+        if "readonly" in str(exc):
+            return (
+                f"{where} is read-only ({exc}): make it writable, or give a copy as --db; {resume}"
+            )
+        if "locked" in str(exc) or "busy" in str(exc):
+            return (
+                f"{where} stayed locked by another program for {self.lock_wait_s:g} s ({exc}): "
+                f"close the program that is writing to it (a database browser?), {resume}"
+            )
+        return f"cannot write to {where} ({exc}): free the disk or fix the file, {resume}"
 
     # -- meta ---------------------------------------------------------------------------
 

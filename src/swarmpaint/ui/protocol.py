@@ -358,6 +358,13 @@ def _study_text(value: Any, where: str, empty: bool = False) -> str:
         raise InputDataError(
             f"{where} is {len(value)} characters long; at most {MAX_STUDY_TEXT_CHARS} allowed"
         )
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise InputDataError(
+            f"{where} holds half of a character (a lone UTF-16 surrogate at position "
+            f"{exc.start}, e.g. a cut emoji); send whole characters"
+        ) from None
     return value
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -206,6 +207,145 @@ def test_a_bad_file_is_one_clear_error_line_and_exit_2(
     assert len(err) == 1
     assert message in err[0]
     assert err[0].startswith("swarmpaint replay: error:")
+
+
+def _edited_copy(
+    source: Path,
+    path: Path,
+    metadata: dict[str, str] | None = None,
+    message: Any = None,
+    until_ns: int | None = None,
+) -> Path:
+    """``source`` copied with the plain ``mcap`` library, its SwarmPaint metadata updated by
+    ``metadata`` and its messages by ``message(topic, obj, log_ns) -> (obj, log_ns)``, and only
+    the messages logged up to ``until_ns`` kept, as a hand-edited file, another program's writer
+    or a run stopped then would leave it."""
+    with source.open("rb") as fh, path.open("wb") as out:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None
+        writer = Writer(out)
+        writer.start()
+        for record in reader.iter_metadata():
+            changed = {**record.metadata, **(metadata or {})}
+            writer.add_metadata(
+                record.name, changed if record.name == METADATA_NAME else dict(record.metadata)
+            )
+        schemas = {
+            s.id: writer.register_schema(s.name, s.encoding, s.data)
+            for s in summary.schemas.values()
+        }
+        channels = {
+            c.id: writer.register_channel(
+                c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata
+            )
+            for c in summary.channels.values()
+        }
+        for _, channel, msg in reader.iter_messages(log_time_order=False):
+            data, log_ns = msg.data, msg.log_time
+            if until_ns is not None and log_ns > until_ns:
+                continue
+            if message is not None and channel.message_encoding == "json":
+                obj, log_ns = message(channel.topic, json.loads(data), log_ns)
+                data = json.dumps(obj).encode()
+            writer.add_message(channels[channel.id], log_ns, data, log_ns)
+        writer.finish()  # type: ignore[no-untyped-call]
+    return path
+
+
+def _at(topic: str, field: str, value: Any, after_s: float = 20.0) -> Any:
+    """A message edit: ``field`` of ``topic``'s messages after ``after_s`` becomes ``value``."""
+
+    def edit(t: str, obj: dict[str, Any], log_ns: int) -> tuple[dict[str, Any], int]:
+        late = obj.get(CHANNELS[t].time_field, 0) > after_s if t in CHANNELS else False
+        return ({**obj, field: value} if t == topic and late else obj), log_ns
+
+    return edit
+
+
+def _far_stamp(t: str, obj: dict[str, Any], log_ns: int) -> tuple[dict[str, Any], int]:
+    return obj, log_ns + (10**16 if t == "/swarmpaint/mode" else 0)
+
+
+@pytest.mark.parametrize(
+    ("metadata", "message", "needle"),
+    [
+        ({"start_unix_ns": "abc"}, None, "metadata 'start_unix_ns' = 'abc' is not a whole number"),
+        ({"start_unix_ns": ""}, None, "metadata 'start_unix_ns' = '' is not a whole number"),
+        (
+            None,
+            _far_stamp,
+            "s after the recording's start, outside 0..recording.max_duration_s = 86400 s",
+        ),
+        (
+            None,
+            _at(TOPIC_HANDS, "tick_s", "1"),
+            "edited.mcap: /swarmpaint/hands: bad swarmpaint.HandFrame message: tick_s = 1: expected a finite",
+        ),
+        (
+            None,
+            _at(TOPIC_GESTURES, "confidence", 10**400),
+            "edited.mcap: /swarmpaint/gestures: bad swarmpaint.Gesture message: int too large",
+        ),
+        (None, _at(TOPIC_FLEET, "time_s", None), "time_s = None: expected a finite number"),
+    ],
+)
+def test_an_edited_or_foreign_written_recording_is_one_line_naming_what_is_wrong(
+    demo_mcap: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    metadata: dict[str, str] | None,
+    message: Any,
+    needle: str,
+) -> None:
+    path = _edited_copy(demo_mcap, tmp_path / "edited.mcap", metadata, message)
+    with pytest.raises(InputDataError, match=re.escape(needle)):
+        read_session(path)
+    assert main(["replay", str(path), "--headless", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert needle in err[0]
+
+
+def test_a_plain_copy_reads_as_the_original(
+    demo_mcap: Path, demo: SessionRecording, tmp_path: Path
+) -> None:
+    copy = read_session(_edited_copy(demo_mcap, tmp_path / "copy.mcap"))
+    assert not copy.truncated
+    assert copy.counts == demo.counts
+    assert copy.end_s == demo.end_s
+
+
+def test_a_recording_stopped_in_flight_replays_to_its_end_as_the_same_run(
+    demo_mcap: Path, demo: SessionRecording, tmp_path: Path
+) -> None:
+    """Ctrl-C or SIGTERM ends a run with the swarm in the air, and the file is closed whole. Its
+    re-run stops where it stopped; it does not fly on until the lost hand lands the swarm."""
+    stop_ns = int(demo.metadata["start_unix_ns"]) + 30 * 10**9
+    stopped = read_session(_edited_copy(demo_mcap, tmp_path / "stopped.mcap", until_ns=stop_ns))
+    assert not stopped.truncated
+    assert stopped.of(TOPIC_FLEET)[-1].airborne.any()
+    run = rerun(stopped, replay_config(stopped), SimClock())
+    comparison = compare(stopped, run)
+    assert comparison.commands_match
+    assert comparison.phases_match
+    assert run.result.duration_s == pytest.approx(stopped.end_s + DT_S)
+    assert len(comparison.recorded) == sum(c.t_s <= 30.0 for c in demo.of(TOPIC_COMMANDS))
+
+
+def test_damage_inside_a_whole_file_is_refused_not_replayed_as_a_cut_file(
+    demo_mcap: Path, tmp_path: Path
+) -> None:
+    data = bytearray(demo_mcap.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # a flipped byte in a chunk: its CRC fails
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(data))
+    with pytest.raises(
+        InputDataError, match=r"damaged\.mcap is damaged after byte \d+ .*use an undamaged copy"
+    ):
+        read_session(path)
+    path.write_bytes(bytes(data[: len(data) * 3 // 4]))  # the same damage in a file cut off later
+    assert read_session(path).truncated
 
 
 def test_record_refuses_a_name_that_is_not_mcap(tmp_path: Path) -> None:

@@ -179,7 +179,15 @@ def test_malformed_recordings_name_the_line(tmp_path: Path, lines: list[str], me
     path = _write_lines(tmp_path / "bad.jsonl", lines) if lines else tmp_path / "bad.jsonl"
     if not lines:
         path.write_text("")
-    with pytest.raises(InputDataError, match=message):
+    with pytest.raises(InputDataError, match=message) as refused:
+        read_recording(path)
+    assert str(refused.value).count(str(path)) == 1  # the file and line named once
+
+
+def test_an_mcap_session_recording_is_sent_to_replay(tmp_path: Path) -> None:
+    path = tmp_path / "session.mcap"
+    path.write_bytes(b"\x89MCAP0\r\n" + bytes(64))
+    with pytest.raises(InputDataError, match=r"session\.mcap is an MCAP session recording, not a"):
         read_recording(path)
 
 

@@ -156,4 +156,8 @@ def test_bad_actions_are_reported_not_raised(rig):
     assert r.session.apply_action({"type": "launch_missiles"}) == []
     assert r.session.apply_action({"type": "mouse_path", "points_px": [[1, 2]]}) == []
     assert r.session.apply_action({}) == []
-    assert sum("bad action" in e for e in r.session.events) == 3
+    # a recording edited by hand (or written by another program) can hold points of any kind
+    for points in ("garbage", [[1, 2, 3], [4, 5]], [["x", 1, 2]], {"a": 1}, [[1, 2, None]]):
+        assert r.session.apply_action({"type": "mouse_path", "points_px": points}) == []
+    assert sum("bad action" in e for e in r.session.events) == 8
+    assert any("mouse_path points must be numbers" in e for e in r.session.events)

@@ -50,6 +50,7 @@ log = logging.getLogger(__name__)
 FORMAT_NAME = "swarmpaint-landmarks"
 FORMAT_VERSION = 1
 _GZIP_MAGIC = b"\x1f\x8b"
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
 MAX_IMAGE_PX = 100_000
 """Largest image width or height accepted in a recording [px]."""
 
@@ -221,7 +222,13 @@ def _open_text(path: Path) -> IO[str]:
     check_input_file(path, "recording")
     try:
         with path.open("rb") as probe:
-            gzipped = probe.read(2) == _GZIP_MAGIC
+            start = probe.read(len(_MCAP_MAGIC))
+        if start == _MCAP_MAGIC:
+            raise InputDataError(
+                f"{path} is an MCAP session recording, not a landmark recording: replay it with "
+                f"`swarmpaint replay {path}`"
+            )
+        gzipped = start[:2] == _GZIP_MAGIC
         raw: Any = gzip.open(path, "rb") if gzipped else path.open("rb")  # noqa: SIM115
     except OSError as exc:
         raise InputDataError(f"cannot open recording {path}: {exc}") from exc
@@ -260,8 +267,9 @@ def _read_frames(lines: IO[str], path: str | Path, limits: RecordingConfig) -> I
         number += 1
         if not line.strip():
             continue
+        value = _parse_json(line, path, number)
         try:
-            frame = frame_from_dict(_parse_json(line, path, number))
+            frame = frame_from_dict(value)
         except InputDataError as exc:
             raise InputDataError(f"{path} line {number}: {exc}") from None
         if frame.timestamp_s < last_t_s:

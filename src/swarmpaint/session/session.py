@@ -891,7 +891,12 @@ class OperatorSession:
         suggested for it (``trajectory.shape_assist = "suggest"``) the session goes to drawing
         mode and flies it once the suggestion is answered.
         """
-        p = np.asarray(points, dtype=float)
+        try:
+            p = np.asarray(points, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputDataError(
+                f"mouse_path points must be numbers in (m, 3) rows: {exc}"
+            ) from None
         if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0 or not np.all(np.isfinite(p)):
             raise InputDataError(
                 f"mouse_path needs at least one finite (m, 3) row x_px, y_px, t_s; got {p.shape}"

@@ -129,8 +129,13 @@ class ChannelSpec:
             value = json.loads(data)
             if not isinstance(value, dict):
                 raise InputDataError("not a JSON object")
+            t_s = value.get(self.time_field)
+            if isinstance(t_s, bool) or not isinstance(t_s, int | float) or not math.isfinite(t_s):
+                raise InputDataError(
+                    f"{self.time_field} = {str(t_s)[:40]}: expected a finite number"
+                )
             return self.decode(value)
-        except (ValueError, KeyError, TypeError, InputDataError) as exc:
+        except (ValueError, KeyError, TypeError, OverflowError, InputDataError) as exc:
             raise InputDataError(f"{self.topic}: bad {self.schema_name} message: {exc}") from None
 
 

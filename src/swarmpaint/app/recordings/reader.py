@@ -5,20 +5,20 @@ against their CRC). A file cut off part-way, as a crash leaves it, ends in a par
 everything before it is kept and :attr:`SessionRecording.truncated` says so, with the bytes read
 and the loop time reached. Refused with one :class:`~swarmpaint.errors.InputDataError` line: a
 file that is not MCAP, one cut inside its header, one without SwarmPaint's metadata (another
-program's MCAP), a channel of another schema version, a message that does not decode.
+program's MCAP), a channel of another schema version, a message that does not decode, a
+message stamped outside ``0..recording.max_duration_s``, and damage (a record that does not
+read) before the data's end of a file that is whole.
 """
 
 from __future__ import annotations
 
 import io
 import json
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
 
 from swarmpaint.app.recordings.messages import CHANNELS, VERSION_KEY, ChannelSpec
@@ -82,14 +82,10 @@ def read_session(path: str | Path) -> SessionRecording:
         for record in StreamReader(stream, emit_chunks=True).records:
             state.take(record)
             state.good_offset = stream.tell()
-    except (McapError, struct.error, ValueError, EOFError, UnicodeDecodeError) as exc:
-        if isinstance(exc, InputDataError):
-            raise
-        state.truncated = True
-        state.error = str(exc)
-    except Exception as exc:  # zstandard.ZstdError and the like: a chunk cut inside its data
-        state.truncated = True
-        state.error = str(exc)
+    except InputDataError:
+        raise
+    except Exception as exc:  # McapError, struct.error, zstandard.ZstdError, ...: a broken record
+        state.broken(exc, whole=data.endswith(MCAP_MAGIC))
     return state.finish(len(data))
 
 
@@ -123,7 +119,21 @@ class _ReadState:
         self.error = ""
         self.good_offset = 0
         self.complete = False
+        self.data_end = False
         self.end_ns: int | None = None
+
+    def broken(self, exc: Exception, whole: bool) -> None:
+        """A record that does not read: the file was cut off there (a crash), and is read up to
+        it. Before the data's end in a whole file (it ends in MCAP's closing magic) it is
+        damage instead, refused: replaying the part before it would pass for the whole run."""
+        if whole and not self.data_end:
+            raise InputDataError(
+                f"{self.path} is damaged after byte {self.good_offset} ({exc}); the file is whole "
+                "(not cut off by a crash), so replaying only its start would hide the damage: use "
+                "an undamaged copy"
+            )
+        self.truncated = True
+        self.error = str(exc)
 
     def take(self, record: Any) -> None:
         if isinstance(record, Chunk):
@@ -139,6 +149,8 @@ class _ReadState:
             self.metadata = dict(record.metadata)
         elif isinstance(record, Message):
             self._take_message(record)
+        elif isinstance(record, DataEnd):
+            self.data_end = True
         elif isinstance(record, Footer):
             self.complete = True
 
@@ -170,19 +182,36 @@ class _ReadState:
         )
         spec: ChannelSpec | None = CHANNELS.get(topic)
         if spec is not None:
-            self.messages.setdefault(topic, []).append(spec.loads(message.data))
+            try:
+                decoded = spec.loads(message.data)
+            except InputDataError as exc:
+                raise InputDataError(f"{self.path}: {exc}") from None
+            self.messages.setdefault(topic, []).append(decoded)
             self.log_ns.setdefault(topic, []).append(message.log_time)
 
     def finish(self, size: int) -> SessionRecording:
         if not self.header_seen:
             raise InputDataError(f"{self.path}: MCAP file cut off inside its header")
         metadata = self._metadata()
-        start_ns = int(metadata.get("start_unix_ns", "0"))
+        start = metadata.get("start_unix_ns", "")
+        if not start.isdigit():
+            raise InputDataError(
+                f"{self.path}: metadata 'start_unix_ns' = {start[:40]!r} is not a whole number "
+                "of nanoseconds (SwarmPaint writes the run's start there)"
+            )
+        start_ns = int(start)
         end_s = 0.0 if self.end_ns is None else (self.end_ns - start_ns) / 1e9
+        config = _config(self.path, metadata)
+        if not -1.0 <= end_s <= config.recording.max_duration_s:
+            raise InputDataError(
+                f"{self.path}: a message is stamped {end_s:.1f} s after the recording's start, "
+                f"outside 0..recording.max_duration_s = {config.recording.max_duration_s:g} s; "
+                "the file was edited or written by another program"
+            )
         return SessionRecording(
             path=self.path,
             metadata=metadata,
-            config=_config(self.path, metadata),
+            config=config,
             meta=_json(self.path, metadata, "meta"),
             messages=self.messages,
             logged_s={t: [(ns - start_ns) / 1e9 for ns in v] for t, v in self.log_ns.items()},

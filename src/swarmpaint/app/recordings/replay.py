@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from swarmpaint.app.operator_runs import LEAD_IN_S, SETTLE_S, make_fleet
 from swarmpaint.app.recordings.messages import (
     TOPIC_ACTIONS,
@@ -167,8 +169,9 @@ def rerun(
 ) -> Rerun:
     """Re-run ``recording`` through the pipeline under ``cfg`` on ``clock`` (module docstring).
 
-    It ends at the recording's end when the recording is cut, else once every frame was fed,
-    the swarm is down and :data:`~swarmpaint.app.operator_runs.SETTLE_S` has passed (at most
+    It ends at the recording's end when the recording is cut or its last fleet state has drones
+    in the air (a run stopped by Ctrl-C or a signal), else once every frame was fed, the swarm is
+    down and :data:`~swarmpaint.app.operator_runs.SETTLE_S` has passed (at most
     :data:`EXTRA_S` after the recording's end).
     """
     hands: list[HandFrame] = recording.of(TOPIC_HANDS)
@@ -177,15 +180,18 @@ def rerun(
     trace = Trace()
     end_s = recording.end_s
     last_frame_s = hands[-1].tick_s if hands else 0.0
+    states: list[FleetState] = recording.of(TOPIC_FLEET)
+    # cut off by a crash, or stopped (Ctrl-C, a signal) with the swarm still in the air
+    ends_early = recording.truncated or bool(states and np.any(states[-1].airborne))
 
     def done(rt: Runtime) -> bool:
-        if recording.truncated:
+        if ends_early:
             return rt.t_s + _EPS_S >= end_s
         landed = rt.session is not None and rt.session.mode == Mode.LANDED
         settled = rt.t_s + _EPS_S >= max(end_s, last_frame_s + SETTLE_S)
         return feed.exhausted and landed and settled
 
-    limit_s = end_s + (1.0 / cfg.swarm.control_rate_hz if recording.truncated else EXTRA_S)
+    limit_s = end_s + (1.0 / cfg.swarm.control_rate_hz if ends_early else EXTRA_S)
     with make_fleet(cfg) as fleet:
         runtime = Runtime(
             cfg, fleet, feed, clock, publisher=publisher, listeners=(trace, *listeners)

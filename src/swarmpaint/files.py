@@ -24,7 +24,7 @@ import io
 import os
 import secrets
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any, Literal, overload
 
@@ -137,28 +137,39 @@ def _first_line(exc: BaseException) -> str:
     return text[0][:200] if text else type(exc).__name__
 
 
-def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
-    """Create the folder ``path`` if needed and prove that files can be created in it."""
+def check_output_dir(path: str | Path, what: str = "output folder", named: str = "") -> Path:
+    """Create the folder ``path`` if needed and prove that files can be created in it.
+    Errors name it as ``what`` and its path, or as ``named`` where given."""
     p = Path(path)
+    named = named or f"{what} {p}"
     if p.exists() and not p.is_dir():
-        raise OutputError(f"{what} {p} is a file, expected a folder: give another path")
+        raise OutputError(f"{named} is a file, expected a folder: give another path")
     try:
         p.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=p):
             pass
     except OSError as exc:
-        raise OutputError(f"cannot write to {what} {p}: {_reason(exc)}") from exc
+        raise OutputError(f"cannot write to {named}: {_reason(exc)}") from exc
     return p
 
 
-def check_output_file(path: str | Path, what: str = "output file") -> Path:
-    """Check that the file ``path`` can be (re)written: not a folder, its folder writable."""
+def check_output_file(
+    path: str | Path, what: str = "output file", inputs: Iterable[str | Path | None] = ()
+) -> Path:
+    """Check that the file ``path`` can be (re)written: not a folder, its folder writable, and
+    none of the command's ``inputs`` (writing it would replace what the command reads)."""
     p = Path(path)
     if p.is_dir():
         raise OutputError(f"{what} {p} is a directory, expected a file name")
     if p.parent.exists() and not p.parent.is_dir():
         raise OutputError(f"cannot write {what} {p}: {p.parent} is a file, expected a folder")
-    check_output_dir(p.parent, f"the folder of {what} {p}")
+    for source in inputs:
+        if source is not None and p.exists() and Path(source).exists() and p.samefile(source):
+            raise OutputError(
+                f"{what} {p} is the input file {source}: give another name, or the input "
+                "would be replaced by what is made from it"
+            )
+    check_output_dir(p.parent, named=f"the folder of {what} {p}")
     return p
 
 

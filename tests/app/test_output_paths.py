@@ -81,3 +81,31 @@ def test_too_many_drones_fail_before_the_screen_is_served(
     assert main(["demo", "--drones", "17", "--no-browser", "--port", "0"]) == 2
     printed = _one_line_error(capsys, "17 drones at 0.5 m spacing do not fit")
     assert "http://" not in printed
+
+
+@pytest.mark.parametrize(
+    ("args", "what"),
+    [
+        (["replay", "{in}", "--headless", "--out", "{dir}", "--record", "{in}"], "recording"),
+        (["replay", "{in}", "--convert", "--out", "{in}"], "recording"),
+        (["trajectory", "process", "{in}", "--out", "{in}"], "processed path"),
+    ],
+)
+def test_an_output_that_is_the_input_file_is_refused_and_the_input_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], what: str
+) -> None:
+    source = tmp_path / ("drawn.csv" if "trajectory" in args else "session.mcap")
+    source.write_bytes(b"the operator's only copy\n")
+    argv = [a.replace("{in}", str(source)).replace("{dir}", str(tmp_path / "r")) for a in args]
+    assert main(argv) == 2
+    _one_line_error(capsys, f"{what} {source} is the input file {source}: give another name")
+    assert source.read_bytes() == b"the operator's only copy\n"
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_an_output_folder_that_cannot_be_made_is_named_once(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    out = Path("/proc/self/swarmpaint-out/path.csv")  # /proc refuses new folders, even to root
+    assert main(["trajectory", "process", "missing.csv", "--out", str(out)]) == 2
+    _one_line_error(capsys, f"cannot write to the folder of processed path {out}: ")

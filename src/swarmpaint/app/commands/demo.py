@@ -158,7 +158,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.show:
         return _run_show(args, cfg)
     recording = args.recording or bundled_demo_path()
-    check_mcap_output(args.record)
+    check_mcap_output(args.record, recording)
     live = live_options(args)
     if args.headless:
         check_output_dir(args.out, "report folder")
@@ -192,7 +192,7 @@ def _run_show(args: argparse.Namespace, cfg: config.Config) -> int:
     from swarmpaint.perception.recording import read_recording, write_recording
 
     plan, cfg = load_checked_show(show_path(args.show), cfg, cfg.swarm.n_drones)
-    check_mcap_output(args.record)
+    check_mcap_output(args.record, args.recording)
     factory = show_fleet_factory(plan)
     if args.recording:
         _, frames = read_recording(args.recording, cfg.recording)

@@ -96,13 +96,14 @@ def live_options(args: argparse.Namespace) -> LiveOptions | None:
     return LiveOptions(port=args.foxglove_port)
 
 
-def check_mcap_output(path: str | None) -> None:
-    """``--record`` of a whole session must name a ``.mcap`` file that can be written."""
+def check_mcap_output(path: str | None, source: str | Path | None = None) -> None:
+    """``--record`` of a whole session must name a ``.mcap`` file that can be written, and not
+    the ``source`` recording it is made from."""
     if path is None:
         return
     if Path(path).suffix.lower() != ".mcap":
         raise InputDataError(f"--record {path}: a session recording is an MCAP file: name it .mcap")
-    check_output_file(path, "recording")
+    check_output_file(path, "recording", inputs=(source,))
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -115,7 +116,7 @@ def _run(args: argparse.Namespace) -> int:
         raise InputDataError(
             "--fleet-only plays the recorded fleet to the operator screen: leave out --headless"
         )
-    check_mcap_output(args.record)
+    check_mcap_output(args.record, args.file)
     recording = _load(args.file)
     if args.fleet_only:
         return _play_fleet(args, recording)
@@ -144,7 +145,7 @@ def _convert(args: argparse.Namespace, cfg: Config) -> int:
 
     if args.out is None:
         raise InputDataError("--convert needs --out OUT.mcap")
-    check_mcap_output(args.out)
+    check_mcap_output(args.out, args.file)
     recording = convert(args.file, args.out, cfg)
     print(f"wrote {len(recording.messages['/swarmpaint/hands'])} hand frames to {args.out}")
     return 0

@@ -42,7 +42,7 @@ def _process(args: argparse.Namespace) -> int:
     from swarmpaint.trajectory.processing import process_path
 
     cfg = config.load(args.config)
-    check_output_file(args.out, "processed path")
+    check_output_file(args.out, "processed path", inputs=(args.input,))
     t_s, points_px, palm_px = read_drawn_csv(args.input, cfg.screen)
     path = process_path(t_s, points_px, palm_px, cfg, method=args.method)
     write_path_csv(args.out, path)

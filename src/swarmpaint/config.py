@@ -457,8 +457,28 @@ def is_loopback_host(name: str) -> bool:
         return False
 
 
+_HOST_LABEL = r"[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
+_HOST_NAME = re.compile(rf"(?=.{{1,253}}$){_HOST_LABEL}(\.{_HOST_LABEL})*\.?")
+
+
+def _is_host(name: str) -> bool:
+    """True for an IP address (IPv6 with or without brackets) or a DNS host name."""
+    bare = name[1:-1] if name.startswith("[") and name.endswith("]") else name
+    try:
+        ipaddress.ip_address(bare)
+    except ValueError:
+        return bare == name and _HOST_NAME.fullmatch(name) is not None
+    return True
+
+
 def check_ui_access(host: str, token: str) -> None:
-    """Raise ConfigError unless ``ui.token`` is usable and a non-loopback ``ui.host`` has one."""
+    """Raise ConfigError unless ``ui.host`` is an address or host name, ``ui.token`` is usable
+    and a non-loopback ``ui.host`` has one."""
+    if not _is_host(host):
+        raise ConfigError(
+            f"ui.host = {host[:80]!r} is not an IP address or host name: give the address to "
+            "serve the operator screen on, such as 127.0.0.1 (this machine only) or 0.0.0.0"
+        )
     if token and token != AUTO_TOKEN:
         if not _TOKEN_CHARS.fullmatch(token):
             raise ConfigError(

@@ -98,6 +98,17 @@ def test_rebinding_host_names_get_no_snapshot(
     assert "t_s" not in response.text
 
 
+@pytest.mark.parametrize(
+    "host", ["user@127.0.0.1", "127.0.0.1#evil", "127.0.0.1/evil", "127.0.0.1?x"]
+)
+def test_host_values_with_more_than_a_host_and_port_are_refused(
+    loopback: OperatorServer, http: httpx.Client, host: str
+) -> None:
+    loopback.publish({"t_s": 1.0})
+    response = http.get(f"http://127.0.0.1:{loopback.port}/api/snapshot", headers={"Host": host})
+    assert response.status_code == 421, response.text
+
+
 @pytest.mark.parametrize("name", REBINDING_NAMES)
 def test_rebinding_names_cannot_open_a_command_websocket(
     loopback: OperatorServer, name: str
@@ -160,6 +171,21 @@ def test_bad_configured_tokens_are_refused_on_load(token: str, needle: str) -> N
         config.from_dict({"ui": {"host": "0.0.0.0", "token": token}})
     with pytest.raises(ConfigError, match=needle):
         OperatorServer(host="0.0.0.0", port=0, token=token)
+
+
+@pytest.mark.parametrize(
+    "host", ["not a host!", "", "127.0.0.1:8765", "a..b", "[localhost]", "-x.example"]
+)
+def test_a_host_that_is_no_address_or_name_is_refused_on_load(host: str) -> None:
+    with pytest.raises(ConfigError, match=r"is not an IP address or host name"):
+        config.from_dict({"ui": {"host": host, "token": "auto"}})
+
+
+@pytest.mark.parametrize(
+    "host", ["0.0.0.0", "::", "[::1]", "localhost", "lab-pc.example.org", "fe80::1"]
+)
+def test_addresses_and_host_names_are_accepted(host: str) -> None:
+    assert config.from_dict({"ui": {"host": host, "token": "auto"}}).ui.host == host
 
 
 def test_off_loopback_without_a_token_is_refused_on_load() -> None:

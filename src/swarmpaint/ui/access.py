@@ -35,11 +35,13 @@ _SIOCGIFADDR = 0x8915
 def split_host(header: str) -> tuple[str, int | None]:
     """Name and port of a Host header value or URL netloc (``[::1]:8765`` -> ``("::1", 8765)``).
 
-    An unparsable value gives ``("", None)``, which no rule accepts.
+    An unparsable value, or one with more than a host and port (``user@127.0.0.1``,
+    ``127.0.0.1/x``, ``127.0.0.1#x``), gives ``("", None)``, which no rule accepts.
     """
     try:
         parts = urlsplit(f"//{header.strip()}")
-        return (parts.hostname or "", parts.port)
+        extra = parts.path or parts.query or parts.fragment or "@" in parts.netloc
+        return ("", None) if extra else (parts.hostname or "", parts.port)
     except ValueError:
         return ("", None)
 

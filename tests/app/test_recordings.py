@@ -499,3 +499,17 @@ def test_fleet_state_round_trips_to_micrometres(
         else math.isinf(back.min_separation_m)
     )
     assert back.phase == FleetPhase.FORMATION
+
+
+def test_the_announced_message_count_is_the_count_a_reader_finds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "s.mcap"
+    assert main(["demo", "--headless", "--out", str(tmp_path / "o"), "--record", str(path)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("recorded "))
+    counts = read_session(path).counts
+    views = counts[TOPIC_SCENE] + counts[TOPIC_LOG]
+    assert line == (
+        f"recorded {sum(counts.values())} messages to {path} "
+        f"({sum(counts.values()) - views} of SwarmPaint's channels, {views} Foxglove views)"
+    )

@@ -97,4 +97,7 @@ def recording_listeners(
     finally:
         written = writer.close()
         if written is not None:
-            announce(f"recorded {writer.count} messages to {written}")
+            announce(
+                f"recorded {writer.count + writer.view_count} messages to {written} "
+                f"({writer.count} of SwarmPaint's channels, {writer.view_count} Foxglove views)"
+            )

@@ -99,7 +99,9 @@ class SessionWriter:
         self.view_hz = view_hz
         self.clock_ns = clock_ns
         self.count = 0
-        """Data messages written."""
+        """Messages written to SwarmPaint's channels."""
+        self.view_count = 0
+        """Messages written to the Foxglove views (the scene and the log)."""
         self.server: Any = None
         """The live Foxglove server while open (``.port`` is its port)."""
         self._file: PartialFile | None = None
@@ -201,6 +203,7 @@ class SessionWriter:
             self._scene.path = message.path
         elif topic == TOPIC_COMMANDS and self._log_channel is not None:
             self._log_channel.log(log_line(message, t_ns), log_time=t_ns)
+            self.view_count += 1
         elif (
             topic == TOPIC_FLEET
             and self._scene_channel is not None
@@ -208,6 +211,7 @@ class SessionWriter:
         ):
             self._next_view_s = max(self._next_view_s + 1.0 / self.view_hz, t_s)
             self._scene_channel.log(self._scene.scene(message, t_ns), log_time=t_ns)
+            self.view_count += 1
 
     def _maybe_flush(self, t_s: float) -> None:
         """Flush what came before ``t_s`` once :attr:`flush_s` has passed: a chunk holds whole

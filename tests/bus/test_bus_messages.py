@@ -95,6 +95,36 @@ def test_a_node_applies_only_newer_setpoints_for_its_own_drones() -> None:
     assert (c.applied, c.out_of_order, c.foreign, c.malformed) == (1, 1, 2, 1)
 
 
+def test_a_node_stops_its_motors_only_on_a_well_formed_stop_newer_than_its_setpoints() -> None:
+    latest = _Latest(offset=0, count=1, monotonic=lambda: 0.0)
+    p = np.zeros((1, 3))
+    latest.on_setpoints(
+        messages.encode_setpoints(messages.Setpoints(5, 0.0, 0, p, p, np.ones(1, bool)))
+    )
+    for stray in (b"\x00", b"", b"garbage that is long enough for a header....", _setpoints(9)):
+        latest.on_stop(stray)
+    latest.on_stop(messages.encode_stop(4, 0.0))  # replayed: older than the setpoints
+    latest.on_stop(messages.encode_stop(9, 0.0) + b"x")  # a stop with a tail
+    assert not latest.stop.is_set()
+    assert latest.counters.stops_dropped == 6
+    latest.on_stop(messages.encode_stop(6, 0.0))
+    assert latest.stop.is_set()
+
+
+def _setpoints(seq: int) -> bytes:
+    p = np.zeros((1, 3))
+    return messages.encode_setpoints(messages.Setpoints(seq, 0.0, 0, p, p, np.ones(1, bool)))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_state_message_with_nan_or_infinity_is_refused(bad: float) -> None:
+    p = np.zeros((2, 3))
+    for positions, velocities, t_s in ((p + bad, p, 0.0), (p, p + bad, 0.0), (p, p, bad)):
+        msg = messages.State(1, t_s, 0, positions, velocities, np.ones(2, bool), np.zeros(2, bool))
+        with pytest.raises(InputDataError, match="bus state holds NaN or infinity"):
+            messages.decode_state(messages.encode_state(msg))
+
+
 def test_a_zenoh_configuration_file_is_the_base_and_a_bad_one_is_named(tmp_path: object) -> None:
     from pathlib import Path
 

@@ -146,6 +146,27 @@ def test_a_node_whose_flight_process_goes_away_hovers_then_lands(
     assert said[2] == "every drone landed"
 
 
+def test_a_node_that_joins_a_formed_swarm_is_ignored_and_takes_no_drone_down(
+    config_file: tuple[Path, Config],
+) -> None:
+    """A second node started for drones 0-2 (a typo in --offset) while node a flies them."""
+    path, cfg = config_file
+    with nodes(path, ("a", 0, 3), ("b", 3, 3)):
+        backend = BusBackend(cfg)
+        with Fleet(backend, cfg) as fleet:
+            fleet.take_off()
+            _step_until(fleet, lambda: fleet.is_idle)
+            with nodes(path, ("late", 0, 3)):
+                _step_until(fleet, lambda: "late" in backend.refused)
+                for _ in range(round(1.0 / DT_S)):  # a second more: nothing is lost
+                    state = fleet.step(DT_S)
+                    assert state.withdrawn is None
+                    assert state.airborne.all()
+            assert set(backend.nodes) == {"a", "b"}
+            fleet.land()
+            _step_until(fleet, lambda: fleet.phase is FleetPhase.LANDED)
+
+
 def test_nodes_that_do_not_cover_the_swarm_are_named(config_file: tuple[Path, Config]) -> None:
     path, cfg = config_file
     cfg = cfg.replace("bus", discover_timeout_s=3.0)

@@ -6,7 +6,9 @@ liveliness tokens naming their drones. :meth:`BusBackend.open` waits until the t
 sends every node its slice of the setpoints and assembles the swarm's state from the nodes' latest
 messages. A node whose token goes away, or that is silent for ``bus.node_timeout_s``, has lost its
 drones: they are reported ``withdrawn`` at their last positions, and the fleet keeps clear of them
-(``swarm.on_drone_lost``). State messages out of order are dropped.
+(``swarm.on_drone_lost``). State messages out of order are dropped. A node that joins after
+:meth:`BusBackend.open` is ignored with a warning: every drone is flown by then, so it could
+only serve drones another node flies.
 """
 
 from __future__ import annotations
@@ -84,6 +86,9 @@ class BusBackend:
         """State messages applied."""
         self.received_bytes = 0
         """Bytes of the state messages applied."""
+        self.refused: list[str] = []
+        """Nodes that joined after :meth:`open` (their drones are already flown): ignored."""
+        self._formed = False
 
     @property
     def n_drones(self) -> int:
@@ -132,6 +137,8 @@ class BusBackend:
         except BaseException:
             self.close()
             raise
+        with self._lock:
+            self._formed = True
         self._pacer.restart()
 
     def problems(self) -> list[str]:
@@ -221,6 +228,15 @@ class BusBackend:
                 if name in self._nodes and self._nodes[name].alive:
                     log.warning("node %s left the bus: its drones are lost", name)
                     self._nodes[name].alive = False
+            elif name not in self._nodes and self._formed:
+                if name not in self.refused:  # a typo in --offset, a spare radio: never let it
+                    self.refused.append(name)  # take over, or count as lost, flying drones
+                    log.warning(
+                        "node %s (drones %d-%d) joined a swarm already formed: ignored, stop it",
+                        name,
+                        offset,
+                        offset + count - 1,
+                    )
             elif name not in self._nodes:
                 self._nodes[name] = _NodeView(offset, count)
                 self._handles.append(

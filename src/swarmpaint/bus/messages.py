@@ -162,6 +162,17 @@ def decode_setpoints(data: bytes) -> Setpoints:
     return Setpoints(h.seq, h.t_s, h.offset, p, v, a)
 
 
+def decode_stop(data: bytes) -> Header:
+    """A stop-motors message (its header, nothing after it); InputDataError when malformed."""
+    h = decode_header(data)
+    if h.kind is not Kind.STOP or len(data) != _HEADER.size:
+        raise InputDataError(
+            f"expected a stop message of {_HEADER.size} bytes, got {h.kind.name.lower()} "
+            f"of {len(data)}"
+        )
+    return h
+
+
 def decode_state(data: bytes) -> State:
     """A state message; InputDataError when malformed."""
     h = decode_header(data)
@@ -174,4 +185,6 @@ def decode_state(data: bytes) -> State:
         raise InputDataError("bus state message ends in a problem list that is not JSON") from None
     if not (isinstance(problems, list) and all(isinstance(x, str) for x in problems)):
         raise InputDataError("bus state message's problems are not a list of strings")
+    if not (np.isfinite(h.t_s) and np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+        raise InputDataError("bus state holds NaN or infinity")
     return State(h.seq, h.t_s, h.offset, p, v, air, withdrawn, problems)

@@ -53,6 +53,8 @@ class NodeCounters:
     malformed: int = 0
     foreign: int = 0
     """Setpoints for other drones than this node's."""
+    stops_dropped: int = 0
+    """Stop messages dropped: malformed, or not newer than the last setpoints."""
 
 
 class _Latest:
@@ -83,6 +85,23 @@ class _Latest:
                 self.msg = msg
                 self.received_s = self._monotonic()
                 self.counters.applied += 1
+
+    def on_stop(self, payload: bytes) -> None:
+        """The flight's stop-motors message: applied when well-formed and newer than the last
+        setpoints (the flight numbers both from one counter), so that a stray or replayed
+        message never drops drones out of the air."""
+        try:
+            header = messages.decode_stop(payload)
+        except InputDataError as exc:
+            self.counters.stops_dropped += 1
+            log.warning("dropped a malformed stop message: %s", exc)
+            return
+        with self._lock:
+            if self.msg is not None and header.seq <= self.msg.seq:
+                self.counters.stops_dropped += 1
+                log.warning("dropped a stop message older than the last setpoints")
+                return
+        self.stop.set()
 
     def get(self) -> tuple[messages.Setpoints | None, float]:
         with self._lock:
@@ -129,7 +148,8 @@ class Node:
                 lambda sample: self._latest.on_setpoints(sample.payload.to_bytes()),
             )
             stopper = session.declare_subscriber(
-                stop_key(self._swarm), lambda _sample: self._latest.stop.set()
+                stop_key(self._swarm),
+                lambda sample: self._latest.on_stop(sample.payload.to_bytes()),
             )
             publisher = session.declare_publisher(state_key(self._swarm, self._name))
             self._backend.open()

@@ -13,7 +13,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.distance import pdist
 
 from swarmpaint.config import Config
-from swarmpaint.errors import FlightError
+from swarmpaint.errors import FlightError, InputDataError
 from swarmpaint.swarm.fleet import Fleet, FleetPhase, _spread_layout, _waiting_above
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.trajectory.types import TimedPath
@@ -167,6 +167,17 @@ def test_set_formation_pose_moves_slots_without_reassignment() -> None:
     fleet.set_formation_pose([0, 0, 1], 0.01)
     spacing = pdist(fleet.step(DT_S).goals_m).min()
     assert spacing >= CFG.swarm.safety_distance_m
+
+
+def test_a_formation_pose_with_a_nan_centre_is_refused_and_the_goals_kept() -> None:
+    fleet = _hovering(3)
+    fleet.go_to_formation(Shape.LINE, [0, 0, 1], 0.6, 0.0)
+    before = fleet.step(DT_S).goals_m
+    for centre in ([math.nan, 0, 1], [0, math.inf, 1]):
+        with pytest.raises(InputDataError, match="formation centre must be 3 finite numbers"):
+            fleet.set_formation_pose(centre)
+    assert np.all(np.isfinite(fleet.step(DT_S).goals_m))
+    assert_allclose(fleet.state.goals_m, before)
 
 
 def test_formation_is_kept_inside_the_geofence_or_refused() -> None:

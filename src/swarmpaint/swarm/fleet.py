@@ -58,7 +58,7 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from swarmpaint.config import Config
-from swarmpaint.errors import ConfigError, FlightError
+from swarmpaint.errors import ConfigError, FlightError, InputDataError
 from swarmpaint.swarm.assignment import (
     assign_slots,
     capt_separation_m,
@@ -691,6 +691,8 @@ class Fleet:
         """Slots of the current shape, the centre moved (if needed) so every slot is inside."""
         assert self._shape is not None
         centre = np.asarray(center_m, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(centre)):  # the slots are made at 0: check the centre here
+            raise InputDataError(f"formation centre must be 3 finite numbers [m], got {center_m!r}")
         slots = formation_slots(
             self._shape, self.n_drones, np.zeros(3), self._spacing(spacing_m), rotation_rad
         )

@@ -89,14 +89,22 @@ def test_too_many_drones_fail_before_the_screen_is_served(
         (["replay", "{in}", "--headless", "--out", "{dir}", "--record", "{in}"], "recording"),
         (["replay", "{in}", "--convert", "--out", "{in}"], "recording"),
         (["trajectory", "process", "{in}", "--out", "{in}"], "processed path"),
+        (
+            ["calibrate", "--recording", "{x}", "--model", "{in}", "--out", "{in}"],
+            "personal gesture model",
+        ),
+        (["gestures", "combine", "--models", "{x}", "{in}", "--out", "{in}"], "gesture model"),
     ],
 )
 def test_an_output_that_is_the_input_file_is_refused_and_the_input_kept(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], what: str
 ) -> None:
     source = tmp_path / ("drawn.csv" if "trajectory" in args else "session.mcap")
+    if "--model" in args or "--models" in args:
+        source = tmp_path / "base.npz"  # the operator's base model
     source.write_bytes(b"the operator's only copy\n")
     argv = [a.replace("{in}", str(source)).replace("{dir}", str(tmp_path / "r")) for a in args]
+    argv = [a.replace("{x}", str(tmp_path / "other")) for a in argv]
     assert main(argv) == 2
     _one_line_error(capsys, f"{what} {source} is the input file {source}: give another name")
     assert source.read_bytes() == b"the operator's only copy\n"

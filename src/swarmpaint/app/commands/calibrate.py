@@ -76,10 +76,11 @@ def _gesture_list(text: str) -> tuple[Gesture, ...]:
 
 def _calibrate(args: argparse.Namespace) -> int:
     from swarmpaint.gestures import calibration
-    from swarmpaint.gestures.classifier import load_configured
+    from swarmpaint.gestures.classifier import default_model_path, load_configured
 
     cfg = load_config(args)
-    out = check_output_file(args.out, "personal gesture model")
+    base = cfg.gestures.model or default_model_path()
+    out = check_output_file(args.out, "personal gesture model", inputs=(base,))
     model = load_configured(cfg.gestures)
     gestures = args.gestures or calibration.CALIBRATION_ORDER[:-1]
     steps = calibration.schedule(args.lead_in, args.seconds, args.none_seconds, gestures)

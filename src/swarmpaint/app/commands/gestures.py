@@ -380,7 +380,7 @@ def _combine(args: argparse.Namespace) -> int:
     from swarmpaint.gestures import training
     from swarmpaint.gestures.classifier import GestureClassifier
 
-    check_output_file(args.out, "gesture model")
+    check_output_file(args.out, "gesture model", inputs=args.models)
     model = GestureClassifier.ensemble([GestureClassifier.load(m) for m in args.models])
     result = training.evaluate(model, training.synthetic_hands(args.test, training.TEST_SEED))
     info = {"combined": [Path(m).name for m in args.models]}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import pickle
 from pathlib import Path
 from typing import Any
@@ -270,6 +271,36 @@ def test_network_counts_and_layer_lists_are_validated(
     np.savez(tmp_path / "v3.npz", **dict(arrays, meta=np.frombuffer(raw, np.uint8)))
     with pytest.raises(ModelError, match="reads 1 or 2"):
         GestureClassifier.load(tmp_path / "v3.npz")
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        ({"min_confidence": "high"}, "min_confidence = high is not a number in 0..1"),
+        ({"min_confidence": [0.8]}, "min_confidence = [0.8] is not a number in 0..1"),
+        ({"min_confidence": 5}, "min_confidence = 5 is not a number in 0..1"),
+        ({"min_confidence": None}, "min_confidence = None is not a number in 0..1"),
+        ({"min_confidence": "drop"}, "'min_confidence'"),
+        ({"classes": "twice"}, "a class is named twice"),
+    ],
+)
+def test_hand_edited_metadata_is_one_model_error(
+    small_model: GestureClassifier, tmp_path: Path, change: dict[str, object], needle: str
+) -> None:
+    good = small_model.save(tmp_path / "good.npz")
+    with np.load(good) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    meta = json.loads(arrays["meta"].tobytes())
+    if change.get("min_confidence") == "drop":
+        del meta["min_confidence"]
+    elif change.get("classes") == "twice":
+        meta["classes"] = [meta["classes"][0]] * len(meta["classes"])
+    else:
+        meta.update(change)
+    raw = json.dumps(meta).encode()
+    np.savez(tmp_path / "bad.npz", **dict(arrays, meta=np.frombuffer(raw, np.uint8)))
+    with pytest.raises(ModelError, match=re.escape(needle)):
+        GestureClassifier.load(tmp_path / "bad.npz")
 
 
 def test_untrained_model_says_so() -> None:

@@ -351,7 +351,12 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
             "retrain with `swarmpaint gestures train`"
         )
     try:
-        [Gesture(c) for c in meta["classes"]]
+        classes = [Gesture(c) for c in meta["classes"]]
+        if len(set(classes)) != len(classes):
+            raise ValueError(f"a class is named twice in {meta['classes']}")
+        confidence = meta["min_confidence"]
+        if type(confidence) not in (int, float) or not 0.0 <= confidence <= 1.0:
+            raise ValueError(f"min_confidence = {str(confidence)[:40]} is not a number in 0..1")
         layers = [meta["n_layers"]] if version == 1 else meta["n_layers"]
         ok = (
             isinstance(layers, list)
@@ -359,7 +364,9 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
             and all(type(n) is int and 1 <= n <= 8 for n in layers)
         )
     except (KeyError, TypeError, ValueError) as exc:
-        raise ModelError(f"{where}: bad classes or layers in metadata: {exc}") from exc
+        raise ModelError(
+            f"{where}: bad classes, min_confidence or layers in metadata: {exc}"
+        ) from exc
     if not ok:
         raise ModelError(
             f"{where}: n_layers must be an integer from 1 to 8 (format 1) or a list of 1 to "

@@ -361,6 +361,53 @@ def test_a_wrong_schema_version_is_one_clear_line(tmp_path: Path) -> None:
         read_study(not_sqlite)
 
 
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (
+            "UPDATE trial SET time_s = 'fast' WHERE id = 1",
+            "trial row 1: time_s = 'fast', expected a time",
+        ),
+        (
+            "UPDATE trial SET time_s = -5 WHERE id = 2",
+            "trial row 2: time_s = -5.0, expected a time",
+        ),
+        ("UPDATE trial SET time_s = 9e999 WHERE id = 1", "time_s = inf"),
+        (
+            "UPDATE trial SET mean_error_m = -1 WHERE id = 3",
+            "mean_error_m = -1.0, expected an error",
+        ),
+        ("UPDATE trial SET repetition = 'x' WHERE id = 1", "repetition = 'x'"),
+        ("UPDATE trial SET kept = 2 WHERE id = 1", "kept = 2, expected 0 or 1"),
+        (
+            "UPDATE trial_drone SET error_m = 'x' WHERE rowid = 1",
+            "trial_drone row 1: error_m = 'x'",
+        ),
+        (
+            "UPDATE trial_stream SET points = 'text' WHERE rowid = 1",
+            "points = 'text', expected a blob",
+        ),
+        (
+            "UPDATE answer SET value = 1e300 WHERE rowid = 1",
+            "answer row 1: value = 1e+300, expected a rating",
+        ),
+        ("UPDATE answer SET value = 'seven' WHERE rowid = 1", "value = 'seven'"),
+    ],
+)
+def test_a_hand_edited_value_is_named_not_averaged_into_the_report(
+    tmp_path: Path, edit: str, needle: str
+) -> None:
+    trials, answers = known_study(n_people=1)
+    db = build_db(tmp_path / "edited.sqlite", trials, answers)
+    with sqlite3.connect(db) as conn:
+        conn.execute(edit)
+    conn.close()
+    with pytest.raises(InputDataError, match=re.escape(needle)) as err:
+        read_study(db)
+    assert str(err.value).startswith(f"study database {db}: ")
+    assert "was the file edited?" in str(err.value)
+
+
 @pytest.mark.slow  # a whole report: about 10 s
 def test_the_figures_exist_as_png_and_svg(report: tuple[Path, list[Path], list[Trial]]) -> None:
     out, paths, _ = report

@@ -132,6 +132,7 @@ def _read(conn: sqlite3.Connection, path: Path) -> StudyData:
             f"study database {path} has schema version {version}, this SwarmPaint reads version "
             f"{SCHEMA_VERSION}: give a database written by swarmpaint study run of this version"
         )
+    _check_values(conn, path)
     meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
     trials = _trials(conn)
     answers = tuple(
@@ -158,6 +159,54 @@ def _read(conn: sqlite3.Connection, path: Path) -> StudyData:
         item_order=settings.item_order,
         simulated=simulated,
     )
+
+
+_NUMBER = "typeof({c}) NOT IN ('integer', 'real')"
+_VALUE_CHECKS = (
+    ("trial", "time_s", f"{_NUMBER} OR {{c}} < 0 OR {{c}} > 1e7", "a time of 0 s or more"),
+    *(
+        (
+            "trial",
+            c,
+            f"{{c}} IS NOT NULL AND ({_NUMBER} OR {{c}} < 0 OR {{c}} > 1e6)",
+            "an error of 0 m or more",
+        )
+        for c in ("max_error_m", "mean_error_m", "rmse_m", "centroid_error_m")
+    ),
+    (
+        "trial",
+        "repetition",
+        "typeof({c}) != 'integer' OR {c} < 1",
+        "a repetition number of 1 or more",
+    ),
+    ("trial", "completed", "{c} NOT IN (0, 1)", "0 or 1"),
+    ("trial", "kept", "{c} NOT IN (0, 1)", "0 or 1"),
+    ("trial_drone", "error_m", f"{_NUMBER} OR {{c}} < 0 OR {{c}} > 1e6", "an error of 0 m or more"),
+    ("trial_drone", "drone", "typeof({c}) != 'integer' OR {c} < 0", "a drone index"),
+    ("trial_stream", "points", "typeof({c}) != 'blob'", "a blob of float64 rows"),
+    (
+        "answer",
+        "value",
+        f"{{c}} IS NOT NULL AND ({_NUMBER} OR {{c}} < 0 OR {{c}} > 100)",
+        "a rating of 0 to 100",
+    ),
+)
+"""(table, column, SQL condition of a bad value, what a good one is): every value SwarmPaint
+writes passes; a hand-edited one that fails is named rather than averaged into the report."""
+
+
+def _check_values(conn: sqlite3.Connection, path: Path) -> None:
+    for table, column, bad, good in _VALUE_CHECKS:
+        row = conn.execute(
+            f"SELECT rowid, {column} FROM {table} WHERE {bad.format(c=column)} LIMIT 1"
+        ).fetchone()
+        if row is not None:
+            shown = f"{len(row[1])} bytes" if isinstance(row[1], bytes) else repr(row[1])[:40]
+            raise InputDataError(
+                f"study database {path}: {table} row {row[0]}: {column} = {shown}, expected "
+                f"{good}; SwarmPaint does not write that: was the file edited? restore it or "
+                "mend that row"
+            )
 
 
 def _trials(conn: sqlite3.Connection) -> tuple[TrialRecord, ...]:

@@ -133,6 +133,15 @@ def test_a_link_dropped_in_formation_leaves_an_obstacle_and_the_drone_lands_itse
     assert least >= CFG.swarm.safety_distance_m
 
 
+def test_a_mission_that_loses_every_drone_stops_there_and_reports_them_lost() -> None:
+    with emulated(2, drop_link={0: 4.0, 1: 4.0}) as (emulator, flying):
+        record, _ = fly_mission(flying, 2, "square")
+        _wait_for(lambda: _motors_off(emulator) == [True, True])  # setpoint timeouts land them
+    report = summarize(record)
+    assert report["drones_withdrawn"] == 2
+    assert report["phases_completed"] == ["take_off"]
+
+
 def _wait_for(done: Callable[[], bool], timeout_s: float = 30.0) -> None:
     """Wait, bounded, for an emulated drone that flies on its own (no fleet steps the time)."""
     ticks = threading.Event()

@@ -7,7 +7,9 @@ grows the flight zone to hold the drones; :class:`LiveView` shows the flight fro
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+import logging
 import math
 from collections.abc import Callable
 from typing import Any
@@ -26,6 +28,7 @@ from swarmpaint.trajectory.types import TimedPath
 from swarmpaint.vehicles.layout import floor_grid
 
 FloatArray = npt.NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 PATH_SHAPES = (Shape.SQUARE, Shape.CIRCLE, Shape.TRIANGLE)
 """The 1 m shapes a mission can fly (the choices of ``swarmpaint fly --shape``)."""
@@ -36,6 +39,10 @@ MAX_ZONE_M = 1000.0
 HOLD_FORMATION_S = 1.0
 
 MISSION_PHASES = ("take_off", "follow_path", "formation", "land")
+
+
+class _SwarmLostError(Exception):
+    """Every drone was lost: no mission phase is left to fly."""
 
 
 def fly_mission(
@@ -53,7 +60,6 @@ def fly_mission(
     if cfg.vehicle.backend == "simulator":
         cfg = fit_zone(cfg, n, Shape(shape))
     dt_s = 1.0 / cfg.swarm.control_rate_hz
-    height_m = cfg.swarm.takeoff_height_m
     recorder = MissionRecorder(cfg.swarm.safety_distance_m, cfg.zone)
     backend = make_backend(cfg, n, seed=seed)
 
@@ -69,32 +75,53 @@ def fly_mission(
                 recorder.completed(what)
                 return
             tick(fleet)
+            lost = fleet.state.withdrawn
+            if lost is not None and lost.all():
+                log.error(
+                    "mission stopped in phase %s: every drone was lost (no state from any of "
+                    "them); each one's setpoint timeout lands it: check the links",
+                    what,
+                )
+                raise _SwarmLostError
         raise FlightError(f"mission phase {what} did not finish within {timeout_s} s")
 
-    with Fleet(backend, cfg) as fleet:
-        recorder.record(fleet.state)
-        fleet.take_off(height_m)
-        until(fleet, lambda: fleet.is_idle, "take_off", 60.0)
-        path = shape_path(Shape(shape), height_m, cfg.trajectory.speed_mps)
-        fleet.follow_path(path, PATH_FORMATION, cfg.swarm.spacing_m)
-        until(
-            fleet,
-            lambda: fleet.phase is not FleetPhase.FOLLOWING_PATH,
-            "follow_path",
-            120.0 + 2 * path.duration_s,
-        )
-        fleet.go_to_formation(shape, np.array([0.0, 0.0, height_m]), cfg.swarm.spacing_m)
-        hold_until = [math.inf]
-
-        def formed() -> bool:
-            if fleet.is_idle and math.isinf(hold_until[0]):
-                hold_until[0] = fleet.state.time_s + HOLD_FORMATION_S
-            return fleet.state.time_s >= hold_until[0]
-
-        until(fleet, formed, "formation", 180.0)
-        fleet.land()
-        until(fleet, lambda: fleet.phase is FleetPhase.LANDED, "land", 60.0)
+    # every drone lost: the record says how far the mission came
+    with Fleet(backend, cfg) as fleet, contextlib.suppress(_SwarmLostError):
+        _phases(fleet, cfg, shape, recorder, until)
     return recorder.finish(), cfg
+
+
+def _phases(
+    fleet: Fleet,
+    cfg: Config,
+    shape: str,
+    recorder: MissionRecorder,
+    until: Callable[[Fleet, Callable[[], bool], str, float], None],
+) -> None:
+    """Take off, follow the shape's path, form the shape, land."""
+    height_m = cfg.swarm.takeoff_height_m
+    recorder.record(fleet.state)
+    fleet.take_off(height_m)
+    until(fleet, lambda: fleet.is_idle, "take_off", 60.0)
+    path = shape_path(Shape(shape), height_m, cfg.trajectory.speed_mps)
+    fleet.follow_path(path, PATH_FORMATION, cfg.swarm.spacing_m)
+    until(
+        fleet,
+        lambda: fleet.phase is not FleetPhase.FOLLOWING_PATH,
+        "follow_path",
+        120.0 + 2 * path.duration_s,
+    )
+    fleet.go_to_formation(shape, np.array([0.0, 0.0, height_m]), cfg.swarm.spacing_m)
+    hold_until = [math.inf]
+
+    def formed() -> bool:
+        if fleet.is_idle and math.isinf(hold_until[0]):
+            hold_until[0] = fleet.state.time_s + HOLD_FORMATION_S
+        return fleet.state.time_s >= hold_until[0]
+
+    until(fleet, formed, "formation", 180.0)
+    fleet.land()
+    until(fleet, lambda: fleet.phase is FleetPhase.LANDED, "land", 60.0)
 
 
 def shape_path(shape: Shape, height_m: float, speed_mps: float, step_m: float = 0.02) -> TimedPath:

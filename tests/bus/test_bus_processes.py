@@ -167,6 +167,41 @@ def test_a_node_that_joins_a_formed_swarm_is_ignored_and_takes_no_drone_down(
             _step_until(fleet, lambda: fleet.phase is FleetPhase.LANDED)
 
 
+def test_a_second_process_of_a_flying_nodes_name_cuts_both_off_and_the_rest_fly_on(
+    config_file: tuple[Path, Config],
+) -> None:
+    """Two radios would fly two sets of drones into the same slots: neither gets setpoints."""
+    path, cfg = config_file
+    cfg = cfg.replace("swarm", on_drone_lost="hover")
+    with nodes(path, ("a", 0, 3), ("b", 3, 3)):
+        backend = BusBackend(cfg)
+        with Fleet(backend, cfg) as fleet:
+            fleet.take_off()
+            _step_until(fleet, lambda: fleet.is_idle)
+            with nodes(path, ("a", 0, 3)):
+                _step_until(fleet, lambda: fleet.state.withdrawn is not None)
+                assert backend.nodes["a"] == (0, 3, False)
+                assert fleet.state.withdrawn is not None
+                assert fleet.state.withdrawn.tolist() == [True] * 3 + [False] * 3
+                _step_until(fleet, lambda: fleet.is_idle)
+                assert fleet.state.airborne[3:].all()
+            fleet.land()
+            _step_until(fleet, lambda: fleet.phase is FleetPhase.LANDED)
+
+
+def test_two_node_processes_of_one_name_are_refused_before_take_off(
+    config_file: tuple[Path, Config],
+) -> None:
+    path, cfg = config_file
+    cfg = cfg.replace("bus", discover_timeout_s=3.0)
+    with (
+        nodes(path, ("a", 0, 3), ("b", 3, 3)),
+        nodes(path, ("a", 0, 3)),
+        pytest.raises(DeviceError, match="two node processes are named a"),
+    ):
+        Fleet(BusBackend(cfg), cfg).open()
+
+
 def test_nodes_that_do_not_cover_the_swarm_are_named(config_file: tuple[Path, Config]) -> None:
     path, cfg = config_file
     cfg = cfg.replace("bus", discover_timeout_s=3.0)

@@ -47,7 +47,11 @@ class _NodeView:
 
     offset: int
     count: int
+    instance: str
+    """The node process's random id; another id under the same name is a second process."""
     alive: bool = True
+    twice: bool = False
+    """A second process runs under this name (both would fly the same drones)."""
     seq: int = 0
     received_s: float = -np.inf
     problems: tuple[str, ...] = ()
@@ -222,12 +226,22 @@ class BusBackend:
         parsed = parse_node_token(str(sample.key_expr))
         if parsed is None:
             return
-        name, offset, count = parsed
+        name, offset, count, instance = parsed
         with self._lock:
+            view = self._nodes.get(name)
             if sample.kind == zenoh.SampleKind.DELETE:
-                if name in self._nodes and self._nodes[name].alive:
+                if view is not None and view.alive:
                     log.warning("node %s left the bus: its drones are lost", name)
-                    self._nodes[name].alive = False
+                    view.alive = False
+            elif view is not None and view.instance != instance and not view.twice:
+                view.twice = True  # before take-off: refused (_coverage_problem)
+                if self._formed:  # in flight: no setpoints to either, so both hover, then land
+                    log.error(
+                        "two node processes are named %s: its drones are lost; give every node "
+                        "its own --name",
+                        name,
+                    )
+                    view.alive = False
             elif name not in self._nodes and self._formed:
                 if name not in self.refused:  # a typo in --offset, a spare radio: never let it
                     self.refused.append(name)  # take over, or count as lost, flying drones
@@ -238,7 +252,7 @@ class BusBackend:
                         offset + count - 1,
                     )
             elif name not in self._nodes:
-                self._nodes[name] = _NodeView(offset, count)
+                self._nodes[name] = _NodeView(offset, count, instance)
                 self._handles.append(
                     self._session.declare_subscriber(
                         state_key(self._swarm, name),
@@ -292,6 +306,9 @@ class BusBackend:
         twice = np.flatnonzero(served > 1)
         beyond = [k for k, v in self._nodes.items() if v.offset + v.count > self._n]
         silent = [k for k, v in self._nodes.items() if v.alive and np.isinf(v.received_s)]
+        twice_named = [k for k, v in self._nodes.items() if v.twice]
+        if twice_named:
+            return f"two node processes are named {', '.join(twice_named)}"
         if missing.size:
             return f"no node serves drone(s) {_ranges(missing)}"
         if twice.size:

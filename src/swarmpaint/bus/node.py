@@ -16,6 +16,7 @@ backend.
 from __future__ import annotations
 
 import logging
+import secrets
 import threading
 import time
 from collections.abc import Callable
@@ -155,7 +156,9 @@ class Node:
             self._backend.open()
             try:
                 token = session.liveliness().declare_token(
-                    node_token_key(self._swarm, self._name, self._offset, n)
+                    node_token_key(
+                        self._swarm, self._name, self._offset, n, secrets.token_hex(4)
+                    )
                 )
                 log.info(
                     "node %s: drones %d-%d on the bus",

@@ -67,9 +67,10 @@ def operator_tokens(swarm: str) -> str:
     return f"{ROOT}/{swarm}/alive/operator/*"
 
 
-def node_token_key(swarm: str, node: str, offset: int, count: int) -> str:
-    """A node's liveliness token: it names the swarm-wide drones the node owns."""
-    return f"{ROOT}/{swarm}/alive/node/{node}/{offset}/{count}"
+def node_token_key(swarm: str, node: str, offset: int, count: int, instance: str) -> str:
+    """A node's liveliness token: it names the swarm-wide drones the node owns, and the node
+    process (``instance``, random), so that two processes started with one name are told apart."""
+    return f"{ROOT}/{swarm}/alive/node/{node}/{offset}/{count}/{instance}"
 
 
 def node_tokens(swarm: str) -> str:
@@ -82,13 +83,13 @@ def flight_token_key(swarm: str) -> str:
     return f"{ROOT}/{swarm}/alive/flight"
 
 
-def parse_node_token(key: str) -> tuple[str, int, int] | None:
-    """(node, offset, count) of a node token key, or None for another key."""
+def parse_node_token(key: str) -> tuple[str, int, int, str] | None:
+    """(node, offset, count, instance) of a node token key, or None for another key."""
     parts = key.split("/")
-    if len(parts) != 7 or parts[2:4] != ["alive", "node"]:
+    if len(parts) != 8 or parts[2:4] != ["alive", "node"]:
         return None
     try:
-        return parts[4], int(parts[5]), int(parts[6])
+        return parts[4], int(parts[5]), int(parts[6]), parts[7]
     except ValueError:
         return None
 

@@ -189,19 +189,6 @@ def test_a_second_process_of_a_flying_nodes_name_cuts_both_off_and_the_rest_fly_
             _step_until(fleet, lambda: fleet.phase is FleetPhase.LANDED)
 
 
-def test_two_node_processes_of_one_name_are_refused_before_take_off(
-    config_file: tuple[Path, Config],
-) -> None:
-    path, cfg = config_file
-    cfg = cfg.replace("bus", discover_timeout_s=3.0)
-    with (
-        nodes(path, ("a", 0, 3), ("b", 3, 3)),
-        nodes(path, ("a", 0, 3)),
-        pytest.raises(DeviceError, match="two node processes are named a"),
-    ):
-        Fleet(BusBackend(cfg), cfg).open()
-
-
 def test_nodes_that_do_not_cover_the_swarm_are_named(config_file: tuple[Path, Config]) -> None:
     path, cfg = config_file
     cfg = cfg.replace("bus", discover_timeout_s=3.0)

@@ -156,9 +156,7 @@ class Node:
             self._backend.open()
             try:
                 token = session.liveliness().declare_token(
-                    node_token_key(
-                        self._swarm, self._name, self._offset, n, secrets.token_hex(4)
-                    )
+                    node_token_key(self._swarm, self._name, self._offset, n, secrets.token_hex(4))
                 )
                 log.info(
                     "node %s: drones %d-%d on the bus",

@@ -230,7 +230,9 @@ class BusBackend:
         with self._lock:
             view = self._nodes.get(name)
             if sample.kind == zenoh.SampleKind.DELETE:
-                if view is not None and view.alive:
+                if view is not None and view.instance != instance and not self._formed:
+                    view.twice = False  # the second process left before take-off
+                elif view is not None and view.alive:
                     log.warning("node %s left the bus: its drones are lost", name)
                     view.alive = False
             elif view is not None and view.instance != instance and not view.twice:

@@ -71,18 +71,18 @@ def fly_mission(
 
     def until(fleet: Fleet, done: Callable[[], bool], what: str, timeout_s: float) -> None:
         for _ in range(math.ceil(timeout_s / dt_s)):
-            if done():
-                recorder.completed(what)
-                return
-            tick(fleet)
             lost = fleet.state.withdrawn
-            if lost is not None and lost.all():
+            if lost is not None and lost.all():  # before done(): the landing it starts is no end
                 log.error(
                     "mission stopped in phase %s: every drone was lost (no state from any of "
                     "them); each one's setpoint timeout lands it: check the links",
                     what,
                 )
                 raise _SwarmLostError
+            if done():
+                recorder.completed(what)
+                return
+            tick(fleet)
         raise FlightError(f"mission phase {what} did not finish within {timeout_s} s")
 
     # every drone lost: the record says how far the mission came

@@ -272,6 +272,7 @@ def _far_stamp(t: str, obj: dict[str, Any], log_ns: int) -> tuple[dict[str, Any]
     [
         ({"start_unix_ns": "abc"}, None, "metadata 'start_unix_ns' = 'abc' is not a whole number"),
         ({"start_unix_ns": ""}, None, "metadata 'start_unix_ns' = '' is not a whole number"),
+        ({"start_unix_ns": "²"}, None, "metadata 'start_unix_ns' = '²' is not a whole number"),
         (
             None,
             _far_stamp,

@@ -194,7 +194,7 @@ class _ReadState:
             raise InputDataError(f"{self.path}: MCAP file cut off inside its header")
         metadata = self._metadata()
         start = metadata.get("start_unix_ns", "")
-        if not start.isdigit():
+        if not (start.isascii() and start.isdigit()):  # "²" is a digit to isdigit, not to int
             raise InputDataError(
                 f"{self.path}: metadata 'start_unix_ns' = {start[:40]!r} is not a whole number "
                 "of nanoseconds (SwarmPaint writes the run's start there)"

@@ -20,6 +20,7 @@ from swarmpaint.experiments.loso import (
     predict,
     real_ways,
     summary,
+    threshold_left_out,
 )
 from swarmpaint.gestures import training
 from swarmpaint.gestures.calibration import WAYS
@@ -103,6 +104,29 @@ def test_summary_and_threshold_follow_the_probabilities() -> None:
     text = format_summary(s)
     assert "worst 66.67 % (b)" in text
     assert "none accepted as a command (pooled): 33.33 %" in text
+
+
+def test_a_threshold_chosen_without_a_source_is_scored_on_that_source() -> None:
+    """Source a's `none` hand needs 0.75 to be rejected, b's only 0.65. Chosen on b alone, a's
+    threshold lets its `none` hand through; chosen on a alone, b's rejects b's unsure one. The
+    threshold chosen on both rejects every `none` hand: the optimistic figure."""
+    none = GESTURES.index(Gesture.NONE)
+    rows = np.zeros((4, len(GESTURES)))
+    rows[0, [0, none]] = [0.72, 0.28]  # a: none, accepted as one below 0.75
+    rows[1, 0] = 1.0  # a: one, right at any threshold
+    rows[2, [0, none]] = [0.62, 0.38]  # b: none, accepted as one below 0.65
+    rows[3, [0, none]] = [0.70, 0.30]  # b: one, rejected at 0.75
+    result = _hand_made(rows.tolist(), ["none", "one", "none", "one"], [0, 0, 1, 1])
+    assert choose_threshold(result, max_none_accepted=0.0) == pytest.approx(0.75)
+    left = threshold_left_out(result, max_none_accepted=0.0)
+    assert left["thresholds"] == pytest.approx([0.65, 0.75])
+    assert left["none_accepted_rate"] == pytest.approx(1 / 2)
+    assert left["mean_accuracy"] == pytest.approx(1 / 2)
+    assert summary(result, 0.75)["pooled"]["none_accepted_rate"] == 0.0
+    # where no threshold keeps the others' none hands out, the highest is used
+    rows[2, [0, none]] = [0.99, 0.01]
+    sure = _hand_made(rows.tolist(), ["none", "one", "none", "one"], [0, 0, 1, 1])
+    assert threshold_left_out(sure, max_none_accepted=0.0)["thresholds"][0] == pytest.approx(0.95)
 
 
 def test_hands_whose_thumb_contradicts_their_label_are_scored_apart_as_well() -> None:

@@ -204,6 +204,12 @@ def test_bench_gestures_scores_the_suggested_threshold_too(
     text = format_text(result)
     assert "lowest threshold with real none accepted <= 100.0 %: 0.50; scored at it:" in text
     assert f"held-out synthetic people {100 * at['heldout_synthetic_accuracy']:.2f} %" in text
+    # chosen without each source, the threshold is 0.50 too: the same hands are accepted
+    left = loso["threshold_left_out"]
+    assert left["thresholds"] == [0.5] * len(loso["sources"])
+    assert left["none_accepted_rate"] == at["none_accepted_rate"]
+    assert left["mean_accuracy"] == pytest.approx(at["mean_accuracy"])
+    assert "that threshold chosen on the other sources alone (0.50-0.50)" in text
 
 
 def test_bench_gestures_repeats_its_figures_for_a_seed(

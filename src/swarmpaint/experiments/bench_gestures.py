@@ -40,6 +40,7 @@ from swarmpaint.experiments.loso import (
     predict,
     recall_text,
     summary,
+    threshold_left_out,
 )
 from swarmpaint.experiments.mediapipe_cost import format_mediapipe, measure_mediapipe
 from swarmpaint.gestures import training
@@ -233,6 +234,7 @@ def _real_figures(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
     suggested = choose_threshold(loso, args.max_none_accepted)
     figures["suggested_threshold"] = suggested
     figures["max_none_accepted"] = args.max_none_accepted
+    figures["threshold_left_out"] = threshold_left_out(loso, args.max_none_accepted)
     figures["seed"] = recipe.seed
     figures["members"] = recipe.members
     figures["calibrated"] = calibrated(loso, cfg.gestures.min_confidence)
@@ -345,16 +347,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def _suggestion(loso: dict[str, Any]) -> str:
     target = f"real none accepted <= {100 * loso['max_none_accepted']:.1f} %"
+    left = loso["threshold_left_out"]
+    carried = (
+        f"  that threshold chosen on the other sources alone ({min(left['thresholds']):.2f}-"
+        f"{max(left['thresholds']):.2f}), each source scored at its own: mean source "
+        f"{100 * left['mean_accuracy']:.2f} %, worst {100 * left['worst_accuracy']:.2f} %, "
+        f"none accepted {100 * left['none_accepted_rate']:.2f} %"
+    )
     if loso["suggested_threshold"] is None:
-        return f"  no threshold up to 0.95 keeps {target}"
-    line = f"  lowest threshold with {target}: {loso['suggested_threshold']:.2f}"
+        return f"  no threshold up to 0.95 keeps {target}\n{carried}"
+    lines = [f"  lowest threshold with {target}: {loso['suggested_threshold']:.2f}"]
     at = loso.get("at_suggested")
-    if at is None:
-        return line
-    synthetic = at.get("heldout_synthetic_accuracy")
-    return "\n".join(
-        [
-            line + "; scored at it:",
+    if at is not None:
+        synthetic = at.get("heldout_synthetic_accuracy")
+        lines[0] += "; scored at it:"
+        lines += [
             f"    mean source {100 * at['mean_accuracy']:.2f} %, worst "
             f"{100 * at['worst_accuracy']:.2f} % ({at['worst_source']}), pooled "
             f"{100 * at['pooled_accuracy']:.2f} %, none accepted "
@@ -363,7 +370,7 @@ def _suggestion(loso: dict[str, Any]) -> str:
             + ("" if synthetic is None else f"; held-out synthetic people {100 * synthetic:.2f} %"),
             f"    recall % (pooled): {recall_text(at['recall'])}",
         ]
-    )
+    return "\n".join([*lines, carried])
 
 
 def _real_lines(loso: dict[str, Any], streams: dict[str, Any]) -> list[str]:

@@ -90,14 +90,45 @@ def none_accepted(
     return float(np.mean(predict(probabilities[none], threshold) != Gesture.NONE.value))
 
 
-def choose_threshold(result: LosoResult, max_none_accepted: float) -> float | None:
+_THRESHOLDS = [round(float(t), 2) for t in np.arange(0.50, 0.951, 0.05)]
+
+
+def choose_threshold(
+    result: LosoResult, max_none_accepted: float, rows: npt.NDArray[np.bool_] | None = None
+) -> float | None:
     """The lowest threshold (0.50 .. 0.95, steps of 0.05) at which at most ``max_none_accepted``
-    of the real ``none`` hands of unseen people are accepted; None if no such threshold."""
-    truth = result.real.hands.labels
-    for threshold in np.arange(0.50, 0.951, 0.05):
-        if none_accepted(result.probabilities, truth, float(threshold)) <= max_none_accepted:
-            return round(float(threshold), 2)
+    of the real ``none`` hands of unseen people (of ``rows``, default all) are accepted; None
+    if no such threshold."""
+    k = slice(None) if rows is None else rows
+    truth, probabilities = result.real.hands.labels[k], result.probabilities[k]
+    for threshold in _THRESHOLDS:
+        if none_accepted(probabilities, truth, threshold) <= max_none_accepted:
+            return threshold
     return None
+
+
+def threshold_left_out(result: LosoResult, max_none_accepted: float) -> dict[str, Any]:
+    """How well a threshold chosen on real hands carries over to a person never seen: for each
+    source the threshold is chosen (:func:`choose_threshold`) on the other sources alone, 0.95
+    where none suffices, and the source is scored at it. :func:`summary` scores every source at
+    the one threshold chosen with all of them, so its ``none`` acceptance is the optimistic one."""
+    hands = result.real.hands
+    pred = np.empty(len(hands.labels), dtype="<U16")
+    thresholds = []
+    for i in range(len(result.real.sources)):
+        k = hands.person == i
+        t = choose_threshold(result, max_none_accepted, ~k)
+        thresholds.append(_THRESHOLDS[-1] if t is None else t)
+        pred[k] = predict(result.probabilities[k], thresholds[-1])
+    accuracy = {
+        name: float(np.mean(pred[hands.person == i] == hands.labels[hands.person == i]))
+        for i, name in enumerate(result.real.sources)
+    }
+    return {
+        "thresholds": thresholds,
+        **_mean_and_worst(accuracy),
+        "none_accepted_rate": metrics(hands.labels, pred)["none_accepted_rate"],
+    }
 
 
 def summary(result: LosoResult, threshold: float) -> dict[str, Any]:

@@ -51,6 +51,23 @@ def test_each_drone_gets_its_rigid_bodys_pose_and_unknown_bodies_are_ignored() -
     np.testing.assert_allclose(stream.ages_s()[[0, 2]], [1.5, 1.5])
 
 
+def test_a_body_reported_with_a_zero_quaternion_counts_as_unseen() -> None:
+    """Some systems report a body their cameras lose as zeros, the quaternion included: that is
+    no pose to fly on, so the body ages as a lost one does. A quaternion of another length is
+    sent as the unit one it stands for, if it is nearly one."""
+    cfg = MocapConfig(type="mock", mock_rigid_bodies="cf1(0,0,0,0,0,0,0);cf2(1,1,1,1.05,0,0,0)")
+    poses = Poses(wanted=10)
+    stream = MocapStream(cfg, ["cf1", "cf2"], poses, monotonic=lambda: 7.0)
+    stream.start()
+    try:
+        assert poses.enough.wait(timeout=30)
+    finally:
+        stream.stop()
+    assert {i for i, _, _ in poses.got} == {1}
+    np.testing.assert_allclose(poses.got[0][2], [0.0, 0.0, 0.0, 1.0])
+    assert stream.ages_s()[0] == np.inf
+
+
 def test_body_names_default_to_cf1_and_a_mismatched_list_is_refused() -> None:
     assert body_names(MocapConfig(), 3) == ["cf1", "cf2", "cf3"]
     assert body_names(MocapConfig(rigid_bodies=("a", "b")), 2) == ["a", "b"]

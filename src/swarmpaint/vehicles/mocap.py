@@ -27,6 +27,10 @@ FloatArray = npt.NDArray[np.float64]
 PoseSink = Callable[[int, FloatArray, FloatArray], None]
 """``send(drone, position_m (3,), quaternion_xyzw (4,))``."""
 
+_MAX_NORM_ERROR = 0.1
+"""A quaternion further than this from unit length is no rotation (an occluded body's zeros):
+the body is taken as unseen in that frame. One within it is normalized before it is sent."""
+
 
 def body_names(cfg: MocapConfig, n_drones: int) -> list[str]:
     """The rigid body of each drone: ``mocap.rigid_bodies``, or ``cf1`` ... ``cfN``."""
@@ -121,8 +125,10 @@ class MocapStream:
             position = np.asarray(body.position, dtype=np.float64)  # type: ignore[attr-defined]
             q = body.rotation  # type: ignore[attr-defined]
             quaternion = np.array([q.x, q.y, q.z, q.w], dtype=np.float64)
-            if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
-                continue  # a system reports a body it cannot see as NaN
+            length = float(np.linalg.norm(quaternion))
+            if not (np.all(np.isfinite(position)) and abs(length - 1.0) < _MAX_NORM_ERROR):
+                continue  # a system reports a body it cannot see as NaN, or as zeros
+            quaternion /= length
             with self._lock:
                 self._seen_s[i] = now_s
             self._send(i, position, quaternion)

@@ -107,9 +107,13 @@ def test_the_schedule_and_collection_follow_the_clock() -> None:
     assert steps[0] == calibration.Step(Gesture.ONE, 0.0, 1.0, 3.0)
     assert steps[-1].end_s == pytest.approx(9 * 3.0 + 4.0)
     hand = np.ones((21, 3))
+    hand[:, 0] = np.arange(21)  # a palm to take features in
     stream = [(k / 10, hand) for k in range(310)]
     data = calibration.collect(steps, stream)
     assert np.sum(data.labels == "one") == 20  # 1.0 .. 3.0 s at 10 Hz, lead-in dropped
+    # a degenerate hand (every landmark in one place) counts as no hand, as in a live run
+    flat = [(t_s, np.ones((21, 3)) if t_s < 2.0 else h) for t_s, h in stream]
+    assert np.sum(calibration.collect(steps, flat).labels == "one") == 10
     assert np.sum(data.labels == "three") == 40
     assert data.conventions is not None
     assert np.sum(data.conventions == "thumb + index + middle") == 20

@@ -33,7 +33,9 @@ def _write(tmp_path: Path, lines: list[str]) -> Path:
     return path
 
 
-ROW = ",".join(["0.5"] * 63)
+HAND = np.array([0.5, *range(1, 63)], dtype=float).reshape(1, 21, 3)
+ROW = ",".join(f"{v:g}" for v in HAND.ravel())
+"""A hand whose first value is 0.5 (the cell the tests below spoil) and whose palm is not flat."""
 
 
 @pytest.mark.parametrize(
@@ -47,6 +49,11 @@ ROW = ",".join(["0.5"] * 63)
         ),
         ([",".join(header()), "five," + ROW.replace("0.5", "x", 1)], r"bad.csv:2: a coordinate"),
         ([",".join(header()), "five," + ROW.replace("0.5", "nan", 1)], r"bad.csv:2: .*finite"),
+        ([",".join(header()), "five," + ROW.replace("0.5", "1e308", 1)], r"bad.csv:2: .*beyond"),
+        (
+            [",".join(header()), "five," + ROW, "five," + ",".join(["0.5"] * 63)],
+            r"bad.csv:3: degenerate hand: all palm landmarks coincide \(1 such rows\)",
+        ),
         ([",".join(header()), "five," + ROW.replace("0.5", "1_0", 1)], r"bad.csv:2: .*'1_0'"),
         ([",".join(header()), "five," + ROW.replace("0.5", "1e400", 1)], r"bad.csv:2: .*range"),
         ([",".join(header()), "five," + ROW.replace("0.5", "9" * 5000, 1)], r"bad.csv:2: .*long"),
@@ -78,8 +85,8 @@ def test_a_byte_order_mark_before_the_header_is_accepted(tmp_path: Path) -> None
     path.write_bytes(b"\xef\xbb\xbf" + (",".join(header()) + "\r\none," + ROW + "\r\n").encode())
     hands, labels = read_csv(path)
     assert labels == [Gesture.ONE]
-    assert_allclose(hands, np.full((1, 21, 3), 0.5))
-    write_csv(path, np.zeros((1, 21, 3)), ["two"], append=True)
+    assert_allclose(hands, HAND)
+    write_csv(path, HAND, ["two"], append=True)
     assert read_csv(path)[1] == [Gesture.ONE, Gesture.TWO]
 
 

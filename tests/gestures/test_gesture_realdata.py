@@ -24,7 +24,7 @@ def _source(root: Path, name: str, seed: int, n: int = 4) -> int:
 
 def test_sources_are_kept_apart_and_extra_labels_mapped(tmp_path: Path) -> None:
     n_a, n_b = _source(tmp_path, "a__one", 1), _source(tmp_path, "b__two", 2)
-    hand = ",".join(["0.1"] * 42)
+    hand = ",".join(f"{0.01 * i:g}" for i in range(42))
     (tmp_path / "extra").mkdir()
     (tmp_path / "extra" / "b__two.extra.csv").write_text(
         f"{HEADER}\nthree_tim,{hand}\nily,{hand}\nILY,{hand}\n"

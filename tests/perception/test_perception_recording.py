@@ -170,6 +170,10 @@ def _frame_line(t_s: float = 0.0, **hand_changes: object) -> str:
             ],
             "line 3: hand 0 landmarks: expected 21",
         ),
+        (
+            [HEADER, _frame_line(landmarks=[[0.5, 0.5, 0.0]] * 3 + [[1e308, 0.5, 0]] * 18)],
+            r"line 2: hand 0 landmarks: landmark 3 has a coordinate beyond ±1e\+06",
+        ),
         ([HEADER, _frame_line(handedness="middle")], "line 2: hand 0: needs 'handedness'"),
         ([HEADER, _frame_line(width_px=0)], "line 2: hand 0: image size 0x480"),
         ([HEADER, _frame_line(1.0), _frame_line(0.5)], "line 3: t_s 0.5 is before"),

@@ -26,7 +26,7 @@ from scipy.optimize import minimize
 
 from swarmpaint.errors import InputDataError
 from swarmpaint.gestures.classifier import GestureClassifier, Network
-from swarmpaint.gestures.features import features
+from swarmpaint.gestures.features import degenerate, features
 from swarmpaint.gestures.training import LabelledHands, synthetic_hands
 from swarmpaint.gestures.types import GESTURES, Gesture
 
@@ -259,12 +259,15 @@ def step_at(steps: Sequence[Step], t_s: float) -> Step | None:
 def collect(
     steps: Sequence[Step], hands: Iterable[tuple[float, FloatArray | None]]
 ) -> LabelledHands:
-    """The hands (t_s, landmarks (21, k) or None) recorded during each step, labelled."""
+    """The hands (t_s, landmarks (21, k) or None) recorded during each step, labelled. A
+    degenerate hand (:func:`~swarmpaint.gestures.features.degenerate`) counts as none, as it
+    does in a live run."""
     parts: dict[Step, list[FloatArray]] = {s: [] for s in steps}
     for t_s, landmarks in hands:
         step = step_at(steps, t_s)
-        if step is not None and landmarks is not None and t_s >= step.record_s:
-            parts[step].append(np.asarray(landmarks, float)[:, :2])
+        if step is None or landmarks is None or t_s < step.record_s or degenerate(landmarks)[0]:
+            continue
+        parts[step].append(np.asarray(landmarks, float)[:, :2])
     missing = [s.name for s, p in parts.items() if len(p) < MIN_HANDS]
     if missing:
         raise InputDataError(

@@ -18,9 +18,10 @@ import numpy.typing as npt
 
 from swarmpaint.errors import InputDataError
 from swarmpaint.files import atomic_write, read_bytes, read_csv_rows
+from swarmpaint.gestures.features import degenerate
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.parsing import parse_number
-from swarmpaint.perception.types import N_LANDMARKS
+from swarmpaint.perception.types import MAX_COORDINATE, N_LANDMARKS
 
 FloatArray = npt.NDArray[np.float64]
 _LABELS = ", ".join(g.value for g in Gesture)
@@ -103,6 +104,10 @@ def _parse_row(
         values = np.array([parse_number(c) for c in row[1:]])
     except InputDataError as exc:
         raise InputDataError(f"{path}:{line}: a coordinate is not a finite number: {exc}") from None
+    if (np.abs(values) > MAX_COORDINATE).any():
+        raise InputDataError(
+            f"{path}:{line}: a coordinate is beyond ±{MAX_COORDINATE:g}; is the file damaged?"
+        )
     return label, values.reshape(N_LANDMARKS, k)
 
 
@@ -118,12 +123,21 @@ def read_csv(
     if not rows:
         raise InputDataError(f"{p} is empty; expected a header row and one hand per row")
     k = _read_header(p, rows[0], 1)
-    hands, labels = [], []
+    hands, labels, lines = [], [], []
     for line, row in enumerate(rows[1:], start=2):
         if not any(c.strip() for c in row):
             continue
         label, hand = _parse_row(p, row, line, k, aliases or {})
         hands.append(hand)
         labels.append(label)
-    shape = (0, N_LANDMARKS, k)
-    return (np.array(hands) if hands else np.zeros(shape)), labels
+        lines.append(line)
+    if not hands:
+        return np.zeros((0, N_LANDMARKS, k)), labels
+    arr = np.array(hands)
+    bad = np.flatnonzero(degenerate(arr))
+    if len(bad):
+        raise InputDataError(
+            f"{p}:{lines[bad[0]]}: degenerate hand: all palm landmarks coincide ({len(bad)} "
+            "such rows); drop those rows"
+        )
+    return arr, labels

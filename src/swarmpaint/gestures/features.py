@@ -84,18 +84,32 @@ def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.asarray(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
 
 
+_MIN_SCALE = 1e-9
+
+
+def _palm(xy: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Wrist-relative points (m, 21, 2), palm axis (m, 2) and palm scale (m,) of image points."""
+    rel = xy - xy[:, :1]
+    axis = rel[:, _KNUCKLES].mean(axis=1)
+    length = _norm(axis)
+    width = _norm(rel[:, 5] - rel[:, 17])
+    return rel, axis, np.sqrt(0.5 * (length**2 + (2.0 * width) ** 2))
+
+
+def degenerate(landmarks: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+    """``(m,)`` True for the hands (m, 21, 2|3) with no palm to take features in: palm
+    landmarks that coincide, which no camera gives (a damaged or hand-made file)."""
+    return np.asarray(_palm(_as_batch(landmarks))[2] < _MIN_SCALE)
+
+
 def canonical_frame(xy: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Palm frame of (m, 21, 2) image points: canonical points, palm axis (m, 2), mirror (m,).
 
     Canonical points are wrist-relative, scale-normalized, palm axis up (+y) and thumb side at
     +x. ``mirror`` is -1 where the x axis was flipped, else +1.
     """
-    rel = xy - xy[:, :1]
-    axis = rel[:, _KNUCKLES].mean(axis=1)
-    length = _norm(axis)
-    width = _norm(rel[:, 5] - rel[:, 17])
-    scale = np.sqrt(0.5 * (length**2 + (2.0 * width) ** 2))
-    if np.any(scale < 1e-9):
+    rel, axis, scale = _palm(xy)
+    if np.any(scale < _MIN_SCALE):
         raise InputDataError("degenerate hand: all palm landmarks coincide; drop that hand")
     up = _unit(axis)
     # x along the side axis (-up_y, up_x), y along the palm axis

@@ -43,7 +43,13 @@ from swarmpaint.config import RecordingConfig
 from swarmpaint.errors import InputDataError
 from swarmpaint.files import PartialFile, check_input_file
 from swarmpaint.parsing import loads_json
-from swarmpaint.perception.types import N_LANDMARKS, Frame, Handedness, HandObservation
+from swarmpaint.perception.types import (
+    MAX_COORDINATE,
+    N_LANDMARKS,
+    Frame,
+    Handedness,
+    HandObservation,
+)
 
 log = logging.getLogger(__name__)
 
@@ -358,6 +364,12 @@ def _landmarks(value: Any, what: str) -> npt.NDArray[np.float64]:
     if not np.isfinite(points).all():
         bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
         raise InputDataError(f"{what}: landmark {bad} is NaN or infinite")
+    if (np.abs(points) > MAX_COORDINATE).any():
+        bad = int(np.flatnonzero((np.abs(points) > MAX_COORDINATE).any(axis=1))[0])
+        raise InputDataError(
+            f"{what}: landmark {bad} has a coordinate beyond ±{MAX_COORDINATE:g}; is the file "
+            "damaged?"
+        )
     return points
 
 

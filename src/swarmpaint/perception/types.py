@@ -11,6 +11,11 @@ import numpy.typing as npt
 N_LANDMARKS = 21
 """MediaPipe hand landmarks: 0 wrist, 1-4 thumb, 5-8 index, 9-12 middle, 13-16 ring, 17-20 little."""
 
+MAX_COORDINATE = 1e6
+"""Largest landmark coordinate a file may hold, in whatever unit it uses (image units, pixels,
+metres). A camera gives nothing near it; a larger one is damage, and would overflow the squares
+that features and pixel conversions take."""
+
 
 class Handedness(StrEnum):
     """Which hand of the person it is (not how it appears in a mirrored image)."""

@@ -81,7 +81,9 @@ def _run(args: argparse.Namespace) -> int:
     node = Node(cfg, args.name, args.offset, backend)
     stop = threading.Event()
     print(
-        f"node {args.name}: drones {args.offset}-{args.offset + backend.n_drones - 1} on {cfg.bus.endpoint}",
+        f"node {args.name}: drones {args.offset}-{args.offset + backend.n_drones - 1} on "
+        f"{cfg.bus.endpoint}; they fly when `swarmpaint flight` sends setpoints (Ctrl-C lands "
+        "them and stops)",
         flush=True,
     )
     try:

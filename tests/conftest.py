@@ -158,3 +158,24 @@ class PageScreen:
 def page_screen() -> PageScreen:
     """A fresh :class:`PageScreen` for fleet playback tests."""
     return PageScreen()
+
+
+def _png_claiming(width_px: int, height_px: int) -> bytes:
+    """A PNG file whose header claims ``width_px`` x ``height_px`` grey pixels and which holds
+    none: what a decompression bomb's header tells before its pixels are decoded."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+        )
+
+    header = struct.pack(">IIBBBBB", width_px, height_px, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IEND", b"")
+
+
+@pytest.fixture
+def png_claiming() -> Any:
+    """:func:`_png_claiming`, for tests of huge images that must not be decoded."""
+    return _png_claiming

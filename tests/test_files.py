@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from swarmpaint.files import (
     PARTIAL_SUFFIX,
     PartialFile,
     atomic_write,
+    check_image_size,
     check_input_file,
     check_output_dir,
     read_csv_rows,
@@ -269,3 +271,14 @@ def test_the_write_finder_finds_raw_writes() -> None:
     )
     calls = [call for _, _, call in _raw_writes(ast.parse(source))]
     assert calls == ["write_text", "open", "open", "savefig", "dump", "save"]
+
+
+def test_an_image_too_large_to_decode_is_refused_from_its_header(png_claiming: Any) -> None:
+    """A 12 000 x 10 000 px claim is over the limit and named; Pillow's own bomb limit (a
+    20 000 x 20 000 px claim) is refused as well; a small image and non-image data pass on."""
+    with pytest.raises(InputDataError, match=r"image file a.png is too large \(12000 x 10000 px\)"):
+        check_image_size(png_claiming(12_000, 10_000), "image file", "a.png")
+    with pytest.raises(InputDataError, match=r"too large \(over 178 megapixels\).*scale it down"):
+        check_image_size(png_claiming(20_000, 20_000), "image file", "a.png")
+    check_image_size(png_claiming(10_000, 10_000), "image file", "a.png")  # 100 Mpx: allowed
+    check_image_size(b"not an image", "image file", "a.png")

@@ -68,6 +68,38 @@ def read_bytes(
         raise error(f"cannot read {what} {p}: {_reason(exc)}") from exc
 
 
+MAX_IMAGE_PIXELS = 100_000_000
+"""Largest image (width × height) SwarmPaint decodes, a 100-megapixel photo. A PNG of a few
+hundred kilobytes can claim 30 000 × 30 000 px and decode into gigabytes."""
+
+
+def check_image_size(data: bytes, what: str, path: str | Path) -> None:
+    """InputDataError when the image in ``data`` is larger than :data:`MAX_IMAGE_PIXELS`, told
+    from its header alone (Pillow reads no pixels for it). Data Pillow cannot read is left to
+    the decoder that follows, and its error."""
+    import warnings
+
+    from PIL import Image, UnidentifiedImageError
+
+    size = ""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data)) as image:
+                width, height = image.size
+        if width * height > MAX_IMAGE_PIXELS:
+            size = f"{width} x {height} px"
+    except Image.DecompressionBombError:  # Pillow's own limit, above ours
+        size = f"over {2 * (Image.MAX_IMAGE_PIXELS or 0) // 1_000_000} megapixels"
+    except (UnidentifiedImageError, OSError, ValueError):
+        return
+    if size:
+        raise InputDataError(
+            f"{what} {path} is too large ({size}); SwarmPaint reads images of up to "
+            f"{MAX_IMAGE_PIXELS // 1_000_000} megapixels: scale it down"
+        )
+
+
 def read_text(
     path: str | Path, what: str = "input file", error: type[SwarmPaintError] = InputDataError
 ) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -108,6 +109,13 @@ def test_missing_and_unreadable_files(tmp_path: Path) -> None:
         ImageSource(junk).open()
     with pytest.raises(InputDataError, match="not a video"):
         VideoSource(junk).open()
+
+
+def test_a_huge_photo_is_refused_before_it_is_decoded(tmp_path: Path, png_claiming: Any) -> None:
+    path = tmp_path / "bomb.png"
+    path.write_bytes(png_claiming(12_000, 10_000))
+    with pytest.raises(InputDataError, match=r"bomb.png is too large \(12000 x 10000 px\)"):
+        ImageSource(path).open()
 
 
 def test_image_source_round_trip(tmp_path: Path) -> None:

@@ -86,6 +86,13 @@ def test_an_image_without_a_figure_is_one_line(tmp_path, content, message):
     assert str(path) in str(info.value)
 
 
+def test_a_huge_image_is_refused_before_it_is_decoded(tmp_path, png_claiming):
+    path = tmp_path / "bomb.png"
+    path.write_bytes(png_claiming(20_000, 20_000))
+    with pytest.raises(InputDataError, match=r"bomb.png is too large"):
+        read_image_contours(path)
+
+
 def test_a_fully_transparent_image_shows_nothing_whatever_its_colours_hold(tmp_path):
     image = np.zeros((SIZE_PX, SIZE_PX, 4), np.uint8)
     image[:, :, :3] = 255

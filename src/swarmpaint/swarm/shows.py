@@ -130,9 +130,9 @@ class Formation:
         if not self.fill:
             length_m = sum(c.length_m for c in contours)
             size_m = start_m = n * self.spacing_m / length_m
-            while not keeps_spacing(
-                spread_along(scale_contours(contours, size_m), n), self.spacing_m
-            ):
+            # slots spread along a figure scaled about the origin are the unscaled ones, scaled
+            slots = spread_along(contours, n)
+            while not keeps_spacing(size_m * slots, self.spacing_m):
                 size_m *= SIZE_GROWTH
                 self._check_growth(size_m, start_m, n)
             return size_m

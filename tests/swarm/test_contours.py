@@ -164,6 +164,7 @@ def test_too_many_drones_are_refused_naming_how_many_fit() -> None:
         ([[0, 0], [0, 0]], False, "degenerate"),
         ([[0, 0], [1, 0], [0, 0]], True, "degenerate"),
         ([[0, 0], [float("nan"), 1]], False, "finite"),
+        ([[0, 0], [1e308, 1e308]], False, r"beyond ±1e\+12"),
         ([[0, 0, 0, 0]], False, r"\(k, 2\) or \(k, 3\)"),
     ],
 )

@@ -45,6 +45,9 @@ Lattice = Literal["hex", "square"]
 
 MIN_LENGTH_M = 1e-6
 """Contours shorter than this [m] are degenerate."""
+MAX_COORDINATE = 1e12
+"""Largest coordinate a contour may have, in its drawing's unit: far beyond any drawing, and
+small enough that lengths and areas cannot overflow."""
 FILL_BISECTIONS = 24
 """Bisection steps for the widest lattice pitch that holds n drones."""
 FLAT_RATIO = 1e-6
@@ -84,6 +87,11 @@ def make_contour(points: npt.ArrayLike, closed: bool, what: str = "contour") -> 
         raise InputDataError(f"{what}: points must be (k, 2) or (k, 3) metres, got {pts.shape}")
     if not np.all(np.isfinite(pts)):
         raise InputDataError(f"{what}: points must be finite numbers")
+    if np.any(np.abs(pts) > MAX_COORDINATE):
+        raise InputDataError(
+            f"{what}: a coordinate is beyond ±{MAX_COORDINATE:g}; is the drawing damaged? "
+            "(a figure is scaled to the flight zone, so any smaller unit will do)"
+        )
     if pts.shape[1] == 2:
         pts = np.column_stack([pts, np.zeros(len(pts))])
     keep = np.ones(len(pts), dtype=bool)

@@ -289,6 +289,11 @@ def _far_stamp(t: str, obj: dict[str, Any], log_ns: int) -> tuple[dict[str, Any]
             "edited.mcap: /swarmpaint/gestures: bad swarmpaint.Gesture message: int too large",
         ),
         (None, _at(TOPIC_FLEET, "time_s", None), "time_s = None: expected a finite number"),
+        (
+            None,
+            _at(TOPIC_HANDS, "tick_s", 1.0),
+            "is before the previous message's 20; the file was edited or written by another",
+        ),
     ],
 )
 def test_an_edited_or_foreign_written_recording_is_one_line_naming_what_is_wrong(

@@ -21,7 +21,13 @@ from typing import Any
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
 
-from swarmpaint.app.recordings.messages import CHANNELS, VERSION_KEY, ChannelSpec
+from swarmpaint.app.recordings.messages import (
+    CHANNELS,
+    TOPIC_ACTIONS,
+    TOPIC_HANDS,
+    VERSION_KEY,
+    ChannelSpec,
+)
 from swarmpaint.app.recordings.writer import FORMAT_NAME, FORMAT_VERSION, METADATA_NAME
 from swarmpaint.config import Config, from_dict
 from swarmpaint.errors import ConfigError, InputDataError
@@ -101,6 +107,10 @@ def _check_start(path: Path, data: bytes) -> None:
         )
     if len(data) < MAGIC_SIZE + 9:
         raise InputDataError(f"{path}: MCAP file cut off inside its header ({len(data)} bytes)")
+
+
+_IN_TICK_ORDER = (TOPIC_HANDS, TOPIC_ACTIONS)
+"""The re-run's inputs: written in the order the loop consumed them, so never back in time."""
 
 
 class _ReadState:
@@ -186,7 +196,14 @@ class _ReadState:
                 decoded = spec.loads(message.data)
             except InputDataError as exc:
                 raise InputDataError(f"{self.path}: {exc}") from None
-            self.messages.setdefault(topic, []).append(decoded)
+            earlier = self.messages.setdefault(topic, [])
+            if topic in _IN_TICK_ORDER and earlier and decoded.tick_s < earlier[-1].tick_s:
+                raise InputDataError(
+                    f"{self.path}: {topic} message {len(earlier) + 1}: tick_s "
+                    f"{decoded.tick_s:g} is before the previous message's "
+                    f"{earlier[-1].tick_s:g}; the file was edited or written by another program"
+                )
+            earlier.append(decoded)
             self.log_ns.setdefault(topic, []).append(message.log_time)
 
     def finish(self, size: int) -> SessionRecording:

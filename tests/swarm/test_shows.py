@@ -168,12 +168,31 @@ def test_untangled_goals_never_point_apart_for_pairs_that_come_near(seed: int, n
         ({"time_s": 0, "image": "missing.png"}, "does not exist"),
         ({"time_s": 0, "contour": [[0, 0], [0, 0]]}, "degenerate"),
         ({"time_s": -1, "shape": "line"}, "must not be negative"),
+        # numbers no show needs: refused before any zone, lattice or timing is computed from them
+        ({"time_s": 10**400, "shape": "line"}, "time_s = an integer of 401 digits is beyond"),
+        ({"time_s": 0, "shape": "line", "spacing_m": 1e200}, r"spacing_m = 1e\+200 is beyond"),
+        ({"time_s": 0, "shape": "line", "center_m": [0, 0, 1e308]}, "center_m = 1e.308 is beyond"),
+        ({"time_s": 0, "contour": [[0, 0], [1, 0], [1, 1]], "size_m": 1e200}, "size_m = 1e.200"),
+        ({"time_s": 1e5, "hold_s": 1e5, "shape": "line"}, "hold ends at 2e.05 s, later than 3600"),
+        ({"time_s": 0, "shape": "line", "name": "k\nOK: passes"}, "name must be a line"),
+        ({"time_s": 0, "shape": "line", "name": {"a": 1}}, "name must be a line"),
+        (
+            {"time_s": 0, "svg": "ring.svg", "fill": True, "size_m": 2000.0, "spacing_m": 0.01},
+            "filled 0.01 m apart needs 4.62e.10 lattice points, more than 2e.06",
+        ),
     ],
 )
 def test_malformed_keyframes_are_refused_in_one_line(table: dict, message: str) -> None:
     with pytest.raises(InputDataError, match=message) as info:
-        parse_show(_show(table), BUNDLED)
+        plan_show(parse_show(_show(table), BUNDLED), 10)
     assert "\n" not in str(info.value)
+
+
+def test_a_show_file_of_a_5000_digit_integer_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "digits.toml"
+    path.write_text("[[keyframe]]\nshape = 'line'\ntime_s = 1" + "0" * 5000 + "\n")
+    with pytest.raises(InputDataError, match="holds an integer of thousands of digits"):
+        load_show(path)
 
 
 def test_a_show_fleet_flies_the_show_and_hand_poses_move_turn_and_scale_it() -> None:

@@ -48,6 +48,9 @@ MIN_LENGTH_M = 1e-6
 MAX_COORDINATE = 1e12
 """Largest coordinate a contour may have, in its drawing's unit: far beyond any drawing, and
 small enough that lengths and areas cannot overflow."""
+MAX_LATTICE_POINTS = 2_000_000
+"""Most lattice points a fill may try: twenty for each of the most drones a swarm may have, and
+a few hundred megabytes. A larger lattice is a figure far too large for its spacing."""
 FILL_BISECTIONS = 24
 """Bisection steps for the widest lattice pitch that holds n drones."""
 FLAT_RATIO = 1e-6
@@ -101,9 +104,9 @@ def make_contour(points: npt.ArrayLike, closed: bool, what: str = "contour") -> 
         pts = pts[:-1]
     least = 3 if closed else 2
     if len(pts) < least:
-        kind = "closed" if closed else "open"
+        kind = "a closed" if closed else "an open"
         raise InputDataError(
-            f"{what} is degenerate: an {kind} contour needs {least} distinct points, "
+            f"{what} is degenerate: {kind} contour needs {least} distinct points, "
             f"got {len(pts)}; draw a larger figure"
         )
     contour = Contour(pts, closed)
@@ -327,6 +330,15 @@ def _plane(contour: Contour) -> tuple[FloatArray, FloatArray]:
 def _lattice(lo: FloatArray, hi: FloatArray, pitch_m: float, lattice: Lattice) -> FloatArray:
     """Lattice points ``(m, 2)`` covering ``[lo, hi]``, one of them at the origin."""
     row_m = pitch_m * math.sqrt(3) / 2 if lattice == "hex" else pitch_m
+    n_rows = math.ceil(hi[1] / row_m) - math.floor(lo[1] / row_m) + 1
+    n_cols = math.ceil(hi[0] / pitch_m) - math.floor(lo[0] / pitch_m) + 3
+    if n_rows * n_cols > MAX_LATTICE_POINTS:
+        width_m, depth_m = hi[:2] - lo[:2]
+        raise InputDataError(
+            f"a figure {width_m:.3g} x {depth_m:.3g} m filled {pitch_m:g} m apart needs "
+            f"{n_rows * n_cols:.3g} lattice points, more than {MAX_LATTICE_POINTS:.0e}: raise "
+            "the spacing or make the figure smaller"
+        )
     rows = np.arange(math.floor(lo[1] / row_m), math.ceil(hi[1] / row_m) + 1)
     cols = np.arange(math.floor(lo[0] / pitch_m) - 1, math.ceil(hi[0] / pitch_m) + 2)
     r, c = np.meshgrid(rows, cols, indexing="ij")

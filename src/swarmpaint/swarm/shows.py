@@ -85,6 +85,13 @@ MAX_SIZE_GROWTH = 20.0
 """An auto-sized figure is refused once it would be this many times the size its length (or, filled,
 its drone count) alone needs: outlines on top of each other or a hair-thin figure never hold the
 drones, or only hundreds of metres across."""
+MAX_NUMBER = 1e6
+"""Largest magnitude of any number in a show file: metres, seconds or degrees, far beyond any
+show, and small enough that zones, lattices and timings computed from it stay finite."""
+MAX_SHOW_S = 3600.0
+"""Latest end [s] of a show's last hold: an hour, longer than any battery. A flight simulates
+the whole show, so a longer one would run for hours."""
+MAX_NAME_CHARS = 80
 
 
 @dataclass(frozen=True)
@@ -313,6 +320,10 @@ def load_show(path: str | Path) -> Show:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputDataError(f"show file {path} is not valid TOML: {exc}") from None
+    except ValueError:  # Python reads no integer of over 4300 digits
+        raise InputDataError(
+            f"show file {path} holds an integer of thousands of digits; no show needs one"
+        ) from None
     return parse_show(data, Path(path).parent, str(path))
 
 
@@ -335,8 +346,14 @@ def parse_show(data: dict[str, Any], folder: Path, where: str = "show") -> Show:
         zone = tuple(_vector(data, "zone_m", where, 3))
         if min(zone) <= 0:
             raise InputDataError(f"{where}: zone_m must be three positive sizes [m]")
+    end_s = max(k.time_s + k.hold_s for k in keyframes)
+    if end_s > MAX_SHOW_S:
+        raise InputDataError(
+            f"{where}: the last keyframe's hold ends at {end_s:.3g} s, later than {MAX_SHOW_S:g} "
+            "s: split it into shorter shows"
+        )
     return Show(
-        name=str(data.get("name", Path(where).stem)),
+        name=_name(data, where, Path(where).stem),
         height_m=_number(data, "height_m", where, 2.0),
         keyframes=keyframes,
         zone_m=zone,
@@ -512,7 +529,7 @@ def _keyframe(
     if time_s < 0 or hold_s < 0:
         raise InputDataError(f"{where}: time_s and hold_s must not be negative")
     formation = _formation(named[0], table, defaults, folder, where)
-    return Keyframe(number, str(table.get("name", formation.what)), time_s, hold_s, formation)
+    return Keyframe(number, _name(table, where, formation.what), time_s, hold_s, formation)
 
 
 def _formation(
@@ -589,9 +606,32 @@ def _number(table: dict[str, Any], key: str, where: str, default: float | None =
     value = table.get(key, default)
     if value is None:
         raise InputDataError(f"{where}: {key} is missing")
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputDataError(f"{where}: {key} must be a finite number, got {str(value)[:40]!r}")
+    if not (isinstance(value, int) or math.isfinite(value)):
         raise InputDataError(f"{where}: {key} must be a finite number, got {value!r}")
+    if abs(value) > MAX_NUMBER:
+        shown = (
+            f"{value:.3g}"
+            if isinstance(value, float)
+            else f"an integer of {len(str(value))} digits"
+        )
+        raise InputDataError(
+            f"{where}: {key} = {shown} is beyond ±{MAX_NUMBER:g} (metres, seconds, degrees: no "
+            "show needs more)"
+        )
     return float(value)
+
+
+def _name(table: dict[str, Any], where: str, default: str) -> str:
+    """A show's or keyframe's name: a line of text, as reports print it."""
+    value = table.get("name", default)
+    if not isinstance(value, str) or not value.isprintable() or len(value) > MAX_NAME_CHARS:
+        raise InputDataError(
+            f"{where}: name must be a line of at most {MAX_NAME_CHARS} printable characters, "
+            f"got {str(value)[:40]!r}"
+        )
+    return value
 
 
 def _flag(table: dict[str, Any], key: str, where: str, default: bool) -> bool:

@@ -142,6 +142,22 @@ def test_fly_formation_from_an_image_fills_its_figure(tmp_path: Path) -> None:
     assert report["geofence_violations"] == 0
 
 
+def _uses(levels: int) -> str:
+    """An SVG of ``levels`` groups, each of ten uses of the one below: 10^(levels-1) squares in
+    a file of 250 bytes a level."""
+    xlink = "http://www.w3.org/1999/xlink"
+    body = ['<defs><rect id="l0" width="5" height="5"/>']
+    for i in range(1, levels):
+        uses = "".join(f'<use xlink:href="#l{i - 1}" x="{j}"/>' for j in range(10))
+        body.append(f'<g id="l{i}">{uses}</g>')
+    body.append(f'</defs><use xlink:href="#l{levels - 1}"/>')
+    return f'<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="{xlink}">{"".join(body)}</svg>'
+
+
+USE_FAN_OUT = _uses(7)
+USE_ITSELF = '<svg xmlns="http://www.w3.org/2000/svg"><g id="a"><use href="#a"/><rect width="5" height="5"/></g></svg>'
+
+
 @pytest.mark.parametrize(
     ("name", "text", "message"),
     [
@@ -149,6 +165,8 @@ def test_fly_formation_from_an_image_fills_its_figure(tmp_path: Path) -> None:
         ("slots.csv", "x_m,y_m,z_m\n1,2,nan\n", "slot 1: 'nan' is not a number"),
         ("figure.svg", "<svg xmlns='http://www.w3.org/2000/svg'></svg>", "has no path or shape"),
         ("figure.svg", "not svg at all <", "cannot be parsed"),
+        ("figure.svg", USE_FAN_OUT, "draws more than 20000 elements once its <use> references"),
+        ("figure.svg", USE_ITSELF, "draws more than 20000 elements"),
         ("figure.gif", "", "use .svg, .csv or an image (.png, .jpg"),
         ("figure.png", "", "image file"),
         ("figure.png", "", "cannot be decoded: save it as PNG or JPEG"),

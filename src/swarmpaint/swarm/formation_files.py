@@ -38,6 +38,10 @@ FloatArray = npt.NDArray[np.float64]
 
 CURVE_SAMPLES = 32
 """Points per curved SVG segment (Bezier or arc)."""
+MAX_SVG_ELEMENTS = 20_000
+"""Most elements an SVG may draw, ``<use>`` references expanded: a logo has hundreds."""
+MAX_USE_DEPTH = 200
+"""Deepest nesting of elements and ``<use>`` references that is counted."""
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
 """Image files a formation can be read from."""
 SIMPLIFY_FRACTION = 0.002
@@ -53,6 +57,7 @@ def read_svg_contours(path: str | Path, all_paths: bool = True) -> list[Contour]
     import svgelements as se  # parses on demand: the CLI stays quick to start
 
     data = read_bytes(path, "SVG file")
+    _check_svg_size(data, path)
     try:
         svg = se.SVG.parse(io.BytesIO(data))
     except Exception as exc:  # svgelements raises plain parser errors of several kinds
@@ -71,6 +76,45 @@ def read_svg_contours(path: str | Path, all_paths: bool = True) -> list[Contour]
     if not contours:
         raise InputDataError(f"SVG file {path} has no path or shape with a length: draw one")
     return _centred(contours)
+
+
+def _check_svg_size(data: bytes, path: str | Path) -> None:
+    """InputDataError when the SVG would draw more than :data:`MAX_SVG_ELEMENTS` elements once
+    every ``<use>`` is expanded: a 2 KB file of uses of uses draws millions, and svgelements
+    expands them all in memory. Counted on Python's own XML tree (expat refuses entity bombs);
+    a file it cannot read, or nests too deeply to count, is left to svgelements and its error."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError:
+        return
+    by_id = {e.get("id"): e for e in root.iter() if e.get("id")}
+    drawn: dict[int, int] = {}
+
+    def count(element: ET.Element, depth: int) -> int:
+        if id(element) in drawn:
+            return drawn[id(element)]
+        if depth > MAX_USE_DEPTH:  # a <use> of itself, or a chain no drawing needs
+            return MAX_SVG_ELEMENTS + 1
+        n = 1 + sum(count(child, depth + 1) for child in element)
+        if element.tag.rsplit("}", 1)[-1] == "use":
+            href = element.get("{http://www.w3.org/1999/xlink}href") or element.get("href") or ""
+            used = by_id.get(href.removeprefix("#"))
+            if used is not None:
+                n += count(used, depth + 1)
+        drawn[id(element)] = n = min(n, MAX_SVG_ELEMENTS + 1)
+        return n
+
+    try:
+        total = count(root, 0)
+    except RecursionError:
+        return
+    if total > MAX_SVG_ELEMENTS:
+        raise InputDataError(
+            f"SVG file {path} draws more than {MAX_SVG_ELEMENTS} elements once its <use> "
+            "references are expanded: simplify it"
+        )
 
 
 def read_image_contours(path: str | Path) -> list[Contour]:

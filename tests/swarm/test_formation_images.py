@@ -86,6 +86,23 @@ def test_an_image_without_a_figure_is_one_line(tmp_path, content, message):
     assert str(path) in str(info.value)
 
 
+def test_a_large_image_is_traced_smaller_in_its_own_pixels_and_specks_are_not_traced(tmp_path):
+    """4400 px wide: traced at 2000 px, the bar's outline still measures 2000 x 1000 image
+    pixels. A million specks (a 2000 px checkerboard, the pattern whose tracing took
+    gigabytes) are no figure."""
+    image = np.full((2200, 4400), 255, np.uint8)
+    image[600:1600, 1200:3200] = 0
+    path = tmp_path / "large.png"
+    cv2.imwrite(str(path), image)
+    (bar,) = read_image_contours(path)
+    np.testing.assert_allclose(np.ptp(bar.points_m[:, :2], axis=0), [2000, 1000], atol=5.0)
+    specks = np.full((2000, 2000), 255, np.uint8)
+    specks[::2, ::2] = 0
+    cv2.imwrite(str(path), specks)
+    with pytest.raises(InputDataError, match="shows no filled figure"):
+        read_image_contours(path)
+
+
 def test_a_huge_image_is_refused_before_it_is_decoded(tmp_path, png_claiming):
     path = tmp_path / "bomb.png"
     path.write_bytes(png_claiming(20_000, 20_000))

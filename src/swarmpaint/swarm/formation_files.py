@@ -48,6 +48,9 @@ SIMPLIFY_FRACTION = 0.002
 """An image's outlines keep within this share of its larger side of the traced boundary."""
 MIN_AREA_FRACTION = 0.001
 """An image's outlines enclosing less than this share of its area are specks, left out."""
+MAX_TRACE_PX = 2000
+"""A larger image's figure is traced at this size on its longer side (a figure needs no more
+detail than this to place drones, and tracing memory grows with the pixels)."""
 CSV_HEADER = ("x_m", "y_m", "z_m")
 
 
@@ -127,7 +130,7 @@ def read_image_contours(path: str | Path) -> list[Contour]:
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
     if image is None or image.size == 0:
         raise InputDataError(f"image file {path} cannot be decoded: save it as PNG or JPEG")
-    mask = _figure_mask(image)
+    mask, px = _traceable(_figure_mask(image))
     height, width = mask.shape
     found, _ = cv2.findContours(mask, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
     contours: list[Contour] = []
@@ -135,7 +138,7 @@ def read_image_contours(path: str | Path) -> list[Contour]:
         if cv2.contourArea(boundary) < MIN_AREA_FRACTION * height * width:
             continue
         simple = cv2.approxPolyDP(boundary, SIMPLIFY_FRACTION * max(height, width), True)
-        xy = simple.reshape(-1, 2).astype(np.float64)
+        xy = simple.reshape(-1, 2).astype(np.float64) * px
         if len(xy) >= 3:
             xy[:, 1] *= -1.0
             contours.append(make_contour(xy, True, f"an outline of {path}"))
@@ -146,6 +149,27 @@ def read_image_contours(path: str | Path) -> list[Contour]:
             "filled figure, dark on light, light on dark, or opaque on transparent"
         )
     return _centred(contours)
+
+
+def _traceable(mask: npt.NDArray[np.uint8]) -> tuple[npt.NDArray[np.uint8], float]:
+    """The figure mask at most :data:`MAX_TRACE_PX` on its longer side, without the specks and
+    pinholes that tracing leaves out (smaller than :data:`MIN_AREA_FRACTION` of the image), and
+    the image pixels per mask pixel. Traced as it is, a PNG of 93 KB of specks took 7 GB."""
+    import cv2
+
+    px = max(mask.shape) / MAX_TRACE_PX
+    if px > 1.0:
+        size = (max(round(mask.shape[1] / px), 1), max(round(mask.shape[0] / px), 1))
+        smaller = cv2.resize(mask, size, interpolation=cv2.INTER_AREA)
+        mask = np.where(smaller >= 128, 255, 0).astype(np.uint8)
+    px = max(px, 1.0)
+    least_px = MIN_AREA_FRACTION * mask.size
+    for value in (255, 0):  # specks of the figure, then pinholes in it
+        _, labels, stats, _ = cv2.connectedComponentsWithStats((mask == value).astype(np.uint8))
+        small = stats[:, cv2.CC_STAT_AREA] < least_px
+        small[0] = False  # label 0: everything else
+        mask[small[labels]] = 255 - value
+    return mask, px
 
 
 def _figure_mask(image: npt.NDArray[Any]) -> npt.NDArray[np.uint8]:

@@ -7,10 +7,12 @@ smoother was written before its banded solver); the corner finder against its pe
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import make_smoothing_spline
 
+from swarmpaint.errors import InputDataError
 from swarmpaint.trajectory import filters
 
 TOLERANCE_PX = 1e-4
@@ -111,3 +113,15 @@ def test_corner_smoother_on_a_long_path_matches_the_pairwise_search() -> None:
     got = filters.find_corners(points, t_s, np.deg2rad(70.0)).tolist()
     assert len(got) > 10
     assert got == _corners_pairwise(points, t_s, np.deg2rad(70.0))
+
+
+def test_savgol_refuses_a_grid_a_long_gap_would_make_and_smooths_a_short_path() -> None:
+    """Samples 1 ms apart, then one 10^5 s later: the grid at the median rate would hold 10^8
+    points (2.4 GB). It is refused, naming the gap; the same samples without the gap smooth."""
+    t_s = np.array([0.0, 0.001, 0.002, 0.003, 1e5])
+    values = np.array([[100.0, 100], [110, 110], [120, 120], [130, 110], [300, 300]])
+    with pytest.raises(InputDataError, match=r"longest gap: 1e\+05 s after t = 0.003 s"):
+        filters.savgol(values, t_s, 2.0)
+    out = filters.savgol(values[:4], t_s[:4], 2.0)
+    assert out.shape == (4, 2)
+    assert np.isfinite(out).all()

@@ -47,7 +47,13 @@ from scipy.linalg import solveh_banded
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import savgol_filter
 
+from swarmpaint.errors import InputDataError
+
 Array = npt.NDArray[np.float64]
+
+MAX_GRID_SAMPLES = 1_000_000
+"""Most points of :func:`savgol`'s uniform grid: over 9 hours of drawing at 30 samples a second.
+A path with a long gap between fast samples would need more (a 10^5 s gap took 2.4 GB)."""
 
 
 def benedict_bordner_beta(alpha: float) -> float:
@@ -103,6 +109,15 @@ def sample_rate_hz(t_s: Array) -> float:
 def savgol(values: Array, t_s: Array, cutoff_hz: float, polyorder: int = 3) -> Array:
     """Savitzky-Golay smoothing on a uniform grid at the median rate, sampled back at ``t_s``."""
     fs = sample_rate_hz(t_s)
+    points = (t_s[-1] - t_s[0]) * fs
+    if points > MAX_GRID_SAMPLES:
+        gap = int(np.argmax(np.diff(t_s)))
+        raise InputDataError(
+            f"the drawn path spans {t_s[-1] - t_s[0]:.3g} s at {fs:.3g} samples a second (its "
+            f"longest gap: {t_s[gap + 1] - t_s[gap]:.3g} s after t = {t_s[gap]:.3g} s), "
+            f"{points:.3g} grid points for savgol, more than {MAX_GRID_SAMPLES:.0e}: split the "
+            "path at the gap or use another method"
+        )
     grid = np.arange(t_s[0], t_s[-1] + 0.5 / fs, 1.0 / fs)
     window = round(((polyorder + 1) * fs / cutoff_hz + 4.6) / 3.2) | 1
     window = min(window, grid.size if grid.size % 2 else grid.size - 1)

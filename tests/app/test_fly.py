@@ -48,6 +48,18 @@ def test_fly_completes_every_phase_without_violations(
         shutil.copy(png, artifacts_dir / f"fly_{drones}_{shape}_{name}")
 
 
+@pytest.mark.slow
+def test_a_thousand_drones_fly_every_phase_in_their_150_m_zone(tmp_path: Path) -> None:
+    """The phases that move the swarm get the time a crossing of the grown zone takes: with a
+    fixed 180 s the formation phase of 1000 drones timed out."""
+    assert main(["fly", "--drones", "1000", "--out", str(tmp_path), "--headless"]) == 0
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["phases_completed"] == list(MISSION_PHASES)
+    assert report["zone_size_m"][0] > 100
+    assert report["separation_violations"] == report["geofence_violations"] == 0
+    assert report["duration_s"] > 180
+
+
 def test_fly_fails_clearly_when_the_drones_cannot_fit(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -22,7 +22,13 @@ from swarmpaint.app.backends import make_backend
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError
 from swarmpaint.experiments.report import MissionRecord, MissionRecorder
-from swarmpaint.swarm.fleet import Fleet, FleetPhase, FleetState
+from swarmpaint.swarm.fleet import (
+    MIN_JERK_PEAK_SPEED,
+    TRANSITION_SPEED_SHARE,
+    Fleet,
+    FleetPhase,
+    FleetState,
+)
 from swarmpaint.swarm.formations import Shape, formation_slots
 from swarmpaint.trajectory.types import TimedPath
 from swarmpaint.vehicles.layout import floor_grid
@@ -83,7 +89,10 @@ def fly_mission(
                 recorder.completed(what)
                 return
             tick(fleet)
-        raise FlightError(f"mission phase {what} did not finish within {timeout_s} s")
+        raise FlightError(
+            f"mission phase {what} did not finish within {timeout_s:.0f} s of flight (a drone "
+            "kept from its goal?); the swarm landed: see the log's warnings, or fly fewer drones"
+        )
 
     # every drone lost: the record says how far the mission came
     with Fleet(backend, cfg) as fleet, contextlib.suppress(_SwarmLostError):
@@ -109,7 +118,7 @@ def _phases(
         fleet,
         lambda: fleet.phase is not FleetPhase.FOLLOWING_PATH,
         "follow_path",
-        120.0 + 2 * path.duration_s,
+        120.0 + 2 * path.duration_s + crossing_s(cfg),
     )
     fleet.go_to_formation(shape, np.array([0.0, 0.0, height_m]), cfg.swarm.spacing_m)
     hold_until = [math.inf]
@@ -119,9 +128,18 @@ def _phases(
             hold_until[0] = fleet.state.time_s + HOLD_FORMATION_S
         return fleet.state.time_s >= hold_until[0]
 
-    until(fleet, formed, "formation", 180.0)
+    until(fleet, formed, "formation", 180.0 + 3.0 * crossing_s(cfg))
     fleet.land()
     until(fleet, lambda: fleet.phase is FleetPhase.LANDED, "land", 60.0)
+
+
+def crossing_s(cfg: Config) -> float:
+    """Seconds a drone takes across the zone's diagonal in a synchronized transition: the
+    phases that move the swarm get that much more time, so a zone grown for a thousand drones
+    (150 m) gets minutes more than one for three."""
+    diagonal_m = math.hypot(cfg.zone.size_x_m, cfg.zone.size_y_m, cfg.zone.size_z_m)
+    peak_mps = TRANSITION_SPEED_SHARE * cfg.swarm.max_speed_mps
+    return MIN_JERK_PEAK_SPEED * diagonal_m / peak_mps
 
 
 def shape_path(shape: Shape, height_m: float, speed_mps: float, step_m: float = 0.02) -> TimedPath:

@@ -94,6 +94,9 @@ def test_a_folder_given_as_image_or_video_is_named_a_directory(
         (["fly", "--drones", "2.5"], "swarm.n_drones = 2.5: expected a whole number"),
         (["demo", "--port", "70000"], "value = 70000: allowed range is [0, 65535]"),
         (["gestures", "train", "--none-factor", "1e400"], "out of the floating-point range"),
+        # an empty path is the current folder to Python: fly would write its report there
+        (["fly", "--out", ""], "out is empty: give a value"),
+        (["config", "--config", " "], "config is empty: give a value"),
     ],
 )
 def test_numeric_flags_are_checked_like_config_fields(

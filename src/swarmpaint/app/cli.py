@@ -52,7 +52,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     Run as the console script (``argv`` None) and without ``-vv``, the native libraries'
     diagnostics are silenced (:mod:`swarmpaint.app.quiet`).
     """
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    empty = [k for k, v in vars(args).items() if isinstance(v, str) and not v.strip()]
+    if empty:  # `--out ""` would write into the current folder, `--config ""` read it
+        name = empty[0].replace("_", "-")
+        parser.exit(2, f"swarmpaint {args.command}: error: {name} is empty: give a value\n")
     if argv is None and args.verbose < 2:
         quiet_native_logs()
     level = logging.WARNING - 10 * min(args.verbose, 2)

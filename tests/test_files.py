@@ -20,7 +20,7 @@ from swarmpaint.files import (
     PARTIAL_SUFFIX,
     PartialFile,
     atomic_write,
-    check_image_size,
+    check_image_header,
     check_input_file,
     check_output_dir,
     read_csv_rows,
@@ -277,8 +277,21 @@ def test_an_image_too_large_to_decode_is_refused_from_its_header(png_claiming: A
     """A 12 000 x 10 000 px claim is over the limit and named; Pillow's own bomb limit (a
     20 000 x 20 000 px claim) is refused as well; a small image and non-image data pass on."""
     with pytest.raises(InputDataError, match=r"image file a.png is too large \(12000 x 10000 px\)"):
-        check_image_size(png_claiming(12_000, 10_000), "image file", "a.png")
+        check_image_header(png_claiming(12_000, 10_000), "image file", "a.png")
     with pytest.raises(InputDataError, match=r"too large \(over 178 megapixels\).*scale it down"):
-        check_image_size(png_claiming(20_000, 20_000), "image file", "a.png")
-    check_image_size(png_claiming(10_000, 10_000), "image file", "a.png")  # 100 Mpx: allowed
-    check_image_size(b"not an image", "image file", "a.png")
+        check_image_header(png_claiming(20_000, 20_000), "image file", "a.png")
+    check_image_header(png_claiming(10_000, 10_000), "image file", "a.png")  # 100 Mpx: allowed
+    check_image_header(b"not an image", "image file", "a.png")
+
+
+def test_an_animated_image_is_refused_naming_its_frames(tmp_path: Path) -> None:
+    """OpenCV decodes an animated WebP as one black frame; the header says it is animated."""
+    from PIL import Image
+
+    frames = [Image.new("L", (20, 20), value) for value in (0, 128, 255)]
+    path = tmp_path / "moving.webp"
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=100)
+    with pytest.raises(InputDataError, match=r"moving.webp is animated \(3 frames\)"):
+        check_image_header(path.read_bytes(), "image file", path)
+    frames[0].save(tmp_path / "still.webp")
+    check_image_header((tmp_path / "still.webp").read_bytes(), "image file", path)

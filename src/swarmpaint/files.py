@@ -73,20 +73,23 @@ MAX_IMAGE_PIXELS = 100_000_000
 hundred kilobytes can claim 30 000 × 30 000 px and decode into gigabytes."""
 
 
-def check_image_size(data: bytes, what: str, path: str | Path) -> None:
-    """InputDataError when the image in ``data`` is larger than :data:`MAX_IMAGE_PIXELS`, told
-    from its header alone (Pillow reads no pixels for it). Data Pillow cannot read is left to
-    the decoder that follows, and its error."""
+def check_image_header(data: bytes, what: str, path: str | Path) -> None:
+    """InputDataError when the image in ``data`` is larger than :data:`MAX_IMAGE_PIXELS`, or an
+    animated WebP (OpenCV decodes one as a black frame), told from its header alone
+    (Pillow reads no pixels for it). Data Pillow cannot read is left to the decoder that
+    follows, and its error."""
     import warnings
 
     from PIL import Image, UnidentifiedImageError
 
-    size = ""
+    size, frames = "", 1
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             with Image.open(io.BytesIO(data)) as image:
                 width, height = image.size
+                if image.format == "WEBP":  # others decode their first frame
+                    frames = int(getattr(image, "n_frames", 1))
         if width * height > MAX_IMAGE_PIXELS:
             size = f"{width} x {height} px"
     except Image.DecompressionBombError:  # Pillow's own limit, above ours
@@ -97,6 +100,10 @@ def check_image_size(data: bytes, what: str, path: str | Path) -> None:
         raise InputDataError(
             f"{what} {path} is too large ({size}); SwarmPaint reads images of up to "
             f"{MAX_IMAGE_PIXELS // 1_000_000} megapixels: scale it down"
+        )
+    if frames > 1:
+        raise InputDataError(
+            f"{what} {path} is animated ({frames} frames): save the frame you want as PNG"
         )
 
 

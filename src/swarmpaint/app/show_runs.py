@@ -79,7 +79,7 @@ def show_zone(cfg: Config, show: Show, n: int) -> Config:
     top_m = show.height_m + float(high[2]) + cfg.zone.margin_m + cfg.swarm.goal_margin_m
     if size_m > MAX_ZONE_M:
         raise ConfigError(
-            f"the show with {n} drones needs a {size_m:.0f} m wide zone, more than "
+            f"the show with {n} drones needs a {size_m:.4g} m wide zone, more than "
             f"{MAX_ZONE_M:.0f} m: use fewer drones or smaller spacings"
         )
     wanted = show.zone_m or (0.0, 0.0, 0.0)

@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.errors import DeviceError, InputDataError
-from swarmpaint.files import check_image_size, check_input_file, read_bytes
+from swarmpaint.files import check_image_header, check_input_file, read_bytes
 
 log = logging.getLogger(__name__)
 
@@ -214,7 +214,7 @@ class ImageSource(_OpenCloseIter):
             return self
         data = read_bytes(self.path, "image file")
         check_image_complete(data, self.path)
-        check_image_size(data, "image file", self.path)
+        check_image_header(data, "image file", self.path)
         image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
         if image is None:
             raise InputDataError(f"{self.path} is not an image OpenCV can read")

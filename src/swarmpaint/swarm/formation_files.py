@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.errors import InputDataError
-from swarmpaint.files import check_image_size, read_bytes, read_csv_rows
+from swarmpaint.files import check_image_header, read_bytes, read_csv_rows
 from swarmpaint.parsing import parse_number
 from swarmpaint.swarm.contours import Contour, make_contour
 
@@ -126,7 +126,7 @@ def read_image_contours(path: str | Path) -> list[Contour]:
     import cv2  # loaded on demand, as svgelements: the CLI stays quick to start
 
     data = read_bytes(path, "image file")
-    check_image_size(data, "image file", path)
+    check_image_header(data, "image file", path)
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
     if image is None or image.size == 0:
         raise InputDataError(f"image file {path} cannot be decoded: save it as PNG or JPEG")

@@ -163,7 +163,7 @@ class Formation:
         if size_m > MAX_SIZE_GROWTH * start_m:
             raise InputDataError(
                 f"{self.what}: its outlines lie too close together to hold {n} drones "
-                f"{self.spacing_m:g} m apart at any sensible size (over {size_m:.0f} m across): "
+                f"{self.spacing_m:g} m apart at any sensible size (over {size_m:.2g} m across): "
                 "draw it with thicker lines or simpler, or fill it"
             )
 

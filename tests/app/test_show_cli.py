@@ -163,6 +163,12 @@ USE_ITSELF = '<svg xmlns="http://www.w3.org/2000/svg"><g id="a"><use href="#a"/>
     [
         ("slots.csv", "x_m,y_m,z_m\n1,2\n", "slot 1: 2 columns"),
         ("slots.csv", "x_m,y_m,z_m\n1,2,nan\n", "slot 1: 'nan' is not a number"),
+        (
+            "slots.csv",
+            "0,0,1\n0,0,1\n1,0,1\n",
+            "refused before flight: keyframe 1 (slots.csv): drones 0.000 m apart, closer than the "
+            "0.35 m safety distance plus margin: move its slots apart",
+        ),
         ("figure.svg", "<svg xmlns='http://www.w3.org/2000/svg'></svg>", "has no path or shape"),
         ("figure.svg", "not svg at all <", "cannot be parsed"),
         ("figure.svg", USE_FAN_OUT, "draws more than 20000 elements once its <use> references"),

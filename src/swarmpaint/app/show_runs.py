@@ -101,10 +101,12 @@ def load_checked_show(path: str | Path, cfg: Config, n: int) -> tuple[ShowPlan, 
 
 
 def checked(check: ShowCheck) -> ShowPlan:
-    """The plan of a passing check; FlightError with one line per problem otherwise."""
+    """The plan of a passing check; FlightError naming the problem otherwise (one line per
+    problem where there are several)."""
     if check.plan is None or not check.ok:
-        lines = "\n".join(f"  - {p}" for p in check.problems())
-        raise FlightError(f"show {check.show.name!r} refused before flight:\n{lines}")
+        problems = check.problems()
+        lines = f" {problems[0]}" if len(problems) == 1 else "".join(f"\n  - {p}" for p in problems)
+        raise FlightError(f"show {check.show.name!r} refused before flight:{lines}")
     return check.plan
 
 

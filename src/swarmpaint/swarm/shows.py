@@ -387,9 +387,11 @@ def check_show(show: Show, n: int, cfg: Config) -> ShowCheck:
             continue
         check.min_gap_m = min_separation_m(slots) if n > 1 else math.inf
         if check.min_gap_m < need_m - 1e-9:
+            explicit = show.keyframes[k].formation.points_m is not None
             check.problems.append(
                 f"drones {check.min_gap_m:.3f} m apart, closer than the {need_m:.2f} m safety "
-                "distance plus margin: raise its spacing_m or size_m"
+                "distance plus margin: "
+                + ("move its slots apart" if explicit else "raise its spacing_m or size_m")
             )
         world = slots + plan.origin_m
         if np.any(world < lo - 1e-9) or np.any(world > hi + 1e-9):

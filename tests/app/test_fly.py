@@ -12,8 +12,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from swarmpaint.app.cli import main
-from swarmpaint.app.mission import MISSION_PHASES, fit_zone, shape_path
+from swarmpaint.app.mission import MISSION_PHASES, fit_zone, fly_mission, shape_path
 from swarmpaint.config import Config
+from swarmpaint.experiments.report import record_so_far
 from swarmpaint.swarm.formations import Shape
 
 REPORT_KEYS = {
@@ -58,6 +59,42 @@ def test_a_thousand_drones_fly_every_phase_in_their_150_m_zone(tmp_path: Path) -
     assert report["zone_size_m"][0] > 100
     assert report["separation_violations"] == report["geofence_violations"] == 0
     assert report["duration_s"] > 180
+
+
+def test_a_failed_flight_still_writes_its_report_naming_why(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """With no position gain the drones never reach the formation: the phase times out, the
+    error is one line, and the report of what flew says why it stopped."""
+    config = tmp_path / "limp.toml"
+    config.write_text("[vehicle]\nkp_per_s2 = 0\n")
+    argv = ["fly", "--config", str(config), "--headless", "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert "mission phase formation did not finish" in err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["phases_completed"] == ["take_off", "follow_path"]
+    assert report["stopped_by"] in err
+    assert (tmp_path / "out" / "top_view.png").exists()
+
+
+def test_a_stopped_mission_carries_the_record_flown_so_far() -> None:
+    """Ctrl-C (or a signal) ends the mission; the exception carries its record, so the report
+    of the flight until then can still be written."""
+    ticks = []
+
+    def stop_after_take_off(state) -> None:
+        ticks.append(state.time_s)
+        if len(ticks) == 300:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt) as stopped:
+        fly_mission(Config(), 3, "square", on_tick=stop_after_take_off)
+    record = record_so_far(stopped.value)
+    assert record is not None
+    assert record.time_s[-1] == pytest.approx(ticks[-1])
+    assert record.phases_completed == ("take_off",)
 
 
 def test_fly_fails_clearly_when_the_drones_cannot_fit(

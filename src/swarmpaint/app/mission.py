@@ -21,7 +21,7 @@ from swarmpaint import config
 from swarmpaint.app.backends import make_backend
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError
-from swarmpaint.experiments.report import MissionRecord, MissionRecorder
+from swarmpaint.experiments.report import MissionRecord, MissionRecorder, kept_on_failure
 from swarmpaint.swarm.fleet import (
     MIN_JERK_PEAK_SPEED,
     TRANSITION_SPEED_SHARE,
@@ -95,7 +95,11 @@ def fly_mission(
         )
 
     # every drone lost: the record says how far the mission came
-    with Fleet(backend, cfg) as fleet, contextlib.suppress(_SwarmLostError):
+    with (
+        kept_on_failure(recorder),
+        Fleet(backend, cfg) as fleet,
+        contextlib.suppress(_SwarmLostError),
+    ):
         _phases(fleet, cfg, shape, recorder, until)
     return recorder.finish(), cfg
 

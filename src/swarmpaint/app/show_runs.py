@@ -28,7 +28,7 @@ from swarmpaint.app.mission import MAX_ZONE_M, ZONE_SLACK_M
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError, InputDataError
 from swarmpaint.experiments.make_demo_recording import HandAt, Segment
-from swarmpaint.experiments.report import MissionRecord, MissionRecorder
+from swarmpaint.experiments.report import MissionRecord, MissionRecorder, kept_on_failure
 from swarmpaint.gestures.types import Gesture
 from swarmpaint.swarm.fleet import (
     MIN_JERK_PEAK_SPEED,
@@ -171,7 +171,7 @@ def fly_show(
                 on_tick(state)
         raise FlightError(f"show phase {what} did not finish within {timeout_s:.0f} s")
 
-    with ShowFleet(backend, cfg, plan) as fleet:
+    with kept_on_failure(recorder), ShowFleet(backend, cfg, plan) as fleet:
         recorder.record(fleet.state)
         fleet.take_off()
         until(fleet, lambda: fleet.is_idle, "take_off", 120.0)

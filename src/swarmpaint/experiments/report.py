@@ -25,6 +25,8 @@ from __future__ import annotations
 import json
 import math
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from swarmpaint.config import ZoneConfig
-from swarmpaint.errors import InputDataError
+from swarmpaint.errors import FlightError, InputDataError
 from swarmpaint.files import write_text
 from swarmpaint.swarm.fleet import FleetPhase, FleetState
 from swarmpaint.swarm.safety import count_close_pairs, outside_geofence
@@ -326,6 +328,24 @@ class MissionRecorder:
             stats=self.stats,
             stride=trace.stride,
         )
+
+
+@contextmanager
+def kept_on_failure(recorder: MissionRecorder) -> Iterator[None]:
+    """Inside, a FlightError or a stop (Ctrl-C, a signal) leaves with the record flown so far
+    attached (:func:`record_so_far`): a failed or stopped flight still gets its report."""
+    try:
+        yield
+    except (FlightError, KeyboardInterrupt) as exc:
+        if recorder.stats.ticks:
+            exc.swarmpaint_record = recorder.finish()  # type: ignore[union-attr]
+        raise
+
+
+def record_so_far(exc: BaseException) -> MissionRecord | None:
+    """The record that :func:`kept_on_failure` attached to ``exc``, if any."""
+    record = getattr(exc, "swarmpaint_record", None)
+    return record if isinstance(record, MissionRecord) else None
 
 
 def summarize(record: MissionRecord, **extra: Any) -> dict[str, Any]:

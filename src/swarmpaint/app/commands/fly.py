@@ -19,11 +19,12 @@ from typing import TYPE_CHECKING, Any
 
 from swarmpaint.app.commands.demo import add_backend_arguments, load_config
 from swarmpaint.config import cli_type, number_type
-from swarmpaint.errors import ConfigError
+from swarmpaint.errors import ConfigError, FlightError
 from swarmpaint.files import check_output_dir
 
 if TYPE_CHECKING:
     from swarmpaint.config import Config
+    from swarmpaint.experiments.report import MissionRecord
     from swarmpaint.swarm.shows import ShowPlan
 
 SHAPES = ("square", "circle", "triangle")
@@ -79,8 +80,7 @@ def _run(args: argparse.Namespace) -> int:
     # The simulator, the swarm stack and matplotlib load here, not when the parser is built.
     from swarmpaint.app.mission import MISSION_PHASES, LiveView, fly_mission
     from swarmpaint.app.show_runs import SHOW_PHASES
-    from swarmpaint.experiments.plots import write_plots
-    from swarmpaint.experiments.report import summarize, write_report
+    from swarmpaint.experiments.report import record_so_far
     from swarmpaint.signals import stop_on_signals
 
     cfg = load_config(args)
@@ -91,29 +91,27 @@ def _run(args: argparse.Namespace) -> int:
     live = None if args.headless or not os.environ.get("DISPLAY") else LiveView()
     planned = _planned(args, cfg, n)
     started = time.perf_counter()
-    with stop_on_signals():  # SIGTERM and SIGHUP land the drones as Ctrl-C does
-        if planned is None:
-            record, cfg = fly_mission(
-                cfg, n, args.shape, args.seed, on_tick=live.update if live else None
-            )
-        else:
-            from swarmpaint.app.show_runs import fly_show
+    try:
+        with stop_on_signals():  # SIGTERM and SIGHUP land the drones as Ctrl-C does
+            if planned is None:
+                record, cfg = fly_mission(
+                    cfg, n, args.shape, args.seed, on_tick=live.update if live else None
+                )
+            else:
+                from swarmpaint.app.show_runs import fly_show
 
-            plan, cfg = planned
-            record = fly_show(cfg, plan, args.seed, on_tick=live.update if live else None)
-    wall_s = time.perf_counter() - started
+                plan, cfg = planned
+                record = fly_show(cfg, plan, args.seed, on_tick=live.update if live else None)
+    except (FlightError, KeyboardInterrupt) as exc:  # the flight so far is reported all the same
+        so_far = record_so_far(exc)
+        if so_far is not None:
+            why = (
+                str(exc) if isinstance(exc, FlightError) else getattr(exc, "signal_name", "SIGINT")
+            )
+            _report(args, cfg, planned, so_far, time.perf_counter() - started, stopped_by=why)
+        raise
+    report = _report(args, cfg, planned, record, time.perf_counter() - started)
     phases = list(MISSION_PHASES) if planned is None else list(SHOW_PHASES)
-    report = summarize(
-        record,
-        shape=args.shape if planned is None else Path(args.formation or args.show).name,
-        backend=cfg.vehicle.backend,
-        seed=args.seed,
-        wall_time_s=round(wall_s, 3),
-        real_time_factor=round(float(record.time_s[-1]) / max(wall_s, 1e-9), 2),
-    )
-    out = Path(args.out)
-    files = [write_report(out / "report.json", report), *write_plots(record, out, cfg.swarm.r0_m)]
-    _print_summary(report, files)
     ok = (
         report["phases_completed"] == phases
         and report["separation_violations"] == 0
@@ -121,6 +119,33 @@ def _run(args: argparse.Namespace) -> int:
         and report["drones_withdrawn"] == 0
     )
     return 0 if ok else 1
+
+
+def _report(
+    args: argparse.Namespace,
+    cfg: Config,
+    planned: tuple[ShowPlan, Config] | None,
+    record: MissionRecord,
+    wall_s: float,
+    **extra: Any,
+) -> dict[str, Any]:
+    """Write ``report.json`` and the plots of ``record`` into ``--out``, print the summary."""
+    from swarmpaint.experiments.plots import write_plots
+    from swarmpaint.experiments.report import summarize, write_report
+
+    report = summarize(
+        record,
+        shape=args.shape if planned is None else Path(args.formation or args.show).name,
+        backend=cfg.vehicle.backend,
+        seed=args.seed,
+        wall_time_s=round(wall_s, 3),
+        real_time_factor=round(float(record.time_s[-1]) / max(wall_s, 1e-9), 2),
+        **extra,
+    )
+    out = Path(args.out)
+    files = [write_report(out / "report.json", report), *write_plots(record, out, cfg.swarm.r0_m)]
+    _print_summary(report, files)
+    return report
 
 
 def _planned(args: argparse.Namespace, cfg: Config, n: int) -> tuple[ShowPlan, Config] | None:
@@ -155,9 +180,10 @@ def _print_summary(report: dict[str, Any], files: list[Path]) -> None:
         f"(safety {report['safety_distance_m']} m), violations: separation "
         f"{report['separation_violations']}, geofence {report['geofence_violations']}"
     )
-    print(
-        f"  tracking error: mean {report['mean_tracking_error_m']} m, "
-        f"max {report['max_tracking_error_m']} m"
-    )
+    if report["mean_tracking_error_m"] is not None:  # a show or formation follows no path
+        print(
+            f"  tracking error: mean {report['mean_tracking_error_m']} m, "
+            f"max {report['max_tracking_error_m']} m"
+        )
     for path in files:
         print(f"  wrote {path}")

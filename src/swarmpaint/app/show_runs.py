@@ -65,14 +65,15 @@ FORMATION_HOLD_S = 1.0
 """A formation file's formation is held this long [s] before landing."""
 
 
-def show_zone(cfg: Config, show: Show, n: int) -> Config:
+def show_zone(cfg: Config, show: Show, n: int, plan: ShowPlan | None = None) -> Config:
     """``cfg`` with its zone grown (simulator only, never shrunk) to the show's ``zone_m`` and to
-    hold the floor grid of ``n`` drones and every keyframe; ConfigError beyond MAX_ZONE_M."""
+    hold the floor grid of ``n`` drones and every keyframe (of ``plan``, planned here where not
+    given); ConfigError beyond MAX_ZONE_M."""
     if cfg.vehicle.backend != "simulator":
         return cfg
     big = config.ZoneConfig(size_x_m=MAX_ZONE_M, size_y_m=MAX_ZONE_M)
     floor_half_m = float(np.abs(floor_grid(n, big, cfg.vehicle.floor_spacing_m)[:, :2]).max())
-    plan = plan_show(show, n)
+    plan = plan_show(show, n) if plan is None else plan
     radius_m, _, high = plan.extent_m()
     half_m = max(floor_half_m, radius_m) + cfg.zone.margin_m + cfg.swarm.goal_margin_m
     size_m = math.ceil(2 * (half_m + ZONE_SLACK_M) * 10) / 10
@@ -92,12 +93,19 @@ def show_zone(cfg: Config, show: Show, n: int) -> Config:
     )
 
 
+def zoned_check(cfg: Config, show: Show, n: int) -> tuple[ShowCheck, Config]:
+    """:func:`check_show` of ``show`` for ``n`` drones in the zone :func:`show_zone` grows for
+    it, and that config; the show is planned once for both."""
+    plan = plan_show(show, n) if cfg.vehicle.backend == "simulator" else None
+    cfg = show_zone(cfg, show, n, plan)
+    return check_show(show, n, cfg, plan), cfg
+
+
 def load_checked_show(path: str | Path, cfg: Config, n: int) -> tuple[ShowPlan, Config]:
     """The show file ``path`` planned and validated for ``n`` drones in :func:`show_zone`;
     FlightError listing every keyframe that fails."""
-    show = load_show(path)
-    cfg = show_zone(cfg, show, n)
-    return checked(check_show(show, n, cfg)), cfg
+    check, cfg = zoned_check(cfg, load_show(path), n)
+    return checked(check), cfg
 
 
 def checked(check: ShowCheck) -> ShowPlan:

@@ -366,8 +366,10 @@ def plan_show(show: Show, n: int) -> ShowPlan:
     return _plan(show, n, lambda k, exc: _raise(k, exc))
 
 
-def check_show(show: Show, n: int, cfg: Config) -> ShowCheck:
-    """The validation of ``show`` for ``n`` drones under ``cfg`` (module docstring)."""
+def check_show(show: Show, n: int, cfg: Config, plan: ShowPlan | None = None) -> ShowCheck:
+    """The validation of ``show`` for ``n`` drones under ``cfg`` (module docstring); ``plan``,
+    where given, is ``plan_show(show, n)`` already made (planning thousands of drones takes
+    seconds)."""
     checks = [KeyframeCheck(k) for k in show.keyframes]
     failed: list[bool] = []
 
@@ -376,7 +378,7 @@ def check_show(show: Show, n: int, cfg: Config) -> ShowCheck:
         failed.append(True)
         return np.full((n, 3), np.nan)
 
-    plan = _plan(show, n, note)
+    plan = _plan(show, n, note) if plan is None else plan
     need_m = cfg.swarm.safety_distance_m + cfg.swarm.safety_margin_m
     lo, hi = goal_bounds(cfg)
     speed_mps = TRANSITION_SPEED_SHARE * cfg.swarm.max_speed_mps

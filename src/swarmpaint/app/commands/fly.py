@@ -152,15 +152,13 @@ def _planned(args: argparse.Namespace, cfg: Config, n: int) -> tuple[ShowPlan, C
     """The validated show plan of ``--show`` or ``--formation`` and the config it flies in;
     None for the path-and-shape mission."""
     from swarmpaint.app.commands.show import show_path
-    from swarmpaint.app.show_runs import checked, formation_show, load_checked_show, show_zone
-    from swarmpaint.swarm.shows import check_show
+    from swarmpaint.app.show_runs import checked, formation_show, load_checked_show, zoned_check
 
     if args.show:
         return load_checked_show(show_path(args.show), cfg, n)
     if args.formation:
-        show = formation_show(args.formation, cfg, n, fill=args.fill)
-        cfg = show_zone(cfg, show, n)
-        return checked(check_show(show, n, cfg)), cfg
+        check, cfg = zoned_check(cfg, formation_show(args.formation, cfg, n, fill=args.fill), n)
+        return checked(check), cfg
     return None
 
 

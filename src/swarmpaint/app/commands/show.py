@@ -56,14 +56,12 @@ def show_path(name: str) -> Path:
 
 def _check(args: argparse.Namespace) -> int:
     # numpy, scipy and the swarm stack load here, not when the parser is built.
-    from swarmpaint.app.show_runs import show_zone
-    from swarmpaint.swarm.shows import check_show, load_show
+    from swarmpaint.app.show_runs import zoned_check
+    from swarmpaint.swarm.shows import load_show
 
     cfg = load_config(args)
     show = load_show(show_path(args.file))
-    n = cfg.swarm.n_drones
-    cfg = show_zone(cfg, show, n)
-    result = check_show(show, n, cfg)
+    result, cfg = zoned_check(cfg, show, cfg.swarm.n_drones)
     zone = cfg.zone
     print("\n".join(result.lines()))
     print(

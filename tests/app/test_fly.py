@@ -97,6 +97,14 @@ def test_a_stopped_mission_carries_the_record_flown_so_far() -> None:
     assert record.phases_completed == ("take_off",)
 
 
+def test_fill_without_a_formation_is_refused_not_ignored(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["fly", "--fill", "--out", str(tmp_path)]) == 2
+    assert "--fill fills a --formation figure" in capsys.readouterr().err
+    assert not (tmp_path / "report.json").exists()
+
+
 def test_fly_fails_clearly_when_the_drones_cannot_fit(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

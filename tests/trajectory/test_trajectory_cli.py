@@ -79,6 +79,7 @@ BAD = [
     ("t_s,x_px,y_px\n0,1,1\n0.1,2,-1\n", "line 3: point .* off the 640 x 480 px screen"),
     ("t_s,x_px,y_px,palm_px\n0,1,1,100\n0.1,2,2,0\n", "line 3: palm_px = 0.0 must be positive"),
     ("t_s,x_px\n0,1\n0.1,2\n", "line 1: missing column.* y_px"),
+    ("t_s,x_px,y_px,x_px\n0,1,1,5\n0.1,2,2,6\n", "line 1: column x_px appears 2 times"),
     ("", "is empty"),
     ("t_s,x_px,y_px\n0,1,1\n0.1,2\n", "line 3: expected 3 values, got 2"),
 ]

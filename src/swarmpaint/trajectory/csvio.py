@@ -43,6 +43,11 @@ def _columns(header: list[str], path: Path) -> dict[str, int]:
             f"{', '.join(names) or 'nothing'} and needs {','.join(REQUIRED_COLUMNS)}[,palm_px]"
         )
     wanted = [*REQUIRED_COLUMNS, "palm_px"]
+    twice = [name for name in wanted if names.count(name) > 1]
+    if twice:
+        raise InputDataError(
+            f"{path}, line 1: column {twice[0]} appears {names.count(twice[0])} times; keep one"
+        )
     return {name: names.index(name) for name in wanted if name in names}
 
 

@@ -84,6 +84,8 @@ def _run(args: argparse.Namespace) -> int:
     from swarmpaint.signals import stop_on_signals
 
     cfg = load_config(args)
+    if args.fill and not args.formation:
+        raise ConfigError("--fill fills a --formation figure: give --formation FILE as well")
     check_output_dir(args.out, "report folder")
     n = cfg.swarm.n_drones
     if n < 1:

@@ -111,10 +111,14 @@ def _check_on_screen(
             f"{screen.width_px} x {screen.height_px} px screen"
         )
     if palm is not None:
-        bad = np.flatnonzero(palm <= 0)
+        largest_px = max(screen.width_px, screen.height_px)
+        bad = np.flatnonzero((palm <= 0) | (palm > largest_px))
         if bad.size:
             i = int(bad[0])
-            raise InputDataError(f"{_where(i, line_numbers)}: palm_px = {palm[i]} must be positive")
+            raise InputDataError(
+                f"{_where(i, line_numbers)}: palm_px = {palm[i]:g} must be positive and at most "
+                f"the screen's {largest_px} px"
+            )
 
 
 def smooth(points_px: Array, t_s: Array, method: str, cfg: TrajectoryConfig) -> Array:

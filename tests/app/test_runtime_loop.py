@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from swarmpaint.app.operator_runs import make_fleet
-from swarmpaint.app.runtime import Runtime, ScheduledFrames, ThreadedFrames, pick_hand
+from swarmpaint.app.runtime import (
+    Runtime,
+    ScheduledFrames,
+    ThreadedFrames,
+    pick_hand,
+    prioritised,
+)
 from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError
 from swarmpaint.gestures.synthetic import pose_landmarks
@@ -111,6 +117,17 @@ def test_emergency_action_overrides_a_held_gesture():
         ("emergency_land", "operator"),
     ]
     assert rt.session.mode == Mode.LANDED
+
+
+def test_a_burst_of_mouse_paths_cannot_hold_an_emergency_landing_back():
+    """A tick's emergency landing is applied before its other actions, and of its mouse paths
+    only the newest is processed (each replaces the one before; a long one takes up to a
+    second): a page's burst of paths held an emergency landing back for 6-9 s."""
+    path = lambda x: {"type": "mouse_path", "points_px": [[x, 100.0, 0.0], [x, 200.0, 1.0]]}  # noqa: E731
+    burst = [path(100.0), {"type": "land"}, path(200.0), {"type": "emergency_land"}, path(300.0)]
+    assert prioritised(burst) == [burst[3], burst[1], burst[4]]
+    assert prioritised([path(1.0)]) == [path(1.0)]
+    assert prioritised([]) == []
 
 
 def test_camera_snapshot_scales_landmarks_to_the_screen():

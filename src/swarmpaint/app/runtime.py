@@ -310,6 +310,17 @@ def pick_hand(frame: Frame) -> HandObservation | None:
     return frame.hands[int(np.argmax(sizes))]
 
 
+def prioritised(actions: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """A tick's operator actions in the order they are applied: emergency landings first, and of
+    several mouse paths only the newest. Each mouse path replaces the one before it, and a long
+    one takes up to a second to process: a page sending them in a burst held an emergency
+    landing back for seconds."""
+    paths = [i for i, a in enumerate(actions) if a.get("type") == "mouse_path"]
+    older = set(paths[:-1])
+    kept = [a for i, a in enumerate(actions) if i not in older]
+    return sorted(kept, key=lambda a: a.get("type") != "emergency_land")
+
+
 class Runtime:
     """One operator session over one fleet, fed by ``feed``, paced by ``clock``.
 
@@ -415,7 +426,7 @@ class Runtime:
         session.camera_ok = t_s - self._last_frame_s < CAMERA_LOST_S
         if not frames:
             fired += self._between_frames(t_s)
-        actions = [] if self.publisher is None else self.publisher.actions()
+        actions = [] if self.publisher is None else prioritised(self.publisher.actions())
         for action in actions:
             fired += self._apply(action)
         state = self.fleet.step(self._dt_s)

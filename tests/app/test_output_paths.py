@@ -94,12 +94,15 @@ def test_too_many_drones_fail_before_the_screen_is_served(
             "personal gesture model",
         ),
         (["gestures", "combine", "--models", "{x}", "{in}", "--out", "{in}"], "gesture model"),
+        (["calibrate", "--recording", "{in}", "--out", "{in}"], "personal gesture model"),
+        (["landmarks", "--video", "{in}", "--out", "{in}"], "recording"),
+        (["gestures", "train", "--data", "{in}", "--out", "{in}"], "gesture model"),
     ],
 )
 def test_an_output_that_is_the_input_file_is_refused_and_the_input_kept(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], what: str
 ) -> None:
-    source = tmp_path / ("drawn.csv" if "trajectory" in args else "session.mcap")
+    source = tmp_path / ("drawn.csv" if "trajectory" in args or "train" in args else "session.mcap")
     if "--model" in args or "--models" in args:
         source = tmp_path / "base.npz"  # the operator's base model
     source.write_bytes(b"the operator's only copy\n")

@@ -320,7 +320,8 @@ def _train(args: argparse.Namespace) -> int:
     from swarmpaint.gestures.realdata import load_real_hands
 
     recipe = _recipe(args)
-    check_output_file(args.out, "gesture model")
+    corpus = sorted(Path(args.real).glob("**/*.csv")) if args.real else []
+    check_output_file(args.out, "gesture model", inputs=[*args.data, *corpus])
     if args.report:
         check_output_dir(args.report, "report folder")
     user_train, user_test = _user_data(args.data)

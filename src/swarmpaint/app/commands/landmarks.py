@@ -55,7 +55,7 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = config.load(args.config)
     mirror = cfg.gestures.mirror if args.mirror is None else bool(args.mirror)
-    out = check_output_file(args.out, "recording")
+    out = check_output_file(args.out, "recording", inputs=(args.video,))
     video = VideoSource(args.video)
     tracker = HandTracker(args.hand_model, "video", max_hands=args.max_hands, mirror=mirror)
     with video, tracker:

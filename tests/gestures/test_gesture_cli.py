@@ -134,6 +134,17 @@ def test_train_refuses_a_corpus_that_is_not_a_folder(
     assert "is not a folder" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("hidden", ["4,4,4,4,4,4,4,4", "100000,100000", "5,,5", "0", "a"])
+def test_train_refuses_hidden_layers_no_model_can_hold(
+    hidden: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Eight hidden layers made a model no command could load; 10^5 units asked for 75 GiB."""
+    out = tmp_path / "m.npz"
+    assert main(["gestures", "train", "--hidden", hidden, "--out", str(out)]) == 2
+    assert "expected 1 to 7 layer sizes of 1 to 4096" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def _small_bench(tmp_path: Path) -> list[str]:
     """`bench gestures` on a small corpus written to ``tmp_path``, with tiny folds."""
     corpus = _write_corpus(tmp_path / "real")

@@ -40,6 +40,8 @@ FloatArray = npt.NDArray[np.float64]
 FORMAT = "swarmpaint-gesture-mlp"
 FORMAT_VERSION = 2
 READABLE_VERSIONS = (1, 2)
+MAX_LAYERS = 8
+"""Most weight layers of one network (hidden layers and the output layer) a model may have."""
 MAX_NETWORKS = 16
 WEIGHT_DTYPES = {"float32": np.float32, "float16": np.float16}
 """Storage types of the weights in model files (inference always computes in float64)."""
@@ -361,7 +363,7 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
         ok = (
             isinstance(layers, list)
             and 1 <= len(layers) <= MAX_NETWORKS
-            and all(type(n) is int and 1 <= n <= 8 for n in layers)
+            and all(type(n) is int and 1 <= n <= MAX_LAYERS for n in layers)
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelError(
@@ -369,7 +371,7 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
         ) from exc
     if not ok:
         raise ModelError(
-            f"{where}: n_layers must be an integer from 1 to 8 (format 1) or a list of 1 to "
+            f"{where}: n_layers must be an integer from 1 to {MAX_LAYERS} (format 1) or a list of 1 to "
             f"{MAX_NETWORKS} such integers, one per network (format 2)"
         )
     return meta

@@ -81,7 +81,9 @@ def _calibrate(args: argparse.Namespace) -> int:
     cfg = load_config(args)
     base = cfg.gestures.model or default_model_path()
     video = args.camera if isinstance(args.camera, str) else None
-    out = check_output_file(args.out, "personal gesture model", inputs=(base, args.recording, video))
+    out = check_output_file(
+        args.out, "personal gesture model", inputs=(base, args.recording, video)
+    )
     model = load_configured(cfg.gestures)
     gestures = args.gestures or calibration.CALIBRATION_ORDER[:-1]
     steps = calibration.schedule(args.lead_in, args.seconds, args.none_seconds, gestures)

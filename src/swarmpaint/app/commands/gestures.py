@@ -31,6 +31,11 @@ WEIGHT_DTYPE_NAMES = ("float16", "float32")
 """Choices of ``--weights-dtype``: the keys of :data:`swarmpaint.gestures.classifier.WEIGHT_DTYPES`
 (named here so that the parser needs no numpy)."""
 
+MAX_HIDDEN_LAYERS = 7
+"""Most hidden layers ``--hidden`` takes: a model holds at most eight weight layers
+(:data:`swarmpaint.gestures.classifier.MAX_LAYERS`, the output layer included)."""
+MAX_HIDDEN_UNITS = 4096
+"""Largest hidden layer ``--hidden`` takes (128 and 64 are shipped; 10^5 asked for 75 GiB)."""
 SHIPPED_MEMBERS = 3
 """Networks in the shipped model's ensemble (``train --members``)."""
 RECIPE_DEFAULTS: dict[str, Any] = {
@@ -301,12 +306,19 @@ def _recipe(args: argparse.Namespace) -> Any:
         "members": args.members,
     }
     if args.hidden is not None:
+        wanted = (
+            f"--hidden {args.hidden!r}: expected 1 to {MAX_HIDDEN_LAYERS} layer sizes of 1 to "
+            f"{MAX_HIDDEN_UNITS}, like 128,64"
+        )
         try:
-            flags["hidden"] = tuple(int(v) for v in args.hidden.split(",") if v.strip())
+            flags["hidden"] = tuple(int(v) for v in args.hidden.split(","))
         except ValueError:
-            raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 128,64") from None
-        if not flags["hidden"] or min(flags["hidden"]) < 1:
-            raise InputDataError(f"--hidden {args.hidden!r}: expected sizes like 128,64")
+            raise InputDataError(wanted) from None
+        sizes = flags["hidden"]
+        if not 1 <= len(sizes) <= MAX_HIDDEN_LAYERS or not all(
+            1 <= n <= MAX_HIDDEN_UNITS for n in sizes
+        ):
+            raise InputDataError(wanted)
     given = {k: v for k, v in flags.items() if v is not None}
     return dataclasses.replace(training.Recipe(), **given)
 

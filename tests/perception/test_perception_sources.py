@@ -118,6 +118,23 @@ def test_a_huge_photo_is_refused_before_it_is_decoded(tmp_path: Path, png_claimi
         ImageSource(path).open()
 
 
+def test_an_empty_image_and_frames_too_long_for_mediapipe_are_refused(tmp_path: Path) -> None:
+    """MediaPipe aborts the process on a side of 32 767 px; OpenCV raised on 0 bytes."""
+    (tmp_path / "empty.png").write_bytes(b"")
+    with pytest.raises(InputDataError, match=r"empty.png is empty \(0 bytes\)"):
+        ImageSource(tmp_path / "empty.png").open()
+    cv2.imwrite(str(tmp_path / "strip.png"), np.zeros((2, 20000), np.uint8))
+    with pytest.raises(InputDataError, match=r"strip.png has frames of 20000 x 2 px; .* 16384 px"):
+        ImageSource(tmp_path / "strip.png").open()
+    video = cv2.VideoWriter(
+        str(tmp_path / "tall.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 5, (2, 20000)
+    )
+    video.write(np.zeros((20000, 2, 3), np.uint8))
+    video.release()
+    with pytest.raises(InputDataError, match=r"tall.avi has frames of 2 x 20000 px"):
+        VideoSource(tmp_path / "tall.avi").open()
+
+
 def test_image_source_round_trip(tmp_path: Path) -> None:
     image = np.random.default_rng(1).integers(0, 255, (30, 40, 3), dtype=np.uint8)
     cv2.imwrite(str(tmp_path / "x.png"), image)

@@ -159,6 +159,11 @@ class VideoSource(_OpenCloseIter):
         if not ok or first is None:
             capture.release()
             raise InputDataError(f"{self.path} is not a video OpenCV can read (no frame decodes)")
+        try:
+            check_frame_size(first, self.path)
+        except InputDataError:
+            capture.release()
+            raise
         fps = float(capture.get(cv2.CAP_PROP_FPS))
         self.fps_hz = fps if np.isfinite(fps) and fps > 0 else 30.0
         self._capture, self._is_open = capture, True
@@ -201,6 +206,21 @@ def check_image_complete(data: bytes, path: Path) -> None:
         )
 
 
+MAX_FRAME_SIDE_PX = 16384
+"""Longest side of an image or video frame given to MediaPipe: its hand detector aborts the
+whole process, with no message, on a side of 32 767 px or more."""
+
+
+def check_frame_size(image: npt.NDArray[Any], path: str | Path) -> None:
+    """InputDataError for a frame with a side longer than :data:`MAX_FRAME_SIDE_PX`."""
+    height, width = image.shape[:2]
+    if max(height, width) > MAX_FRAME_SIDE_PX:
+        raise InputDataError(
+            f"{path} has frames of {width} x {height} px; SwarmPaint reads images and videos of "
+            f"up to {MAX_FRAME_SIDE_PX} px a side: scale it down"
+        )
+
+
 class ImageSource(_OpenCloseIter):
     """One still image, yielded once at ``timestamp_s = 0``."""
 
@@ -213,11 +233,14 @@ class ImageSource(_OpenCloseIter):
         if self._is_open:
             return self
         data = read_bytes(self.path, "image file")
+        if not data:
+            raise InputDataError(f"image file {self.path} is empty (0 bytes)")
         check_image_complete(data, self.path)
         check_image_header(data, "image file", self.path)
         image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
         if image is None:
             raise InputDataError(f"{self.path} is not an image OpenCV can read")
+        check_frame_size(image, self.path)
         self._image, self._is_open = np.asarray(image, dtype=np.uint8), True
         return self
 

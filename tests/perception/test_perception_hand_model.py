@@ -166,7 +166,7 @@ def test_a_wheel_bomb_or_damaged_wheel_is_refused_before_it_fills_memory(empty_e
     data = bytearray(damaged.read_bytes())
     data[120:180] = bytes(range(60))  # inside the first member's deflate stream
     damaged.write_bytes(bytes(data))
-    with pytest.raises(ModelError, match="damaged.whl is not a readable wheel"):
+    with pytest.raises(ModelError, match=r"damaged\.whl is not a readable wheel"):
         bundle_from_wheel(damaged)
 
 

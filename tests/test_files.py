@@ -295,3 +295,28 @@ def test_an_animated_image_is_refused_naming_its_frames(tmp_path: Path) -> None:
         check_image_header(path.read_bytes(), "image file", path)
     frames[0].save(tmp_path / "still.webp")
     check_image_header((tmp_path / "still.webp").read_bytes(), "image file", path)
+
+
+def test_an_npz_claiming_more_than_it_holds_is_refused_before_allocating(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A header of a few bytes declaring 8 GB made numpy allocate them; a zip bomb unpacked
+    to gigabytes. Both are refused from what the archive declares."""
+    import io
+    import zipfile
+
+    from swarmpaint import files
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        header, {"descr": "<f8", "fortran_order": False, "shape": (10**9,)}
+    )
+    path = tmp_path / "huge.npz"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("w.npy", header.getvalue())  # the header, and none of the data
+    with pytest.raises(InputDataError, match=r"w.npy declares 8000000000 bytes of data but holds"):
+        files.read_npz(path)
+    np.savez_compressed(tmp_path / "zeros.npz", w=np.zeros(1000))
+    monkeypatch.setattr(files, "MAX_NPZ_BYTES", 4000)
+    with pytest.raises(InputDataError, match=r"zeros.npz unpacks to 0 MB, more than 0 MB"):
+        files.read_npz(tmp_path / "zeros.npz")

@@ -139,6 +139,9 @@ def decode_text(data: bytes, what: str, error: type[SwarmPaintError] = InputData
         ) from None
 
 
+MAX_NPZ_BYTES = 256_000_000
+"""Largest unpacked ``.npz`` SwarmPaint reads (a shipped gesture model unpacks to under 1 MB);
+a zip bomb of a megabyte can claim gigabytes."""
 _ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
 
 
@@ -160,6 +163,16 @@ def read_npz(
     if not data.startswith(_ZIP_MAGIC):
         raise error(f"{what} {path} is not an .npz file (not a zip archive)")
     try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            claimed = sum(info.file_size for info in archive.infolist())
+            if claimed > MAX_NPZ_BYTES:
+                raise error(
+                    f"{what} {path} unpacks to {claimed / 1e6:.0f} MB, more than "
+                    f"{MAX_NPZ_BYTES // 1_000_000} MB: not a file SwarmPaint writes"
+                )
+            for info in archive.infolist():
+                if info.filename.endswith(".npy"):
+                    _check_npy_header(archive, info, f"{what} {path}", error)
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
@@ -169,6 +182,26 @@ def read_npz(
     if foreign:
         raise error(f"{what} {path} holds members that are not arrays: {', '.join(foreign)}")
     return arrays
+
+
+def _check_npy_header(archive: Any, info: Any, where: str, error: type[SwarmPaintError]) -> None:
+    """``error`` when the ``.npy`` member ``info`` declares an array larger than it holds:
+    numpy would allocate the declared size (551 GiB for a header of a few bytes) first."""
+    import numpy as np
+
+    fmt = np.lib.format
+    with archive.open(info) as member:
+        version = fmt.read_magic(member)
+        read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+        shape, _, dtype = read(member)
+    if dtype.hasobject:
+        return  # np.load refuses it (no pickles)
+    declared = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    if declared > info.file_size:
+        raise error(
+            f"{where}: {info.filename} declares {declared} bytes of data but holds "
+            f"{info.file_size}: a damaged or foreign .npz file"
+        )
 
 
 def _first_line(exc: BaseException) -> str:

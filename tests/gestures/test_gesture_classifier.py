@@ -117,6 +117,24 @@ def test_rejection_threshold_turns_unsure_hands_into_none() -> None:
     assert strict.confidence == pytest.approx(sure.confidence)
 
 
+def test_a_model_giving_nan_probabilities_predicts_none_not_the_first_class() -> None:
+    """A scale of 1e-320 (finite, positive) overflows into NaN probabilities, whose argmax is
+    class 0: `gestures eval` reported such a model 100 % right on hands of `one`."""
+    import copy
+    import dataclasses
+    import warnings
+
+    model = copy.deepcopy(load_default())
+    model.networks_ = [
+        dataclasses.replace(net, scale=np.full_like(net.scale, 1e-320)) for net in model.networks_
+    ]
+    X = features(pose_landmarks(Gesture.ONE, (320, 240), 110.0, seed=1)[None])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        assert not np.isfinite(model.predict_proba(X)).all()
+        assert model.predict(X).tolist() == ["none"]
+
+
 def test_estimator_api_and_save_load_round_trip(
     small_model: GestureClassifier, tmp_path: Path
 ) -> None:

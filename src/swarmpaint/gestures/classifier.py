@@ -222,10 +222,12 @@ class GestureClassifier:
         return np.asarray(total / len(self.networks_))
 
     def predict(self, X: npt.ArrayLike) -> npt.NDArray[np.str_]:
-        """Gesture names (m,): the most probable class, ``"none"`` below ``min_confidence``."""
+        """Gesture names (m,): the most probable class, ``"none"`` below ``min_confidence`` and
+        where a damaged model gives no finite probabilities (NaN's argmax is the first class)."""
         proba = self.predict_proba(X)
         best = self.classes_[proba.argmax(axis=1)]
-        return np.where(proba.max(axis=1) < self.min_confidence, Gesture.NONE.value, best)
+        unsure = ~(proba.max(axis=1) >= self.min_confidence) | ~np.isfinite(proba).all(axis=1)
+        return np.where(unsure, Gesture.NONE.value, best)
 
     def score(self, X: npt.ArrayLike, y: Sequence[str] | npt.ArrayLike) -> float:
         """Accuracy of :meth:`predict` against ``y``."""

@@ -123,3 +123,20 @@ def test_no_flag_parses_numbers_with_the_lenient_builtins() -> None:
                     if kw.arg == "type" and getattr(kw.value, "id", "") in {"int", "float"}:
                         lenient.append(f"{path.relative_to(package)}:{node.lineno}")
     assert lenient == []
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
+def test_standard_output_on_a_full_disk_is_one_line_and_status_2() -> None:
+    """`config --toml > /dev/full` ended in a traceback (and a closed pipe in one as Python exited)."""
+    with open("/dev/full", "w") as full:
+        done = subprocess.run(
+            [sys.executable, "-m", "swarmpaint.app.cli", "config", "--toml"],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        "swarmpaint config: error: cannot write the output: No space left on device"
+    )

@@ -8,8 +8,10 @@ exit with status 2 instead of a traceback.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import logging
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -66,13 +68,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         logging.getLogger("cflib").setLevel(logging.CRITICAL)
     try:
         status: int = args.func(args)
+        sys.stdout.flush()  # a full disk or a closed pipe shows here, not as Python exits
     except SwarmPaintError as exc:
         print(f"swarmpaint {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"swarmpaint {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:
+        if exc.errno not in _OUTPUT_ERRNOS:
+            raise
+        # what is still buffered for standard output cannot be written either
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+        print(
+            f"swarmpaint {args.command}: error: cannot write the output: {exc.strerror}",
+            file=sys.stderr,
+        )
+        return 2
     return status
+
+
+_OUTPUT_ERRNOS = {errno.ENOSPC, errno.EPIPE, errno.EIO, errno.EDQUOT}
+"""Errors of writing standard output (a full disk, a closed pipe) that end a command in one line."""
 
 
 if __name__ == "__main__":

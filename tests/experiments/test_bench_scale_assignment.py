@@ -28,7 +28,20 @@ def test_assignment_rows_give_our_total_against_the_optimum() -> None:
     assert "grid -> turned grid" in text
 
 
-def test_assignment_sizes_are_checked() -> None:
+def test_assignment_sizes_are_checked_under_their_own_flag() -> None:
     args = argparse.Namespace(sizes="10", dense_max=10, assign_sizes="0", optimum_max=10)
-    with pytest.raises(ConfigError, match="--sizes"):
+    with pytest.raises(ConfigError, match="--assign-sizes = 0"):
         bench_scale.run(args)
+
+
+def test_the_dense_sizes_are_bounded_before_any_matrix_is_made(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """--optimum-max 300000 asked numpy for a 671 GiB cost matrix."""
+    from swarmpaint.app.cli import main
+
+    for flag in ("--optimum-max", "--dense-max"):
+        with pytest.raises(SystemExit) as info:
+            main(["bench", "scale", "--sizes", "10", flag, "300000"])
+        assert info.value.code == 2
+        assert "allowed range is [1, 8000]" in capsys.readouterr().err

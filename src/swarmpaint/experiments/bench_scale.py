@@ -66,7 +66,10 @@ MAX_TICKS = 100
 MIN_TICKS = 5
 DEFAULT_SIZES = "10,100,1000,4000,16000,32000"
 MAX_SIZE = 1_000_000
-"""Largest swarm size (and --dense-max) the benchmark accepts."""
+"""Largest swarm size the benchmark accepts."""
+MAX_DENSE = 8000
+"""Largest --dense-max and --optimum-max: their n x n matrices take half a gigabyte at 8000
+(300 000 asked for 671 GiB)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -79,7 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--dense-max",
-        type=number_type(int, 1, MAX_SIZE),
+        type=number_type(int, 1, MAX_DENSE),
         default=2000,
         metavar="N",
         help="largest n for all-pairs timing",
@@ -92,28 +95,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--optimum-max",
-        type=number_type(int, 1, MAX_SIZE),
+        type=number_type(int, 1, MAX_DENSE),
         default=2000,
         metavar="N",
         help="largest n for the exact optimum (dense matrix)",
     )
 
 
-def parse_sizes(text: str) -> list[int]:
-    """The swarm sizes of ``--sizes N,N,...``, all checked before any is timed.
+def parse_sizes(text: str, flag: str = "--sizes") -> list[int]:
+    """The swarm sizes of ``--sizes N,N,...`` (or ``flag``), all checked before any is timed.
 
-    ConfigError (one line naming the bad entry) for an entry that is not a whole number in
-    ``[1, MAX_SIZE]``, or for a list with no entry.
+    ConfigError (one line naming the flag and the bad entry) for an entry that is not a whole
+    number in ``[1, MAX_SIZE]``, or for a list with no entry.
     """
     sizes = []
     for cell in (c for c in text.split(",") if c.strip()):
         try:
             value = parse_number(cell)
         except InputDataError as exc:
-            raise ConfigError(f"--sizes: {exc}; give swarm sizes like 10,100,1000") from None
-        sizes.append(int(check_number("--sizes", value, int, 1, MAX_SIZE)))
+            raise ConfigError(f"{flag}: {exc}; give swarm sizes like 10,100,1000") from None
+        sizes.append(int(check_number(flag, value, int, 1, MAX_SIZE)))
     if not sizes:
-        raise ConfigError(f"--sizes {text!r} is empty: give swarm sizes like 10,100,1000")
+        raise ConfigError(f"{flag} {text!r} is empty: give swarm sizes like 10,100,1000")
     return sizes
 
 
@@ -288,7 +291,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     sizes = parse_sizes(str(getattr(args, "sizes", DEFAULT_SIZES)))
     dense_max = int(getattr(args, "dense_max", 2000))
     assign_text = getattr(args, "assign_sizes", None)
-    assign_sizes = [] if assign_text is None else parse_sizes(str(assign_text))
+    assign_sizes = [] if assign_text is None else parse_sizes(str(assign_text), "--assign-sizes")
     optimum_max = int(getattr(args, "optimum_max", 2000))
     rows, loops, paper = [], [], []
     for n in sizes:

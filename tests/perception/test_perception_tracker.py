@@ -205,3 +205,23 @@ def test_true_handedness_for_both_api_conventions(
 def test_unknown_handedness_label() -> None:
     with pytest.raises(InputDataError, match="neither"):
         true_handedness("Both", convention="tasks", image_mirrored=False)
+
+
+def test_a_bundle_mediapipe_loads_but_cannot_run_is_a_model_error(
+    tmp_path: Path, hand_model_path: Path
+) -> None:
+    """The two networks under each other's names load, then fail in the graph: a traceback
+    (and a second one on close) before; one ModelError now."""
+    import zipfile
+
+    with zipfile.ZipFile(hand_model_path) as bundle:
+        names = bundle.namelist()
+        data = {name: bundle.read(name) for name in names}
+    swapped = tmp_path / "swapped.task"
+    with zipfile.ZipFile(swapped, "w") as bundle:
+        for name, other in zip(names, reversed(names), strict=True):
+            bundle.writestr(name, data[other])
+    image = np.full((240, 320, 3), 128, np.uint8)
+    refused = pytest.raises(ModelError, match=r"could not run the hand model .*swapped\.task")
+    with refused, HandTracker(swapped, running_mode="image") as tracker:
+        tracker.detect(image, 0.0)

@@ -82,6 +82,7 @@ class HandTracker:
         self.mirror = mirror
         self.min_confidence = min_confidence
         self._landmarker: Any = None
+        self._resolved: Path | None = None
         self._last_timestamp_ms = -1
 
     def open(self) -> HandTracker:
@@ -91,7 +92,7 @@ class HandTracker:
         self._check_settings()
         from mediapipe.tasks.python import BaseOptions, vision
 
-        path = resolve_model_path(self.model_path)
+        path = self._resolved = resolve_model_path(self.model_path)
         mode = {"video": vision.RunningMode.VIDEO, "image": vision.RunningMode.IMAGE}
         options = vision.HandLandmarkerOptions(
             base_options=BaseOptions(model_asset_path=str(path)),
@@ -120,8 +121,11 @@ class HandTracker:
     def close(self) -> None:
         """Stop MediaPipe; the tracker can be opened again."""
         if self._landmarker is not None:
-            self._landmarker.close()
-            self._landmarker = None
+            landmarker, self._landmarker = self._landmarker, None
+            try:
+                landmarker.close()
+            except RuntimeError as exc:  # a graph that failed to run fails to close too
+                log.debug("MediaPipe hand tracker closed with an error: %s", exc)
 
     def __enter__(self) -> HandTracker:
         return self.open()
@@ -144,7 +148,13 @@ class HandTracker:
         image = _checked_image(image_bgr)
         if self.mirror:
             image = np.ascontiguousarray(image[:, ::-1])
-        result = self._run(image, timestamp_s)
+        try:
+            result = self._run(image, timestamp_s)
+        except RuntimeError as exc:  # a bundle whose networks MediaPipe loads but cannot run
+            raise ModelError(
+                f"MediaPipe could not run the hand model {self._resolved}: "
+                f"{' '.join(str(exc).split())[:200]}; rebuild it with `swarmpaint hand-model build`"
+            ) from None
         height_px, width_px = image.shape[:2]
         hands = tuple(
             self._observation(lm, hd, wl, width_px, height_px, timestamp_s)

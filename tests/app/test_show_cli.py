@@ -171,7 +171,11 @@ USE_ITSELF = '<svg xmlns="http://www.w3.org/2000/svg"><g id="a"><use href="#a"/>
         ),
         ("figure.svg", "<svg xmlns='http://www.w3.org/2000/svg'></svg>", "has no path or shape"),
         ("figure.svg", "not svg at all <", "cannot be parsed"),
-        ("figure.svg", USE_FAN_OUT, "draws more than 20000 elements once its <use> references"),
+        (
+            "figure.svg",
+            USE_FAN_OUT,
+            "draws more than 20000 elements, or nests them deeper than 200 levels, once its <use>",
+        ),
         ("figure.svg", USE_ITSELF, "draws more than 20000 elements"),
         ("figure.gif", "", "use .svg, .csv or an image (.png, .jpg"),
         ("figure.png", "", "image file"),

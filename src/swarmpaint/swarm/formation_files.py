@@ -115,8 +115,8 @@ def _check_svg_size(data: bytes, path: str | Path) -> None:
         return
     if total > MAX_SVG_ELEMENTS:
         raise InputDataError(
-            f"SVG file {path} draws more than {MAX_SVG_ELEMENTS} elements once its <use> "
-            "references are expanded: simplify it"
+            f"SVG file {path} draws more than {MAX_SVG_ELEMENTS} elements, or nests them deeper "
+            f"than {MAX_USE_DEPTH} levels, once its <use> references are expanded: simplify it"
         )
 
 

@@ -314,9 +314,14 @@ def test_an_npz_claiming_more_than_it_holds_is_refused_before_allocating(
     path = tmp_path / "huge.npz"
     with zipfile.ZipFile(path, "w") as archive:
         archive.writestr("w.npy", header.getvalue())  # the header, and none of the data
-    with pytest.raises(InputDataError, match=r"w.npy declares 8000000000 bytes of data but holds"):
+    with pytest.raises(
+        InputDataError,
+        match=r"huge.npz: w.npy declares 8000000000 bytes of data but holds \d+: not a",
+    ):
         files.read_npz(path)
     np.savez_compressed(tmp_path / "zeros.npz", w=np.zeros(1000))
     monkeypatch.setattr(files, "MAX_NPZ_BYTES", 4000)
-    with pytest.raises(InputDataError, match=r"zeros.npz unpacks to 0 MB, more than 0 MB"):
+    with pytest.raises(
+        InputDataError, match=r"zeros.npz: it unpacks to 0 MB, more than 0 MB: not a file"
+    ):
         files.read_npz(tmp_path / "zeros.npz")

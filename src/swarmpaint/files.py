@@ -164,44 +164,44 @@ def read_npz(
         raise error(f"{what} {path} is not an .npz file (not a zip archive)")
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as archive:
-            claimed = sum(info.file_size for info in archive.infolist())
-            if claimed > MAX_NPZ_BYTES:
-                raise error(
-                    f"{what} {path} unpacks to {claimed / 1e6:.0f} MB, more than "
-                    f"{MAX_NPZ_BYTES // 1_000_000} MB: not a file SwarmPaint writes"
-                )
-            for info in archive.infolist():
-                if info.filename.endswith(".npy"):
-                    _check_npy_header(archive, info, f"{what} {path}", error)
-        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
+            problem = _npz_size_problem(archive)
+        arrays = {}
+        if not problem:
+            with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+                arrays = {k: npz[k] for k in npz.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         reason = "it holds Python objects" if "pickle" in str(exc) else _first_line(exc)
         raise error(f"{what} {path} is a damaged or foreign .npz file: {reason}") from None
+    if problem:
+        raise error(f"{what} {path}: {problem}: not a file SwarmPaint writes")
     foreign = sorted(k for k, v in arrays.items() if not isinstance(v, np.ndarray))
     if foreign:
         raise error(f"{what} {path} holds members that are not arrays: {', '.join(foreign)}")
     return arrays
 
 
-def _check_npy_header(archive: Any, info: Any, where: str, error: type[SwarmPaintError]) -> None:
-    """``error`` when the ``.npy`` member ``info`` declares an array larger than it holds:
-    numpy would allocate the declared size (551 GiB for a header of a few bytes) first."""
+def _npz_size_problem(archive: Any) -> str:
+    """What makes the ``.npz`` ``archive`` too large to read, told from what it declares
+    alone: over :data:`MAX_NPZ_BYTES` unpacked (a zip bomb), or an array header declaring more
+    data than its member holds (numpy would allocate the declared size, 551 GiB for a header
+    of a few bytes, first). Empty when neither."""
     import numpy as np
 
     fmt = np.lib.format
-    with archive.open(info) as member:
-        version = fmt.read_magic(member)
-        read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
-        shape, _, dtype = read(member)
-    if dtype.hasobject:
-        return  # np.load refuses it (no pickles)
-    declared = int(np.prod(shape, dtype=object)) * dtype.itemsize
-    if declared > info.file_size:
-        raise error(
-            f"{where}: {info.filename} declares {declared} bytes of data but holds "
-            f"{info.file_size}: a damaged or foreign .npz file"
-        )
+    claimed = sum(info.file_size for info in archive.infolist())
+    if claimed > MAX_NPZ_BYTES:
+        return f"it unpacks to {claimed / 1e6:.0f} MB, more than {MAX_NPZ_BYTES // 1_000_000} MB"
+    for info in archive.infolist():
+        if not info.filename.endswith(".npy"):
+            continue
+        with archive.open(info) as member:
+            version = fmt.read_magic(member)
+            read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, _, dtype = read(member)
+        declared = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        if declared > info.file_size:
+            return f"{info.filename} declares {declared} bytes of data but holds {info.file_size}"
+    return ""
 
 
 def _first_line(exc: BaseException) -> str:

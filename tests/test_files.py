@@ -181,6 +181,7 @@ def test_a_full_disk_keeps_the_previous_processed_path(tmp_path: Path) -> None:
 ALLOWED_RAW_WRITES = {
     ("perception/hand_model.py", "bundle_from_wheel"): "builds a zip in memory (io.BytesIO)",
     ("app/quiet.py", "quiet_native_logs"): "reopens the terminal's descriptor as sys.stderr",
+    ("app/cli.py", "main"): "sends what a full disk left in stdout's buffer to os.devnull",
 }
 """Functions allowed to write without :mod:`swarmpaint.files`, and why."""
 

@@ -207,11 +207,14 @@ def test_unknown_handedness_label() -> None:
         true_handedness("Both", convention="tasks", image_mirrored=False)
 
 
-def test_a_bundle_mediapipe_loads_but_cannot_run_is_a_model_error(
+def test_a_bundle_mediapipe_loads_but_cannot_run_is_one_line(
     tmp_path: Path, hand_model_path: Path
 ) -> None:
-    """The two networks under each other's names load, then fail in the graph: a traceback
-    (and a second one on close) before; one ModelError now."""
+    """The two networks under each other's names load, then fail in MediaPipe's graph: a
+    traceback (and a second one on close) before; one line and status 2 now. In a process of
+    its own: MediaPipe's failed graph hangs whoever closes it again, its finalizer included."""
+    import subprocess
+    import sys
     import zipfile
 
     with zipfile.ZipFile(hand_model_path) as bundle:
@@ -221,7 +224,18 @@ def test_a_bundle_mediapipe_loads_but_cannot_run_is_a_model_error(
     with zipfile.ZipFile(swapped, "w") as bundle:
         for name, other in zip(names, reversed(names), strict=True):
             bundle.writestr(name, data[other])
-    image = np.full((240, 320, 3), 128, np.uint8)
-    refused = pytest.raises(ModelError, match=r"could not run the hand model .*swapped\.task")
-    with refused, HandTracker(swapped, running_mode="image") as tracker:
-        tracker.detect(image, 0.0)
+    image = tmp_path / "grey.png"
+    cv2.imwrite(str(image), np.full((240, 320, 3), 128, np.uint8))
+    argv = ["gestures", "classify", "--image", str(image), "--hand-model", str(swapped)]
+    done = subprocess.run(
+        [sys.executable, "-m", "swarmpaint.app.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2
+    errors = [line for line in done.stderr.splitlines() if line.startswith("swarmpaint ")]
+    assert len(errors) == 1
+    assert "MediaPipe could not run the hand model" in errors[0]
+    assert "swapped.task" in errors[0]
+    assert "Traceback" not in done.stderr

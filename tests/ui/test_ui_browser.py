@@ -227,13 +227,14 @@ def test_drones_take_off_and_fly_a_mouse_drawn_path(
         page.mouse.move(box["x"] + fx * box["width"], box["y"] + fy * box["height"], steps=8)
     page.mouse.up()
     page.wait_for_function("window.swarmpaint.results.some(r => r.ok && r.action === 'mouse_path')")
+    # the server answers as it queues the path; the swarm has taken it once it follows a path
+    page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
     path = next(a for a in swarm.received if a["type"] == "mouse_path")
     points = np.asarray(path["points_px"])
     np.testing.assert_allclose(points[0, :2], [160.0, 120.0], atol=3.0)
     np.testing.assert_allclose(points[:, 0].max(), 480.0, atol=3.0)
     np.testing.assert_allclose(points[:, 1].max(), 360.0, atol=3.0)
     assert np.all(np.diff(points[:, 2]) >= 0)
-    page.wait_for_function("window.swarmpaint.lastSnapshot.phase === 'following_path'")
     page.wait_for_function(
         "(() => { const p = window.swarmpaint.dronePositions();"
         " return p.length === 3 && Math.hypot(p[1][0] + 0.5, p[1][2] - 1.5) < 0.03; })()"

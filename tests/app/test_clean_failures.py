@@ -97,6 +97,11 @@ def test_a_folder_given_as_image_or_video_is_named_a_directory(
         # an empty path is the current folder to Python: fly would write its report there
         (["fly", "--out", ""], "out is empty: give a value"),
         (["config", "--config", " "], "config is empty: give a value"),
+        # the recording is the source: a camera named as well was silently ignored
+        (
+            ["calibrate", "--recording", "r.jsonl", "--camera", "0", "--out", "m.npz"],
+            "--camera: not allowed with argument --recording",
+        ),
     ],
 )
 def test_numeric_flags_are_checked_like_config_fields(

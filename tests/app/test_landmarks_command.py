@@ -125,3 +125,22 @@ def test_bad_video_and_output_are_clear_errors(
     with pytest.raises(SystemExit, match="2"):
         main(["landmarks", "--video", video, "--out", str(out), "--max-frames", "0"])
     assert "argument --max-frames: value = 0: must be at least 1" in capsys.readouterr().err
+
+
+def test_a_video_without_a_hand_writes_nothing_and_says_so(
+    hand_model_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import cv2
+
+    video = tmp_path / "wall.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), FPS_HZ, (160, 120))
+    for shade in range(8):
+        writer.write(np.full((120, 160, 3), 30 * shade, np.uint8))
+    writer.release()
+    out = tmp_path / "wall.jsonl.gz"
+    argv = ["landmarks", "--video", str(video), "--out", str(out)]
+    status = main([*argv, "--hand-model", str(hand_model_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2
+    assert len(err) == 1 and "no hand found in any of the 8 frames" in err[0], err
+    assert not out.exists()

@@ -30,10 +30,11 @@ def register(sub: Any) -> None:
         "calibrate",
         help="adapt the gesture model to you (about 3 s of each gesture) and save it",
     )
-    p.add_argument(
-        "--camera", type=camera_arg, default=0, metavar="N|VIDEO", help="webcam index or video"
+    source = p.add_mutually_exclusive_group()
+    source.add_argument(
+        "--camera", type=camera_arg, metavar="N|VIDEO", help="webcam index or video (0)"
     )
-    p.add_argument(
+    source.add_argument(
         "--recording",
         metavar="FILE",
         help="a landmark recording (.jsonl[.gz]) to calibrate from instead of the camera",
@@ -80,7 +81,8 @@ def _calibrate(args: argparse.Namespace) -> int:
 
     cfg = load_config(args)
     base = cfg.gestures.model or default_model_path()
-    video = args.camera if isinstance(args.camera, str) else None
+    camera = 0 if args.camera is None else args.camera
+    video = camera if isinstance(camera, str) else None
     out = check_output_file(
         args.out, "personal gesture model", inputs=(base, args.recording, video)
     )
@@ -90,7 +92,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     if args.recording:
         hands = _recorded(check_input_file(args.recording, "recording"), cfg)
     else:
-        hands = _live(args.camera, steps, cfg)
+        hands = _live(camera, steps, cfg)
     recorded = calibration.collect(steps, hands)
     result = calibration.calibrate(model, recorded, cfg.gestures.min_confidence)
     print(result.table())

@@ -18,6 +18,7 @@ from typing import Any
 
 from swarmpaint import config
 from swarmpaint.config import number_type
+from swarmpaint.errors import InputDataError
 from swarmpaint.files import check_output_file
 
 
@@ -62,6 +63,12 @@ def _run(args: argparse.Namespace) -> int:
         images = itertools.islice(video, args.max_frames)
         frames = [Frame(f.timestamp_s, f.hands) for f in track(tracker, images)]
         fps_hz = video.fps_hz
+    with_hand = sum(1 for f in frames if f.hands)
+    if not with_hand:
+        raise InputDataError(
+            f"no hand found in any of the {len(frames)} frames of {video.path}; nothing written: "
+            "film the hand whole, nearer the camera and in better light"
+        )
     meta = {
         "source": "video",
         "description": f"hand landmarks of the video {video.path.name}",
@@ -71,7 +78,6 @@ def _run(args: argparse.Namespace) -> int:
         "mirror": mirror,
     }
     write_recording(out, frames, meta)
-    with_hand = sum(1 for f in frames if f.hands)
     hands = sum(len(f.hands) for f in frames)
     print(
         f"{len(frames)} frames of {video.path.name} ({fps_hz:g} fps): a hand in {with_hand}, "

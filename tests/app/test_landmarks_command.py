@@ -142,5 +142,6 @@ def test_a_video_without_a_hand_writes_nothing_and_says_so(
     status = main([*argv, "--hand-model", str(hand_model_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2
-    assert len(err) == 1 and "no hand found in any of the 8 frames" in err[0], err
+    assert len(err) == 1, err
+    assert "no hand found in any of the 8 frames" in err[0]
     assert not out.exists()

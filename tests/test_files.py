@@ -123,6 +123,13 @@ def test_the_input_check_tells_missing_from_folder(tmp_path: Path) -> None:
     os.mkfifo(fifo)
     with pytest.raises(InputDataError, match="is not a regular file"):
         check_input_file(fifo, "drawn path")
+    (tmp_path / "to-nothing").symlink_to(tmp_path / "gone.csv")
+    with pytest.raises(InputDataError, match=r"to-nothing is a symbolic link to .*gone\.csv, wh"):
+        check_input_file(tmp_path / "to-nothing", "drawn path")
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    with pytest.raises(InputDataError, match=r"drawn path .*a: Too many levels of symbolic links"):
+        check_input_file(tmp_path / "a", "drawn path")
 
 
 def test_one_csv_reader_serves_every_csv_input(tmp_path: Path) -> None:

@@ -47,7 +47,12 @@ def check_input_file(
         if p.is_dir():
             raise error(f"{what} {p} is a directory, not a file")
         if not p.exists():
-            raise error(f"{what} {p} does not exist")
+            if not p.is_symlink():
+                raise error(f"{what} {p} does not exist")
+            # exists() is False for a link to nothing and for a loop of links
+            with contextlib.suppress(FileNotFoundError):
+                os.stat(p)  # a loop raises ELOOP, named below
+            raise error(f"{what} {p} is a symbolic link to {os.readlink(p)}, which does not exist")
         if not p.is_file():
             raise error(f"{what} {p} is not a regular file")
     except OSError as exc:

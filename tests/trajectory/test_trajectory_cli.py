@@ -106,6 +106,15 @@ def test_cli_prints_the_error_and_exits_2(
     assert not out.exists()
 
 
+def test_an_error_found_while_smoothing_names_the_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    still = _write(tmp_path / "still.csv", "t_s,x_px,y_px\n0,100,100\n1,100,100\n")
+    assert main(["trajectory", "process", str(still), "--out", str(tmp_path / "out.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"swarmpaint trajectory: error: {still}: the drawn path has no length")
+
+
 def test_unknown_method_and_unreadable_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -11,6 +11,7 @@ import argparse
 from typing import Any
 
 from swarmpaint import config
+from swarmpaint.errors import InputDataError
 from swarmpaint.files import check_output_file
 
 
@@ -44,7 +45,10 @@ def _process(args: argparse.Namespace) -> int:
     cfg = config.load(args.config)
     check_output_file(args.out, "processed path", inputs=(args.input,))
     t_s, points_px, palm_px = read_drawn_csv(args.input, cfg.screen)
-    path = process_path(t_s, points_px, palm_px, cfg, method=args.method)
+    try:
+        path = process_path(t_s, points_px, palm_px, cfg, method=args.method)
+    except InputDataError as exc:  # the reader names the file; smoothing errors do not
+        raise InputDataError(f"{args.input}: {exc}") from None
     write_path_csv(args.out, path)
     method = args.method or cfg.trajectory.method
     print(

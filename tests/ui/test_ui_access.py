@@ -141,6 +141,11 @@ def test_origin_must_name_the_same_host_and_port(loopback: OperatorServer) -> No
         f"http://localhost:{port}",
         "null",
         f"ftp://127.0.0.1:{port}",
+        # the page is plain HTTP and a browser's Origin has no path, query or user name
+        f"https://127.0.0.1:{port}",
+        f"http://127.0.0.1:{port}/",
+        f"http://127.0.0.1:{port}?x",
+        f"http://u@127.0.0.1:{port}",
     ):
         with pytest.raises(InvalidStatus):
             _ws_as("127.0.0.1", port, origin=origin)

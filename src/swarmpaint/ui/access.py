@@ -47,17 +47,21 @@ def split_host(header: str) -> tuple[str, int | None]:
 
 
 def same_origin(origin: str, host_header: str) -> bool:
-    """True when an Origin header names exactly the host and port of the Host header."""
+    """True when an Origin header is exactly ``http://`` and the host and port of the Host header.
+
+    The page is served over plain HTTP, and a browser sends its origin as scheme, host and port
+    alone: an ``https://`` origin, a path (even ``/``), a query or a user name is another page's.
+    """
     try:
         parts = urlsplit(origin)
         origin_port = parts.port
     except ValueError:
         return False
-    if parts.scheme not in ("http", "https") or not parts.hostname:
+    extra = parts.path or parts.query or parts.fragment or "@" in parts.netloc
+    if parts.scheme != "http" or not parts.hostname or extra:
         return False
-    default = 443 if parts.scheme == "https" else 80
     name, port = split_host(host_header)
-    return parts.hostname == name and (origin_port or default) == (port or default)
+    return parts.hostname == name and (origin_port or 80) == (port or 80)
 
 
 def presented_token(path: str, query: bytes, headers: dict[bytes, bytes]) -> bytes:

@@ -45,3 +45,16 @@ def test_the_dense_sizes_are_bounded_before_any_matrix_is_made(
             main(["bench", "scale", "--sizes", "10", flag, "300000"])
         assert info.value.code == 2
         assert "allowed range is [1, 8000]" in capsys.readouterr().err
+
+
+def test_show_rows_time_the_planning_of_a_show_that_keeps_its_distance() -> None:
+    args = argparse.Namespace(sizes="10", dense_max=10, show_sizes="60,300")
+    result = bench_scale.run(args)
+    rows = result["show"]
+    assert [r["n"] for r in rows] == [60, 300]
+    assert all(r["plan_s"] > 0 and r["check_s"] >= 0 for r in rows)
+    # the bundled show keeps every pair at least the safety distance plus margin apart
+    assert all(r["clearance_m"] == pytest.approx(r["needed_m"]) for r in rows)
+    text = bench_scale.format_text(result)
+    assert "light show ring-star-heart" in text
+    assert f"{300:6d}" in text

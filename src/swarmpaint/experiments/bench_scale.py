@@ -28,6 +28,12 @@ air, and a grid to a turned, spread grid -- in processor time, with its total sq
 against the optimum of :func:`scipy.optimize.linear_sum_assignment` on the dense matrix where
 that fits (``n <= --optimum-max``, default 2 000). A caller of :func:`run` whose namespace has
 no ``assign_sizes`` times the control loop only.
+
+So is a light show's planning (``--show-sizes``, default 2 000 and 8 000): the bundled
+``ring-star-heart`` laid out, assigned and untangled for n drones
+(:func:`~swarmpaint.swarm.shows.plan_show`), then checked, the closest approach of every pair
+on its transitions included (:func:`~swarmpaint.swarm.shows.check_show`), in processor time:
+what ``swarmpaint show check`` and ``fly --show`` spend before take-off.
 """
 
 from __future__ import annotations
@@ -37,6 +43,8 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -52,6 +60,7 @@ from swarmpaint.swarm.assignment import assign_slots, total_squared_travel_m2
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.swarm.shows import check_show, load_show, plan_show
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 DESCRIPTION = "ms per control + simulation tick and real-time factor for 10 to 32 000 drones"
@@ -67,6 +76,9 @@ MIN_TICKS = 5
 DEFAULT_SIZES = "10,100,1000,4000,16000,32000"
 MAX_SIZE = 1_000_000
 """Largest swarm size the benchmark accepts."""
+SHOW = "ring-star-heart"
+"""The bundled show whose planning is timed: three keyframes, two transitions of every drone."""
+SHOW_SIZES = "2000,8000"
 MAX_DENSE = 8000
 """Largest --dense-max and --optimum-max: their n x n matrices take half a gigabyte at 8000
 (300 000 asked for 671 GiB)."""
@@ -99,6 +111,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=2000,
         metavar="N",
         help="largest n for the exact optimum (dense matrix)",
+    )
+    parser.add_argument(
+        "--show-sizes",
+        default=SHOW_SIZES,
+        metavar="N,N,...",
+        help=f"swarm sizes to time the planning and check of the show {SHOW} at",
     )
 
 
@@ -286,6 +304,25 @@ def time_assignment(n: int, optimum_max: int) -> list[dict[str, Any]]:
     return rows
 
 
+def time_show(n: int) -> dict[str, Any]:
+    """Processor seconds to plan and to check SHOW for ``n`` drones, and its closest approach."""
+    show = load_show(Path(str(resources.files("swarmpaint") / "data" / "shows" / f"{SHOW}.toml")))
+    cpu_s = time.process_time()
+    plan = plan_show(show, n)
+    plan_s = time.process_time() - cpu_s
+    cpu_s = time.process_time()
+    check = check_show(show, n, Config(), plan)
+    check_s = time.process_time() - cpu_s
+    return {
+        "n": n,
+        "show": SHOW,
+        "plan_s": round(plan_s, 3),
+        "check_s": round(check_s, 3),
+        "clearance_m": min(k.clearance_m for k in check.keyframes),  # at most needed_m
+        "needed_m": check.need_m,
+    }
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Time every size; figures measured in this run."""
     sizes = parse_sizes(str(getattr(args, "sizes", DEFAULT_SIZES)))
@@ -293,6 +330,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     assign_text = getattr(args, "assign_sizes", None)
     assign_sizes = [] if assign_text is None else parse_sizes(str(assign_text), "--assign-sizes")
     optimum_max = int(getattr(args, "optimum_max", 2000))
+    show_text = getattr(args, "show_sizes", None)
+    show_sizes = [] if show_text is None else parse_sizes(str(show_text), "--show-sizes")
     rows, loops, paper = [], [], []
     for n in sizes:
         scene = Scene.make(n)
@@ -316,6 +355,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "paper_field": paper,
         "growth_10x": _growth(paper),
         "assignment": [row for n in assign_sizes for row in time_assignment(n, optimum_max)],
+        "show": [time_show(n) for n in show_sizes],
     }
 
 
@@ -404,4 +444,15 @@ def format_text(result: dict[str, Any]) -> str:
         gap = "-" if r["gap"] is None else f"{100 * r['gap']:.2f}%"
         lines.append(f"{r['n']:6d} {r['change']:<22} {r['ours_s']:7.3f} {best:>9} {gap:>8}")
     lines.append("'-': optimum not computed above --optimum-max (its dense matrix grows as n^2)")
+    if result.get("show"):
+        lines += [
+            "",
+            f"light show {SHOW} (3 keyframes) before take-off, processor seconds: plan (layout, "
+            "assignment, untangling), check (every pair's closest approach on the way)",
+            f"{'n':>6} {'plan s':>7} {'check s':>8} {'clear m':>8}",
+        ]
+        for r in result["show"]:
+            clear = r["clearance_m"]
+            clear_text = f">={clear:.2f}" if clear >= r["needed_m"] else f"{clear:.3f}"
+            lines.append(f"{r['n']:6d} {r['plan_s']:7.3f} {r['check_s']:8.3f} {clear_text:>8}")
     return "\n".join(lines)

@@ -32,6 +32,7 @@ How the assignment is computed:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import numpy.typing as npt
@@ -141,29 +142,28 @@ def synchronized_clearance_m(
     n = starts.shape[0]
     if n < 2:
         return math.inf
+    candidates: Iterable[tuple[IntArray, IntArray]]
     if n <= DENSE_PAIRS_LIMIT:
-        i, j = np.triu_indices(n, k=1)
+        candidates = [np.triu_indices(n, k=1)]
     else:
-        i, j = _pairs_that_may_meet(starts, goals, within_m)
-    if i.size == 0:
-        return within_m
-    return min(within_m, float(np.min(_closest_approach_m(starts, goals, i, j))))
+        candidates = _pairs_that_may_meet(starts, goals, within_m)
+    closest_m = [np.min(_closest_approach_m(starts, goals, i, j)) for i, j in candidates if i.size]
+    return min(within_m, float(min(closest_m, default=within_m)))
 
 
 def _pairs_that_may_meet(
     starts: FloatArray, goals: FloatArray, within_m: float
-) -> tuple[IntArray, IntArray]:
-    """Candidate pairs of :func:`synchronized_clearance_m` from ``K + 1`` snapshots along the paths."""
+) -> Iterator[tuple[IntArray, IntArray]]:
+    """Candidate pairs of :func:`synchronized_clearance_m`, those of each of ``K + 1`` snapshots
+    along the paths in turn (a pair near in several comes several times: cheaper than sorting
+    millions of pairs to drop the repeats)."""
     moves = goals - starts
     longest_m = float(np.max(np.sqrt(np.einsum("ij,ij->i", moves, moves))))
     slices = max(1, math.ceil(longest_m / within_m))
     radius_m = within_m + longest_m / slices
-    found = [
-        cKDTree(starts + s * moves).query_pairs(radius_m, output_type="ndarray")
-        for s in np.linspace(0.0, 1.0, slices + 1)
-    ]
-    pairs = np.unique(np.concatenate(found), axis=0).astype(np.intp)
-    return pairs[:, 0], pairs[:, 1]
+    for s in np.linspace(0.0, 1.0, slices + 1):
+        pairs = cKDTree(starts + s * moves).query_pairs(radius_m, output_type="ndarray")
+        yield pairs[:, 0], pairs[:, 1]
 
 
 def _closest_approach_m(

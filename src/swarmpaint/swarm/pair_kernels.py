@@ -10,6 +10,9 @@ over pairs in pair order), so the controller's guarantees are unchanged:
 - :func:`closing_speeds`: how fast each pair closes, ``(v_i - v_j) . u``;
 - :func:`scatter_pairs`: each pair's vector added to its point i and subtracted from its point j;
 - :func:`limit_norms`: rows scaled down to a largest length.
+
+A light show's planner has one more (:func:`swap_crossing_pairs`): in a swarm of 20 000 drones
+the first round of untangling swaps goals in hundreds of thousands of pairs, one after another.
 """
 
 from __future__ import annotations
@@ -95,3 +98,26 @@ def limit_norms(vectors: FloatArray, limit: float) -> FloatArray:
         scale = min(1.0, limit / max(np.sqrt(x * x + y * y + z * z), 1e-12))
         out[q, 0], out[q, 1], out[q, 2] = x * scale, y * scale, z * scale
     return out
+
+
+@numba.njit(cache=True)
+def swap_crossing_pairs(
+    starts_m: FloatArray,
+    goals_m: FloatArray,
+    perm: IntArray,
+    pairs: IntArray,
+    swapped: npt.NDArray[np.bool_],
+) -> None:
+    """Swap, in place and pair after pair, the goals (and ``perm`` entries) of each pair ``(a, b)``
+    of ``pairs`` ``(k, 2)`` whose start and goal offsets point apart, ``(x_a - x_b) . (g_a -
+    g_b) < 0``, with the goals as the pairs before it left them; mark both in ``swapped``."""
+    for q in range(pairs.shape[0]):
+        a, b = pairs[q, 0], pairs[q, 1]
+        dot = 0.0
+        for d in range(3):
+            dot += (starts_m[a, d] - starts_m[b, d]) * (goals_m[a, d] - goals_m[b, d])
+        if dot < -1e-12:
+            for d in range(3):
+                goals_m[a, d], goals_m[b, d] = goals_m[b, d], goals_m[a, d]
+            perm[a], perm[b] = perm[b], perm[a]
+            swapped[a] = swapped[b] = True

@@ -64,9 +64,11 @@ from swarmpaint.swarm.formation_files import (
     scale_contours,
 )
 from swarmpaint.swarm.formations import Shape, formation_slots
+from swarmpaint.swarm.pair_kernels import swap_crossing_pairs
 from swarmpaint.swarm.safety import goal_bounds, min_separation_m
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 SOURCES = ("shape", "contour", "svg", "image", "csv", "points")
 """The keys of which a keyframe names exactly one: where its formation comes from."""
@@ -467,29 +469,44 @@ def untangle(starts_m: FloatArray, goals_m: FloatArray, within_m: float) -> npt.
     :mod:`swarmpaint.swarm.assignment`) for exactly those pairs. The block assignment above
     EXACT_LIMIT drones leaves a few such pairs at block borders; this finds them like
     :func:`~swarmpaint.swarm.assignment.synchronized_clearance_m` does, from k-d trees at
-    ``K + 1`` evenly spaced ``s``.
+    ``K + 1`` evenly spaced ``s``. A round after the first tests only the pairs of drones whose
+    goals the round before swapped: the other pairs passed, and their paths have not changed.
     """
     goals = goals_m.copy()
     perm = np.arange(len(goals))
+    moved = np.ones(len(goals), dtype=bool)  # drones whose goal changed since their pairs' test
     for _ in range(UNTANGLE_ROUNDS):
         longest_m = float(np.max(np.linalg.norm(goals - starts_m, axis=1), initial=0.0))
         steps = max(1, math.ceil(longest_m / within_m))
-        swapped = False
+        radius_m = within_m + longest_m / steps
+        swapped = np.zeros(len(goals), dtype=bool)
         for s in np.linspace(0.0, 1.0, steps + 1):
-            here = starts_m + s * (goals - starts_m)
-            pairs = cKDTree(here).query_pairs(within_m + longest_m / steps, output_type="ndarray")
-            if pairs.size == 0:
-                continue
-            i, j = pairs[:, 0], pairs[:, 1]
-            dots = np.einsum("kd,kd->k", starts_m[i] - starts_m[j], goals[i] - goals[j])
-            for a, b in pairs[dots < -1e-12]:  # few; each swap changes the next pairs' test
-                if np.dot(starts_m[a] - starts_m[b], goals[a] - goals[b]) < -1e-12:
-                    goals[[a, b]] = goals[[b, a]]
-                    perm[[a, b]] = perm[[b, a]]
-                    swapped = True
-        if not swapped:
+            # A pair of drones neither of which got a new goal passed this test last round.
+            pairs = _pairs_of(starts_m + s * (goals - starts_m), moved | swapped, radius_m)
+            swap_crossing_pairs(starts_m, goals, perm, pairs, swapped)
+        if not swapped.any():
             break
+        moved = swapped
     return perm
+
+
+def _pairs_of(points_m: FloatArray, which: npt.NDArray[np.bool_], radius_m: float) -> IntArray:
+    """Pairs ``(k, 2)`` of indices of ``points_m`` closer than ``radius_m``, one of them in ``which``.
+
+    Once a quarter or fewer of the drones are in ``which``, a tree of those alone is searched
+    against all (quicker from there on): the last rounds of :func:`untangle` look at thousands of
+    pairs, not the millions of a whole swarm.
+    """
+    if np.count_nonzero(which) > len(points_m) // 4:
+        every: IntArray = cKDTree(points_m).query_pairs(radius_m, output_type="ndarray")
+        return every[which[every[:, 0]] | which[every[:, 1]]]
+    chosen = np.flatnonzero(which)
+    near = cKDTree(points_m[chosen]).sparse_distance_matrix(
+        cKDTree(points_m), radius_m, output_type="ndarray"
+    )
+    pairs = np.stack([chosen[near["i"]], near["j"]], axis=1)
+    distinct: IntArray = pairs[pairs[:, 0] != pairs[:, 1]]
+    return distinct
 
 
 def _plan(show: Show, n: int, on_error: Callable[[int, InputDataError], FloatArray]) -> ShowPlan:

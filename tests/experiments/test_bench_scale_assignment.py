@@ -58,3 +58,13 @@ def test_show_rows_time_the_planning_of_a_show_that_keeps_its_distance() -> None
     text = bench_scale.format_text(result)
     assert "light show ring-star-heart" in text
     assert f"{300:6d}" in text
+
+
+def test_above_the_exact_limit_the_turned_grid_is_untangled_to_clear_lines() -> None:
+    args = argparse.Namespace(sizes="10", dense_max=10, assign_sizes="1100", optimum_max=10)
+    result = bench_scale.run(args)
+    (row,) = [r for r in result["assignment"] if "untangle_s" in r]
+    assert row["change"] == bench_scale.LINES_CHANGE
+    assert row["closest_m"] < bench_scale.DISTANCE_M  # the blocks' lines meet ...
+    assert row["untangled_closest_m"] == pytest.approx(bench_scale.DISTANCE_M)  # ... untangled not
+    assert "blocks and untangled" in bench_scale.format_text(result)

@@ -4,11 +4,13 @@ fixed goals, logged, where CAPT's separations do not hold or the option is off."
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 import pytest
 
 from swarmpaint.config import Config
+from swarmpaint.swarm.assignment import is_exact
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
@@ -88,3 +90,29 @@ def test_the_option_turns_synchronized_lines_off(caplog: pytest.LogCaptureFixtur
     off = CFG.replace("swarm", synchronized_transitions=False)
     assert _moved_after(off, 0.3, caplog) > 0.03
     assert not any(FALLBACK in r.getMessage() for r in caplog.records)
+
+
+def test_a_large_swarm_untangles_its_blocks_and_flies_straight_lines(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Above the exact limit the block assignment leaves pairs whose paths meet (0.08 m apart on
+    this change, a grid to a turned, spread one); untangled, the lines are clear and flown."""
+    n = 1500
+    assert not is_exact(n)
+    cfg = Config().replace("zone", size_x_m=50.0, size_y_m=50.0)
+    fleet = _hovering(n, cfg)
+    starts = fleet.state.positions_m.copy()
+    with caplog.at_level(logging.INFO):
+        fleet.go_to_formation("grid", [0.5, 0.0, 2.5], 0.78, rotation_rad=0.52)
+    assert not any(FALLBACK in r.getMessage() for r in caplog.records)
+    least_m, track = math.inf, []
+    while not fleet.is_idle:
+        state = fleet.step(DT_S)
+        least_m = min(least_m, state.min_separation_m)
+        track.append(state.positions_m.copy())
+        assert len(track) < 120.0 / DT_S
+    moves = state.goals_m - starts
+    lengths = np.linalg.norm(moves, axis=1)
+    shares = [np.ptp(np.einsum("ij,ij->i", p - starts, moves) / lengths**2) for p in track]
+    assert max(shares) < 0.1  # every drone the same share of its straight line
+    assert least_m >= cfg.swarm.safety_distance_m + cfg.swarm.safety_margin_m

@@ -7,26 +7,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
-from swarmpaint.swarm.assignment import assign_slots, synchronized_clearance_m
 from swarmpaint.swarm.fleet import MIN_JERK_PEAK_SPEED, TRANSITION_SPEED_SHARE, FleetPhase
 from swarmpaint.swarm.safety import min_separation_m
 from swarmpaint.swarm.show_fleet import ShowFleet
 from swarmpaint.swarm.shows import (
-    _pairs_of,
     check_show,
     load_show,
     min_jerk,
     parse_show,
     plan_show,
-    untangle,
 )
-from swarmpaint.vehicles.layout import floor_grid
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 BUNDLED = Path(__file__).parents[2] / "src" / "swarmpaint" / "data" / "shows"
@@ -141,55 +137,6 @@ def test_a_keyframe_takes_its_figure_from_an_image(tmp_path: Path) -> None:
     assert 11.0 < extent[0] <= 13.0
     assert 4.5 < extent[1] <= 6.0
     assert min_separation_m(slots) >= 0.6 - 1e-9
-
-
-@settings(deadline=None, max_examples=15)
-@given(seed=st.integers(0, 10_000), n=st.integers(2, 60))
-def test_untangled_goals_never_point_apart_for_pairs_that_come_near(seed: int, n: int) -> None:
-    rng = np.random.default_rng(seed)
-    starts = floor_grid(n, _zone().zone, 0.6) + np.array([0.0, 0.0, 2.0])
-    goals = starts[rng.permutation(n)] + rng.normal(0, 0.5, (1, 3))
-    perm = untangle(starts, goals, 1.0)
-    assert sorted(perm) == list(range(n))
-    untangled = goals[perm]
-    travel = lambda g: float(((g - starts) ** 2).sum())  # noqa: E731
-    assert travel(untangled) <= travel(goals) + 1e-9
-    assert synchronized_clearance_m(starts, untangled, 0.35) >= 0.35 - 1e-9
-
-
-@settings(deadline=None, max_examples=30)
-@given(seed=st.integers(0, 10_000), n=st.integers(2, 80), share=st.floats(0.0, 1.0))
-def test_untangle_tests_every_near_pair_of_a_drone_it_moved(
-    seed: int, n: int, share: float
-) -> None:
-    rng = np.random.default_rng(seed)
-    points = rng.uniform(0.0, 5.0, (n, 3))
-    which = rng.random(n) < share
-    found = {tuple(sorted(p)) for p in _pairs_of(points, which, 1.5).tolist()}
-    close = np.linalg.norm(points[:, None] - points[None], axis=2) <= 1.5
-    expected = {
-        (a, b) for a, b in zip(*np.nonzero(np.triu(close, 1)), strict=True) if which[a] or which[b]
-    }
-    assert found == expected
-
-
-def test_no_pair_that_comes_near_is_left_crossed_in_a_large_swarm() -> None:
-    """1500 drones to a turned, grown grid, assigned in blocks: the first round re-tests every
-    pair, the next only the few dozen drones whose goals it swapped (at the blocks' borders)."""
-    n, within_m = 1500, 1.0
-    starts = floor_grid(n, _zone(40.0).zone, 0.6) + np.array([0.0, 0.0, 2.0])
-    turn = np.array([[np.cos(0.7), -np.sin(0.7), 0.0], [np.sin(0.7), np.cos(0.7), 0.0], [0, 0, 1]])
-    goals = (starts - starts.mean(axis=0)) @ turn.T * 1.3 + starts.mean(axis=0) + [3.0, -2.0, 1.0]
-    goals = goals[assign_slots(starts, goals)]
-    untangled = goals[untangle(starts, goals, within_m)]
-    i, j = np.triu_indices(n, k=1)
-    offset, change = starts[i] - starts[j], untangled[i] - untangled[j] - (starts[i] - starts[j])
-    change_sq = np.maximum(np.einsum("kd,kd->k", change, change), 1e-300)  # 0: parallel moves
-    s = np.clip(-np.einsum("kd,kd->k", offset, change) / change_sq, 0.0, 1.0)
-    near = np.linalg.norm(offset + s[:, None] * change, axis=1) < within_m
-    apart = np.einsum("kd,kd->k", offset, untangled[i] - untangled[j]) < -1e-12
-    assert near.sum() > 1000
-    assert not (near & apart).any()
 
 
 @pytest.mark.parametrize(

@@ -26,8 +26,11 @@ Slot assignment for formation changes is timed too (``--assign-sizes``, default 
 blocks and regrouping above) on three changes -- the floor grid to a circle and to a grid in the
 air, and a grid to a turned, spread grid -- in processor time, with its total squared travel
 against the optimum of :func:`scipy.optimize.linear_sum_assignment` on the dense matrix where
-that fits (``n <= --optimum-max``, default 2 000). A caller of :func:`run` whose namespace has
-no ``assign_sizes`` times the control loop only.
+that fits (``n <= --optimum-max``, default 2 000). Above the exact limit, the change between
+the two grids (both far enough apart for CAPT) is untangled as the fleet does
+(:func:`~swarmpaint.swarm.assignment.untangle`), with the closest approach on its synchronized
+lines before and after. A caller of :func:`run` whose namespace has no ``assign_sizes`` times
+the control loop only.
 
 So is a light show's planning (``--show-sizes``, default 2 000 and 8 000): the bundled
 ``ring-star-heart`` laid out, assigned and untangled for n drones
@@ -56,7 +59,14 @@ from swarmpaint.config import Config, ZoneConfig, check_number, number_type
 from swarmpaint.errors import ConfigError, InputDataError
 from swarmpaint.experiments.report import MissionRecorder
 from swarmpaint.parsing import parse_number
-from swarmpaint.swarm.assignment import assign_slots, total_squared_travel_m2
+from swarmpaint.swarm.assignment import (
+    UNTANGLE_WITHIN_M,
+    assign_slots,
+    is_exact,
+    synchronized_clearance_m,
+    total_squared_travel_m2,
+    untangle,
+)
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.swarm.formations import Shape, formation_slots
@@ -76,6 +86,11 @@ MIN_TICKS = 5
 DEFAULT_SIZES = "10,100,1000,4000,16000,32000"
 MAX_SIZE = 1_000_000
 """Largest swarm size the benchmark accepts."""
+LINES_CHANGE = "grid -> turned grid"
+"""The change whose starts and slots are both far enough apart for CAPT: above the exact limit
+its block assignment is untangled, and the closest approach on its lines given before and after."""
+DISTANCE_M = Config().swarm.safety_distance_m + Config().swarm.safety_margin_m
+"""The distance [m] synchronized lines must keep: safety distance plus margin."""
 SHOW = "ring-star-heart"
 """The bundled show whose planning is timed: three keyframes, two transitions of every drone."""
 SHOW_SIZES = "2000,8000"
@@ -277,13 +292,27 @@ def formation_changes(n: int) -> dict[str, tuple[FloatArray, FloatArray]]:
     }
 
 
+def _untangled(starts: FloatArray, goals: FloatArray) -> dict[str, Any]:
+    """Closest approach [m] on the synchronized lines of a block assignment, before and after
+    :func:`~swarmpaint.swarm.assignment.untangle`, and the processor seconds it takes."""
+    cpu_s = time.process_time()
+    untangled = goals[untangle(starts, goals, UNTANGLE_WITHIN_M)]
+    untangle_s = time.process_time() - cpu_s
+    return {
+        "closest_m": round(synchronized_clearance_m(starts, goals, DISTANCE_M), 3),
+        "untangle_s": round(untangle_s, 3),
+        "untangled_closest_m": round(synchronized_clearance_m(starts, untangled, DISTANCE_M), 3),
+    }
+
+
 def time_assignment(n: int, optimum_max: int) -> list[dict[str, Any]]:
     """Processor time and total squared travel of each formation change, ours and optimal."""
     rows = []
     for name, (starts, slots) in formation_changes(n).items():
         cpu_s = time.process_time()
-        ours = total_squared_travel_m2(starts, slots, assign_slots(starts, slots))
+        perm = assign_slots(starts, slots)
         ours_s = time.process_time() - cpu_s
+        ours = total_squared_travel_m2(starts, slots, perm)
         row: dict[str, Any] = {
             "n": n,
             "change": name,
@@ -293,6 +322,8 @@ def time_assignment(n: int, optimum_max: int) -> list[dict[str, Any]]:
             "optimum_m2": None,
             "gap": None,
         }
+        if name == LINES_CHANGE and not is_exact(n):
+            row.update(_untangled(starts, slots[perm]))
         if n <= optimum_max:
             cpu_s = time.process_time()
             _, cols = linear_sum_assignment(cdist(starts, slots, "sqeuclidean"))
@@ -444,6 +475,19 @@ def format_text(result: dict[str, Any]) -> str:
         gap = "-" if r["gap"] is None else f"{100 * r['gap']:.2f}%"
         lines.append(f"{r['n']:6d} {r['change']:<22} {r['ours_s']:7.3f} {best:>9} {gap:>8}")
     lines.append("'-': optimum not computed above --optimum-max (its dense matrix grows as n^2)")
+    untangled = [r for r in result.get("assignment", []) if "untangle_s" in r]
+    if untangled:
+        lines += [
+            "",
+            f"{LINES_CHANGE} above the exact limit: closest approach on the synchronized lines "
+            f"(at most the {DISTANCE_M:.2f} m they must keep), blocks and untangled",
+            f"{'n':>6} {'blocks m':>9} {'untangle s':>10} {'untangled m':>11}",
+        ]
+        for r in untangled:
+            lines.append(
+                f"{r['n']:6d} {r['closest_m']:9.3f} {r['untangle_s']:10.3f} "
+                f"{r['untangled_closest_m']:11.3f}"
+            )
     if result.get("show"):
         lines += [
             "",

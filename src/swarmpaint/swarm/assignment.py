@@ -27,6 +27,11 @@ How the assignment is computed:
   (``scipy.sparse.csgraph.min_weight_full_bipartite_matching``) was slower by orders of
   magnitude on regular grids (their many equal costs) and an auction on the nearest-neighbour
   graph needed tens of thousands of rounds; ``docs/light-shows.md`` gives the measurements.
+
+The blocks leave a few pairs whose offsets point apart at their borders, and such a pair can
+meet on the way. :func:`untangle` swaps the goals of every such pair that comes near, which
+restores CAPT's condition for exactly the pairs where it matters; light shows and the fleet's
+formation changes above EXACT_LIMIT drones untangle their assignment.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from swarmpaint.errors import InputDataError
+from swarmpaint.swarm.pair_kernels import swap_crossing_pairs
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -59,6 +65,10 @@ grid to a turned grid: 0.4 % above the optimum with groups of 4 drones, 6.7 % wi
 the blocks with 62), and more groups make their matching slow."""
 DENSE_PAIRS_LIMIT = 512
 """Up to this many drones :func:`synchronized_clearance_m` checks every pair."""
+UNTANGLE_WITHIN_M = 1.0
+"""Pairs that come this close [m] on their way are untangled (:func:`untangle`): more than any
+safety distance plus margin the configuration allows by default."""
+UNTANGLE_ROUNDS = 50
 
 
 def assign_slots(
@@ -280,3 +290,54 @@ def _unit_spread(points: FloatArray) -> FloatArray:
 def _turn_about_z(angle_rad: float) -> FloatArray:
     cos, sin = math.cos(angle_rad), math.sin(angle_rad)
     return np.array([[cos, sin, 0.0], [-sin, cos, 0.0], [0.0, 0.0, 1.0]])
+
+
+def untangle(starts_m: FloatArray, goals_m: FloatArray, within_m: float) -> npt.NDArray[np.intp]:
+    """Permutation ``perm`` ``(n,)``: ``goals_m[perm]`` are the goals with those of drones that
+    come within ``within_m`` on their synchronized straight lines swapped while the swap lowers
+    their squared travel.
+
+    Two drones ``i, j`` with ``(x_i - x_j) . (g_i - g_j) < 0`` save ``2 |(x_i - x_j) . (g_i -
+    g_j)|`` of squared travel by swapping goals, so the rounds end; afterwards no pair that comes
+    near has start and goal offsets pointing apart, which is CAPT's condition (module docstring of
+    :mod:`swarmpaint.swarm.assignment`) for exactly those pairs. The block assignment above
+    EXACT_LIMIT drones leaves a few such pairs at block borders; this finds them like
+    :func:`~swarmpaint.swarm.assignment.synchronized_clearance_m` does, from k-d trees at
+    ``K + 1`` evenly spaced ``s``. A round after the first tests only the pairs of drones whose
+    goals the round before swapped: the other pairs passed, and their paths have not changed.
+    """
+    goals = goals_m.copy()
+    perm = np.arange(len(goals))
+    moved = np.ones(len(goals), dtype=bool)  # drones whose goal changed since their pairs' test
+    for _ in range(UNTANGLE_ROUNDS):
+        longest_m = float(np.max(np.linalg.norm(goals - starts_m, axis=1), initial=0.0))
+        steps = max(1, math.ceil(longest_m / within_m))
+        radius_m = within_m + longest_m / steps
+        swapped = np.zeros(len(goals), dtype=bool)
+        for s in np.linspace(0.0, 1.0, steps + 1):
+            # A pair of drones neither of which got a new goal passed this test last round.
+            pairs = _pairs_of(starts_m + s * (goals - starts_m), moved | swapped, radius_m)
+            swap_crossing_pairs(starts_m, goals, perm, pairs, swapped)
+        if not swapped.any():
+            break
+        moved = swapped
+    return perm
+
+
+def _pairs_of(points_m: FloatArray, which: npt.NDArray[np.bool_], radius_m: float) -> IntArray:
+    """Pairs ``(k, 2)`` of indices of ``points_m`` closer than ``radius_m``, one of them in ``which``.
+
+    Once a quarter or fewer of the drones are in ``which``, a tree of those alone is searched
+    against all (quicker from there on): the last rounds of :func:`untangle` look at thousands of
+    pairs, not the millions of a whole swarm.
+    """
+    if np.count_nonzero(which) > len(points_m) // 4:
+        every: IntArray = cKDTree(points_m).query_pairs(radius_m, output_type="ndarray")
+        return every[which[every[:, 0]] | which[every[:, 1]]]
+    chosen = np.flatnonzero(which)
+    near = cKDTree(points_m[chosen]).sparse_distance_matrix(
+        cKDTree(points_m), radius_m, output_type="ndarray"
+    )
+    pairs = np.stack([chosen[near["i"]], near["j"]], axis=1)
+    distinct: IntArray = pairs[pairs[:, 0] != pairs[:, 1]]
+    return distinct

@@ -36,8 +36,9 @@ Safety rules that hold whatever the command or the configuration:
   are at least ``sqrt(2) (safety_distance_m + safety_margin_m)`` apart flies synchronized
   straight lines (every drone leaves and arrives at once, at speeds proportional to its
   distance), which the least-squares assignment keeps that far apart by construction (CAPT,
-  :mod:`swarmpaint.swarm.assignment`); otherwise the log says why and the drones fly to fixed
-  goals through the potential field. The safety filter acts in both cases.
+  :mod:`swarmpaint.swarm.assignment`; above its exact limit the assignment is untangled and its
+  paths are checked pair by pair); otherwise the log says why and the drones fly to fixed goals
+  through the potential field. The safety filter acts in both cases.
 
 A command is done when every drone is within GOAL_TOLERANCE_M of its goal and every commanded
 velocity (the controller's smooth reference velocity, which gusts do not shake) is below
@@ -60,10 +61,12 @@ from scipy.spatial import cKDTree
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError, InputDataError
 from swarmpaint.swarm.assignment import (
+    UNTANGLE_WITHIN_M,
     assign_slots,
     capt_separation_m,
     is_exact,
     synchronized_clearance_m,
+    untangle,
 )
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.formations import Layout, Shape, as_layout, formation_slots
@@ -371,6 +374,10 @@ class Fleet:
         slots = self._fitted_slots(center_m, spacing_m, rotation_rad)
         state = self._backend.state()
         self._perm = assign_slots(state.positions_m, slots)
+        if not is_exact(self.n_drones):  # the blocks leave pairs that may meet: swap them apart
+            self._perm = self._perm[
+                untangle(state.positions_m, slots[self._perm], UNTANGLE_WITHIN_M)
+            ]
         goals = slots[self._perm]
         self._set_goals(goals)
         self._transition = self._synchronized_transition(state, goals)

@@ -39,7 +39,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import Config
 from swarmpaint.errors import FlightError
-from swarmpaint.swarm.assignment import assign_slots
+from swarmpaint.swarm.assignment import UNTANGLE_WITHIN_M, assign_slots, untangle
 from swarmpaint.swarm.fleet import (
     MIN_JERK_PEAK_ACCEL,
     MIN_JERK_PEAK_SPEED,
@@ -50,7 +50,7 @@ from swarmpaint.swarm.fleet import (
 )
 from swarmpaint.swarm.formations import Layout, Shape
 from swarmpaint.swarm.safety import goal_bounds, min_separation_m
-from swarmpaint.swarm.shows import UNTANGLE_WITHIN_M, ShowPlan, min_jerk, untangle
+from swarmpaint.swarm.shows import ShowPlan, min_jerk
 from swarmpaint.trajectory.types import TimedPath
 from swarmpaint.vehicles.backend import VehicleBackend
 

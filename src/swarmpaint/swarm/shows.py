@@ -37,12 +37,16 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
 from swarmpaint.files import read_text
-from swarmpaint.swarm.assignment import assign_slots, synchronized_clearance_m
+from swarmpaint.swarm.assignment import (
+    UNTANGLE_WITHIN_M,
+    assign_slots,
+    synchronized_clearance_m,
+    untangle,
+)
 from swarmpaint.swarm.contours import (
     Contour,
     contour_slots,
@@ -64,7 +68,6 @@ from swarmpaint.swarm.formation_files import (
     scale_contours,
 )
 from swarmpaint.swarm.formations import Shape, formation_slots
-from swarmpaint.swarm.pair_kernels import swap_crossing_pairs
 from swarmpaint.swarm.safety import goal_bounds, min_separation_m
 
 FloatArray = npt.NDArray[np.float64]
@@ -77,10 +80,6 @@ KEYFRAME_KEYS = frozenset(
     | {"rotation_deg", "center_m", "all_paths"}
 )
 SHOW_KEYS = frozenset({"name", "height_m", "zone_m", "spacing_m", "fill", "keyframe"})
-UNTANGLE_WITHIN_M = 1.0
-"""Pairs that come this close [m] on the way between keyframes are untangled (:func:`untangle`):
-more than any safety distance plus margin the configuration allows by default."""
-UNTANGLE_ROUNDS = 50
 SIZE_GROWTH = 1.02
 """Step [x] by which an auto-sized outline grows until its drones are far enough apart."""
 MAX_SIZE_GROWTH = 20.0
@@ -456,57 +455,6 @@ def _check_times(show: Show, checks: list[KeyframeCheck]) -> None:
                 f"time_s {after.time_s:g} is not after the end of {before.label}'s hold "
                 f"({before.time_s + before.hold_s:g} s): keyframe times must increase"
             )
-
-
-def untangle(starts_m: FloatArray, goals_m: FloatArray, within_m: float) -> npt.NDArray[np.intp]:
-    """Permutation ``perm`` ``(n,)``: ``goals_m[perm]`` are the goals with those of drones that
-    come within ``within_m`` on their synchronized straight lines swapped while the swap lowers
-    their squared travel.
-
-    Two drones ``i, j`` with ``(x_i - x_j) . (g_i - g_j) < 0`` save ``2 |(x_i - x_j) . (g_i -
-    g_j)|`` of squared travel by swapping goals, so the rounds end; afterwards no pair that comes
-    near has start and goal offsets pointing apart, which is CAPT's condition (module docstring of
-    :mod:`swarmpaint.swarm.assignment`) for exactly those pairs. The block assignment above
-    EXACT_LIMIT drones leaves a few such pairs at block borders; this finds them like
-    :func:`~swarmpaint.swarm.assignment.synchronized_clearance_m` does, from k-d trees at
-    ``K + 1`` evenly spaced ``s``. A round after the first tests only the pairs of drones whose
-    goals the round before swapped: the other pairs passed, and their paths have not changed.
-    """
-    goals = goals_m.copy()
-    perm = np.arange(len(goals))
-    moved = np.ones(len(goals), dtype=bool)  # drones whose goal changed since their pairs' test
-    for _ in range(UNTANGLE_ROUNDS):
-        longest_m = float(np.max(np.linalg.norm(goals - starts_m, axis=1), initial=0.0))
-        steps = max(1, math.ceil(longest_m / within_m))
-        radius_m = within_m + longest_m / steps
-        swapped = np.zeros(len(goals), dtype=bool)
-        for s in np.linspace(0.0, 1.0, steps + 1):
-            # A pair of drones neither of which got a new goal passed this test last round.
-            pairs = _pairs_of(starts_m + s * (goals - starts_m), moved | swapped, radius_m)
-            swap_crossing_pairs(starts_m, goals, perm, pairs, swapped)
-        if not swapped.any():
-            break
-        moved = swapped
-    return perm
-
-
-def _pairs_of(points_m: FloatArray, which: npt.NDArray[np.bool_], radius_m: float) -> IntArray:
-    """Pairs ``(k, 2)`` of indices of ``points_m`` closer than ``radius_m``, one of them in ``which``.
-
-    Once a quarter or fewer of the drones are in ``which``, a tree of those alone is searched
-    against all (quicker from there on): the last rounds of :func:`untangle` look at thousands of
-    pairs, not the millions of a whole swarm.
-    """
-    if np.count_nonzero(which) > len(points_m) // 4:
-        every: IntArray = cKDTree(points_m).query_pairs(radius_m, output_type="ndarray")
-        return every[which[every[:, 0]] | which[every[:, 1]]]
-    chosen = np.flatnonzero(which)
-    near = cKDTree(points_m[chosen]).sparse_distance_matrix(
-        cKDTree(points_m), radius_m, output_type="ndarray"
-    )
-    pairs = np.stack([chosen[near["i"]], near["j"]], axis=1)
-    distinct: IntArray = pairs[pairs[:, 0] != pairs[:, 1]]
-    return distinct
 
 
 def _plan(show: Show, n: int, on_error: Callable[[int, InputDataError], FloatArray]) -> ShowPlan:

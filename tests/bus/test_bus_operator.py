@@ -209,7 +209,7 @@ def test_the_bus_benchmark_times_commands_and_fans_state_out() -> None:
 
 
 def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
-    bus: tuple[Path, Config], tmp_path: Path, page_screen: Any
+    bus: tuple[Path, Config], tmp_path: Path, page_screen: Any, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from swarmpaint.app.recordings.messages import TOPIC_FLEET, TOPIC_PATH
     from swarmpaint.app.recordings.reader import read_session
@@ -244,6 +244,11 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
     assert len(states) <= 1.2 * 10 * cfg.swarm.control_rate_hz
     times = [s.time_s for s in states]
     assert times == sorted(times)
+    # loop time from the first state, as in a session's recording (it was the flight process's
+    # clock, hours on: a replay waited that long before its first state)
+    assert times[0] == 0.0
+    assert 9.9 <= times[-1] <= 11.0
+    assert recording.logged_s[TOPIC_FLEET][0] == 0.0
     assert {s.phase for s in states} >= {FleetPhase.TAKING_OFF, FleetPhase.FOLLOWING_PATH}
     flown = [p.path for p in recording.of(TOPIC_PATH) if p.path is not None]
     np.testing.assert_allclose(flown[-1].points_m[[0, -1]], points)
@@ -257,3 +262,8 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
     following = [s for s in page_screen.snapshots if s["phase"] == "following_path"]
     assert following
     assert all(s["path"]["processed_m"] for s in following)
+    # the fleet alone cannot be re-run through the hand pipeline: one line, not an endless run
+    from swarmpaint.app.cli import main
+
+    assert main(["replay", str(out), "--headless", "--out", str(tmp_path / "rerun")]) == 2
+    assert "holds no hand frames to re-run" in capsys.readouterr().err

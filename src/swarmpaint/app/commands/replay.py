@@ -120,6 +120,11 @@ def _run(args: argparse.Namespace) -> int:
     recording = _load(args.file)
     if args.fleet_only:
         return _play_fleet(args, recording)
+    if not recording.messages.get("/swarmpaint/hands"):
+        raise InputDataError(
+            f"{args.file} holds no hand frames to re-run (a `swarmpaint record` file holds the "
+            "fleet alone): play it with --fleet-only"
+        )
     if args.headless:
         check_output_dir(args.out or "replay_out", "report folder")
     return _rerun(args, recording)

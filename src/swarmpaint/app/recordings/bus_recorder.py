@@ -4,7 +4,8 @@ The recorder joins the bus like any operator (it sends no command) and writes ea
 and the commanded path whenever it changes, with the :class:`SessionWriter` of a session, as
 ``/swarmpaint/fleet`` and ``/swarmpaint/path``: ``swarmpaint replay FILE --fleet-only`` plays it
 back to the operator screen and Foxglove opens it with the shipped layout. Fleet states out of
-order are dropped; a crash loses at most the last second, as for any session recording.
+order are dropped; a crash loses at most the last second, as for any session recording. Times
+are seconds since the first recorded state (the flight's own clock, re-based).
 """
 
 from __future__ import annotations
@@ -65,19 +66,20 @@ def record_bus(
                 if seq <= last_seq:
                     continue
                 last_seq = seq
+                if first_s is None:
+                    first_s = state.time_s
+                # The flight stamps states with its own process's clock; a recording's loop
+                # time starts at 0 s with its first state, as a session's does.
+                t_s = state.time_s - first_s
                 with signals_deferred():  # a stop signal never splits a state from its path
                     if "path" in info and int(info["path_version"]) != version:
                         version, path = int(info["path_version"]), carried
-                        writer.write(
-                            TOPIC_PATH, state.time_s, PathMessage(state.time_s, version, path)
-                        )
-                    writer.write(TOPIC_FLEET, state.time_s, replace(state, path=path))
+                        writer.write(TOPIC_PATH, t_s, PathMessage(t_s, version, path))
+                    writer.write(TOPIC_FLEET, t_s, replace(state, time_s=t_s, path=path))
                 count += 1
-                if first_s is None:
-                    first_s = state.time_s
-                    if on_first is not None:
-                        on_first(state.n_drones)
-                if seconds is not None and state.time_s - first_s >= seconds:
+                if count == 1 and on_first is not None:
+                    on_first(state.n_drones)
+                if seconds is not None and t_s >= seconds:
                     break
         subscriber.undeclare()
     finally:

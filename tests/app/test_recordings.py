@@ -381,6 +381,11 @@ def test_the_converted_demo_recording_is_the_demo_run_frame_for_frame(
     report = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert report["command_names"] == list(DEMO_COMMANDS)
     assert report["replay"]["recorded_commands"] == []
+    # nothing recorded to compare with: neither "DIFFERENT" nor a match
+    assert report["replay"]["commands_match"] is None
+    printed = capsys.readouterr().out
+    assert "11 re-run: the recording holds no commands to compare with" in printed
+    assert "DIFFERENT" not in printed
     assert main(["replay", str(converted), "--fleet-only", "--no-browser", "--port", "0"]) == 2
     assert "holds no fleet state to play back" in capsys.readouterr().err
 
@@ -519,3 +524,21 @@ def test_the_announced_message_count_is_the_count_a_reader_finds(
         f"recorded {sum(counts.values())} messages to {path} "
         f"({sum(counts.values()) - views} of SwarmPaint's channels, {views} Foxglove views)"
     )
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["replay", "--convert", "{demo}", "--out", "{tmp}/hands.jsonl"], "--out"),
+        (["record", "--out", "{tmp}/swarm.json"], "--out"),
+        (["demo", "--headless", "--out", "{tmp}/r", "--record", "{tmp}/s.json"], "--record"),
+    ],
+)
+def test_a_recording_not_named_mcap_is_refused_under_the_flag_given(
+    argv: list[str], flag: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = [a.format(demo=bundled_demo_path(), tmp=tmp_path) for a in argv]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert f"error: {flag} {tmp_path}/" in err
+    assert "a session recording is an MCAP file: name it .mcap" in err

@@ -35,7 +35,7 @@ def _run(args: argparse.Namespace) -> int:
     from swarmpaint.signals import Interrupted, stop_on_signals
 
     cfg = load_config(args)
-    check_mcap_output(args.out)
+    check_mcap_output(args.out, flag="--out")
     stop = threading.Event()
     print(f"waiting for swarm {cfg.bus.swarm!r} on {cfg.bus.endpoint}", flush=True)
 

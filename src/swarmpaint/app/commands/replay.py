@@ -96,13 +96,15 @@ def live_options(args: argparse.Namespace) -> LiveOptions | None:
     return LiveOptions(port=args.foxglove_port)
 
 
-def check_mcap_output(path: str | None, source: str | Path | None = None) -> None:
-    """``--record`` of a whole session must name a ``.mcap`` file that can be written, and not
-    the ``source`` recording it is made from."""
+def check_mcap_output(
+    path: str | None, source: str | Path | None = None, flag: str = "--record"
+) -> None:
+    """``flag`` (``--record`` of a whole session) must name a ``.mcap`` file that can be written,
+    and not the ``source`` recording it is made from."""
     if path is None:
         return
     if Path(path).suffix.lower() != ".mcap":
-        raise InputDataError(f"--record {path}: a session recording is an MCAP file: name it .mcap")
+        raise InputDataError(f"{flag} {path}: a session recording is an MCAP file: name it .mcap")
     check_output_file(path, "recording", inputs=(source,))
 
 
@@ -150,7 +152,7 @@ def _convert(args: argparse.Namespace, cfg: Config) -> int:
 
     if args.out is None:
         raise InputDataError("--convert needs --out OUT.mcap")
-    check_mcap_output(args.out, args.file)
+    check_mcap_output(args.out, args.file, "--out")
     recording = convert(args.file, args.out, cfg)
     print(f"wrote {len(recording.messages['/swarmpaint/hands'])} hand frames to {args.out}")
     return 0

@@ -239,10 +239,13 @@ class Comparison:
 
     def lines(self) -> list[str]:
         """The verdict, then both lists' differences (unified diff, recorded first)."""
-        out = [
-            f"commands: {len(self.recorded)} recorded, {len(self.replayed)} re-run: "
-            + ("the same" if self.commands_match else "DIFFERENT"),
-        ]
+        if self.commands_match:
+            verdict = "the same"
+        elif not self.recorded:  # hand observations only: a landmark or converted recording
+            verdict = "the recording holds no commands to compare with"
+        else:
+            verdict = "DIFFERENT"
+        out = [f"commands: {len(self.recorded)} recorded, {len(self.replayed)} re-run: {verdict}"]
         if self.recorded_phases:
             out.append(
                 f"fleet phases: {' > '.join(self.recorded_phases)}: "
@@ -260,7 +263,8 @@ class Comparison:
     def as_dict(self) -> dict[str, Any]:
         """For ``report.json``."""
         return {
-            "commands_match": self.commands_match,
+            # None: nothing recorded to compare with (a landmark or converted recording)
+            "commands_match": self.commands_match if self.recorded or not self.replayed else None,
             "phases_match": self.phases_match,
             "max_time_shift_s": self.max_time_shift_s,
             "recorded_commands": [_command_line(c) for c in self.recorded],

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from swarmpaint.app.cli import main
+from swarmpaint.app.cli import build_parser, main
 
 COMMAND = [sys.executable, "-m", "swarmpaint.app.cli"]
 
@@ -145,3 +147,36 @@ def test_standard_output_on_a_full_disk_is_one_line_and_status_2() -> None:
     assert done.stderr.strip() == (
         "swarmpaint config: error: cannot write the output: No space left on device"
     )
+
+
+def test_a_reader_that_stops_early_ends_the_command_quietly() -> None:
+    """`swarmpaint config | head -1` printed an error line: a closed pipe is the reader's choice."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader has gone before the first line is written
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "swarmpaint.app.cli", "config", "--toml"],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        os.close(write_end)
+    assert done.returncode == 128 + signal.SIGPIPE
+    assert done.stderr == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "verbose"),
+    [
+        (["fly"], 0),
+        (["-v", "fly"], 1),
+        (["fly", "-vv"], 2),
+        (["fly", "--verbose"], 1),
+        (["gestures", "eval", "-v", "--data", "x.csv"], 1),
+        (["crazyflie", "scan", "-vv"], 2),
+    ],
+)
+def test_verbose_goes_before_or_after_the_command(argv: list[str], verbose: int) -> None:
+    assert build_parser().parse_args(argv).verbose == verbose

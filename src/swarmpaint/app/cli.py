@@ -13,6 +13,7 @@ import importlib
 import logging
 import os
 import pkgutil
+import signal
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
@@ -45,7 +46,24 @@ def build_parser() -> argparse.ArgumentParser:
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
         module.register(sub)
+    _verbose_everywhere(parser)
     return parser
+
+
+def _verbose_everywhere(parser: argparse.ArgumentParser) -> None:
+    """``-v`` after any sub-command too (``swarmpaint fly -v``), not only before it; there it
+    counts from where the options before the sub-command left it off."""
+    for action in parser._actions:  # argparse lists its sub-parsers only here
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                child.add_argument(
+                    "-v",
+                    "--verbose",
+                    action="count",
+                    default=argparse.SUPPRESS,
+                    help="more log output (-vv: debug)",
+                )
+                _verbose_everywhere(child)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -80,6 +98,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         # what is still buffered for standard output cannot be written either
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+        if exc.errno == errno.EPIPE:  # the reader stopped (`| head`): quiet, as Unix tools are
+            return 128 + signal.SIGPIPE
         print(
             f"swarmpaint {args.command}: error: cannot write the output: {exc.strerror}",
             file=sys.stderr,

@@ -28,6 +28,7 @@ def test_every_phase_completes_in_the_scripted_order(demo):
     status, report, _ = demo
     assert status == 0
     assert report["command_names"] == list(DEMO_COMMANDS)
+    assert report["commands_total"] == len(DEMO_COMMANDS)  # all of them: fewer than 256 kept
     assert report["phases_completed"] == [
         "take_off",
         "draw",

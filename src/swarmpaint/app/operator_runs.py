@@ -155,6 +155,7 @@ def demo_report(result: RunResult, cfg: Config, meta: dict[str, Any]) -> dict[st
             for c in result.commands
         ],
         "command_names": [c.name for c in result.commands],
+        "commands_total": result.session.commands_total,  # the lists keep the latest 256
         "phases_completed": _phases(result, record.stats),
         "min_separation_m": base["min_separation_m"],
         "safety_distance_m": base["safety_distance_m"],

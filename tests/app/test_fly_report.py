@@ -60,3 +60,11 @@ def test_summary_counts_violations_and_tracking_error_only_while_tracking(tmp_pa
 def test_empty_recorder_says_what_to_do() -> None:
     with pytest.raises(InputDataError, match="record"):
         MissionRecorder(0.3, ZONE).finish()
+
+
+@pytest.mark.filterwarnings("error")  # matplotlib warned of identical low and high xlims
+def test_a_run_stopped_in_its_first_tick_plots_without_warnings(tmp_path: Path) -> None:
+    rec = MissionRecorder(0.30, ZONE)
+    rec.record(_state(0.0, [[0, 0, 0], [0.5, 0, 0]], [[0, 0, 0], [0.5, 0, 0]], FleetPhase.LANDED))
+    files = write_plots(rec.finish(), tmp_path)
+    assert [f.name for f in files] == ["top_view.png", "separation.png", "tracking_error.png"]

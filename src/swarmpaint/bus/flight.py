@@ -188,7 +188,7 @@ class FlightServer:
                     "take over"
                 )
             if self._owner != name:
-                log.warning("operator %s now flies the swarm", name)
+                log.warning("operator '%s' now flies the swarm", name)
             self._owner = name
             self._heard_s = self._monotonic()
             self._held = False

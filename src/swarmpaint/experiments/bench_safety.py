@@ -87,7 +87,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=number_type(int, 3, 10_000),
         default=1000,
         metavar="N",
-        help="largest swarm (every 50th mission), default 1000",
+        help="upper bound of the largest swarms (one mission in 50 draws 201 to N drones), "
+        "default 1000",
     )
     parser.add_argument(
         "--avoidance",

@@ -143,7 +143,7 @@ def plot_separation(record: MissionRecord, r0_m: float | None = None) -> Figure:
     finite = sep[np.isfinite(sep)]
     top = max(float(finite.max()) if finite.size else 1.0, record.safety_distance_m) * 1.15
     ax.set_ylim(0.0, top)
-    ax.set_xlim(record.time_s[0], record.time_s[-1])
+    _time_axis(ax, record)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance [m]")
     worst = float(np.nanmin(sep)) if finite.size else float("nan")
@@ -151,6 +151,12 @@ def plot_separation(record: MissionRecord, r0_m: float | None = None) -> Figure:
     ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
     fig.tight_layout()
     return fig
+
+
+def _time_axis(ax: Axes, record: MissionRecord) -> None:
+    """The run's time span on the x axis; a second wide for a run stopped in its first tick."""
+    start_s, end_s = float(record.time_s[0]), float(record.time_s[-1])
+    ax.set_xlim(start_s, end_s if end_s > start_s else start_s + 1.0)
 
 
 def plot_tracking_error(record: MissionRecord) -> Figure:
@@ -173,7 +179,7 @@ def plot_tracking_error(record: MissionRecord) -> Figure:
         )
     else:
         ax.set_title("Tracking error: no path was followed")
-    ax.set_xlim(record.time_s[0], record.time_s[-1])
+    _time_axis(ax, record)
     ax.set_ylim(bottom=0.0)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance to commanded slot [m]")

@@ -209,10 +209,9 @@ def test_demo_show_flies_the_bundled_show_moved_turned_and_scaled_by_the_hand(
     assert motion["rotation_range_rad"] >= 0.2
 
 
-def test_an_image_of_hair_thin_lines_is_refused_before_take_off(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """A 1 px ring's outer and inner outlines lie on each other: no size holds the drones."""
+def test_an_image_of_a_hair_thin_ring_flies_its_two_outlines_as_one_ring(tmp_path: Path) -> None:
+    """A 1 px ring's outer and inner outlines lie on each other; its slots, turned by part of a
+    step, alternate between them (it was refused: no size held the drones)."""
     import cv2
     import numpy as np
 
@@ -220,7 +219,22 @@ def test_an_image_of_hair_thin_lines_is_refused_before_take_off(
     cv2.circle(image, (150, 150), 100, 0, 1)
     ring = tmp_path / "ring.png"
     cv2.imwrite(str(ring), image)
-    args = ["fly", "--formation", str(ring), "--drones", "10", "--out", str(tmp_path / "out")]
+    out = tmp_path / "out"
+    args = ["fly", "--formation", str(ring), "--drones", "10", "--headless", "--out", str(out)]
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["separation_violations"] == 0
+    assert report["zone_size_m"][0] < 10.0  # a ring of 10 drones 0.6 m apart, not a grown one
+
+
+def test_outlines_on_top_of_each_other_are_refused_before_take_off(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The same circle drawn twice: its drones share one outline at any size."""
+    circle = '<circle cx="50" cy="50" r="40" fill="none" stroke="black"/>'
+    twice = tmp_path / "twice.svg"
+    twice.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{circle}{circle}</svg>')
+    args = ["fly", "--formation", str(twice), "--drones", "10", "--out", str(tmp_path / "out")]
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert "its outlines lie too close together to hold 10 drones" in err

@@ -105,7 +105,7 @@ def test_slots_are_spread_evenly_along_the_arc(a: float, b: float, spacing: floa
     n = how_many_fit(ellipse, spacing)
     slots = spread_along([ellipse], n)
     arc = _arc_positions_m(ellipse, slots)
-    gaps = np.diff(np.append(arc, ellipse.length_m))
+    gaps = np.diff(np.append(arc, arc[0] + ellipse.length_m))  # around: it may start past 0
     assert gaps.max() / gaps.min() - 1 < 0.01
     assert gaps.min() >= spacing * (1 - 1e-9)
 
@@ -258,3 +258,22 @@ def test_a_figure_eight_is_filled_in_both_lobes() -> None:
     assert (slots[:, 0] < -0.3).sum() > 5
     assert (slots[:, 0] > 0.3).sum() > 5
     assert abs(int((slots[:, 0] < 0).sum()) - int((slots[:, 0] > 0).sum())) <= 3
+
+
+@pytest.mark.parametrize("n", [40, 100, 500])
+def test_an_outline_with_a_cusp_grows_by_a_constant_factor_not_with_the_drones(n: int) -> None:
+    """The bundled heart's notch is a cusp at its first vertex: a slot there had a neighbour on
+    each side almost on it, and the figure grew 2.8x (40 drones) to 16x (500) beyond what its
+    length needs, hundreds of metres. Slots turned to straddle the cusp need 2x at any count."""
+    from importlib import resources
+
+    from swarmpaint.swarm.formation_files import read_svg_contours
+    from swarmpaint.swarm.shows import Formation, normalized
+
+    heart = resources.files("swarmpaint") / "data" / "shows" / "heart.svg"
+    contours = tuple(normalized(read_svg_contours(str(heart))))
+    outline = Formation("heart.svg", 0.6, False, 0.0, np.zeros(3), contours=contours)
+    length_needs_m = n * 0.6 / sum(c.length_m for c in contours)
+    size_m = outline.fitting_size_m(n)
+    assert size_m <= 2.1 * length_needs_m
+    assert _min_gap(outline.slots(n)) >= 0.6 - 1e-9

@@ -5,7 +5,8 @@ SVG file), open or closed. Two ways to put drones on it, both keeping every two 
 ``spacing_m`` apart (the caller passes the safety distance plus its margin, or more):
 
 * along the contour: ``n`` slots at equal arc-length steps (:func:`spread_along`); a closed
-  contour starts at its first vertex and has ``n`` equal gaps, an open one has its two ends as
+  contour has ``n`` equal gaps and starts at its first vertex, or at the part of a step after
+  it (one of PHASES) that keeps its slots farthest apart, an open one has its two ends as
   slots and ``n - 1`` equal gaps. Several contours share the drones in proportion to their
   lengths. A chord is never longer than its arc, so ``floor(L / spacing)`` slots (closed) is an
   upper bound, and so is the number of cubes with the spacing as diagonal that cover the
@@ -126,7 +127,35 @@ def spread_along(contours: Sequence[Contour], n: int) -> FloatArray:
     if not contours:
         raise InputDataError("a contour formation needs at least one contour")
     counts = _share(np.array([c.length_m for c in contours]), n)
-    return np.vstack([_stations(c, int(m)) for c, m in zip(contours, counts, strict=True) if m])
+    shared = [(c, int(m)) for c, m in zip(contours, counts, strict=True) if m]
+
+    def at(phase: float) -> FloatArray:
+        return np.vstack([_stations(c, m, phase) for c, m in shared])
+
+    slots = at(0.0)
+    if not any(c.closed and m > 1 for c, m in shared):
+        return slots  # nothing to turn
+    # Where two parts of a figure meet in a cusp (a heart's notch), a slot at the cusp has a
+    # neighbour on each side at almost the same spot; turned by part of a step, the slots
+    # straddle it. Scaling keeps the best turn, so sizing and laying out agree.
+    closest = _closest_m(slots)
+    for phase in np.arange(1, PHASES) / PHASES:
+        turned = at(float(phase))
+        if (gap := _closest_m(turned)) > closest * (1 + 1e-9):
+            slots, closest = turned, gap
+    return slots
+
+
+PHASES = 8
+"""Turns (fractions of one arc step) :func:`spread_along` tries for the slots of closed contours."""
+
+
+def _closest_m(slots_m: FloatArray) -> float:
+    """Distance [m] of the closest two of ``slots_m`` ``(n, 3)``; inf for one slot."""
+    if len(slots_m) < 2:
+        return math.inf
+    distances, _ = cKDTree(slots_m).query(slots_m, k=2)
+    return float(np.min(distances[:, 1]))
 
 
 EXACT_CHECKS = 32
@@ -273,11 +302,12 @@ def _share(lengths_m: FloatArray, n: int) -> npt.NDArray[np.intp]:
     return counts
 
 
-def _stations(contour: Contour, m: int) -> FloatArray:
-    """``m`` points at equal arc-length steps along one contour."""
+def _stations(contour: Contour, m: int, phase: float = 0.0) -> FloatArray:
+    """``m`` points at equal arc-length steps along one contour; a closed one's first point is
+    ``phase`` steps after its first vertex."""
     length_m = contour.length_m
     if contour.closed:
-        s = np.arange(m) * (length_m / m)
+        s = (np.arange(m) + phase) * (length_m / m)
     elif m == 1:
         s = np.array([length_m / 2])
     else:
@@ -310,10 +340,7 @@ def _packing_bound(contours: Sequence[Contour], spacing_m: float) -> int:
 
 def keeps_spacing(slots_m: FloatArray, spacing_m: float) -> bool:
     """True when every two of ``slots_m`` ``(n, 3)`` are at least ``spacing_m`` apart."""
-    if len(slots_m) < 2:
-        return True
-    distances, _ = cKDTree(slots_m).query(slots_m, k=2)
-    return bool(np.min(distances[:, 1]) >= spacing_m * (1 - 1e-9))
+    return _closest_m(slots_m) >= spacing_m * (1 - 1e-9)
 
 
 def _plane(contour: Contour) -> tuple[FloatArray, FloatArray]:

@@ -97,8 +97,8 @@ def test_a_folder_given_as_image_or_video_is_named_a_directory(
         (["demo", "--port", "70000"], "value = 70000: allowed range is [0, 65535]"),
         (["gestures", "train", "--none-factor", "1e400"], "out of the floating-point range"),
         # an empty path is the current folder to Python: fly would write its report there
-        (["fly", "--out", ""], "out is empty: give a value"),
-        (["config", "--config", " "], "config is empty: give a value"),
+        (["fly", "--out", ""], "--out is empty: give a value"),
+        (["config", "--config", " "], "--config is empty: give a value"),
         # the recording is the source: a camera named as well was silently ignored
         (
             ["calibrate", "--recording", "r.jsonl", "--camera", "0", "--out", "m.npz"],

@@ -50,6 +50,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command_parser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """The parser of the sub-command ``command``."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            return action.choices[command]  # type: ignore[no-any-return]
+    return parser
+
+
+def _flag_of(parser: argparse.ArgumentParser, dest: str) -> str:
+    """The option that sets ``dest`` (``--out``), in any sub-command; the name for a positional."""
+    for action in parser._actions:
+        if action.dest == dest and action.option_strings:
+            return max(action.option_strings, key=len)
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                if (flag := _flag_of(child, dest)) != dest:
+                    return flag
+    return dest
+
+
 def _verbose_everywhere(parser: argparse.ArgumentParser) -> None:
     """``-v`` after any sub-command too (``swarmpaint fly -v``), not only before it; there it
     counts from where the options before the sub-command left it off."""
@@ -76,7 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     empty = [k for k, v in vars(args).items() if isinstance(v, str) and not v.strip()]
     if empty:  # `--out ""` would write into the current folder, `--config ""` read it
-        name = empty[0].replace("_", "-")
+        name = _flag_of(_command_parser(parser, args.command), empty[0])
         parser.exit(2, f"swarmpaint {args.command}: error: {name} is empty: give a value\n")
     if argv is None and args.verbose < 2:
         quiet_native_logs()

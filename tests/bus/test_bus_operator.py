@@ -99,6 +99,7 @@ def test_operator_flight_and_two_nodes_fly_the_demo_as_one_process_does(
         assert emulator.stats(0).setpoints > 1000  # the Crazyflie flew the demo
         assert emulator.true_state().positions_m[0, 2] < 0.05
     assert operator.returncode == 0, operator.stderr[-2000:]
+    assert f"report: {tmp_path / 'op'}/report.json, plots: top_view.png" in operator.stdout
     report = json.loads((tmp_path / "op" / "report.json").read_text(encoding="utf-8"))
     assert report["command_names"] == list(DEMO_COMMANDS)
     assert set(report["phases_completed"]) >= {

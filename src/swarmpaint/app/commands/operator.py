@@ -70,6 +70,7 @@ def _run(args: argparse.Namespace) -> int:
         )
         keys = ("command_names", "phases_completed", "separation_violations", "geofence_violations")
         print(json.dumps({k: report[k] for k in keys}, indent=2))
+        print(f"report: {args.out}/report.json, plots: {', '.join(report['plots'])}")
         return 0
     _, frames = read_recording(recording, cfg.recording)
     return serve(

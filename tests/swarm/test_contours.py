@@ -222,7 +222,7 @@ def test_a_scribble_fits_as_many_as_counting_down_from_its_arc_length_says(
         (
             n
             for n in range(_arc_bound(contour, spacing), 0, -1)
-            if keeps_spacing(spread_along([contour], n), spacing)
+            if keeps_spacing(spread_along([contour], n, spacing), spacing)
         ),
         0,
     )

@@ -8,10 +8,13 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, FlightError
-from swarmpaint.swarm.fleet import Fleet, FleetPhase
+from swarmpaint.swarm.fleet import Fleet, FleetPhase, landing_spots_m
+from swarmpaint.swarm.formations import Figure
 from swarmpaint.swarm.safety import geofence_bounds, outside_geofence
 from swarmpaint.trajectory.types import TimedPath
 from swarmpaint.vehicles.backend import BoolArray, FloatArray, VehicleState
@@ -236,3 +239,52 @@ def test_a_path_no_formation_can_fly_inside_the_zone_is_refused() -> None:
     with pytest.raises(FlightError, match=r"a line formation of 16 drones on a path at 1\.00 m/s"):
         fleet.follow_path(TimedPath(np.array([0.0, 1.0]), points), "line", 0.6)
     assert fleet.phase is FleetPhase.HOVERING
+
+
+@pytest.mark.parametrize("emergency", [False, True])
+def test_drones_stacked_one_above_another_land_side_by_side(emergency: bool) -> None:
+    """A layered formation (an upright figure, a 3D show): the upper drone waited for the lower
+    one to land, then landed on top of it (0.05 m apart); now it moves aside as it waits."""
+    cfg = Config()
+    fleet = _hovering(3, cfg)
+    stacked = [[0.0, 0.0, 1.0], [0.0, 0.0, 1.6], [0.8, 0.0, 1.0]]  # drone 1 over drone 0
+    figure, spacing_m = Figure.from_slots(stacked)
+    fleet.go_to_formation(figure, [0.0, 0.0, 1.3], spacing_m)
+    _fly(fleet, lambda: fleet.is_idle, 60.0)
+    assert _closest_xy_m(fleet.state.positions_m) < 0.1  # one above the other
+    fleet.emergency_land() if emergency else fleet.land()
+    seps = _fly(fleet, lambda: fleet.phase is FleetPhase.LANDED, 60.0)
+    assert min(seps) >= cfg.swarm.safety_distance_m
+    apart_m = cfg.swarm.safety_distance_m + cfg.swarm.safety_margin_m
+    assert _closest_xy_m(fleet.state.positions_m) >= apart_m - 0.05
+
+
+def _closest_xy_m(positions_m: FloatArray) -> float:
+    """The smallest horizontal distance between two drones."""
+    xy = positions_m[:, :2]
+    gaps = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+    return float(np.min(gaps + np.eye(len(xy)) * 1e9))
+
+
+@settings(deadline=None, max_examples=40)
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 40), layers=st.integers(1, 3))
+def test_landing_spots_keep_apart_and_move_only_higher_drones(
+    seed: int, n: int, layers: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-2.0, 2.0, (n, 2))
+    xy[n // 2 :] = xy[: n - n // 2] + rng.normal(0.0, 0.05, (n - n // 2, 2))  # pairs on top
+    height = rng.integers(0, layers + 1, n).astype(float) + rng.uniform(0.0, 0.01, n)
+    height[rng.random(n) < 0.2] = -np.inf  # down already, or out of control: never moved
+    lo, hi = np.array([-5.0, -5.0]), np.array([5.0, 5.0])
+    spots = landing_spots_m(xy, height, 0.35, lo, hi)
+    fixed = ~np.isfinite(height)
+    np.testing.assert_array_equal(spots[fixed], xy[fixed])
+    moved = np.any(spots != xy, axis=1)
+    for k in np.flatnonzero(moved):  # only a drone that had a lower one too close moves
+        lower = (height < height[k]) | ((height == height[k]) & (np.arange(n) != k))
+        assert (np.linalg.norm(xy[lower] - xy[k], axis=1) < 0.35).any()
+    gaps = np.linalg.norm(spots[:, None] - spots[None], axis=2) + np.eye(n) * 9
+    movable = ~fixed[:, None] | ~fixed[None, :]  # two fixed drones may be close: they stay put
+    assert (gaps[movable] >= 0.35 - 1e-9).all()
+    assert np.all((spots >= lo) & (spots <= hi))

@@ -5,9 +5,9 @@ SVG file), open or closed. Two ways to put drones on it, both keeping every two 
 ``spacing_m`` apart (the caller passes the safety distance plus its margin, or more):
 
 * along the contour: ``n`` slots at equal arc-length steps (:func:`spread_along`); a closed
-  contour has ``n`` equal gaps and starts at its first vertex, or at the part of a step after
-  it (one of PHASES) that keeps its slots farthest apart, an open one has its two ends as
-  slots and ``n - 1`` equal gaps. Several contours share the drones in proportion to their
+  contour has ``n`` equal gaps and starts at its first vertex (or, where those slots come too
+  close, at the part of a step after it that keeps them farthest apart), an open one has its
+  two ends as slots and ``n - 1`` equal gaps. Several contours share the drones in proportion to their
   lengths. A chord is never longer than its arc, so ``floor(L / spacing)`` slots (closed) is an
   upper bound, and so is the number of cubes with the spacing as diagonal that cover the
   figure's bounding box; corners and parts of the figure that come close to each other can
@@ -116,11 +116,15 @@ def make_contour(points: npt.ArrayLike, closed: bool, what: str = "contour") -> 
     return contour
 
 
-def spread_along(contours: Sequence[Contour], n: int) -> FloatArray:
+def spread_along(contours: Sequence[Contour], n: int, spacing_m: float | None = None) -> FloatArray:
     """``(n, 3)`` slots at equal arc-length steps along ``contours`` (module docstring).
 
     The drones are shared by length (largest remainders); a contour that gets one drone has it at
-    its first vertex (closed) or its midpoint (open).
+    its first vertex (closed) or its midpoint (open). With ``spacing_m``, slots that come closer
+    than that are turned along the closed contours to the best of PHASES parts of a step, if one
+    keeps them farther apart: where two parts of a figure meet in a cusp (a heart's notch), a
+    slot at the cusp has a neighbour on each side almost on it, and turned slots straddle it.
+    The best turn does not depend on the figure's scale.
     """
     if n < 1:
         raise InputDataError(f"a formation needs at least one drone, got n = {n}")
@@ -133,15 +137,14 @@ def spread_along(contours: Sequence[Contour], n: int) -> FloatArray:
         return np.vstack([_stations(c, m, phase) for c, m in shared])
 
     slots = at(0.0)
+    closest = _closest_m(slots)
+    if spacing_m is None or closest >= spacing_m * (1 - 1e-9):
+        return slots
     if not any(c.closed and m > 1 for c, m in shared):
         return slots  # nothing to turn
-    # Where two parts of a figure meet in a cusp (a heart's notch), a slot at the cusp has a
-    # neighbour on each side at almost the same spot; turned by part of a step, the slots
-    # straddle it. Scaling keeps the best turn, so sizing and laying out agree.
-    closest = _closest_m(slots)
     for phase in np.arange(1, PHASES) / PHASES:
         turned = at(float(phase))
-        if (gap := _closest_m(turned)) > closest * (1 + 1e-9):
+        if (gap := _closest_m(turned)) > closest:
             slots, closest = turned, gap
     return slots
 
@@ -184,7 +187,7 @@ def how_many_fit(
         return len(fill_area(many, spacing_m, lattice))
 
     def fits(n: int) -> bool:
-        return keeps_spacing(spread_along(many, n), spacing_m)
+        return keeps_spacing(spread_along(many, n, spacing_m), spacing_m)
 
     bound = min(sum(_arc_bound(c, spacing_m) for c in many), _packing_bound(many, spacing_m))
     for n in range(bound, max(bound - EXACT_CHECKS, 0), -1):
@@ -220,7 +223,7 @@ def contour_slots(
     if fill:
         slots = _fill_n(many, n, spacing_m, lattice)
     else:
-        slots = spread_along(many, n)
+        slots = spread_along(many, n, spacing_m)
         if not keeps_spacing(slots, spacing_m):
             slots = None
     if slots is None:

@@ -19,7 +19,9 @@ Phases and the commands each allows::
 descend as soon as it is still, or after ``swarm.land_settle_s`` whether it is still or not (gusts
 never keep a swarm in the air); both landings hold each drone's x, y (repulsion still acts) and
 let a drone that has another airborne drone below it within ``r0`` wait, so no drone descends onto
-another. Motors stop on touchdown.
+another; a drone whose x, y is closer than the safety distance plus margin to a lower drone's (a
+layered show) moves aside to a free touch-down point meanwhile (:func:`landing_spots_m`), so it
+does not land on the other once that one is down. Motors stop on touchdown.
 
 Safety rules that hold whatever the command or the configuration:
 
@@ -342,6 +344,7 @@ class Fleet:
             FleetPhase.FORMATION,
         )
         self._hold_here(clamp_height=False)
+        self._aim_at_landing_spots()
         self._settling = self._active.copy()
         self._settle_until_s = self._backend.state().time_s + self._cfg.swarm.land_settle_s
         self._set_phase(FleetPhase.LANDING)
@@ -352,6 +355,7 @@ class Fleet:
         if self._phase in (FleetPhase.LANDED, FleetPhase.EMERGENCY):
             return
         self._hold_here(clamp_height=False)
+        self._aim_at_landing_spots()
         self._settling[:] = False
         self._set_phase(FleetPhase.EMERGENCY)
 
@@ -650,9 +654,19 @@ class Fleet:
             return
         lo, hi = goal_bounds(self._cfg)
         lo[2] = 0.0
-        self._goals[go] = np.clip(state.positions_m[go], lo, hi)
+        self._goals[go, 2] = np.clip(state.positions_m[go, 2], lo[2], hi[2])
         self._descent_z[go] = state.positions_m[go, 2]
         self._settling &= ~go
+
+    def _aim_at_landing_spots(self) -> None:
+        """Goals over touch-down points at least the safety distance plus margin apart: a drone
+        above another (a layered show) moves aside as it waits, instead of landing on it."""
+        state = self._backend.state()
+        lo, hi = goal_bounds(self._cfg)
+        height_m = np.where(state.airborne & self._active, state.positions_m[:, 2], -np.inf)
+        apart_m = self._cfg.swarm.safety_distance_m + self._cfg.swarm.safety_margin_m
+        spots = landing_spots_m(self._goals[:, :2], height_m, apart_m, lo[:2], hi[:2])
+        self._goals[:, :2] = spots
 
     def _hold_here(self, clamp_height: bool = True) -> None:
         """Goals on the drones' positions, clamped into the goal box (its floor at the ground when
@@ -896,6 +910,57 @@ def _waiting_above(positions_m: FloatArray, flying: BoolArray, r0_m: float) -> B
     lower = np.where(i_higher, j, i)
     waiting[upper[flying[lower]]] = True
     return waiting
+
+
+LANDING_RINGS = 40
+"""Rings of candidate points :func:`landing_spots_m` tries around a drone's own spot."""
+
+
+def landing_spots_m(
+    xy_m: FloatArray, height_m: FloatArray, apart_m: float, lo_m: FloatArray, hi_m: FloatArray
+) -> FloatArray:
+    """Touch-down points ``(n, 2)`` [m] at least ``apart_m`` apart: each drone's own ``xy_m``,
+    except for the higher drone of two closer than that (``height_m`` -inf: fixed, as drones
+    already down or out of control), which takes the nearest free point, inside ``lo_m`` ..
+    ``hi_m``, on rings ``apart_m`` apart around its own (it keeps its own where none is free)."""
+    spots = xy_m.copy()
+    if len(spots) < 2:
+        return spots
+    pairs = cKDTree(spots).query_pairs(apart_m * (1 - 1e-9), output_type="ndarray")
+    if pairs.size == 0:
+        return spots
+    i, j = pairs[:, 0], pairs[:, 1]
+    movers = np.unique(np.where(height_m[i] >= height_m[j], i, j))
+    movers = movers[np.isfinite(height_m[movers])]
+    cells: dict[tuple[int, int], list[int]] = {}
+
+    def cell(p: FloatArray) -> tuple[int, int]:
+        return math.floor(p[0] / apart_m), math.floor(p[1] / apart_m)
+
+    def free(p: FloatArray) -> bool:
+        cx, cy = cell(p)
+        return all(
+            np.hypot(*(spots[k] - p)) >= apart_m
+            for dx in (-1, 0, 1)
+            for dy in (-1, 0, 1)
+            for k in cells.get((cx + dx, cy + dy), ())
+        )
+
+    for k in np.setdiff1d(np.arange(len(spots)), movers):
+        cells.setdefault(cell(spots[k]), []).append(int(k))
+    for k in movers[np.argsort(height_m[movers], kind="stable")]:  # the lower ones first
+        own = spots[k].copy()
+        for ring in range(LANDING_RINGS + 1):
+            count = max(1, 6 * ring)
+            turns = 2 * math.pi * np.arange(count) / count
+            around = own + ring * apart_m * np.column_stack([np.cos(turns), np.sin(turns)])
+            inside = around[np.all((around >= lo_m) & (around <= hi_m), axis=1)]
+            spot = next((p for p in inside if free(p)), None)
+            if spot is not None:
+                spots[k] = spot
+                break
+        cells.setdefault(cell(spots[k]), []).append(int(k))
+    return spots
 
 
 def _box_text(extent_m: FloatArray) -> str:

@@ -138,9 +138,10 @@ class Formation:
         if not self.fill:
             length_m = sum(c.length_m for c in contours)
             size_m = start_m = n * self.spacing_m / length_m
-            # slots spread along a figure scaled about the origin are the unscaled ones, scaled
-            slots = spread_along(contours, n)
-            while not keeps_spacing(size_m * slots, self.spacing_m):
+            # slots spread along a figure scaled about the origin are the unscaled ones, scaled;
+            # where those come too close, the best turn of them (:func:`spread_along`) may not
+            layouts = (spread_along(contours, n), spread_along(contours, n, math.inf))
+            while not any(keeps_spacing(size_m * s, self.spacing_m) for s in layouts):
                 size_m *= SIZE_GROWTH
                 self._check_growth(size_m, start_m, n)
             return size_m

@@ -99,6 +99,7 @@ def test_a_folder_given_as_image_or_video_is_named_a_directory(
         # an empty path is the current folder to Python: fly would write its report there
         (["fly", "--out", ""], "--out is empty: give a value"),
         (["config", "--config", " "], "--config is empty: give a value"),
+        (["show", "check", ""], "FILE.toml is empty: give a value"),
         # the recording is the source: a camera named as well was silently ignored
         (
             ["calibrate", "--recording", "r.jsonl", "--camera", "0", "--out", "m.npz"],
@@ -180,3 +181,17 @@ def test_a_reader_that_stops_early_ends_the_command_quietly() -> None:
 )
 def test_verbose_goes_before_or_after_the_command(argv: list[str], verbose: int) -> None:
     assert build_parser().parse_args(argv).verbose == verbose
+
+
+def test_a_command_started_with_its_output_closed_runs_without_a_traceback(tmp_path: Path) -> None:
+    """`swarmpaint fly ... >&-` did its work, then failed on flushing a missing stdout."""
+    done = subprocess.run(
+        [sys.executable, "-m", "swarmpaint.app.cli", "config", "--toml"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=120,
+        preexec_fn=lambda: os.close(1),  # the shell's >&-
+    )
+    assert done.returncode == 0
+    assert done.stderr == ""

@@ -59,9 +59,11 @@ def _command_parser(parser: argparse.ArgumentParser, command: str) -> argparse.A
 
 
 def _flag_of(parser: argparse.ArgumentParser, dest: str) -> str:
-    """The option that sets ``dest`` (``--out``), in any sub-command; the name for a positional."""
+    """The option that sets ``dest`` (``--out``), in any sub-command; a positional's name."""
     for action in parser._actions:
-        if action.dest == dest and action.option_strings:
+        if action.dest == dest:
+            if not action.option_strings:
+                return str(action.metavar or dest.upper())
             return max(action.option_strings, key=len)
         if isinstance(action, argparse._SubParsersAction):
             for child in action.choices.values():
@@ -106,7 +108,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         logging.getLogger("cflib").setLevel(logging.CRITICAL)
     try:
         status: int = args.func(args)
-        sys.stdout.flush()  # a full disk or a closed pipe shows here, not as Python exits
+        if sys.stdout is not None:  # None when the command was started with it closed (>&-)
+            sys.stdout.flush()  # a full disk or a closed pipe shows here, not as Python exits
     except SwarmPaintError as exc:
         print(f"swarmpaint {args.command}: error: {exc}", file=sys.stderr)
         return 2

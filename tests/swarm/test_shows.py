@@ -217,3 +217,19 @@ def test_a_show_fleet_flies_the_show_and_hand_poses_move_turn_and_scale_it() -> 
         fleet.land()
         fleet.run_until_idle(dt_s, 60.0)
         assert fleet.phase is FleetPhase.LANDED
+
+
+def test_a_figure_of_many_turns_holds_a_few_drones_where_it_holds_many() -> None:
+    """A spiral of 14 turns held 50 drones but refused 2 to 10 ("at any sensible size, over
+    1.1 m across"): the refusal was relative to what the count alone needs."""
+    from swarmpaint.swarm.contours import make_contour
+    from swarmpaint.swarm.shows import Formation, normalized
+
+    turn = np.linspace(0.0, 28 * np.pi, 900)
+    spiral = make_contour(np.column_stack([turn * np.cos(turn), turn * np.sin(turn)]), False)
+    outline = Formation(
+        "spiral", 0.6, False, 0.0, np.zeros(3), contours=tuple(normalized([spiral]))
+    )
+    for n in (2, 3, 5, 10, 20, 50):
+        assert outline.fitting_size_m(n) < 25.0
+        assert min_separation_m(outline.slots(n)) >= 0.6 - 1e-9

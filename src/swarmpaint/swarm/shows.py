@@ -86,6 +86,9 @@ MAX_SIZE_GROWTH = 20.0
 """An auto-sized figure is refused once it would be this many times the size its length (or, filled,
 its drone count) alone needs: outlines on top of each other or a hair-thin figure never hold the
 drones, or only hundreds of metres across."""
+MIN_REFUSED_SIZE_M = 20.0
+"""... and larger than this [m]: a few drones on a figure of many turns (a spiral) need it a few
+metres across, many times what their count alone needs, and fewer drones never need more."""
 MAX_NUMBER = 1e6
 """Largest magnitude of any number in a show file: metres, seconds or degrees, far beyond any
 show, and small enough that zones, lattices and timings computed from it stay finite."""
@@ -162,7 +165,7 @@ class Formation:
     def _check_growth(self, size_m: float, start_m: float, n: int) -> None:
         """InputDataError once the size needed is :data:`MAX_SIZE_GROWTH` times what the
         figure's length (or area) alone needs: its parts lie too close together."""
-        if size_m > MAX_SIZE_GROWTH * start_m:
+        if size_m > max(MAX_SIZE_GROWTH * start_m, MIN_REFUSED_SIZE_M):
             raise InputDataError(
                 f"{self.what}: its outlines lie too close together to hold {n} drones "
                 f"{self.spacing_m:g} m apart at any sensible size (over {size_m:.2g} m across): "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -383,8 +384,9 @@ def test_the_converted_demo_recording_is_the_demo_run_frame_for_frame(
     assert report["replay"]["recorded_commands"] == []
     # nothing recorded to compare with: neither "DIFFERENT" nor a match
     assert report["replay"]["commands_match"] is None
+    assert report["replay"]["phases_match"] is None
     printed = capsys.readouterr().out
-    assert "11 re-run: the recording holds no commands to compare with" in printed
+    assert "11 re-run: the recording holds hand observations alone, no commands to" in printed
     assert "DIFFERENT" not in printed
     assert main(["replay", str(converted), "--fleet-only", "--no-browser", "--port", "0"]) == 2
     assert "holds no fleet state to play back" in capsys.readouterr().err
@@ -542,3 +544,29 @@ def test_a_recording_not_named_mcap_is_refused_under_the_flag_given(
     err = capsys.readouterr().err
     assert f"error: {flag} {tmp_path}/" in err
     assert "a session recording is an MCAP file: name it .mcap" in err
+
+
+def test_a_session_that_recorded_no_command_is_compared_all_the_same(
+    demo: SessionRecording,
+) -> None:
+    """A real session with no command must not pass as a landmark file (nothing to compare):
+    its re-run's commands are a difference."""
+    recording = dataclasses.replace(demo, messages={**demo.messages, TOPIC_COMMANDS: []})
+    comparison = compare(recording, rerun(demo, replay_config(demo), SimClock()))
+    assert comparison.comparable
+    assert not comparison.commands_match
+    assert "DIFFERENT" in comparison.lines()[0]
+
+
+def test_a_landmark_file_without_frames_is_neither_re_run_nor_converted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text('{"format": "swarmpaint-landmarks", "version": 1, "meta": {}}\n')
+    assert main(["replay", str(empty), "--headless", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "holds no hand frames to re-run" in err
+    assert "--fleet-only" not in err
+    assert main(["replay", "--convert", str(empty), "--out", str(tmp_path / "e.mcap")]) == 2
+    assert "holds no hand frames: nothing to convert" in capsys.readouterr().err
+    assert not (tmp_path / "e.mcap").exists()

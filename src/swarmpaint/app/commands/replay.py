@@ -123,9 +123,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.fleet_only:
         return _play_fleet(args, recording)
     if not recording.messages.get("/swarmpaint/hands"):
+        fleet = recording.messages.get("/swarmpaint/fleet")
         raise InputDataError(
-            f"{args.file} holds no hand frames to re-run (a `swarmpaint record` file holds the "
-            "fleet alone): play it with --fleet-only"
+            f"{args.file} holds no hand frames to re-run"
+            + (
+                " (a `swarmpaint record` file holds the fleet alone): play it with --fleet-only"
+                if fleet
+                else ""
+            )
         )
     if args.headless:
         check_output_dir(args.out or "replay_out", "report folder")
@@ -176,7 +181,7 @@ def _rerun(args: argparse.Namespace, recording: SessionRecording) -> int:
         print(line)
     if args.headless:
         _write_report(args.out or "replay_out", recording, cfg, run, comparison)
-    return 0 if comparison.commands_match or not comparison.recorded else 1
+    return 0 if comparison.commands_match or not comparison.comparable else 1
 
 
 def _headless(

@@ -47,7 +47,7 @@ from swarmpaint.app.recordings.writer import SessionWriter
 from swarmpaint.app.runtime import Publisher, RunResult, Runtime, ScheduledFrames
 from swarmpaint.app.ticks import CommandOutcome, TickListener, TickRecord
 from swarmpaint.config import Config
-from swarmpaint.errors import FlightError
+from swarmpaint.errors import FlightError, InputDataError
 from swarmpaint.perception.recording import read_recording
 from swarmpaint.perception.types import Frame
 from swarmpaint.session import Mode, OperatorSession
@@ -58,6 +58,8 @@ NOT_REPLAYED = frozenset({"calibrate", "cancel_calibration"})
 """Operator actions a re-run leaves out (module docstring)."""
 EXTRA_S = 120.0
 """Longest a re-run goes on after the recording's end, waiting for the swarm to land [s]."""
+LANDMARKS_SOURCE = "landmarks"
+"""``meta["source"]`` of a landmark recording replayed or converted: hand observations alone."""
 _EPS_S = 1e-9
 
 
@@ -217,6 +219,8 @@ class Comparison:
     replayed: list[CommandOutcome]
     recorded_phases: list[str]
     replayed_phases: list[str]
+    comparable: bool = True
+    """False for a recording of hand observations alone (landmarks): nothing to compare with."""
 
     @property
     def commands_match(self) -> bool:
@@ -239,12 +243,10 @@ class Comparison:
 
     def lines(self) -> list[str]:
         """The verdict, then both lists' differences (unified diff, recorded first)."""
-        if self.commands_match:
-            verdict = "the same"
-        elif not self.recorded:  # hand observations only: a landmark or converted recording
-            verdict = "the recording holds no commands to compare with"
+        if not self.comparable:
+            verdict = "the recording holds hand observations alone, no commands to compare with"
         else:
-            verdict = "DIFFERENT"
+            verdict = "the same" if self.commands_match else "DIFFERENT"
         out = [f"commands: {len(self.recorded)} recorded, {len(self.replayed)} re-run: {verdict}"]
         if self.recorded_phases:
             out.append(
@@ -264,8 +266,8 @@ class Comparison:
         """For ``report.json``."""
         return {
             # None: nothing recorded to compare with (a landmark or converted recording)
-            "commands_match": self.commands_match if self.recorded or not self.replayed else None,
-            "phases_match": self.phases_match,
+            "commands_match": self.commands_match if self.comparable else None,
+            "phases_match": self.phases_match if self.comparable else None,
             "max_time_shift_s": self.max_time_shift_s,
             "recorded_commands": [_command_line(c) for c in self.recorded],
             "replayed_commands": [_command_line(c) for c in self.replayed],
@@ -292,7 +294,8 @@ def compare(recording: SessionRecording, run: Rerun) -> Comparison:
     states: list[FleetState] = recording.of(TOPIC_FLEET)
     recorded_phases = _runs([str(s.phase) for s in states])
     replayed_phases = _runs(run.trace.phases) if recorded_phases else []
-    return Comparison(recorded, replayed, recorded_phases, replayed_phases)
+    comparable = recording.meta.get("source") != LANDMARKS_SOURCE
+    return Comparison(recorded, replayed, recorded_phases, replayed_phases, comparable)
 
 
 def from_landmarks(path: str | Path, cfg: Config) -> SessionRecording:
@@ -316,7 +319,7 @@ def from_landmarks(path: str | Path, cfg: Config) -> SessionRecording:
         path=p,
         metadata={},
         config=cfg,
-        meta={"source": "landmarks", "recording": str(p), "recording_meta": meta},
+        meta={"source": LANDMARKS_SOURCE, "recording": str(p), "recording_meta": meta},
         messages={TOPIC_HANDS: hands},
         counts={TOPIC_HANDS: len(hands)},
         size_bytes=p.stat().st_size,
@@ -328,6 +331,8 @@ def from_landmarks(path: str | Path, cfg: Config) -> SessionRecording:
 def convert(source: str | Path, out: str | Path, cfg: Config) -> SessionRecording:
     """Write the landmark recording ``source`` as an MCAP recording ``out``; returns what it holds."""
     recording = from_landmarks(source, cfg)
+    if not recording.of(TOPIC_HANDS):
+        raise InputDataError(f"{source} holds no hand frames: nothing to convert")
     with SessionWriter(cfg, out, meta=recording.meta) as writer:
         for hand in recording.of(TOPIC_HANDS):
             writer.write(TOPIC_HANDS, hand.tick_s, hand)

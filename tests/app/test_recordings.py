@@ -448,8 +448,12 @@ def test_the_cli_replays_on_the_operator_screen_and_plays_the_fleet_back(
     out = capsys.readouterr().out
     assert "commands: 11 recorded, 11 re-run: the same" in out
     assert main(["replay", str(demo_mcap), "--fleet-only", *screen]) == 0
-    shown = round(read_session(demo_mcap).end_s * 20) + 1  # the screen's 20 Hz
-    assert f"played {shown} fleet states at 1000 x" in capsys.readouterr().out
+    recording = read_session(demo_mcap)
+    shown = round(recording.end_s * 20) + 1  # the screen's 20 Hz
+    total = len(recording.of(TOPIC_FLEET))
+    assert f"played {shown} of {total} fleet states (20 a second at most) at 1000 x" in (
+        capsys.readouterr().out
+    )
 
 
 @settings(

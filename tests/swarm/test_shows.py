@@ -110,6 +110,30 @@ def test_too_close_outside_the_zone_and_out_of_order_keyframes_are_named() -> No
     assert any(p.startswith("keyframe 3 (early): time_s 30 is not after") for p in problems)
 
 
+@pytest.mark.parametrize(("spacing_m", "ok"), [(0.36, False), (0.5, True)])
+def test_paths_that_come_close_are_refused_with_the_spacing_that_keeps_them_apart(
+    spacing_m: float, ok: bool
+) -> None:
+    show = parse_show(
+        _show(
+            {"time_s": 0, "shape": "grid"},
+            {"time_s": 30, "shape": "circle", "rotation_deg": 37},
+            spacing_m=spacing_m,
+            fill=False,
+        ),
+        BUNDLED,
+    )
+    problems = check_show(show, 60, _zone()).problems()
+    if ok:  # CAPT: slots sqrt(2) x 0.35 m apart, no two straight paths closer than 0.35 m
+        assert problems == []
+    else:
+        (problem,) = problems
+        assert (
+            "come 0.259 m close on the way in, less than 0.35 m: set the slots of this " in problem
+        )
+        assert "keyframe and the one before at least 0.495 m apart (spacing_m)" in problem
+
+
 def test_a_figure_that_cannot_hold_the_drones_fails_its_keyframe() -> None:
     show = parse_show(
         _show({"name": "small star", "time_s": 0, "contour": STAR, "size_m": 1.0}), BUNDLED

@@ -44,6 +44,7 @@ from swarmpaint.files import read_text
 from swarmpaint.swarm.assignment import (
     UNTANGLE_WITHIN_M,
     assign_slots,
+    capt_separation_m,
     synchronized_clearance_m,
     untangle,
 )
@@ -447,7 +448,8 @@ def _check_transition(
     if check.clearance_m < need_m - 1e-9:
         check.problems.append(
             f"two drones come {check.clearance_m:.3f} m close on the way in, less than "
-            f"{need_m:.2f} m: space the keyframes further apart"
+            f"{need_m:.2f} m: set the slots of this keyframe and the one before at least "
+            f"{capt_separation_m(need_m):.3f} m apart (spacing_m), and no two paths come closer"
         )
 
 

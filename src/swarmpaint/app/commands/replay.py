@@ -243,7 +243,8 @@ def _play_fleet(args: argparse.Namespace, recording: SessionRecording) -> int:
         except KeyboardInterrupt:
             print("playback stopped")
             return 0
-    print(f"played {shown} fleet states at {args.speed:g} x")
+    total = len(recording.of(TOPIC_FLEET))
+    print(f"played {shown} of {total} fleet states (20 a second at most) at {args.speed:g} x")
     return 0
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -277,3 +278,30 @@ def test_an_outline_with_a_cusp_grows_by_a_constant_factor_not_with_the_drones(n
     size_m = outline.fitting_size_m(n)
     assert size_m <= 2.1 * length_needs_m
     assert _min_gap(outline.slots(n)) >= 0.6 - 1e-9
+
+
+@pytest.mark.parametrize(
+    ("drawing", "closed"),
+    [
+        ("M0 0 L100 0 M0 0 L0 100", False),  # an L as two strokes from its corner
+        ("M100 0 L0 0 M0 100 L0 0", False),  # ... drawn towards it
+        ("M0 0 L100 0 M100 0 L100 100 M100 100 L0 100 M0 100 L0 0", True),  # a square of 4
+    ],
+)
+def test_strokes_that_meet_end_to_end_are_one_outline(
+    tmp_path: Path, drawing: str, closed: bool
+) -> None:
+    """Two strokes' ends on one point put two slots on it at any size: the L was refused for
+    10 drones ("its outlines lie too close together") that it holds drawn as one stroke."""
+    from swarmpaint.swarm.formation_files import read_svg_contours
+    from swarmpaint.swarm.shows import Formation, normalized
+
+    svg = tmp_path / "strokes.svg"
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg"><path d="{drawing}"/></svg>')
+    (contour,) = read_svg_contours(svg)
+    assert contour.closed is closed
+    assert contour.length_m == pytest.approx(200.0 if not closed else 400.0)
+    figure = Formation(
+        "strokes", 0.6, False, 0.0, np.zeros(3), contours=tuple(normalized([contour]))
+    )
+    assert _min_gap(figure.slots(10)) >= 0.6 - 1e-9

@@ -78,7 +78,49 @@ def read_svg_contours(path: str | Path, all_paths: bool = True) -> list[Contour]
             break
     if not contours:
         raise InputDataError(f"SVG file {path} has no path or shape with a length: draw one")
-    return _centred(contours)
+    return _centred(joined_strokes(contours, f"a path of {path}"))
+
+
+JOIN_TOLERANCE = 1e-6
+"""Stroke ends closer than this share of the figure's size are one point (:func:`joined_strokes`)."""
+
+
+def joined_strokes(contours: list[Contour], what: str) -> list[Contour]:
+    """``contours`` with open ones that meet end to end chained into one (closed where the chain
+    comes back to its start): a corner or a letter drawn as several strokes. Each stroke has a
+    slot at each of its ends, so two strokes that meet put two drones on one point at any size."""
+    strokes = [c.points_m for c in contours if not c.closed]
+    if len(strokes) < 2:
+        return contours
+    size_m = float(np.max(np.ptp(np.vstack([c.points_m for c in contours]), axis=0)))
+    tolerance_m = JOIN_TOLERANCE * size_m
+
+    def key(point: FloatArray) -> tuple[int, ...]:
+        return tuple(int(v) for v in np.round(point / tolerance_m))
+
+    ends: dict[tuple[int, ...], list[tuple[int, bool]]] = {}
+    for k, stroke in enumerate(strokes):
+        ends.setdefault(key(stroke[0]), []).append((k, True))
+        ends.setdefault(key(stroke[-1]), []).append((k, False))
+    used = [False] * len(strokes)
+    out = [c for c in contours if c.closed]
+    for k, stroke in enumerate(strokes):
+        if used[k]:
+            continue
+        used[k], chain = True, stroke
+        for _ in range(2):  # on from its end, then (turned round) on from its start
+            while (j := _unused_at(ends.get(key(chain[-1]), []), used)) is not None:
+                used[j[0]] = True
+                chain = np.vstack([chain, (strokes[j[0]] if j[1] else strokes[j[0]][::-1])[1:]])
+            chain = chain[::-1]
+        loop = len(chain) > 3 and key(chain[0]) == key(chain[-1])
+        out.append(make_contour(chain[:-1] if loop else chain, loop, what))
+    return out
+
+
+def _unused_at(here: list[tuple[int, bool]], used: list[bool]) -> tuple[int, bool] | None:
+    """The first stroke end at a point whose stroke is not chained yet."""
+    return next(((k, start) for k, start in here if not used[k]), None)
 
 
 def _check_svg_size(data: bytes, path: str | Path) -> None:

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -133,17 +134,23 @@ def test_no_flag_parses_numbers_with_the_lenient_builtins() -> None:
     assert lenient == []
 
 
+def _config_toml(stdout: Any, **options: Any) -> subprocess.CompletedProcess[str]:
+    """``swarmpaint config --toml`` in a process of its own, its output to ``stdout``."""
+    return subprocess.run(
+        [sys.executable, "-m", "swarmpaint.app.cli", "config", "--toml"],
+        stdout=stdout,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=120,
+        **options,
+    )
+
+
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
 def test_standard_output_on_a_full_disk_is_one_line_and_status_2() -> None:
     """`config --toml > /dev/full` ended in a traceback (and a closed pipe in one as Python exited)."""
     with open("/dev/full", "w") as full:
-        done = subprocess.run(
-            [sys.executable, "-m", "swarmpaint.app.cli", "config", "--toml"],
-            stdout=full,
-            stderr=subprocess.PIPE,
-            text=True,
-            timeout=120,
-        )
+        done = _config_toml(full)
     assert done.returncode == 2
     assert done.stderr.strip() == (
         "swarmpaint config: error: cannot write the output: No space left on device"
@@ -155,13 +162,7 @@ def test_a_reader_that_stops_early_ends_the_command_quietly() -> None:
     read_end, write_end = os.pipe()
     os.close(read_end)  # the reader has gone before the first line is written
     try:
-        done = subprocess.run(
-            [sys.executable, "-m", "swarmpaint.app.cli", "config", "--toml"],
-            stdout=write_end,
-            stderr=subprocess.PIPE,
-            text=True,
-            timeout=120,
-        )
+        done = _config_toml(write_end)
     finally:
         os.close(write_end)
     assert done.returncode == 128 + signal.SIGPIPE
@@ -185,13 +186,6 @@ def test_verbose_goes_before_or_after_the_command(argv: list[str], verbose: int)
 
 def test_a_command_started_with_its_output_closed_runs_without_a_traceback(tmp_path: Path) -> None:
     """`swarmpaint fly ... >&-` did its work, then failed on flushing a missing stdout."""
-    done = subprocess.run(
-        [sys.executable, "-m", "swarmpaint.app.cli", "config", "--toml"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        timeout=120,
-        preexec_fn=lambda: os.close(1),  # the shell's >&-
-    )
+    done = _config_toml(subprocess.DEVNULL, preexec_fn=lambda: os.close(1))  # the shell's >&-
     assert done.returncode == 0
     assert done.stderr == ""

@@ -95,7 +95,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     diagnostics are silenced (:mod:`swarmpaint.app.quiet`).
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # named by the command they were given to, not by `swarmpaint` alone
+        _command_parser(parser, args.command).error(f"unrecognized arguments: {' '.join(unknown)}")
     empty = [k for k, v in vars(args).items() if isinstance(v, str) and not v.strip()]
     if empty:  # `--out ""` would write into the current folder, `--config ""` read it
         name = _flag_of(_command_parser(parser, args.command), empty[0])

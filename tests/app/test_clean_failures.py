@@ -100,9 +100,10 @@ def test_a_folder_given_as_image_or_video_is_named_a_directory(
         # an empty path is the current folder to Python: fly would write its report there
         (["fly", "--out", ""], "--out is empty: give a value"),
         (["config", "--config", " "], "--config is empty: give a value"),
-        (["show", "check", ""], "FILE.toml is empty: give a value"),
         # named by its command: `swarmpaint: error: unrecognized arguments` did not say which
         (["fly", "--bogus"], "fly: error: unrecognized arguments: --bogus (see swarmpaint fly"),
+        (["gestures", "train", "-x"], "swarmpaint gestures train: error: unrecognized arguments"),
+        (["show", "check", ""], "swarmpaint show check: error: FILE.toml is empty"),
         # the recording is the source: a camera named as well was silently ignored
         (
             ["calibrate", "--recording", "r.jsonl", "--camera", "0", "--out", "m.npz"],

@@ -50,25 +50,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _command_parser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
-    """The parser of the sub-command ``command``."""
+def _command_parser(
+    parser: argparse.ArgumentParser, args: argparse.Namespace
+) -> argparse.ArgumentParser:
+    """The parser of the (sub-)sub-command ``args`` chose (``gestures train``)."""
     for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
-            return action.choices[command]  # type: ignore[no-any-return]
+        if isinstance(action, argparse._SubParsersAction):
+            chosen = getattr(args, action.dest, None)
+            if chosen in action.choices:
+                return _command_parser(action.choices[chosen], args)
     return parser
 
 
 def _flag_of(parser: argparse.ArgumentParser, dest: str) -> str:
-    """The option that sets ``dest`` (``--out``), in any sub-command; a positional's name."""
+    """The option of ``parser`` that sets ``dest`` (``--out``); a positional's name."""
     for action in parser._actions:
         if action.dest == dest:
             if not action.option_strings:
                 return str(action.metavar or dest.upper())
             return max(action.option_strings, key=len)
-        if isinstance(action, argparse._SubParsersAction):
-            for child in action.choices.values():
-                if (flag := _flag_of(child, dest)) != dest:
-                    return flag
     return dest
 
 
@@ -97,11 +97,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:  # named by the command they were given to, not by `swarmpaint` alone
-        _command_parser(parser, args.command).error(f"unrecognized arguments: {' '.join(unknown)}")
+        _command_parser(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
     empty = [k for k, v in vars(args).items() if isinstance(v, str) and not v.strip()]
     if empty:  # `--out ""` would write into the current folder, `--config ""` read it
-        name = _flag_of(_command_parser(parser, args.command), empty[0])
-        parser.exit(2, f"swarmpaint {args.command}: error: {name} is empty: give a value\n")
+        command = _command_parser(parser, args)
+        name = _flag_of(command, empty[0])
+        parser.exit(2, f"{command.prog}: error: {name} is empty: give a value\n")
     if argv is None and args.verbose < 2:
         quiet_native_logs()
     level = logging.WARNING - 10 * min(args.verbose, 2)

@@ -106,7 +106,7 @@ def test_slots_are_spread_evenly_along_the_arc(a: float, b: float, spacing: floa
     n = how_many_fit(ellipse, spacing)
     slots = spread_along([ellipse], n)
     arc = _arc_positions_m(ellipse, slots)
-    gaps = np.diff(np.append(arc, arc[0] + ellipse.length_m))  # around: it may start past 0
+    gaps = np.diff(np.append(arc, ellipse.length_m))
     assert gaps.max() / gaps.min() - 1 < 0.01
     assert gaps.min() >= spacing * (1 - 1e-9)
 
@@ -223,7 +223,7 @@ def test_a_scribble_fits_as_many_as_counting_down_from_its_arc_length_says(
         (
             n
             for n in range(_arc_bound(contour, spacing), 0, -1)
-            if keeps_spacing(spread_along([contour], n, spacing), spacing)
+            if keeps_spacing(spread_along([contour], n), spacing)
         ),
         0,
     )

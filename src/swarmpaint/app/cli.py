@@ -16,7 +16,7 @@ import pkgutil
 import signal
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from swarmpaint import __version__
 from swarmpaint.app import commands
@@ -50,15 +50,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sub_commands(parser: argparse.ArgumentParser) -> list[argparse._SubParsersAction[Any]]:
+    """The sub-command groups of ``parser`` (argparse lists them only among its actions)."""
+    return [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+
+
 def _command_parser(
     parser: argparse.ArgumentParser, args: argparse.Namespace
 ) -> argparse.ArgumentParser:
     """The parser of the (sub-)sub-command ``args`` chose (``gestures train``)."""
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            chosen = getattr(args, action.dest, None)
-            if chosen in action.choices:
-                return _command_parser(action.choices[chosen], args)
+    for group in _sub_commands(parser):
+        chosen = getattr(args, group.dest, None)
+        if chosen in group.choices:
+            return _command_parser(group.choices[chosen], args)
     return parser
 
 
@@ -73,19 +77,18 @@ def _flag_of(parser: argparse.ArgumentParser, dest: str) -> str:
 
 
 def _verbose_everywhere(parser: argparse.ArgumentParser) -> None:
-    """``-v`` after any sub-command too (``swarmpaint fly -v``), not only before it; there it
-    counts from where the options before the sub-command left it off."""
-    for action in parser._actions:  # argparse lists its sub-parsers only here
-        if isinstance(action, argparse._SubParsersAction):
-            for child in action.choices.values():
-                child.add_argument(
-                    "-v",
-                    "--verbose",
-                    action="count",
-                    default=argparse.SUPPRESS,
-                    help="more log output (-vv: debug)",
-                )
-                _verbose_everywhere(child)
+    """``-v`` after any sub-command too (``swarmpaint fly -v``), not only before it; given after
+    the sub-command, its count replaces one given before."""
+    for group in _sub_commands(parser):
+        for child in group.choices.values():
+            child.add_argument(
+                "-v",
+                "--verbose",
+                action="count",
+                default=argparse.SUPPRESS,
+                help="more log output (-vv: debug)",
+            )
+            _verbose_everywhere(child)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -46,8 +46,6 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -70,7 +68,7 @@ from swarmpaint.swarm.assignment import (
 from swarmpaint.swarm.controller import SwarmController
 from swarmpaint.swarm.fleet import Fleet
 from swarmpaint.swarm.formations import Shape, formation_slots
-from swarmpaint.swarm.shows import check_show, load_show, plan_show
+from swarmpaint.swarm.shows import check_show, load_show, plan_show, show_path
 from swarmpaint.vehicles.simulator import QuadrotorSimulator
 
 DESCRIPTION = "ms per control + simulation tick and real-time factor for 10 to 32 000 drones"
@@ -337,7 +335,7 @@ def time_assignment(n: int, optimum_max: int) -> list[dict[str, Any]]:
 
 def time_show(n: int) -> dict[str, Any]:
     """Processor seconds to plan and to check SHOW for ``n`` drones, and its closest approach."""
-    show = load_show(Path(str(resources.files("swarmpaint") / "data" / "shows" / f"{SHOW}.toml")))
+    show = load_show(show_path(SHOW))
     cpu_s = time.process_time()
     plan = plan_show(show, n)
     plan_s = time.process_time() - cpu_s

@@ -69,6 +69,8 @@ UNTANGLE_WITHIN_M = 1.0
 """Pairs that come this close [m] on their way are untangled (:func:`untangle`): more than any
 safety distance plus margin the configuration allows by default."""
 UNTANGLE_ROUNDS = 50
+"""Most rounds :func:`untangle` makes; each lowers the total squared travel, and 14 sufficed
+for 20 000 drones between two keyframes of the bundled show."""
 
 
 def assign_slots(

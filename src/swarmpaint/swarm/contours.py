@@ -6,8 +6,8 @@ SVG file), open or closed. Two ways to put drones on it, both keeping every two 
 
 * along the contour: ``n`` slots at equal arc-length steps (:func:`spread_along`); a closed
   contour has ``n`` equal gaps and starts at its first vertex (or, where those slots come too
-  close, at the part of a step after it that keeps them farthest apart), an open one has its
-  two ends as slots and ``n - 1`` equal gaps. Several contours share the drones in proportion to their
+  close, at the part of a step after it that keeps them farthest apart: :func:`best_turn`), an
+  open one has its two ends as slots and ``n - 1`` equal gaps. Several contours share the drones in proportion to their
   lengths. A chord is never longer than its arc, so ``floor(L / spacing)`` slots (closed) is an
   upper bound, and so is the number of cubes with the spacing as diagonal that cover the
   figure's bounding box; corners and parts of the figure that come close to each other can
@@ -35,11 +35,10 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 from matplotlib.path import Path as PolygonPath
-from scipy.spatial import cKDTree
 
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
-from swarmpaint.swarm.safety import goal_bounds
+from swarmpaint.swarm.safety import goal_bounds, min_separation_m
 
 FloatArray = npt.NDArray[np.float64]
 Lattice = Literal["hex", "square"]
@@ -116,49 +115,48 @@ def make_contour(points: npt.ArrayLike, closed: bool, what: str = "contour") -> 
     return contour
 
 
-def spread_along(contours: Sequence[Contour], n: int, spacing_m: float | None = None) -> FloatArray:
+def spread_along(contours: Sequence[Contour], n: int, phase: float = 0.0) -> FloatArray:
     """``(n, 3)`` slots at equal arc-length steps along ``contours`` (module docstring).
 
     The drones are shared by length (largest remainders); a contour that gets one drone has it at
-    its first vertex (closed) or its midpoint (open). With ``spacing_m``, slots that come closer
-    than that are turned along the closed contours to the best of PHASES parts of a step, if one
-    keeps them farther apart: where two parts of a figure meet in a cusp (a heart's notch), a
-    slot at the cusp has a neighbour on each side almost on it, and turned slots straddle it.
-    The best turn does not depend on the figure's scale.
+    its first vertex (closed) or its midpoint (open). A closed contour's slots start ``phase``
+    steps after its first vertex.
     """
     if n < 1:
         raise InputDataError(f"a formation needs at least one drone, got n = {n}")
     if not contours:
         raise InputDataError("a contour formation needs at least one contour")
     counts = _share(np.array([c.length_m for c in contours]), n)
-    shared = [(c, int(m)) for c, m in zip(contours, counts, strict=True) if m]
-
-    def at(phase: float) -> FloatArray:
-        return np.vstack([_stations(c, m, phase) for c, m in shared])
-
-    slots = at(0.0)
-    closest = _closest_m(slots)
-    if spacing_m is None or closest >= spacing_m * (1 - 1e-9):
-        return slots
-    if not any(c.closed and m > 1 for c, m in shared):
-        return slots  # nothing to turn
-    for phase in np.arange(1, PHASES) / PHASES:
-        turned = at(float(phase))
-        if (gap := _closest_m(turned)) > closest:
-            slots, closest = turned, gap
-    return slots
+    return np.vstack(
+        [_stations(c, int(m), phase) for c, m in zip(contours, counts, strict=True) if m]
+    )
 
 
 PHASES = 8
-"""Turns (fractions of one arc step) :func:`spread_along` tries for the slots of closed contours."""
+"""Turns (fractions of one arc step) :func:`best_turn` tries for the slots of closed contours."""
 
 
-def _closest_m(slots_m: FloatArray) -> float:
-    """Distance [m] of the closest two of ``slots_m`` ``(n, 3)``; inf for one slot."""
-    if len(slots_m) < 2:
-        return math.inf
-    distances, _ = cKDTree(slots_m).query(slots_m, k=2)
-    return float(np.min(distances[:, 1]))
+def best_turn(contours: Sequence[Contour], n: int) -> FloatArray:
+    """:func:`spread_along` at the one of PHASES turns (the first vertex's on a tie) whose
+    closest two slots are farthest apart. Where two parts of a figure meet in a cusp (a heart's
+    notch), a slot at the cusp has a neighbour on each side almost on it; turned slots straddle
+    it. Scaling the figure scales every distance, so the best turn is that of any size."""
+    if not any(c.closed for c in contours):
+        return spread_along(contours, n)  # nothing to turn
+    turns = [spread_along(contours, n, k / PHASES) for k in range(PHASES)]
+    return max(turns, key=min_separation_m)
+
+
+def spaced_along(contours: Sequence[Contour], n: int, spacing_m: float) -> FloatArray | None:
+    """:func:`spread_along`'s slots if they keep ``spacing_m``, else :func:`best_turn`'s if they
+    do, else None: a figure keeps the layout from its first vertex wherever that holds."""
+    slots = spread_along(contours, n)
+    if keeps_spacing(slots, spacing_m):
+        return slots
+    if not any(c.closed for c in contours):
+        return None
+    turned = best_turn(contours, n)
+    return turned if keeps_spacing(turned, spacing_m) else None
 
 
 EXACT_CHECKS = 32
@@ -186,8 +184,8 @@ def how_many_fit(
     if fill:
         return len(fill_area(many, spacing_m, lattice))
 
-    def fits(n: int) -> bool:
-        return keeps_spacing(spread_along(many, n, spacing_m), spacing_m)
+    def fits(n: int) -> bool:  # unturned: a turn costs PHASES layouts, and counts are many
+        return keeps_spacing(spread_along(many, n), spacing_m)
 
     bound = min(sum(_arc_bound(c, spacing_m) for c in many), _packing_bound(many, spacing_m))
     for n in range(bound, max(bound - EXACT_CHECKS, 0), -1):
@@ -220,12 +218,7 @@ def contour_slots(
     _check_spacing(spacing_m)
     if n < 1:
         raise InputDataError(f"a formation needs at least one drone, got n = {n}")
-    if fill:
-        slots = _fill_n(many, n, spacing_m, lattice)
-    else:
-        slots = spread_along(many, n, spacing_m)
-        if not keeps_spacing(slots, spacing_m):
-            slots = None
+    slots = _fill_n(many, n, spacing_m, lattice) if fill else spaced_along(many, n, spacing_m)
     if slots is None:
         fit = how_many_fit(many, spacing_m, fill, lattice)
         where = "inside" if fill else "along"
@@ -343,7 +336,7 @@ def _packing_bound(contours: Sequence[Contour], spacing_m: float) -> int:
 
 def keeps_spacing(slots_m: FloatArray, spacing_m: float) -> bool:
     """True when every two of ``slots_m`` ``(n, 3)`` are at least ``spacing_m`` apart."""
-    return _closest_m(slots_m) >= spacing_m * (1 - 1e-9)
+    return min_separation_m(slots_m) >= spacing_m * (1 - 1e-9)
 
 
 def _plane(contour: Contour) -> tuple[FloatArray, FloatArray]:

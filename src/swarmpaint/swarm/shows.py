@@ -32,6 +32,7 @@ import math
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -50,11 +51,10 @@ from swarmpaint.swarm.assignment import (
 )
 from swarmpaint.swarm.contours import (
     Contour,
+    best_turn,
     contour_slots,
     how_many_fit,
-    keeps_spacing,
     make_contour,
-    spread_along,
 )
 from swarmpaint.swarm.fleet import (
     MIN_JERK_PEAK_ACCEL,
@@ -142,10 +142,11 @@ class Formation:
         if not self.fill:
             length_m = sum(c.length_m for c in contours)
             size_m = start_m = n * self.spacing_m / length_m
-            # slots spread along a figure scaled about the origin are the unscaled ones, scaled;
-            # where those come too close, the best turn of them (:func:`spread_along`) may not
-            layouts = (spread_along(contours, n), spread_along(contours, n, math.inf))
-            while not any(keeps_spacing(size_m * s, self.spacing_m) for s in layouts):
+            # slots spread along a figure scaled about the origin are the unscaled ones, scaled,
+            # and so is their closest distance; contour_slots takes the first vertex's layout
+            # where it holds at the size found, else the best turn, which holds there
+            closest_m = min_separation_m(best_turn(contours, n))
+            while size_m * closest_m < self.spacing_m * (1 - 1e-9):
                 size_m *= SIZE_GROWTH
                 self._check_growth(size_m, start_m, n)
             return size_m
@@ -317,6 +318,17 @@ class ShowCheck:
         problems = self.problems()
         out += [f"  REFUSED {line}" for line in problems] or ["  OK: every keyframe passes"]
         return out
+
+
+def bundled_shows() -> dict[str, Path]:
+    """The shows shipped in the package, by name (file stem)."""
+    folder = Path(str(resources.files("swarmpaint") / "data" / "shows"))
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def show_path(name: str) -> Path:
+    """``name`` as a path: a file, or the name of a bundled show."""
+    return bundled_shows().get(name, Path(name))
 
 
 def load_show(path: str | Path) -> Show:

@@ -185,11 +185,11 @@ def _run_show(args: argparse.Namespace, cfg: config.Config) -> int:
     """``demo --show``: the show validated, then flown through the hand pipeline."""
     from pathlib import Path
 
-    from swarmpaint.app.commands.show import show_path
     from swarmpaint.app.operator_runs import run_demo_headless, serve
     from swarmpaint.app.show_runs import load_checked_show, show_demo_script, show_fleet_factory
     from swarmpaint.experiments.make_demo_recording import render
     from swarmpaint.perception.recording import read_recording, write_recording
+    from swarmpaint.swarm.shows import show_path
 
     plan, cfg = load_checked_show(show_path(args.show), cfg, cfg.swarm.n_drones)
     check_mcap_output(args.record, args.recording)

@@ -153,8 +153,8 @@ def _report(
 def _planned(args: argparse.Namespace, cfg: Config, n: int) -> tuple[ShowPlan, Config] | None:
     """The validated show plan of ``--show`` or ``--formation`` and the config it flies in;
     None for the path-and-shape mission."""
-    from swarmpaint.app.commands.show import show_path
     from swarmpaint.app.show_runs import checked, formation_show, load_checked_show, zoned_check
+    from swarmpaint.swarm.shows import show_path
 
     if args.show:
         return load_checked_show(show_path(args.show), cfg, n)

@@ -122,15 +122,15 @@ def _run(args: argparse.Namespace) -> int:
     recording = _load(args.file)
     if args.fleet_only:
         return _play_fleet(args, recording)
-    if not recording.messages.get("/swarmpaint/hands"):
-        fleet = recording.messages.get("/swarmpaint/fleet")
+    from swarmpaint.app.recordings.messages import TOPIC_FLEET, TOPIC_HANDS
+
+    if not recording.of(TOPIC_HANDS):
+        fleet_only = (
+            " (a `swarmpaint record` file holds the fleet alone): play it with --fleet-only"
+        )
         raise InputDataError(
             f"{args.file} holds no hand frames to re-run"
-            + (
-                " (a `swarmpaint record` file holds the fleet alone): play it with --fleet-only"
-                if fleet
-                else ""
-            )
+            + (fleet_only if recording.of(TOPIC_FLEET) else "")
         )
     if args.headless:
         check_output_dir(args.out or "replay_out", "report folder")

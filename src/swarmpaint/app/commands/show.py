@@ -11,8 +11,6 @@ when every keyframe passes, 1 when one fails (each failure is named), 2 for a ba
 from __future__ import annotations
 
 import argparse
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 from swarmpaint.app.commands.demo import add_backend_arguments, load_config
@@ -43,21 +41,10 @@ def register(sub: Any) -> None:
     listing.set_defaults(func=_list)
 
 
-def bundled_shows() -> dict[str, Path]:
-    """The shows shipped in the package, by name (file stem)."""
-    folder = Path(str(resources.files("swarmpaint") / "data" / "shows"))
-    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
-
-
-def show_path(name: str) -> Path:
-    """``name`` as a path: a file, or the name of a bundled show."""
-    return bundled_shows().get(name, Path(name))
-
-
 def _check(args: argparse.Namespace) -> int:
     # numpy, scipy and the swarm stack load here, not when the parser is built.
     from swarmpaint.app.show_runs import zoned_check
-    from swarmpaint.swarm.shows import load_show
+    from swarmpaint.swarm.shows import load_show, show_path
 
     cfg = load_config(args)
     show = load_show(show_path(args.file))
@@ -71,6 +58,8 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
+    from swarmpaint.swarm.shows import bundled_shows
+
     for name, path in bundled_shows().items():
         print(f"{name}: {path}")
     return 0

@@ -2,7 +2,8 @@
 
 At every window size from 1024 x 600 up, and on a portrait tablet and a phone, with the longest
 warnings the session shows, the EMERGENCY LAND button lies wholly inside the viewport without
-scrolling, nothing covers its centre, and the page still shows the camera and the flight zone.
+scrolling, nothing covers its centre, and the page still shows the camera and the flight zone,
+whose 3D view frames the whole zone box.
 A screenshot at 1366 x 768 goes to ``artifacts/`` for people to look at.
 """
 
@@ -145,3 +146,39 @@ def test_screenshot_at_1366x768(
             page.screenshot(path=str(artifacts_dir / f"ui_layout_{size[0]}x{size[1]}.png"))
     finally:
         context.close()
+
+
+@pytest.mark.parametrize(("width", "height", "mobile"), VIEWPORTS, ids=lambda v: str(v))
+def test_flight_zone_box_fills_its_view_at_every_window_size(
+    browser: Any, busy_server: OperatorServer, width: int, height: int, mobile: bool
+) -> None:
+    """All eight corners of the zone box are on screen, and the box spans most of the view."""
+    context = browser.new_context(
+        viewport={"width": width, "height": height}, is_mobile=mobile, has_touch=mobile
+    )
+    page = context.new_page()
+    try:
+        page.goto(busy_server.url)
+        page.wait_for_function("window.swarmpaint.frames > 5")
+        extent = page.evaluate("window.swarmpaint.zoneExtent()")
+        assert 0.8 < extent <= 0.92 + 1e-3, f"zone box reaches {extent:.3f} of the view"
+    finally:
+        context.close()
+
+
+def test_a_show_sized_zone_is_fitted_to_the_view_again(browser: Any) -> None:
+    """A new zone of another shape (a 40 x 30 x 10 m show zone) is framed anew, not clipped."""
+    snapshot = busy_snapshot()
+    with OperatorServer(port=0) as server:
+        server.publish(snapshot)
+        context = browser.new_context(viewport={"width": 1440, "height": 1000})
+        page = context.new_page()
+        try:
+            page.goto(server.url)
+            page.wait_for_function("window.swarmpaint.frames > 5")
+            server.publish({**snapshot, "zone": {"size_m": [40.0, 30.0, 10.0]}})
+            page.wait_for_function("window.swarmpaint.lastSnapshot?.zone?.size_m?.[0] === 40")
+            extent = page.evaluate("window.swarmpaint.zoneExtent()")
+            assert 0.8 < extent <= 0.92 + 1e-3, f"zone box reaches {extent:.3f} of the view"
+        finally:
+            context.close()

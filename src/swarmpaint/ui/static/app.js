@@ -25,6 +25,7 @@ const debug = {
   suggestionsSeen: [],
   dronePositions: () => [],
   previewPoints: () => 0,
+  zoneExtent: () => 0,
   studyScene: () => null,
   send: (action) => send(action),
 };
@@ -151,6 +152,7 @@ try {
   scene = new SceneView($("scene"));
   debug.dronePositions = () => scene.dronePositions();
   debug.previewPoints = () => scene.previewPoints();
+  debug.zoneExtent = () => scene.zoneExtent();
   debug.studyScene = () => scene.studyInfo();
 } catch (err) {
   $("scene").textContent = "3D view unavailable: " + err.message;

@@ -15,6 +15,9 @@ const TRAIL_LEN = 160;
 const MAX_PATTERN_POINTS = 400;
 const STAR_RADIUS_M = 0.09;
 const MAX_TRAILS = 64;
+// The view looks at the zone from the front right, above; the box fills 92 % of it across.
+const VIEW_DIRECTION = new THREE.Vector3(0.45, 0.45, 0.85).normalize();
+const VIEW_MARGIN = 0.92;
 const LANDED = new THREE.Color(LANDED_COLOUR);
 const EMERGENCY = new THREE.Color(EMERGENCY_COLOUR);
 const colourCache = [];
@@ -103,6 +106,8 @@ export class SceneView {
     this.camera = new THREE.PerspectiveCamera(45, 1, 0.05, 100);
     this.controls = new OrbitControls(this.camera, this.renderer.domElement);
     this.controls.enableDamping = true;
+    // Once the operator turns or zooms the view, a resize keeps it; a new zone fits it again.
+    this.controls.addEventListener("start", () => { this.userView = true; });
     this.scene.add(new THREE.HemisphereLight("#9fb7ff", "#0b0f17", 1.4));
     const sun = new THREE.DirectionalLight("#ffffff", 1.2);
     sun.position.set(2, 5, 3);
@@ -136,10 +141,36 @@ export class SceneView {
     const h = Math.max(1, this.container.clientHeight);
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
-    // A view taller than wide widens the vertical field so the zone still fits side to side.
-    const half = Math.PI / 8;
-    this.camera.fov = w >= h ? 45 : (2 * Math.atan(Math.tan(half) * (h / w)) * 180) / Math.PI;
     this.camera.updateProjectionMatrix();
+    if (!this.userView) this.fitView();
+  }
+
+  // Puts the camera on its viewing direction at the least distance from which all eight corners
+  // of the zone box lie inside the view with a margin, whatever the panel's aspect ratio.
+  fitView() {
+    const target = new THREE.Vector3(0, this.size[2] / 2, 0);
+    const inView = (dist) => {
+      this.camera.position.copy(target).addScaledVector(VIEW_DIRECTION, dist);
+      this.camera.lookAt(target);
+      this.camera.updateMatrixWorld();
+      return this.zoneExtent() <= VIEW_MARGIN;
+    };
+    this.camera.far = 1e6;
+    this.camera.updateProjectionMatrix();
+    let near = 0;
+    let far = Math.hypot(...this.size) * 50;
+    for (let i = 0; i < 40; i += 1) {
+      const mid = (near + far) / 2;
+      if (inView(mid)) far = mid; else near = mid;
+    }
+    inView(far);
+    // A show-sized zone lies beyond the default fog and far plane: scale both with the view.
+    this.camera.far = Math.max(100, far * 4);
+    this.camera.updateProjectionMatrix();
+    this.scene.fog.near = Math.max(6, far * 1.4);
+    this.scene.fog.far = Math.max(16, far * 3.7);
+    this.controls.target.copy(target);
+    this.controls.update();
   }
 
   setZone(size) {
@@ -168,15 +199,8 @@ export class SceneView {
     const label = textSprite("operator", "#8391a7");
     label.position.set(0, 0.05, ly / 2 + 0.25);
     this.zoneGroup.add(label);
-    const dist = Math.max(lx, ly, lz) * 1.9;
-    this.camera.position.set(dist * 0.45, lz * 0.5 + dist * 0.45, dist * 0.85);
-    // A show-sized zone lies beyond the default fog and far plane: scale both with the view.
-    this.camera.far = Math.max(100, dist * 4);
-    this.camera.updateProjectionMatrix();
-    this.scene.fog.near = Math.max(6, dist * 1.6);
-    this.scene.fog.far = Math.max(16, dist * 4.2);
-    this.controls.target.set(0, lz * 0.4, 0);
-    this.controls.update();
+    this.userView = false;
+    this.fitView();
   }
 
   ensureDrones(n) {
@@ -339,6 +363,18 @@ export class SceneView {
     const tube = this.study.children.find((o) => o.geometry?.type === "TubeGeometry");
     const stars = this.study.children.filter((o) => o.geometry?.type === "ShapeGeometry");
     return { patternSegments: tube ? tube.geometry.parameters.tubularSegments : 0, targets: stars.map((o) => [o.position.x, -o.position.z]) };
+  }
+
+  // How far the zone box reaches across the view: the largest |x| or |y| of its eight corners in
+  // normalized device coordinates (1 is the view's edge; a corner outside the near and far planes counts as 2).
+  zoneExtent() {
+    const [lx, ly, lz] = this.size;
+    let extent = 0;
+    for (const x of [-lx / 2, lx / 2]) for (const y of [0, lz]) for (const z of [-ly / 2, ly / 2]) {
+      const p = this.tmp.set(x, y, z).project(this.camera);
+      extent = Math.max(extent, Math.abs(p.z) < 1 ? Math.max(Math.abs(p.x), Math.abs(p.y)) : 2);
+    }
+    return extent;
   }
 
   previewPoints() {

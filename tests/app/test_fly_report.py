@@ -68,3 +68,30 @@ def test_a_run_stopped_in_its_first_tick_plots_without_warnings(tmp_path: Path) 
     rec.record(_state(0.0, [[0, 0, 0], [0.5, 0, 0]], [[0, 0, 0], [0.5, 0, 0]], FleetPhase.LANDED))
     files = write_plots(rec.finish(), tmp_path)
     assert [f.name for f in files] == ["top_view.png", "separation.png", "tracking_error.png"]
+
+
+def test_every_legend_of_the_top_view_lies_inside_the_figure() -> None:
+    """The legend under the axes was cut off at the figure's bottom edge."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from swarmpaint.experiments.plots import plot_top_view
+
+    rec = MissionRecorder(0.30, ZONE)
+    follow = FleetPhase.FOLLOWING_PATH
+    rec.record(_state(0.0, [[0, 0, 0], [0.5, 0, 0]], [[0, 0, 0], [0.5, 0, 0]], FleetPhase.LANDED))
+    rec.record(_state(0.1, [[0, 0, 1], [0.5, 0, 1]], [[0, 0, 1], [0.5, 0, 1]], follow))
+    rec.record(
+        _state(0.2, [[0, 0, 1], [0.5, 0, 1]], [[0, 0, 1], [0.5, 0, 1]], FleetPhase.FORMATION)
+    )
+    fig = plot_top_view(rec.finish())
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    page = fig.get_window_extent(renderer)
+    assert [legend.get_texts()[0].get_text() for legend in fig.legends] == [
+        "commanded (each drone's slot)"
+    ]
+    for legend in fig.legends:
+        box = legend.get_window_extent(renderer)
+        assert page.x0 <= box.x0 < box.x1 <= page.x1, f"{box} outside {page}"
+        assert page.y0 <= box.y0 < box.y1 <= page.y1, f"{box} outside {page}"

@@ -7,6 +7,7 @@ Drawn with matplotlib's object API on the Agg canvas (no pyplot, no display need
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -52,15 +53,20 @@ def plot_top_view(record: MissionRecord) -> Figure:
     colours = _drone_colours(record.n_drones)
     _draw_path_phase(path_ax, record, colours)
     _draw_whole_mission(whole_ax, record, colours)
+    entries: dict[str, Any] = {}
     for ax in (path_ax, whole_ax):
         ax.set_aspect("equal")
         ax.set_xlabel("x [m] (right)")
         ax.set_ylabel("y [m] (depth, away from the operator)")
         ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[1]:  # a session that never flew a path has none
-            ax.legend(
-                loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8, frameon=False
-            )
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    # One legend for both axes, outside them: the layout makes room for it (a legend hung under
+    # an axes of equal aspect was cut off at the figure's edge).
+    fig.legend(
+        list(entries.values()), list(entries), loc="outside lower center", ncol=len(entries),
+        fontsize=8, frameon=False,
+    )  # fmt: skip
     fig.suptitle(f"Top view, {record.n_drones} drones (one colour per drone)")
     return fig
 

@@ -10,6 +10,7 @@ A screenshot at 1366 x 768 goes to ``artifacts/`` for people to look at.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +89,27 @@ def busy_server() -> Iterator[OperatorServer]:
         yield server
 
 
+@contextmanager
+def _opened(browser: Any, url: str, width: int, height: int, mobile: bool = False) -> Iterator[Any]:
+    """The operator screen in a fresh browser window of that size, first frames drawn.
+
+    The page must raise no script error from loading to the end of the block.
+    """
+    context = browser.new_context(
+        viewport={"width": width, "height": height}, is_mobile=mobile, has_touch=mobile
+    )
+    errors: list[str] = []
+    try:
+        page = context.new_page()
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.goto(url)
+        page.wait_for_function("window.swarmpaint.frames > 5")
+        yield page
+        assert errors == []
+    finally:
+        context.close()
+
+
 def _inside(box: dict[str, float], width: int, height: int) -> bool:
     right, bottom = box["x"] + box["width"], box["y"] + box["height"]
     return box["x"] >= 0 and box["y"] >= 0 and right <= width and bottom <= height
@@ -97,14 +119,7 @@ def _inside(box: dict[str, float], width: int, height: int) -> bool:
 def test_emergency_button_is_in_view_without_scrolling(
     browser: Any, busy_server: OperatorServer, width: int, height: int, mobile: bool
 ) -> None:
-    context = browser.new_context(
-        viewport={"width": width, "height": height}, is_mobile=mobile, has_touch=mobile
-    )
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    try:
-        page.goto(busy_server.url)
+    with _opened(browser, busy_server.url, width, height, mobile) as page:
         page.wait_for_function(
             f"document.querySelectorAll('#warnings li').length === {len(WARNINGS)}"
         )
@@ -123,29 +138,20 @@ def test_emergency_button_is_in_view_without_scrolling(
             seen = page.locator(panel).bounding_box()
             assert seen is not None
             assert seen["width"] > 0.3 * width or seen["width"] > 300
-        assert errors == []
-    finally:
-        context.close()
 
 
 def test_screenshot_at_1366x768(
     browser: Any, busy_server: OperatorServer, artifacts_dir: Path
 ) -> None:
-    context = browser.new_context(viewport={"width": 1366, "height": 768})
-    page = context.new_page()
-    try:
-        page.goto(busy_server.url)
+    with _opened(browser, busy_server.url, 1366, 768) as page:
         page.wait_for_function(
             f"document.querySelectorAll('#warnings li').length === {len(WARNINGS)}"
         )
-        page.wait_for_function("window.swarmpaint.frames > 5")
         page.screenshot(path=str(artifacts_dir / "ui_layout_1366x768.png"))
         for size in ((390, 844), (768, 1024), (1024, 600)):
             page.set_viewport_size({"width": size[0], "height": size[1]})
             page.wait_for_function("window.swarmpaint.frames > 5")
             page.screenshot(path=str(artifacts_dir / f"ui_layout_{size[0]}x{size[1]}.png"))
-    finally:
-        context.close()
 
 
 @pytest.mark.parametrize(("width", "height", "mobile"), VIEWPORTS, ids=lambda v: str(v))
@@ -153,17 +159,9 @@ def test_flight_zone_box_fills_its_view_at_every_window_size(
     browser: Any, busy_server: OperatorServer, width: int, height: int, mobile: bool
 ) -> None:
     """All eight corners of the zone box are on screen, and the box spans most of the view."""
-    context = browser.new_context(
-        viewport={"width": width, "height": height}, is_mobile=mobile, has_touch=mobile
-    )
-    page = context.new_page()
-    try:
-        page.goto(busy_server.url)
-        page.wait_for_function("window.swarmpaint.frames > 5")
+    with _opened(browser, busy_server.url, width, height, mobile) as page:
         extent = page.evaluate("window.swarmpaint.zoneExtent()")
-        assert 0.8 < extent <= 0.92 + 1e-3, f"zone box reaches {extent:.3f} of the view"
-    finally:
-        context.close()
+    assert 0.8 < extent <= 0.92 + 1e-3, f"zone box reaches {extent:.3f} of the view"
 
 
 def test_a_show_sized_zone_is_fitted_to_the_view_again(browser: Any) -> None:
@@ -171,14 +169,8 @@ def test_a_show_sized_zone_is_fitted_to_the_view_again(browser: Any) -> None:
     snapshot = busy_snapshot()
     with OperatorServer(port=0) as server:
         server.publish(snapshot)
-        context = browser.new_context(viewport={"width": 1440, "height": 1000})
-        page = context.new_page()
-        try:
-            page.goto(server.url)
-            page.wait_for_function("window.swarmpaint.frames > 5")
+        with _opened(browser, server.url, 1440, 1000) as page:
             server.publish({**snapshot, "zone": {"size_m": [40.0, 30.0, 10.0]}})
             page.wait_for_function("window.swarmpaint.lastSnapshot?.zone?.size_m?.[0] === 40")
             extent = page.evaluate("window.swarmpaint.zoneExtent()")
-            assert 0.8 < extent <= 0.92 + 1e-3, f"zone box reaches {extent:.3f} of the view"
-        finally:
-            context.close()
+    assert 0.8 < extent <= 0.92 + 1e-3, f"zone box reaches {extent:.3f} of the view"

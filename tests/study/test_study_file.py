@@ -78,6 +78,13 @@ def test_the_bundled_study_is_the_papers() -> None:
         (("[[tasks]]", "[questionnaire]\nscale = \"ten\"\n[[tasks]]"), "questionnaire.scale = 'ten': allowed values are likert7, nasa"),
         (("[[tasks]]", "[questionnaire]\nlikert = [\"joy\"]\n[[tasks]]"), "'joy' is not a built-in item"),
         (("name", "name = "), "is not valid TOML"),
+        (("[[tasks]]", "[questionnaire]\nlikert = 5\n[[tasks]]"), r"questionnaire.likert must be a list of item ids, .* got 5"),
+        (("[[tasks]]", "[questionnaire]\nlikert = \"intuitiveness\"\n[[tasks]]"), "questionnaire.likert must be a list of item ids"),
+        (("[[tasks]]", "[[questionnaire.items]]\nid = \"Ease\"\ntext = \"Easy?\"\n[[tasks]]"), r"questionnaire.items\[0\]: questionnaire item id 'Ease' is not valid"),
+        (("[[tasks]]", "[[questionnaire.items]]\nid = \"mental\"\ntext = \"Hard?\"\n[[tasks]]"), r"questionnaire.items\[0\]: .*'mental' is a TLX subscale"),
+        (("[[tasks]]", f"[[questionnaire.items]]\nid = \"ease\"\ntext = \"{'x' * 2001}\"\n[[tasks]]"), r"questionnaire.items\[0\]: .* text must be text of 1 to 2000"),
+        (("", "a = " + "[" * 5000 + "]" * 5000 + "\n"), "is nested too deeply to be a study file"),
+        (('items = ["square"]', 'items = ["square"]\nsize_m = 1.0\n[[tasks]]\nkind = "tracing"\nconditions = ["b"]\nitems = ["circle", "square"]\nsize_m = 0.5'), r"tasks\[1\].items: 'square' is an item of tasks\[0\] too, both under condition 'b'"),
     ],
 )  # fmt: skip
 def test_a_bad_study_file_is_one_line_naming_the_key(
@@ -91,6 +98,23 @@ def test_a_bad_study_file_is_one_line_naming_the_key(
         load_study(path)
     assert "\n" not in str(info.value)
     assert str(path) in str(info.value)
+
+
+def test_path_files_stored_under_one_name_in_one_condition_are_refused(tmp_path: Path) -> None:
+    """``a/p.csv`` and ``b/p.csv`` would both be stored as item ``p``: the second trial was
+    refused by the database after it was flown, and skipped on every resume."""
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "p.csv").write_text("t_s,x_px,y_px\n0,10,10\n1,200,200\n")
+    text = MINI.replace('items = ["square"]', 'items = ["a/p.csv", "square"]') + (
+        '[[tasks]]\nkind = "tracing"\nconditions = ["a"]\nitems = ["b/p.csv"]\n'
+    )
+    with pytest.raises(ConfigError, match=r"'b/p.csv' \(stored as 'p'\) is an item of tasks\[0\]"):
+        parse_study(text, tmp_path)
+    # under different conditions the same name is fine
+    study = parse_study(text.replace('conditions = ["a", "b"]', 'conditions = ["b"]'), tmp_path)
+    names = [(t.condition.id, t.item) for t in plan(study, 0)]
+    assert sorted(names) == [("a", "p"), ("b", "p"), ("b", "square")]
 
 
 def test_a_path_file_item_is_read_with_the_drawn_path_reader(tmp_path: Path) -> None:

@@ -29,6 +29,7 @@ import numpy.typing as npt
 from swarmpaint.config import Config
 from swarmpaint.errors import ConfigError, InputDataError
 from swarmpaint.files import read_text
+from swarmpaint.study.questionnaires import likert_item
 from swarmpaint.trajectory.csvio import read_drawn_csv
 from swarmpaint.trajectory.processing import screen_to_world
 
@@ -175,6 +176,8 @@ def parse_study(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{source} is nested too deeply to be a study file") from None
     try:
         return _study(data, text, base_dir, cfg or Config())
     except ConfigError as exc:
@@ -202,6 +205,7 @@ def _study(data: dict[str, Any], text: str, base_dir: Path, cfg: Config) -> Stud
         if not any(c.id in t.conditions for t in tasks):
             raise ConfigError(f"condition {c.id!r} is in no task: add it to a task or remove it")
     _check_modes(conditions, tasks)
+    _check_items_unique(conditions, tasks)
     keep_best = _integer(data, "keep_best", 3, "keep_best", 0, 1000)
     return Study(
         name,
@@ -355,10 +359,36 @@ def _check_modes(conditions: tuple[Condition, ...], tasks: tuple[Task, ...]) -> 
         )
 
 
+def _check_items_unique(conditions: tuple[Condition, ...], tasks: tuple[Task, ...]) -> None:
+    """A trial is stored by condition, task kind, item name and repetition: two tasks of one kind
+    under one condition may not share an item name (``square`` twice, ``square`` and
+    ``square.csv``, or ``a/p.csv`` and ``b/p.csv``)."""
+    for c in conditions:
+        seen: dict[tuple[str, str], int] = {}
+        for i, task in enumerate(tasks):
+            if c.id not in task.conditions:
+                continue
+            for item in task.items:
+                name = item_name(item)
+                first = seen.setdefault((task.kind, name), i)
+                if first != i:
+                    shown = repr(item) if name == item else f"{item!r} (stored as {name!r})"
+                    raise ConfigError(
+                        f"tasks[{i}].items: {shown} is an item of tasks[{first}] too, both under "
+                        f"condition {c.id!r}: trials are kept by item name, so give one task "
+                        "other items, rename the path file or merge the two tasks"
+                    )
+
+
 def _questionnaire(table: Any, where: str) -> QuestionnaireSettings:
     _keys(table, _QUESTIONNAIRE, where)
     likert: list[LikertItem] = []
-    for item in table.get("likert", ["intuitiveness"]):
+    named = table.get("likert", ["intuitiveness"])
+    if not isinstance(named, list) or not all(isinstance(v, str) for v in named):
+        raise ConfigError(
+            f'{where}.likert must be a list of item ids, e.g. ["intuitiveness"], got {named!r}'
+        )
+    for item in named:
         if item not in BUILTIN_LIKERT:
             raise ConfigError(
                 f"{where}.likert: {item!r} is not a built-in item ({', '.join(BUILTIN_LIKERT)}); "
@@ -376,6 +406,10 @@ def _questionnaire(table: Any, where: str) -> QuestionnaireSettings:
         )
         if not likert[-1].id or not likert[-1].text:
             raise ConfigError(f"{w}: id and text must both be given")
+        try:  # the rules the questionnaire will apply, checked before anything is flown
+            likert_item(likert[-1].id, likert[-1].text)
+        except InputDataError as exc:
+            raise ConfigError(f"{w}: {exc}") from None
     ids = [x.id for x in likert]
     if len(set(ids)) != len(ids):
         raise ConfigError(f"{where}: a Likert item id is used twice: {ids!r}")

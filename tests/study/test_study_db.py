@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import csv
 import signal
+import socket
 import sqlite3
+import subprocess
+import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -231,3 +235,87 @@ def test_a_read_only_database_is_one_line_naming_the_file(db: StudyDB) -> None:
         db.participant("P02")
     with pytest.raises(InputDataError, match="is read-only"):
         db.add_answers("P01", "hand-drawing", [("tlx", "mental", 3.0, None)])
+
+
+def test_another_programs_sqlite_file_is_named_as_such_and_left_alone(tmp_path: Path) -> None:
+    path = tmp_path / "other.sqlite"
+    conn = sqlite3.connect(path)
+    conn.execute("CREATE TABLE x (a)")
+    conn.commit()
+    conn.close()
+    before = path.read_bytes()
+    with pytest.raises(InputDataError, match="is a SQLite file of another program, not a"):
+        StudyDB(path).open()
+    assert path.read_bytes() == before
+
+
+def test_a_damaged_database_is_refused_before_anything_is_flown_or_written(
+    db: StudyDB, tmp_path: Path
+) -> None:
+    """A flipped page passed the opening and failed in the middle of a session, or in an export
+    that had written one of its three files."""
+    session = db.start_session("P01")
+    for rep in range(1, 40):
+        db.add_trial(session, _trial(rep, 0.01 * rep), keep_best=0)
+    db.close()
+    data = bytearray(db.path.read_bytes())
+    assert len(data) > 8 * 4096
+    data[7 * 4096 : 7 * 4096 + 64] = bytes(b ^ 0xFF for b in data[7 * 4096 : 7 * 4096 + 64])
+    damaged = tmp_path / "damaged.sqlite"
+    damaged.write_bytes(bytes(data))
+    with pytest.raises(InputDataError, match=r"damaged.sqlite is damaged .*: restore it") as info:
+        StudyDB(damaged).open()
+    assert "\n" not in str(info.value)
+    with pytest.raises(InputDataError, match="is damaged"):
+        export_csv(damaged, tmp_path / "out")
+    assert not list((tmp_path / "out").glob("*.csv"))
+    assert damaged.read_bytes() == bytes(data)
+
+
+def test_an_empty_file_is_not_exported_nor_turned_into_a_database(tmp_path: Path) -> None:
+    empty = tmp_path / "empty.sqlite"
+    empty.touch()
+    with pytest.raises(InputDataError, match="is empty, not a study database"):
+        export_csv(empty, tmp_path / "out")
+    assert empty.stat().st_size == 0
+
+
+def test_a_new_database_that_cannot_be_made_leaves_no_empty_file(tmp_path: Path) -> None:
+    """A full disk refused the schema with a traceback and left a 0-byte file behind."""
+    path = tmp_path / "new.sqlite"
+    opened = StudyDB(path)
+    opened._transaction = _refusing_transaction  # type: ignore[method-assign]
+    with pytest.raises(InputDataError, match="database or disk is full"):
+        opened.open()
+    assert not path.exists()
+
+
+def test_one_participant_is_run_by_one_live_process_at_a_time(db: StudyDB) -> None:
+    """Two runs of one participant at once flew the same trials, and one died on the second
+    copy of a trial. A mark whose process has gone (SIGKILL) is taken over."""
+    other = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"],
+                             stdin=subprocess.PIPE)  # fmt: skip
+    try:
+        with db.conn:
+            db.conn.execute(
+                "INSERT INTO meta (key, value) VALUES (?, ?)",
+                ("running:P01", f"{socket.gethostname()} {other.pid}"),
+            )
+        with pytest.raises(InputDataError, match=f"P01 is being run by process {other.pid}"):
+            db.claim("P01")
+        db.claim("P02")  # another participant of the same study is free
+    finally:
+        assert other.stdin is not None
+        other.stdin.close()
+        other.wait()
+    db.claim("P01")
+    db.claim("P01")  # again by the same process
+    db.release("P01")
+    assert "running:P01" not in db.meta()
+    assert "running:P02" in db.meta()
+
+
+def _refusing_transaction() -> Any:
+    raise InputDataError(
+        "cannot write to study database new.sqlite (database or disk is full): free the disk"
+    )

@@ -155,20 +155,24 @@ def run_participant(
         )
     with StudyDB(db_path) as db:
         db.bind_study(study.name, study.text)
-        order_index = db.participant(participant_id, simulated=simulate)
-        blocks = _blocks(study, db, participant_id, order_index)
-        total = len(plan(study, order_index))
-        left = sum(len(b[1]) for b in blocks)
-        announce(
-            f"participant {participant_id} (order {order_index}): {total - left} of {total} trials done, {left} to run"
-        )
-        if not blocks:
-            return StudyOutcome(participant_id, order_index, 0, 0, None)
-        session_id = db.start_session(participant_id)
-        person = make_person(SIMULATION_SEED, order_index) if simulate else None
-        runner = _Runner(study, cfg, db, session_id, participant_id, total, person, headless)
-        stopped = runner.run(blocks, port, camera, announce)
-        db.end_session(session_id, "interrupted" if stopped else "finished")
+        db.claim(participant_id)
+        try:
+            order_index = db.participant(participant_id, simulated=simulate)
+            blocks = _blocks(study, db, participant_id, order_index)
+            total = len(plan(study, order_index))
+            left = sum(len(b[1]) for b in blocks)
+            announce(
+                f"participant {participant_id} (order {order_index}): {total - left} of {total} trials done, {left} to run"
+            )
+            if not blocks:
+                return StudyOutcome(participant_id, order_index, 0, 0, None)
+            session_id = db.start_session(participant_id)
+            person = make_person(SIMULATION_SEED, order_index) if simulate else None
+            runner = _Runner(study, cfg, db, session_id, participant_id, total, person, headless)
+            stopped = runner.run(blocks, port, camera, announce)
+            db.end_session(session_id, "interrupted" if stopped else "finished")
+        finally:
+            db.release(participant_id)
         stored = runner.stored
     return StudyOutcome(participant_id, order_index, stored, left - stored, stopped)
 

@@ -16,9 +16,12 @@ Streams (``trial_stream.points``) are little-endian float64 arrays of shape ``(n
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
+import os
 import re
+import socket
 import sqlite3
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -132,10 +135,14 @@ def decode_points(blob: bytes) -> FloatArray:
 class StudyDB:
     """An open study database (``with StudyDB(path) as db``; the file is made when missing)."""
 
-    def __init__(self, path: str | Path, lock_wait_s: float = 30.0) -> None:
+    def __init__(
+        self, path: str | Path, lock_wait_s: float = 30.0, read_only: bool = False
+    ) -> None:
         self.path = Path(path)
         self.lock_wait_s = lock_wait_s
         """How long a write waits for another program's lock on the file before it gives up."""
+        self.read_only = read_only
+        """Open an existing database for reading alone (an export); nothing is made or changed."""
         self._conn: sqlite3.Connection | None = None
 
     def __enter__(self) -> StudyDB:
@@ -145,30 +152,64 @@ class StudyDB:
         self.close()
 
     def open(self) -> StudyDB:
-        """Open (or create) the file and check its schema version."""
-        new = not self.path.exists()
+        """Open (or create) the file and check that it is a whole study database of our schema."""
+        new = not self.read_only and not self.path.exists()
         if not new:
             check_input_file(self.path, "study database")
         try:
-            conn = sqlite3.connect(self.path, timeout=self.lock_wait_s)
+            if self.read_only:
+                target = f"{self.path.resolve().as_uri()}?mode=ro"
+                conn = sqlite3.connect(target, uri=True, timeout=self.lock_wait_s)
+            else:
+                conn = sqlite3.connect(self.path, timeout=self.lock_wait_s)
+        except sqlite3.Error as exc:
+            raise InputDataError(f"cannot open study database {self.path}: {exc}") from None
+        try:
+            self._conn = conn
+            self._check_or_create(new)
+        except BaseException:
+            self.close()
+            if new and self.path.exists() and self.path.stat().st_size == 0:
+                self.path.unlink()  # the empty file this call made, not a study database
+            raise
+        return self
+
+    def _check_or_create(self, new: bool) -> None:
+        conn = self.conn
+        try:
             conn.execute("PRAGMA foreign_keys = ON")
             version = int(conn.execute("PRAGMA user_version").fetchone()[0])
             tables = conn.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]
         except sqlite3.DatabaseError as exc:
             raise InputDataError(f"{self.path} is not a SQLite study database: {exc}") from None
+        try:
+            damage = [] if new else [r[0] for r in conn.execute("PRAGMA quick_check(3)")]
+        except sqlite3.DatabaseError as exc:
+            damage = [str(exc)]
+        if damage and damage != ["ok"]:
+            first = " ".join(damage[0].replace("*** in database main ***", "").split())
+            raise InputDataError(
+                f"{self.path} is damaged ({first}): restore it from a backup or give a new "
+                "--db; nothing was written to it"
+            )
         if version == 0 and tables == 0:
-            with conn:
-                conn.executescript(
-                    f"BEGIN; {SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;"
+            if self.read_only:
+                raise InputDataError(
+                    f"{self.path} is empty, not a study database: give the file written by "
+                    "swarmpaint study run"
                 )
+            with self._transaction() as c:
+                c.executescript(f"BEGIN; {SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
+        elif version == 0:
+            raise InputDataError(
+                f"{self.path} is a SQLite file of another program, not a SwarmPaint study "
+                "database: give the file written by swarmpaint study run, or a new --db"
+            )
         elif version != SCHEMA_VERSION:
-            conn.close()
             raise InputDataError(
                 f"{self.path} has study schema version {version}; this SwarmPaint reads version "
                 f"{SCHEMA_VERSION}: use the SwarmPaint version that made it"
             )
-        self._conn = conn
-        return self
 
     def close(self) -> None:
         """Close the connection (every transaction is already committed)."""
@@ -191,13 +232,24 @@ class StudyDB:
         try:
             with signals_deferred(), self.conn as conn:
                 yield conn
-        except sqlite3.OperationalError as exc:
-            raise InputDataError(self._write_refused(exc)) from None
+        except sqlite3.DatabaseError as exc:
+            raise InputDataError(self._refused(exc)) from None
 
-    def _write_refused(self, exc: sqlite3.OperationalError) -> str:
-        """What went wrong with a refused write, and what to do."""
+    def _query(self, sql: str, args: Sequence[Any] = ()) -> list[Any]:
+        """The rows of one read; a file SQLite cannot read is one line, as a refused write is."""
+        try:
+            return self.conn.execute(sql, args).fetchall()
+        except sqlite3.DatabaseError as exc:
+            raise InputDataError(self._refused(exc)) from None
+
+    def _refused(self, exc: sqlite3.DatabaseError) -> str:
+        """What went wrong with a refused read or write, and what to do."""
         where = f"study database {self.path}"
         resume = "then run the same participant again: the study resumes where it stopped"
+        if isinstance(exc, sqlite3.IntegrityError):
+            return f"{where} refused the data ({exc}): give a new --db"
+        if not isinstance(exc, sqlite3.OperationalError):
+            return f"{where} is damaged ({exc}): restore it from a backup or give a new --db"
         if "readonly" in str(exc):
             return (
                 f"{where} is read-only ({exc}): make it writable, or give a copy as --db; {resume}"
@@ -213,7 +265,7 @@ class StudyDB:
 
     def meta(self) -> dict[str, str]:
         """Every meta key and value."""
-        return dict(self.conn.execute("SELECT key, value FROM meta").fetchall())
+        return dict(self._query("SELECT key, value FROM meta"))
 
     def bind_study(self, name: str, study_toml: str) -> None:
         """Record the study file in a new database; refuse a database of another study file."""
@@ -237,14 +289,46 @@ class StudyDB:
 
     # -- participants and sessions --------------------------------------------------------
 
+    def claim(self, participant_id: str) -> None:
+        """Mark the participant as run by this process until :meth:`release`; refuse while another
+        live process runs them (two runs of one participant would fly the same trials).
+
+        The mark is a ``meta`` row ``running:ID`` = ``host pid``. A mark whose process is gone (a
+        run killed with SIGKILL) is taken over; one of another host cannot be checked from here.
+        """
+        key, me = f"running:{participant_id}", _this_process()
+        with self._transaction() as conn:
+            conn.execute("BEGIN IMMEDIATE")  # one claimer at a time reads and writes the mark
+            rows = conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchall()
+            holder = str(rows[0][0]) if rows else me
+            host, _, pid = holder.rpartition(" ")
+            if holder != me and host != socket.gethostname():
+                raise InputDataError(
+                    f"participant {participant_id} is being run on {host} (process {pid}) with "
+                    f"{self.path}: let that run end there, or run it there again to take it over"
+                )
+            if holder != me and _alive(int(pid)):
+                raise InputDataError(
+                    f"participant {participant_id} is being run by process {pid} with "
+                    f"{self.path}: wait for it to end or stop it (kill -INT {pid}), then run "
+                    "the same command again"
+                )
+            conn.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (key, me))
+
+    def release(self, participant_id: str) -> None:
+        """Remove this process's mark on the participant (a mark left behind is taken over)."""
+        with contextlib.suppress(InputDataError), self._transaction() as conn:
+            conn.execute(
+                "DELETE FROM meta WHERE key = ? AND value = ?",
+                (f"running:{participant_id}", _this_process()),
+            )
+
     def participant(self, participant_id: str, simulated: bool = False) -> int:
         """The participant's ``order_index``, adding the participant (next index) if new."""
         check_participant_id(participant_id)
-        row = self.conn.execute(
-            "SELECT order_index FROM participant WHERE id = ?", (participant_id,)
-        ).fetchone()
-        if row is not None:
-            return int(row[0])
+        rows = self._query("SELECT order_index FROM participant WHERE id = ?", (participant_id,))
+        if rows:
+            return int(rows[0][0])
         with self._transaction() as conn:
             (count,) = conn.execute("SELECT count(*) FROM participant").fetchone()
             conn.execute(
@@ -279,20 +363,19 @@ class StudyDB:
 
     def sessions(self, participant_id: str) -> list[tuple[int, str]]:
         """``(id, status)`` of the participant's sessions, oldest first."""
-        rows = self.conn.execute(
-            "SELECT id, status FROM session WHERE participant_id = ? ORDER BY id",
-            (participant_id,),
-        ).fetchall()
+        rows = self._query(
+            "SELECT id, status FROM session WHERE participant_id = ? ORDER BY id", (participant_id,)
+        )
         return [(int(i), str(s)) for i, s in rows]
 
     # -- trials -------------------------------------------------------------------------
 
     def done_trials(self, participant_id: str) -> set[tuple[str, str, str, int]]:
         """``(condition, task, item, repetition)`` of every stored trial of the participant."""
-        rows = self.conn.execute(
+        rows = self._query(
             "SELECT condition, task, item, repetition FROM trial WHERE participant_id = ?",
             (participant_id,),
-        ).fetchall()
+        )
         return {(str(c), str(t), str(i), int(r)) for c, t, i, r in rows}
 
     def add_trial(self, session_id: int, trial: TrialRecord, keep_best: int) -> int:
@@ -333,15 +416,15 @@ class StudyDB:
         args: tuple[str, ...] = ()
         if participant_id is not None:
             sql, args = sql + " WHERE participant_id = ?", (participant_id,)
-        rows = self.conn.execute(sql + " ORDER BY id", args).fetchall()
+        rows = self._query(sql + " ORDER BY id", args)
         return [dict(zip(TRIAL_COLUMNS, r, strict=True)) for r in rows]
 
     def stream(self, trial_id: int, kind: str) -> FloatArray | None:
         """A stored stream ``(n, 4)`` of a trial, or None."""
-        row = self.conn.execute(
+        rows = self._query(
             "SELECT points FROM trial_stream WHERE trial_id = ? AND kind = ?", (trial_id, kind)
-        ).fetchone()
-        return None if row is None else decode_points(row[0])
+        )
+        return decode_points(rows[0][0]) if rows else None
 
     # -- answers ------------------------------------------------------------------------
 
@@ -368,11 +451,26 @@ class StudyDB:
 
     def answered(self, participant_id: str) -> set[tuple[str, str]]:
         """``(condition, questionnaire)`` pairs the participant has answered."""
-        rows = self.conn.execute(
+        rows = self._query(
             "SELECT DISTINCT condition, questionnaire FROM answer WHERE participant_id = ?",
             (participant_id,),
-        ).fetchall()
+        )
         return {(str(c), str(q)) for c, q in rows}
+
+
+def _this_process() -> str:
+    return f"{socket.gethostname()} {os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host is running."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return pid > 0
+    return True
 
 
 def _update_kept(conn: sqlite3.Connection, trial: TrialRecord, keep_best: int) -> None:
@@ -410,13 +508,17 @@ def export_csv(db_path: str | Path, out_dir: str | Path) -> list[Path]:
     """Write trials.csv, drones.csv and answers.csv of a study database to ``out_dir``."""
     check_input_file(db_path, "study database")
     out = check_output_dir(out_dir, "export folder")
-    written = []
-    with StudyDB(db_path) as db:
+    texts = {}
+    with StudyDB(db_path, read_only=True) as db:  # every file read before any is written
         for name, query in EXPORTS.items():
-            cur = db.conn.execute(query)
+            try:
+                cur = db.conn.execute(query)
+                header, rows = [d[0] for d in cur.description], cur.fetchall()
+            except sqlite3.DatabaseError as exc:
+                raise InputDataError(db._refused(exc)) from None
             buf = io.StringIO()
             writer = csv.writer(buf, lineterminator="\n")
-            writer.writerow([d[0] for d in cur.description])
-            writer.writerows(cur.fetchall())
-            written.append(write_text(out / name, buf.getvalue(), name))
-    return written
+            writer.writerow(header)
+            writer.writerows(rows)
+            texts[name] = buf.getvalue()
+    return [write_text(out / name, text, name) for name, text in texts.items()]

@@ -411,3 +411,59 @@ def test_a_simulated_person_reads_the_formation_off_its_targets(shape: str, seed
     again = formation_slots(shape, 3, c, s, r)
     gaps = np.linalg.norm(again[:, None, :2] - targets[None, :, :2], axis=2).min(axis=1)
     assert gaps.max() < 0.01  # the same slots, in some order
+
+
+CHILD = """
+import os, sys
+from swarmpaint.app.quiet import quiet_native_logs
+from swarmpaint.app.study_runs import _participant_process
+quiet_native_logs()  # descriptor 2 goes to /dev/null, as in every swarmpaint command
+_participant_process([sys.executable, "-c", GRANDCHILD])
+sys.stdin.readline()  # the test says when the participant is up
+os._exit(0)  # dies at once, as a demo killed with SIGKILL
+"""
+GRANDCHILD = """
+import signal, sys
+print("swarmpaint study: error: the participant's own line", file=sys.stderr, flush=True)
+print("up", flush=True)
+try:
+    signal.pause()
+except KeyboardInterrupt:
+    print("stopped by SIGINT", flush=True)
+"""
+
+
+def test_a_demo_participant_shows_its_error_line_and_stops_when_the_demo_dies() -> None:
+    """The participants' error lines went to the quieted descriptor 2, and a demo killed with
+    SIGKILL left them running, to fly the same trials as the next demo."""
+    script = CHILD.replace("GRANDCHILD", repr(GRANDCHILD))
+    proc = subprocess.Popen([sys.executable, "-c", script], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    assert proc.stdout is not None
+    assert proc.stdin is not None
+    assert proc.stdout.readline() == "up\n"
+    proc.stdin.write("die\n")
+    proc.stdin.flush()
+    out, err = proc.communicate(timeout=120)  # both pipes close once the grandchild is gone
+    assert out == "stopped by SIGINT\n"
+    assert "the participant's own line" in err
+
+
+def test_bad_camera_and_config_values_are_refused_before_anyone_is_registered(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``study run --camera missing.mp4`` ended in a traceback; ``study demo --config missing``
+    started every participant, each to fail unseen."""
+    path = tmp_path / "ci.toml"
+    path.write_text(STUDY, encoding="utf-8")
+    run = ["study", "run", "--study", str(path), "--participant", "P01"]
+    with pytest.raises(SystemExit) as info:
+        main([*run, "--camera", str(tmp_path / "missing.mp4")])
+    assert info.value.code == 2
+    assert "argument --camera: " in capsys.readouterr().err
+    demo = ["study", "demo", "--out", str(tmp_path / "demo"), "--participants", "1"]
+    assert main([*demo, "--config", str(tmp_path / "missing.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "missing.toml does not exist" in err
+    assert not (tmp_path / "demo").exists()
+    assert not list(tmp_path.glob("*.sqlite"))

@@ -310,7 +310,7 @@ def run_simulated_study(
                 while waiting and status == 0 and len(running) < max(jobs, 1):
                     pid = waiting.pop(0)
                     announce(f"participant {pid}: started")
-                    running.append(subprocess.Popen([*command, "--participant", pid]))
+                    running.append(_participant_process([*command, "--participant", pid]))
                 done = _wait_any(running)
                 running.remove(done)
                 status = status or done.returncode
@@ -318,6 +318,25 @@ def run_simulated_study(
         _stop(running)
         return 130
     return status
+
+
+def _participant_process(argv: list[str]) -> subprocess.Popen[bytes]:
+    """One participant's ``study run``, writing its error lines where this process writes its own
+    (descriptor 2 itself is quieted for the native libraries), and stopped with SIGINT when this
+    process dies, so that a killed demo leaves no participant running on behind it."""
+    try:
+        stderr: int | None = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        stderr = None  # a captured stream: the child inherits descriptor 2
+    return subprocess.Popen(argv, stderr=stderr, preexec_fn=_stop_with_parent)
+
+
+def _stop_with_parent() -> None:
+    """In the child: SIGINT when the parent dies (Linux ``PR_SET_PDEATHSIG``; elsewhere nothing)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGINT)  # 1 = PR_SET_PDEATHSIG
 
 
 def _stop(procs: list[subprocess.Popen[bytes]]) -> None:

@@ -41,7 +41,9 @@ def register(sub: Any) -> None:
     )
     run.add_argument("--config", metavar="FILE", help="TOML configuration file")
     run.add_argument("--port", type=number_type(int, 0, 65535), help="HTTP port (default: ui.port)")
-    run.add_argument("--camera", default="0", metavar="N|VIDEO", help="webcam index or video file")
+    run.add_argument(
+        "--camera", type=_camera, default="0", metavar="N|VIDEO", help="webcam index or video file"
+    )
     run.set_defaults(func=_run)
     demo = own.add_parser(
         "demo", help="a simulated study of the paper's study file, with its report"
@@ -75,8 +77,14 @@ def default_db(study_path: str | Path) -> Path:
     return Path(study_path).with_suffix(".sqlite")
 
 
-def _run(args: argparse.Namespace) -> int:
+def _camera(text: str) -> int | str:
+    """``--camera``, checked as ``swarmpaint run`` checks it (a refusal is a usage error)."""
     from swarmpaint.app.commands.run import camera_arg
+
+    return camera_arg(text)
+
+
+def _run(args: argparse.Namespace) -> int:
     from swarmpaint.app.study_runs import run_participant
     from swarmpaint.study.db import check_participant_id
     from swarmpaint.study.studyfile import load_study
@@ -85,10 +93,9 @@ def _run(args: argparse.Namespace) -> int:
     cfg = config.load(args.config)
     study = load_study(args.study, cfg)
     db = check_output_file(args.db or default_db(args.study), "study database")
-    camera = camera_arg(args.camera)
     outcome = run_participant(
         study, db, args.participant, cfg, simulate=args.simulate, headless=args.headless,
-        port=args.port, camera=camera, announce=print,
+        port=args.port, camera=args.camera, announce=print,
     )  # fmt: skip
     how = f"stopped by {outcome.stopped_by}" if outcome.stopped_by else "finished"
     print(
@@ -103,6 +110,7 @@ def _demo(args: argparse.Namespace) -> int:
     from swarmpaint.study.report import write_report
     from swarmpaint.study.studyfile import bundled_study_text
 
+    config.load(args.config)  # a bad configuration is named here, not by every participant
     out = check_output_dir(args.out, "demo folder")
     db = check_output_file(out / "paper.sqlite", "study database")
     study_file = out / "paper.toml"

@@ -344,6 +344,13 @@ class PartialFile:
             self.file.close()
         _remove(self.partial_path)
 
+    def keep_partial(self) -> Path:
+        """Close the file under its partial name, for what it holds (a write that failed part-way:
+        the earlier file of the final name stays as it was); returns the partial name."""
+        with contextlib.suppress(OSError):
+            self.file.close()
+        return self.partial_path
+
 
 def _open_beside(path: Path, mode: str, what: str) -> tuple[Path, IO[Any]]:
     """A new temporary file in the folder of ``path`` (hidden name, permissions as for ``open``)."""

@@ -574,3 +574,57 @@ def test_a_landmark_file_without_frames_is_neither_re_run_nor_converted(
     assert main(["replay", "--convert", str(empty), "--out", str(tmp_path / "e.mcap")]) == 2
     assert "holds no hand frames: nothing to convert" in capsys.readouterr().err
     assert not (tmp_path / "e.mcap").exists()
+
+
+def test_a_run_stopped_before_its_first_tick_leaves_an_earlier_recording_as_it_was(
+    tmp_path: Path,
+) -> None:
+    """It replaced a good recording of that name with an empty one."""
+    from swarmpaint.app.recordings.recorder import recording_listeners
+
+    path = tmp_path / "session.mcap"
+    path.write_bytes(b"an earlier recording")
+    said: list[str] = []
+    with recording_listeners(Config(), path, None, {}, said.append) as listeners:
+        assert len(listeners) == 1
+    assert path.read_bytes() == b"an earlier recording"
+    assert not path.with_name("session.mcap.partial").exists()
+    assert said == [
+        f"nothing was recorded: the run stopped before its first tick; {path} is as it was"
+    ]
+
+
+FILE_LIMIT = """
+import resource, signal, sys
+from swarmpaint.app.cli import main
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG
+resource.setrlimit(resource.RLIMIT_FSIZE, (400_000, 400_000))
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.slow
+def test_a_recording_whose_writes_fail_says_why_in_one_line_and_keeps_what_it_wrote(
+    tmp_path: Path,
+) -> None:
+    """A full disk gave a warning with a Rust error dump for every message, an error line that
+    did not name the cause, and deleted the partial file that would have replayed."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "session.mcap"
+    path.write_bytes(b"an earlier recording")
+    argv = ["demo", "--headless", "--out", str(tmp_path / "out"), "--record", str(path)]
+    done = subprocess.run([sys.executable, "-c", FILE_LIMIT, *argv], capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 2
+    assert "foxglove" not in done.stderr
+    error = done.stderr.strip().splitlines()[-1]
+    assert error.startswith(
+        f"swarmpaint demo: error: cannot write recording {path} (File too large)"
+    )
+    assert f"kept in {path}.partial" in error
+    assert path.read_bytes() == b"an earlier recording"
+    cut = read_session(path.with_name("session.mcap.partial"))
+    assert cut.truncated
+    assert len(cut.of(TOPIC_FLEET)) > 100

@@ -308,7 +308,10 @@ class MissionRecorder:
         """The trace as stacked arrays (the last tick always included) and the stats."""
         trace = self._trace
         if trace is None:
-            raise InputDataError("no fleet state was recorded: call record(state) after each step")
+            raise InputDataError(
+                "no fleet state was recorded: the run stopped before its first control tick, "
+                "so there is nothing to report"
+            )
         extra = self._last if trace.last_tick != self.stats.ticks - 1 else None
         t, phase, pos, goals, air, sep, close, outside, tracking = trace.view(extra)
         return MissionRecord(

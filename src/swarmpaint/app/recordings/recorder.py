@@ -83,7 +83,9 @@ def recording_listeners(
     """The run loop's listeners for ``--record FILE.mcap`` (``path``) and ``--foxglove`` (``live``).
 
     None of both: no listener. The file is finished and named when the block ends, by an error
-    too (what was recorded is kept); ``announce`` gets the live address and the file written.
+    too (what was recorded is kept), unless nothing was (a run stopped before its first tick,
+    which leaves an earlier file of that name as it was); ``announce`` gets the live address and
+    the file written.
     """
     if path is None and live is None:
         yield []
@@ -95,7 +97,14 @@ def recording_listeners(
     try:
         yield [recorder]
     finally:
-        written = writer.close()
+        if writer.count == 0 and path is not None:  # stopped before the first tick
+            writer.discard()
+            announce(
+                f"nothing was recorded: the run stopped before its first tick; {path} is as it was"
+            )
+            written = None
+        else:
+            written = writer.close()
         if written is not None:
             announce(
                 f"recorded {writer.count + writer.view_count} messages to {written} "

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -73,6 +74,39 @@ class LiveOptions:
     host: str = "127.0.0.1"
 
 
+class _WriteErrors(logging.Filter):
+    """The foxglove SDK logs a warning, with the Rust error inside, for every message it cannot
+    write once a write has failed (a full disk). This keeps the first and drops the rest: the
+    writer says once, when the file is closed, what went wrong."""
+
+    LOGGER = "foxglove.log_sink_set"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.first: str | None = None
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if "error logging message" not in text:
+            return True
+        if self.first is None:
+            self.first = text
+        return False
+
+    def cause(self) -> str | None:
+        """The operating system's reason of the first failed write (``No space left on device``)."""
+        if self.first is None:
+            return None
+        found = re.search(r"OSError\(\d+, '([^']*)'\)", self.first)
+        return found.group(1) if found else self.first
+
+    def attach(self) -> None:
+        logging.getLogger(self.LOGGER).addFilter(self)
+
+    def detach(self) -> None:
+        logging.getLogger(self.LOGGER).removeFilter(self)
+
+
 class SessionWriter:
     """Writes a session's messages to an MCAP file (``path``) and/or a live Foxglove server.
 
@@ -113,6 +147,7 @@ class SessionWriter:
         self._scene = SceneBuilder(cfg, view_hz=view_hz)
         self._last_flush_s: float | None = None
         self._next_view_s = -float("inf")
+        self._write_errors = _WriteErrors()
         self.start_ns = 0
 
     def metadata(self) -> dict[str, str]:
@@ -148,6 +183,7 @@ class SessionWriter:
     def _open_file(self, context: Context) -> None:
         assert self.path is not None
         self._file = PartialFile(self.path, "recording")
+        self._write_errors.attach()
         options = MCAPWriteOptions(chunk_size=CHUNK_BYTES)
         try:
             self._mcap = foxglove.open_mcap(
@@ -157,6 +193,7 @@ class SessionWriter:
             self._mcap.flush()
         except Exception as exc:  # foxglove-sdk raises its own error types for I/O
             self._file.discard()
+            self._write_errors.detach()
             raise OutputError(f"cannot write recording {self.path}: {exc}") from exc
 
     def _start_server(self, context: Context) -> None:
@@ -235,9 +272,17 @@ class SessionWriter:
             return None
         try:
             mcap.close()
+            if self._write_errors.first is not None:  # the file stops at its first failed write
+                raise OSError(self._write_errors.first)
         except Exception as exc:  # foxglove-sdk raises its own error types for I/O
-            part.discard()
-            raise OutputError(f"cannot finish recording {self.path}: {exc}") from exc
+            cause = self._write_errors.cause() or str(exc)
+            kept = part.keep_partial()
+            raise OutputError(
+                f"cannot write recording {self.path} ({cause}): what was written before is kept "
+                f"in {kept}, which replays up to its last whole chunk; free some space before the next recording"
+            ) from exc
+        finally:
+            self._write_errors.detach()
         path = part.commit()
         log.info("wrote %d messages to %s", self.count, path)
         return path
@@ -254,6 +299,7 @@ class SessionWriter:
         if self._file is not None:
             self._file.discard()
             self._file = None
+        self._write_errors.detach()
 
     def __enter__(self) -> SessionWriter:
         return self.open()

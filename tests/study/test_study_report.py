@@ -557,3 +557,34 @@ def test_figures_of_a_study_without_streams_on_the_nasa_scale(tmp_path: Path) ->
     }  # fmt: skip
     assert figures._levels("tlx", [0, 14, 15, 50, 85, 100], "nasa").tolist() == [1, 1, 2, 4, 6, 7]
     assert figures._levels("likert", [1, 4, 7], "nasa").tolist() == [1, 4, 7]
+
+
+def test_sigterm_while_the_report_is_written_stops_it_as_ctrl_c_does(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """SIGTERM after the run loop killed the process silently (exit 143) and left hidden
+    temporary files; it now ends as Ctrl-C does, in one line, with status 130."""
+    import os
+    import signal
+
+    from swarmpaint import files
+    from swarmpaint.app.cli import main
+    from swarmpaint.study import report as report_module
+
+    trials, answers = known_study()
+    db = build_db(tmp_path / "study.sqlite", trials, answers)
+    written: list[str] = []
+
+    def write_then_terminated(path: Path, text: str, what: str) -> Path:
+        done = files.write_text(path, text, what)
+        written.append(done.name)
+        os.kill(os.getpid(), signal.SIGTERM)  # a service manager's stop, mid-report
+        return done
+
+    monkeypatch.setattr(report_module, "write_text", write_then_terminated)
+    out = tmp_path / "out"
+    assert main(["study", "report", str(db), "--out", str(out)]) == 130
+    assert capsys.readouterr().err == "swarmpaint study: interrupted by SIGTERM\n"
+    assert len(written) == 1
+    assert [p.name for p in out.rglob(".*")] == []
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL

@@ -22,6 +22,7 @@ from swarmpaint import __version__
 from swarmpaint.app import commands
 from swarmpaint.app.quiet import quiet_native_logs
 from swarmpaint.errors import SwarmPaintError
+from swarmpaint.signals import Interrupted, stop_on_signals
 
 log = logging.getLogger("swarmpaint")
 
@@ -113,14 +114,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.verbose < 2:  # cflib logs each link error with its traceback; SwarmPaint names them
         logging.getLogger("cflib").setLevel(logging.CRITICAL)
     try:
-        status: int = args.func(args)
+        with stop_on_signals():  # SIGTERM and SIGHUP stop any command as Ctrl-C does
+            status: int = args.func(args)
         if sys.stdout is not None:  # None when the command was started with it closed (>&-)
             sys.stdout.flush()  # a full disk or a closed pipe shows here, not as Python exits
     except SwarmPaintError as exc:
         print(f"swarmpaint {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"swarmpaint {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        by = (
+            f" by {exc.signal_name}"
+            if isinstance(exc, Interrupted) and exc.signal_name != "SIGINT"
+            else ""
+        )
+        print(f"swarmpaint {args.command}: interrupted{by}", file=sys.stderr)
         return 130
     except OSError as exc:
         if exc.errno not in _OUTPUT_ERRNOS:

@@ -467,3 +467,28 @@ def test_bad_camera_and_config_values_are_refused_before_anyone_is_registered(
     assert "missing.toml does not exist" in err
     assert not (tmp_path / "demo").exists()
     assert not list(tmp_path.glob("*.sqlite"))
+
+
+def test_a_run_that_cannot_start_takes_no_row_of_the_order(tmp_path: Path) -> None:
+    """A run refused at its start (the port taken) kept the participant and a running session,
+    so a mistyped id took a row of the Latin square for good."""
+    import socket
+
+    from swarmpaint.config import Config
+    from swarmpaint.errors import SwarmPaintError
+    from swarmpaint.study.db import StudyDB
+    from swarmpaint.study.studyfile import parse_study
+
+    study = parse_study(STUDY)
+    db_path = tmp_path / "s.sqlite"
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(SwarmPaintError, match=f"port {port} .* is already in use"):
+            run_participant(study, db_path, "P2", Config(), simulate=True, port=port)
+    with StudyDB(db_path) as db:
+        assert not db.registered("P2")
+        assert db.sessions("P2") == []
+        assert not [k for k in db.meta() if k.startswith("running:")]
+        assert db.participant("P02") == 0  # the next participant gets the first row

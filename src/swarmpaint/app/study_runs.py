@@ -21,6 +21,7 @@ running the same participant again resumes.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import signal
@@ -39,6 +40,7 @@ from swarmpaint.app.runtime import (
     ThreadedFrames,
 )
 from swarmpaint.config import Config
+from swarmpaint.errors import ConfigError, InputDataError
 from swarmpaint.experiments.simulated_participants import (
     SimulatedParticipant,
     check_simulable,
@@ -148,14 +150,13 @@ def run_participant(
     if simulate:
         check_simulable(study)
     if headless and not simulate:
-        from swarmpaint.errors import ConfigError
-
         raise ConfigError(
             "--headless needs --simulate: a real participant needs the operator screen"
         )
     with StudyDB(db_path) as db:
         db.bind_study(study.name, study.text)
         db.claim(participant_id)
+        known = db.registered(participant_id)
         try:
             order_index = db.participant(participant_id, simulated=simulate)
             blocks = _blocks(study, db, participant_id, order_index)
@@ -171,6 +172,11 @@ def run_participant(
             runner = _Runner(study, cfg, db, session_id, participant_id, total, person, headless)
             stopped = runner.run(blocks, port, camera, announce)
             db.end_session(session_id, "interrupted" if stopped else "finished")
+        except BaseException:
+            if not known:  # failed before anything was stored: no row of the order is taken
+                with contextlib.suppress(InputDataError):
+                    db.forget_unstarted(participant_id)
+            raise
         finally:
             db.release(participant_id)
         stored = runner.stored

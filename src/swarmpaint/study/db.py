@@ -338,6 +338,25 @@ class StudyDB:
             )
         return int(count)
 
+    def registered(self, participant_id: str) -> bool:
+        """Whether the participant has an order index already."""
+        return bool(self._query("SELECT 1 FROM participant WHERE id = ?", (participant_id,)))
+
+    def forget_unstarted(self, participant_id: str) -> bool:
+        """Remove a participant with no trial and no answer, and their sessions (a run that
+        failed to start: a mistyped id must not keep a row of the Latin square); whether it did."""
+        with self._transaction() as conn:
+            used = conn.execute(
+                "SELECT (SELECT count(*) FROM trial WHERE participant_id = ?) + "
+                "(SELECT count(*) FROM answer WHERE participant_id = ?)",
+                (participant_id, participant_id),
+            ).fetchone()[0]
+            if used:
+                return False
+            conn.execute("DELETE FROM session WHERE participant_id = ?", (participant_id,))
+            conn.execute("DELETE FROM participant WHERE id = ?", (participant_id,))
+        return True
+
     def start_session(self, participant_id: str, recording: str | None = None) -> int:
         """A new ``running`` session; the participant's sessions left running are interrupted."""
         with self._transaction() as conn:

@@ -78,6 +78,8 @@ def test_the_bundled_study_is_the_papers() -> None:
         (("[[tasks]]", "[questionnaire]\nscale = \"ten\"\n[[tasks]]"), "questionnaire.scale = 'ten': allowed values are likert7, nasa"),
         (("[[tasks]]", "[questionnaire]\nlikert = [\"joy\"]\n[[tasks]]"), "'joy' is not a built-in item"),
         (("name", "name = "), "is not valid TOML"),
+        (('name = "mini"', 'name = "mini\\nstudy"'), r"name = 'mini\\nstudy': give one line"),
+        (('id = "b"', 'id = "ü²"'), r"conditions\[1\].id = 'ü²': expected 1-40 letters"),
         (("[[tasks]]", "[questionnaire]\nlikert = 5\n[[tasks]]"), r"questionnaire.likert must be a list of item ids, .* got 5"),
         (("[[tasks]]", "[questionnaire]\nlikert = \"intuitiveness\"\n[[tasks]]"), "questionnaire.likert must be a list of item ids"),
         (("[[tasks]]", "[[questionnaire.items]]\nid = \"Ease\"\ntext = \"Easy?\"\n[[tasks]]"), r"questionnaire.items\[0\]: questionnaire item id 'Ease' is not valid"),

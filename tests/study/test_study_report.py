@@ -588,3 +588,13 @@ def test_sigterm_while_the_report_is_written_stops_it_as_ctrl_c_does(
     assert len(written) == 1
     assert [p.name for p in out.rglob(".*")] == []
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_table_of_one_column_names_it() -> None:
+    """With one column no header level varies, and the Markdown header came out empty."""
+    from swarmpaint.study.report import Table
+
+    one = Table("T", "t", [("Square", "M", "suggest")], [("Mean error, cm", ["3.1"])])
+    assert one.markdown().splitlines()[2] == "|  | Square M suggest |"
+    two = Table("T", "t", [("Square", "M"), ("Square", "H")], [("x", ["1", "2"])])
+    assert two.markdown().splitlines()[2] == "|  | M | H |"

@@ -270,7 +270,8 @@ def plot_tracing_errors(study: StudyData) -> Figure | None:
             data = [_metric([t for t in mine if t.item == i], metric, scale) for i in items]
             series.append((cid, _condition_colour(study, cid, k), data))
         _boxes(ax, items, series, label)
-    axes[0].legend()
+    if axes[0].get_legend_handles_labels()[1]:  # no box when no kept trial has a path
+        axes[0].legend()
     fig.suptitle("Tracing: kept trials per item and condition")
     return fig
 

@@ -323,11 +323,13 @@ class Table:
         self.rows = [(name, list(cells)) for name, cells in rows]
 
     def markdown(self) -> str:
-        """A Markdown table; a column's header joins its header path (less levels all share)."""
+        """A Markdown table; a column's header joins its header path (less levels all share,
+        unless there is only one column)."""
         if not self.columns:
             return f"**{self.caption}**: no kept trials.\n"
         depth = max((len(c) for c in self.columns), default=0)
         varying = [k for k in range(depth) if len({c[k : k + 1] for c in self.columns}) > 1]
+        varying = varying or list(range(depth))  # one column: nothing varies, name it whole
         head = ["", *(" ".join(c[k] for k in varying if k < len(c)) for c in self.columns)]
         lines = [f"**{self.caption}**", "", _md_row(head), _md_row(["---"] * len(head))]
         lines += [_md_row([name, *cells]) for name, cells in self.rows]

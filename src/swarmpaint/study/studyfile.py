@@ -17,6 +17,7 @@ in file order, each item's repetitions one after the other.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -189,6 +190,8 @@ def _study(data: dict[str, Any], text: str, base_dir: Path, cfg: Config) -> Stud
     name = _string(data, "name", "", None)
     if not name:
         raise ConfigError('name is missing: give the study a name, e.g. name = "paper"')
+    if not name.isprintable() or len(name) > 200:
+        raise ConfigError(f"name = {name[:60]!r}: give one line of at most 200 characters")
     conditions = tuple(
         _condition(c, f"conditions[{i}]") for i, c in enumerate(_tables(data, "conditions"))
     )
@@ -283,7 +286,7 @@ def _strings(table: dict[str, Any], key: str, name: str) -> tuple[str, ...]:
 def _condition(table: Any, where: str) -> Condition:
     _keys(table, _CONDITION, where)
     cid = _string(table, "id", "", None, where)
-    if not cid or not cid.replace("-", "").replace("_", "").isalnum() or len(cid) > 40:
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,40}", cid):
         raise ConfigError(
             f"{where}.id = {cid!r}: expected 1-40 letters, digits, '-' or '_', e.g. 'hand-drawing'"
         )

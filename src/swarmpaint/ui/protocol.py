@@ -405,7 +405,8 @@ def _study_value(value: Any, where: str) -> float | str:
     if isinstance(value, str):
         return _study_text(value, where)
     if type(value) is not int and type(value) is not float:
-        raise InputDataError(f"{where} must be a number or text, got {_short(value)}")
+        got = "nothing" if value is None else f"a value {_short(value)}"  # of type bool, ...
+        raise InputDataError(f"{where} must be a number or text, got {got}")
     if not math.isfinite(value):
         raise InputDataError(f"{where} must be a finite number")
     return float(value)

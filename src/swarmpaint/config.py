@@ -261,6 +261,10 @@ class BusConfig:
     operator_timeout_s: float = param(
         0.5, unit="s", lo=0.05, hi=60.0, doc="flight: the flying operator silent this long: hover"
     )
+    operator_land_after_s: float = param(
+        30.0, unit="s", lo=1.0, hi=3600.0,
+        doc="flight: no operator command this long after that hover: land",
+    )  # fmt: skip
     operator: str = param(
         "", doc="this process is an operator on the bus with this name ('' = fly in-process)"
     )

@@ -70,7 +70,7 @@ def test_malformed_setpoints_are_refused(payload: bytes, match: str) -> None:
 
 def test_a_node_applies_only_newer_setpoints_for_its_own_drones() -> None:
     now = [0.0]
-    latest = _Latest(offset=2, count=2, monotonic=lambda: now[0])
+    latest = _Latest(offset=2, count=2, monotonic=lambda: now[0], renumber_after_s=0.5)
 
     def send(seq: int, offset: int = 2, n: int = 2, x: float = 0.0) -> None:
         p = np.full((n, 3), x)
@@ -95,8 +95,34 @@ def test_a_node_applies_only_newer_setpoints_for_its_own_drones() -> None:
     assert (c.applied, c.out_of_order, c.foreign, c.malformed) == (1, 1, 2, 1)
 
 
+def test_a_node_follows_a_restarted_flight_process_that_counts_from_1_again() -> None:
+    """A node ignored a new flight process until its count passed the old one's (50 a second
+    times the old one's lifetime), and then its drones climbed with no new command. One forged
+    message numbered far ahead silenced the real flight process for the rest of the run."""
+    now = [0.0]
+    latest = _Latest(offset=0, count=1, monotonic=lambda: now[0], renumber_after_s=0.5)
+
+    def send(seq: int, x: float) -> None:
+        p = np.full((1, 3), x)
+        latest.on_setpoints(
+            messages.encode_setpoints(messages.Setpoints(seq, 0.0, 0, p, p * 0, np.ones(1, bool)))
+        )
+
+    send(90_000, 1.0)
+    now[0] = 0.4
+    send(1, 2.0)  # within the hold time: out of order, as before
+    assert latest.get()[0].seq == 90_000  # type: ignore[union-attr]
+    now[0] = 0.6
+    send(1, 3.0)  # after the hold time without any: a new count
+    send(2, 4.0)
+    msg, _ = latest.get()
+    assert msg is not None
+    assert (msg.seq, msg.positions_m[0, 0]) == (2, 4.0)
+    assert latest.counters.out_of_order == 1
+
+
 def test_a_node_stops_its_motors_only_on_a_well_formed_stop_newer_than_its_setpoints() -> None:
-    latest = _Latest(offset=0, count=1, monotonic=lambda: 0.0)
+    latest = _Latest(offset=0, count=1, monotonic=lambda: 0.0, renumber_after_s=0.5)
     p = np.zeros((1, 3))
     latest.on_setpoints(
         messages.encode_setpoints(messages.Setpoints(5, 0.0, 0, p, p, np.ones(1, bool)))

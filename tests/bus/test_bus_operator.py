@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -138,6 +139,60 @@ def test_a_silent_operator_leaves_the_swarm_hovering(bus: tuple[Path, Config]) -
         fleet.close()  # alice is back and leaves: the swarm lands
 
 
+def test_with_no_operator_left_the_flight_lands_the_swarm(
+    bus: tuple[Path, Config], tmp_path: Path
+) -> None:
+    """The swarm hovered for ever once its only operator was gone: the lost-hand landing lived
+    in the operator's process."""
+    path, cfg = bus
+    quick = tmp_path / "quick.toml"
+    bus_table = path.read_text(encoding="utf-8")
+    quick.write_text(bus_table.replace("[bus]\n", "[bus]\noperator_land_after_s = 1.0\n"))
+    with processes(["flight", "--config", str(quick)]) as (flight,):
+        alice, watcher = _operator(cfg, "alice"), _operator(cfg, "watcher")
+        alice.open()
+        watcher.open()
+        alice.take_off()
+        _wait(lambda: watcher.step(0.02).phase is FleetPhase.HOVERING)
+        alice.close(land=False)  # alice's process ends without a word
+        _wait(lambda: watcher.step(0.02).phase is FleetPhase.LANDED, 60.0)
+        watcher.close()
+        flight.send_signal(signal.SIGTERM)
+        _, err = flight.communicate(timeout=90)
+    held = r"operator alice (left the bus|silent for [0-9.]+ s): the swarm hovers, and lands in 1 s"
+    assert re.search(held, err), err
+    assert "the swarm lands" in err
+
+
+def test_an_operator_started_again_or_not_flying_can_land_the_swarm(
+    bus: tuple[Path, Config],
+) -> None:
+    """A restarted operator's commands were refused as late (numbers restart in each process),
+    its start-up check landed the swarm, and an emergency landing by another operator was
+    refused, which ended that operator's process."""
+    path, cfg = bus
+    with processes(["flight", "--config", str(path)]):
+        alice = _operator(cfg, "alice")
+        alice.open()
+        alice.take_off()
+        _wait(lambda: alice.step(0.02).phase is FleetPhase.HOVERING)
+        checked = _operator(cfg, "carol", takeover=True)  # as `operator --takeover` checks
+        checked.open()
+        checked.close(land=False)
+        again = _operator(cfg, "alice")  # alice's process started again: numbers from 1
+        again.open()
+        assert again.phase is FleetPhase.HOVERING
+        again.hover()
+        bob = _operator(cfg, "bob")
+        bob.open()
+        with pytest.raises(FlightError, match="flown by operator 'alice'"):
+            bob.land()
+        bob.emergency_land()  # an emergency landing is taken from anyone
+        _wait(lambda: bob.step(0.02).phase is FleetPhase.LANDED, 60.0)
+        for fleet in (alice, again, bob):
+            fleet.close()
+
+
 def test_a_second_operator_is_refused_unless_it_takes_over(bus: tuple[Path, Config]) -> None:
     path, cfg = bus
     with processes(["flight", "--config", str(path)]):
@@ -182,6 +237,12 @@ def test_late_and_malformed_commands_are_refused_not_applied(bus: tuple[Path, Co
             assert "late command land (sequence 4) from dave" in str(late["error"])
             assert "unknown fleet command" in str(ask(b'{"v": 1, "name": "explode"}')["error"])
             assert "not JSON" in str(ask(b"\xff\xfe")["error"])
+            digits = b'{"v": 1, "operator": "dave", "seq": 1' + b"0" * 5000 + b', "name": "land"}'
+            assert "not JSON" in str(ask(digits)["error"])  # past Python's integer digit limit
+            deep = b'{"v": 1, "args": ' + b"[" * 100_000 + b"]" * 100_000 + b"}"
+            assert "nested too deeply" in str(ask(deep)["error"])
+            boolean = b'{"v": 1, "operator": "dave", "seq": true, "name": "land"}'
+            assert "sequence number" in str(ask(boolean)["error"])
             bad = ask(fleet_codec.encode_command("dave", 6, "go_to_formation", {}, False))
             assert "go_to_formation has malformed args: KeyError('shape')" in str(bad["error"])
             _wait(lambda: fleet.state.phase in (FleetPhase.TAKING_OFF, FleetPhase.HOVERING))
@@ -268,3 +329,28 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
 
     assert main(["replay", str(out), "--headless", "--out", str(tmp_path / "rerun")]) == 2
     assert "holds no hand frames to re-run" in capsys.readouterr().err
+
+
+def test_an_operator_session_joins_a_flying_swarm_in_hover_and_survives_a_lost_flight(
+    bus: tuple[Path, Config],
+) -> None:
+    """A joining operator started in landed mode, where Land is "not possible"; and when the
+    flight process was gone, EMERGENCY LAND ended the operator's process."""
+    from swarmpaint.session.modes import Mode
+    from swarmpaint.session.session import OperatorSession
+
+    path, cfg = bus
+    with processes(["flight", "--config", str(path)]) as (flight,):
+        alice = _operator(cfg, "alice")
+        alice.open()
+        alice.take_off()
+        _wait(lambda: alice.step(0.02).phase is FleetPhase.HOVERING)
+        session = OperatorSession(cfg, alice)
+        assert session.mode is Mode.HOVER
+        flight.kill()
+        flight.wait()
+        assert session.request("emergency_land") == []
+        assert session.notice is not None
+        assert "did not answer emergency_land" in session.notice.text
+        assert "every node holds its drones, then lands them" in session.notice.text
+        alice.close(land=False)

@@ -290,7 +290,15 @@ def is_mcap(path: str | Path) -> bool:
 def preflight(cfg: Config) -> None:
     """Open and close the simulated fleet once, so that a swarm it refuses (drones that do not
     fit on the floor, a start layout closer than the safety distance) fails with its reason
-    before the operator screen is served, not after its address was printed."""
+    before the operator screen is served, not after its address was printed. An operator on
+    the bus only joins and leaves: the check does not command a swarm that is flying."""
+    if cfg.bus.operator:
+        from swarmpaint.bus.remote import RemoteFleet
+
+        remote = RemoteFleet(cfg)
+        remote.open()
+        remote.close(land=False)
+        return
     with make_fleet(cfg):
         pass
 

@@ -28,6 +28,9 @@ from swarmpaint.swarm.formations import Figure, Layout
 from swarmpaint.trajectory.types import TimedPath
 
 FLEET_STATE = 4
+MAX_COMMAND_BYTES = 8 * 1024 * 1024
+"""Largest command query read [bytes]: a 20 000-slot figure takes about 1.2 MB, while parsing
+tens of megabytes would stall the flight process's callbacks for a second."""
 """The header ``kind`` of a fleet state message."""
 COMMANDS = (
     "take_off",
@@ -155,28 +158,39 @@ def layout_from_json(data: Any) -> Layout | str:
 
 
 def encode_command(
-    operator: str, seq: int, name: str, args: dict[str, Any], takeover: bool
+    operator: str, seq: int, name: str, args: dict[str, Any], takeover: bool, instance: str = ""
 ) -> bytes:
-    """The payload of one command query."""
+    """The payload of one command query; ``instance`` names the operator process, whose
+    commands are numbered from 1."""
     return json.dumps(
-        {"v": 1, "operator": operator, "seq": seq, "takeover": takeover, "name": name, "args": args}
-    ).encode("utf-8")
+        {"v": 1, "operator": operator, "instance": instance, "seq": seq, "takeover": takeover,
+         "name": name, "args": args}
+    ).encode("utf-8")  # fmt: skip
 
 
 def decode_command(payload: bytes) -> dict[str, Any]:
     """A command query's fields, checked; InputDataError when malformed."""
+    if len(payload) > MAX_COMMAND_BYTES:
+        raise InputDataError(
+            f"a fleet command of {len(payload)} bytes; at most {MAX_COMMAND_BYTES} are read"
+        )
     try:
         cmd = json.loads(payload.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (UnicodeDecodeError, ValueError) as exc:  # ValueError: JSON, or a huge integer
         raise InputDataError(f"a fleet command that is not JSON: {exc}") from None
+    except RecursionError:
+        raise InputDataError("a fleet command nested too deeply to be a command") from None
     if not isinstance(cmd, dict) or cmd.get("v") != 1:
         raise InputDataError("a fleet command of another encoding version (expected v = 1)")
     if cmd.get("name") not in COMMANDS:
         raise InputDataError(
             f"unknown fleet command {cmd.get('name')!r}; known: {', '.join(COMMANDS)}"
         )
-    if not isinstance(cmd.get("operator"), str) or not isinstance(cmd.get("seq"), int):
+    seq = cmd.get("seq")
+    if not isinstance(cmd.get("operator"), str) or type(seq) is not int or seq < 1:
         raise InputDataError("a fleet command needs an operator name and a sequence number")
+    if not isinstance(cmd.get("instance", ""), str):
+        raise InputDataError("a fleet command's instance must be text")
     if not isinstance(cmd.get("args", {}), dict):
         raise InputDataError("a fleet command's args must be an object")
     return cmd

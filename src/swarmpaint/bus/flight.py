@@ -8,9 +8,12 @@ or refused with the reason, as the session sees in one process. Rules:
 
 - the first operator to command the swarm flies it; another is refused unless it asks to take
   over (``--takeover``);
-- commands from one operator whose sequence number does not grow are late: refused, not applied;
+- commands from one operator process whose sequence number does not grow are late: refused, not
+  applied; an emergency landing is taken from any operator;
 - when the operator flying the swarm is silent for ``bus.operator_timeout_s`` (its process died,
-  or its link stalls) the swarm hovers, and a new command (or a take-over) resumes control.
+  or its link stalls) the swarm hovers, and a new command (or a take-over) resumes control; when
+  no command comes for ``bus.operator_land_after_s`` more, the swarm lands, as a lost hand lands
+  it in one process.
 """
 
 from __future__ import annotations
@@ -81,9 +84,11 @@ class FlightServer:
         self._jobs: queue.Queue[_Job] = queue.Queue()
         self._lock = threading.Lock()
         self._owner: str | None = None
-        self._last_seq: dict[str, int] = {}
+        self._last_seq: dict[tuple[str, str], int] = {}
         self._heard_s = -np.inf
-        self._held = False
+        self._held_since_s: float | None = None
+        """When the swarm was held for a silent operator (monotonic s), or None."""
+        self._landed = False
         self._seq = 0
         self._path_version = 0
         self._path: object = None
@@ -176,22 +181,32 @@ class FlightServer:
         query.reply(command_key(self._swarm), json.dumps(answer).encode("utf-8"))
 
     def _admit(self, command: dict[str, Any]) -> str | None:
-        """Why ``command`` may not run (ownership, order), or None; takes ownership as asked."""
+        """Why ``command`` may not run (ownership, order), or None; takes ownership as asked.
+
+        Commands are numbered by each operator process (``instance``) from 1, so a restarted
+        operator is not taken for a late one; a refused command does not use up its number. An
+        emergency landing is taken from any operator: it must always work.
+        """
         name, seq = command["operator"], command["seq"]
+        key = (name, command.get("instance", ""))
         with self._lock:
-            if seq <= self._last_seq.get(name, 0):
+            if seq <= self._last_seq.get(key, 0):
                 return f"late command {command['name']} (sequence {seq}) from {name}: not applied"
-            self._last_seq[name] = seq
+            if command["name"] == "emergency_land" and self._owner not in (None, name):
+                log.warning("operator '%s' asks for an emergency landing", name)
+                self._last_seq[key] = seq
+                return None
             if self._owner not in (None, name) and not command.get("takeover"):
                 return (
                     f"the swarm is flown by operator {self._owner!r}; start with --takeover to "
                     "take over"
                 )
+            self._last_seq[key] = seq
             if self._owner != name:
                 log.warning("operator '%s' now flies the swarm", name)
             self._owner = name
             self._heard_s = self._monotonic()
-            self._held = False
+            self._held_since_s, self._landed = None, False
         return None
 
     def _run_jobs(self) -> None:
@@ -244,17 +259,34 @@ class FlightServer:
             )
 
     def _watch_operator(self) -> None:
-        """Hover once when the flying operator is silent for ``bus.operator_timeout_s``."""
+        """Hover once when the flying operator is silent for ``bus.operator_timeout_s``; land
+        once it stays silent ``bus.operator_land_after_s`` longer."""
+        bus = self._cfg.bus
+        now_s = self._monotonic()
         with self._lock:
-            silent_s = self._monotonic() - self._heard_s
-            owner, held = self._owner, self._held
-        if owner is None or held or silent_s <= self._cfg.bus.operator_timeout_s:
+            silent_s = now_s - self._heard_s
+            owner, held_since_s = self._owner, self._held_since_s
+        if owner is None or silent_s <= bus.operator_timeout_s:
             return
-        if self._fleet.phase in FLYING:
-            log.warning("operator %s silent for %.2f s: the swarm hovers", owner, silent_s)
-            self._fleet.hover()
-        with self._lock:
-            self._held = True
+        if held_since_s is None:
+            if self._fleet.phase in FLYING:
+                why = "left the bus" if np.isinf(silent_s) else f"silent for {silent_s:.2f} s"
+                log.warning(
+                    "operator %s %s: the swarm hovers, and lands in %g s unless an operator "
+                    "commands it", owner, why, bus.operator_land_after_s,
+                )  # fmt: skip
+                self._fleet.hover()
+            with self._lock:
+                self._held_since_s = now_s
+        elif now_s - held_since_s > bus.operator_land_after_s and not self._landed:
+            if self._fleet.phase in FLYING:
+                log.warning(
+                    "no operator for %g s: the swarm lands",
+                    now_s - held_since_s + bus.operator_timeout_s,
+                )
+                self._fleet.land()
+            with self._lock:
+                self._landed = True
 
     def _refuse_waiting(self, why: str) -> None:
         while True:

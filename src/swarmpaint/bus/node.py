@@ -61,10 +61,15 @@ class NodeCounters:
 class _Latest:
     """The newest setpoints, with the time they came, written by Zenoh's thread."""
 
-    def __init__(self, offset: int, count: int, monotonic: Callable[[], float]) -> None:
+    def __init__(
+        self, offset: int, count: int, monotonic: Callable[[], float], renumber_after_s: float
+    ) -> None:
         self._lock = threading.Lock()
         self._offset, self._count = offset, count
         self._monotonic = monotonic
+        self._renumber_after_s = renumber_after_s
+        """After this long without setpoints, lower numbers are taken: a new flight process
+        counts from 1 (before, the node ignored it until its count passed the old one's)."""
         self.msg: messages.Setpoints | None = None
         self.received_s = -np.inf
         self.counters = NodeCounters()
@@ -80,12 +85,24 @@ class _Latest:
         with self._lock:
             if msg.offset != self._offset or msg.positions_m.shape[0] != self._count:
                 self.counters.foreign += 1
-            elif self.msg is not None and msg.seq <= self.msg.seq:
+            elif self.msg is not None and msg.seq <= self.msg.seq and not self._renumbered(msg):
                 self.counters.out_of_order += 1
             else:
                 self.msg = msg
                 self.received_s = self._monotonic()
                 self.counters.applied += 1
+
+    def _renumbered(self, msg: messages.Setpoints) -> bool:
+        """Whether ``msg``, numbered below the last, starts a new count (lock held)."""
+        silent_s = self._monotonic() - self.received_s
+        if silent_s <= self._renumber_after_s:
+            return False
+        assert self.msg is not None
+        log.warning(
+            "setpoints numbered from %d after %.1f s without any (the last was %d): a new flight "
+            "process, followed", msg.seq, silent_s, self.msg.seq,
+        )  # fmt: skip
+        return True
 
     def on_stop(self, payload: bytes) -> None:
         """The flight's stop-motors message: applied when well-formed and newer than the last
@@ -126,7 +143,7 @@ class Node:
         self._offset = offset
         self._backend = backend
         self._monotonic = monotonic
-        self._latest = _Latest(offset, backend.n_drones, monotonic)
+        self._latest = _Latest(offset, backend.n_drones, monotonic, cfg.bus.hold_after_s)
         self._hold_m: FloatArray | None = None
         self._descent_m: FloatArray | None = None
         self._landing = False

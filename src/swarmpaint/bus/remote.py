@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import secrets
 import threading
 from dataclasses import replace
 from typing import Any
@@ -60,6 +61,8 @@ class RemoteFleet:
         self._path: TimedPath | None = None
         self._path_version = -1
         self._seq = 0
+        self._instance = secrets.token_hex(8)
+        """This process's commands are numbered apart from an earlier one's of the same name."""
         self._session: Any = None
         self._handles: list[Any] = []
         self._pacer = TickPacer(self._clock)
@@ -89,12 +92,13 @@ class RemoteFleet:
             )
         self._pacer.restart()
 
-    def close(self) -> None:
-        """Leave the bus; an airborne swarm is asked to land first."""
+    def close(self, land: bool = True) -> None:
+        """Leave the bus; an airborne swarm is asked to land first (unless ``land`` is False: a
+        start-up check leaves the swarm as it found it)."""
         if self._session is None:
             return
         try:
-            if self._state is not None and self._state.phase in _AIRBORNE_PHASES:
+            if land and self._state is not None and self._state.phase in _AIRBORNE_PHASES:
                 self.land()
         except (FlightError, DeviceError) as exc:
             log.warning("landing on leaving the bus was refused: %s", exc)
@@ -210,7 +214,7 @@ class RemoteFleet:
     def _call(self, name: str, **args: Any) -> None:
         self._seq += 1
         payload = fleet_codec.encode_command(
-            self._name, self._seq, name, args, self._cfg.bus.takeover
+            self._name, self._seq, name, args, self._cfg.bus.takeover, self._instance
         )
         replies = self._session.get(
             command_key(self._swarm), payload=payload, timeout=ANSWER_TIMEOUT_S
@@ -227,9 +231,9 @@ class RemoteFleet:
                 self.applied_s = float(applied) if isinstance(applied, int | float) else np.nan
                 return
             raise FlightError(str(answer.get("error", "refused by the flight process")))
-        raise DeviceError(
-            f"the flight process did not answer {name} within {ANSWER_TIMEOUT_S:g} s; the swarm "
-            "hovers on its own when this operator goes silent"
+        raise FlightError(
+            f"the flight process did not answer {name} within {ANSWER_TIMEOUT_S:g} s (is it "
+            "running?); without it, every node holds its drones, then lands them"
         )
 
     def _on_state(self, sample: Any) -> None:

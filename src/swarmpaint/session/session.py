@@ -207,7 +207,9 @@ class OperatorSession:
         self.cfg = cfg
         self.fleet = fleet
         self.gesture_map = GestureMap(cfg)
-        self.mode = Mode.LANDED
+        self.mode = _SAFE_MODES.get(_phase(fleet), Mode.HOVER)
+        """The safe mode of the fleet's phase: an operator joining a swarm on the bus that is
+        flying starts in hover mode, where Land works, not in landed mode."""
         self.path = DrawnPath()
         self.path_from_mouse = False
         self.processed_path: TimedPath | None = None
@@ -879,7 +881,11 @@ class OperatorSession:
     def _emergency(self) -> list[Command]:
         self._stop_hand_input()
         self._hold_used = True
-        self.fleet.emergency_land()
+        try:
+            self.fleet.emergency_land()
+        except FlightError as exc:  # a fleet on the bus whose flight process is gone
+            self._refuse("emergency_land", str(exc))
+            return []
         self.mode = Mode.EMERGENCY
         return [self._emit("emergency_land", "operator")]
 

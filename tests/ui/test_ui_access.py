@@ -259,6 +259,20 @@ def test_failed_attempts_lock_an_address_out_for_a_while(http: httpx.Client) -> 
         assert http.get(f"{base}/", params={"token": TOKEN}).status_code == 200
 
 
+def test_a_forwarded_for_header_does_not_choose_the_address_that_is_counted(
+    http: httpx.Client,
+) -> None:
+    """A local program could lock the operator's tablet out by naming its address in
+    X-Forwarded-For, and guess without limit by naming a new address each time."""
+    with OperatorServer(host="0.0.0.0", port=0, token=TOKEN, clock=FakeClock()) as server:
+        base = f"http://127.0.0.1:{server.port}"
+        for k in range(MAX_FAILED_ATTEMPTS):
+            forged = {"X-Forwarded-For": f"192.0.2.{k + 1}"}
+            wrong = http.get(f"{base}/", params={"token": f"wrong-guess-{k:08d}"}, headers=forged)
+            assert wrong.status_code == 401
+        assert http.get(f"{base}/", params={"token": TOKEN}).status_code == 429
+
+
 def test_missing_token_is_no_failed_attempt(http: httpx.Client) -> None:
     with OperatorServer(host="0.0.0.0", port=0, token=TOKEN, clock=FakeClock()) as server:
         base = f"http://127.0.0.1:{server.port}"

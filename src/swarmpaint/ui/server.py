@@ -290,6 +290,9 @@ class OperatorServer:
             ws="websockets-sansio",
             ws_max_size=WS_MAX_FRAME_BYTES,
             timeout_graceful_shutdown=1,
+            # no proxy stands in front: a local program's X-Forwarded-For must not choose the
+            # address that wrong tokens are counted against (lock the tablet out, guess freely)
+            proxy_headers=False,
         )
         self._server = uvicorn.Server(config)
         self._parser = ThreadPoolExecutor(1, thread_name_prefix="swarmpaint-ui-parse")

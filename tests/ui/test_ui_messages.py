@@ -9,6 +9,7 @@ message handler, and a shorter one to a live socket.
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Iterator
 from typing import Any
 
@@ -238,3 +239,26 @@ def test_the_drawn_path_goes_to_a_page_once_per_change(server: OperatorServer) -
     full = json.loads(server.latest_with_path() or "{}")
     assert full["path"]["processed_m"][-1] == [9.0, 9.0, 99.0]
     assert full["t_s"] == 99.0
+
+
+def test_a_flood_of_refused_messages_is_one_log_line_per_interval(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Each refused page message was a warning line: 3 s of flooding wrote 51 000 lines."""
+    from swarmpaint.ui.server import REFUSED_LOG_EVERY_S
+
+    now = [100.0]
+    with OperatorServer(port=0, clock=lambda: now[0]) as server, connect(
+        f"ws://127.0.0.1:{server.port}/ws", proxy=None, open_timeout=5
+    ) as client, caplog.at_level(logging.WARNING, "swarmpaint.ui.server"):  # fmt: skip
+        for _ in range(50):
+            client.send('{"type": "x"}')
+            assert _reply(client)["ok"] is False
+        now[0] += REFUSED_LOG_EVERY_S
+        client.send('{"type": "y"}')
+        assert _reply(client)["ok"] is False
+    lines = [r.getMessage() for r in caplog.records if "ignored an action" in r.getMessage()]
+    assert len(lines) == 2
+    assert "unknown action 'x'" in lines[0]
+    assert "unknown action 'y'" in lines[1]
+    assert lines[1].endswith("(49 more refused since the last line)")

@@ -87,6 +87,8 @@ WS_MAX_FRAME_BYTES = 4 * MAX_MESSAGE_BYTES
 ACK_TIMEOUT_S = 1.0
 """A page silent this long after a snapshot is sent the newest again (a lost acknowledgement
 must not freeze its view) [s]."""
+REFUSED_LOG_EVERY_S = 5.0
+"""At most one log line this often [s] for messages of the page that are refused."""
 
 
 class UiAssetsMissingError(SwarmPaintError, FileNotFoundError):
@@ -193,6 +195,9 @@ class OperatorServer:
         self.token_generated = token == AUTO_TOKEN
         self.token = secrets.token_urlsafe(GENERATED_TOKEN_BYTES) if self.token_generated else token
         self._limiter = AttemptLimiter(clock)
+        self._clock = clock
+        self._refused_logged_s = -float("inf")
+        self._refused_quiet = 0
         self._addresses = addresses
         self._lock = threading.Lock()
         self._frame: bytes | None = None
@@ -317,6 +322,18 @@ class OperatorServer:
         if self._parser is not None:
             self._parser.shutdown(wait=False, cancel_futures=True)
         self._server = self._thread = self._socket = self._loop = self._parser = None
+
+    def _warn_refused(self, reason: str) -> None:
+        """Log a refused page message, one line per :data:`REFUSED_LOG_EVERY_S` at most: a page
+        that floods wrong messages wrote 17 000 lines a second."""
+        now_s = self._clock()
+        with self._lock:
+            if now_s - self._refused_logged_s < REFUSED_LOG_EVERY_S:
+                self._refused_quiet += 1
+                return
+            quiet, self._refused_quiet, self._refused_logged_s = self._refused_quiet, 0, now_s
+        more = f" ({quiet} more refused since the last line)" if quiet else ""
+        logger.warning("ignored an action from the operator screen: %s%s", reason, more)
 
     def publish(self, snapshot: dict[str, Any]) -> None:
         """Send ``snapshot`` to every page (thread-safe; pages only get the newest one).
@@ -492,7 +509,7 @@ class OperatorServer:
             link.acknowledged()
             return
         if action is None:
-            logger.warning("ignored an action from the operator screen: %s", reply["reason"])
+            self._warn_refused(str(reply["reason"]))
         else:
             with self._lock:
                 if len(self._actions) == self._actions.maxlen:

@@ -334,8 +334,9 @@ def test_swarmpaint_record_joins_the_bus_and_records_the_fleet(
 def test_an_operator_session_joins_a_flying_swarm_in_hover_and_survives_a_lost_flight(
     bus: tuple[Path, Config],
 ) -> None:
-    """A joining operator started in landed mode, where Land is "not possible"; and when the
-    flight process was gone, EMERGENCY LAND ended the operator's process."""
+    """A joining operator started in landed mode, where Land is "not possible"; when the flight
+    process was gone, the screen showed its last state without a warning, and EMERGENCY LAND
+    ended the operator's process."""
     from swarmpaint.session.modes import Mode
     from swarmpaint.session.session import OperatorSession
 
@@ -347,8 +348,12 @@ def test_an_operator_session_joins_a_flying_swarm_in_hover_and_survives_a_lost_f
         _wait(lambda: alice.step(0.02).phase is FleetPhase.HOVERING)
         session = OperatorSession(cfg, alice)
         assert session.mode is Mode.HOVER
+        assert alice.link_warning is None
         flight.kill()
         flight.wait()
+        _wait(lambda: alice.link_warning is not None)
+        warnings = session.snapshot()["status"]["warnings"]
+        assert any(w.startswith("flight process silent for ") for w in warnings), warnings
         assert session.request("emergency_land") == []
         assert session.notice is not None
         assert "did not answer emergency_land" in session.notice.text

@@ -147,3 +147,19 @@ def test_a_land_request_lands_every_drone() -> None:
         assert fleet.phase is FleetPhase.LANDING
         _run_until(fleet, lambda: fleet.phase is FleetPhase.LANDED)
         assert not fleet.state.airborne.any()
+
+
+def test_the_operator_screen_names_the_drones_that_are_lost() -> None:
+    """The screen showed only "airborne 2 / 4" when drones were lost; the log alone named them."""
+    from swarmpaint.session.session import OperatorSession
+
+    backend = Faulty(4)
+    with Fleet(backend, CFG) as fleet:
+        session = OperatorSession(CFG, fleet)
+        fleet.take_off()
+        _run_until(fleet, lambda: fleet.phase is FleetPhase.HOVERING)
+        assert not any("lost" in w for w in session.snapshot()["status"]["warnings"])
+        backend.withdraw[[1, 3]] = True
+        fleet.step(DT_S)
+        warnings = session.snapshot()["status"]["warnings"]
+    assert "drone(s) 1, 3 lost: out of control, kept clear of as obstacles" in warnings

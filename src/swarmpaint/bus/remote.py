@@ -13,6 +13,7 @@ import json
 import logging
 import secrets
 import threading
+import time
 from dataclasses import replace
 from typing import Any
 
@@ -44,6 +45,8 @@ _AIRBORNE_PHASES = (
 )
 ANSWER_TIMEOUT_S = 6.0
 """Longest wait for the flight process to answer a command [s]."""
+LINK_WARNING_S = 1.0
+"""No fleet state this long: the operator screen says the flight process is silent [s]."""
 
 
 class RemoteFleet:
@@ -58,6 +61,8 @@ class RemoteFleet:
         self._state: FleetState | None = None
         self._info: dict[str, Any] = {}
         self._seq_seen = 0
+        self._state_s = -float("inf")
+        """When the newest fleet state came (monotonic s)."""
         self._path: TimedPath | None = None
         self._path_version = -1
         self._seq = 0
@@ -209,6 +214,23 @@ class RemoteFleet:
             shape=fleet_codec.layout_json(shape),
         )
 
+    @property
+    def link_warning(self) -> str | None:
+        """A line for the operator screen while the flight process sends no fleet state."""
+        with self._lock:
+            silent = self._silent_for(LINK_WARNING_S)
+            age_s = time.monotonic() - self._state_s
+        if not silent:
+            return None
+        return (
+            f"flight process silent for {age_s:.0f} s: each node holds its drones, then lands "
+            "them; the screen shows the last state it sent"
+        )
+
+    def _silent_for(self, limit_s: float) -> bool:
+        """No fleet state for longer than ``limit_s`` (lock held)."""
+        return self._state is not None and time.monotonic() - self._state_s > limit_s
+
     # the bus --------------------------------------------------------------------------------
 
     def _call(self, name: str, **args: Any) -> None:
@@ -245,10 +267,11 @@ class RemoteFleet:
             log.debug("dropped a fleet state: %s", exc)
             return
         with self._lock:
-            if seq <= self._seq_seen:
+            if seq <= self._seq_seen and not self._silent_for(LINK_WARNING_S):
                 self.dropped += 1
                 return
-            self._seq_seen = seq
+            self._seq_seen = seq  # a flight process started again numbers from 1: followed
+            self._state_s = time.monotonic()
             if "path" in info:
                 self._path, self._path_version = path, int(info["path_version"])
             elif int(info["path_version"]) != self._path_version:

@@ -993,7 +993,7 @@ class OperatorSession:
                 "airborne": int(airborne.sum()),
                 "n_drones": int(positions.shape[0]),
                 "min_separation_m": sep if np.isfinite(sep) else None,
-                "warnings": [*warnings, *self._warnings(positions, airborne, sep)],
+                "warnings": [*warnings, *self._warnings(positions, airborne, sep, state.withdrawn)],
             },
             "gesture_map": self.gesture_map.rows(),
             "zone": {"size_m": [zone.size_x_m, zone.size_y_m, zone.size_z_m]},
@@ -1030,11 +1030,22 @@ class OperatorSession:
         }
 
     def _warnings(
-        self, positions: FloatArray, airborne: npt.NDArray[np.bool_], sep: float
+        self,
+        positions: FloatArray,
+        airborne: npt.NDArray[np.bool_],
+        sep: float,
+        withdrawn: npt.NDArray[np.bool_] | None,
     ) -> list[str]:
         found = []
+        link = getattr(self.fleet, "link_warning", None)  # a fleet on the bus: its flight process
+        if link:
+            found.append(link)
         if self._hand_lost and self.mode in AIRBORNE_MODES:
             found.append(self._lost_warning())
+        lost = np.flatnonzero(withdrawn) if withdrawn is not None else np.zeros(0, dtype=int)
+        if lost.size:
+            named = ", ".join(str(i) for i in lost[:8]) + (", ..." if lost.size > 8 else "")
+            found.append(f"drone(s) {named} lost: out of control, kept clear of as obstacles")
         outside = (
             int(outside_geofence(positions[airborne], self.cfg.zone).sum()) if airborne.any() else 0
         )

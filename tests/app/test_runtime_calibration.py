@@ -230,6 +230,24 @@ def test_cancel_ends_it_with_nothing_changed_and_gestures_count_again(tmp_path: 
     assert not (tmp_path / "me.npz").exists()
 
 
+def test_calibrate_without_a_camera_is_refused_at_once(tmp_path: Path) -> None:
+    """It started, counted down and only then found too few hands."""
+    cfg = _cfg(tmp_path)
+    screen = FakeScreen([{"type": "calibrate"}])
+    fleet = make_fleet(cfg).__enter__()
+    rt = Runtime(cfg, fleet, ScheduledFrames([]), SimClock(), load_default(), publisher=screen,
+                 camera_warning=lambda: "no camera: none at index 0")  # fmt: skip
+    rt._start()
+    try:
+        _ticks(rt, 0.1)
+        assert rt.calibration is None
+        notice = rt.snapshot()["notice"]
+        assert notice["kind"] == "ignored"
+        assert notice["text"] == "calibrate not possible: no camera: none at index 0"
+    finally:
+        rt.fleet.close()
+
+
 def test_calibrate_is_refused_unless_landed_and_emergency_land_still_works(
     tmp_path: Path,
 ) -> None:

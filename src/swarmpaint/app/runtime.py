@@ -557,6 +557,10 @@ class Runtime:
         if self.calibration is not None and not self.calibration.finished:
             session.ignore_request("calibrate", "calibration already running")
             return
+        no_camera = self.camera_warning()
+        if no_camera:  # it would count down, then find too few hands
+            session.ignore_request("calibrate", f"calibrate not possible: {no_camera}")
+            return
         airborne = bool(np.any(self.fleet.state.airborne))
         if session.mode != Mode.LANDED or airborne:
             session.ignore_request(

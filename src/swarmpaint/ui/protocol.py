@@ -235,8 +235,8 @@ def decode_message(text: str | None, data: bytes | None) -> Any:
         )
     if len(text.encode("utf-8", "surrogatepass")) > MAX_MESSAGE_BYTES:
         raise InputDataError(
-            f"action message is larger than {MAX_MESSAGE_BYTES} bytes; "
-            f"send paths of at most {MAX_PATH_POINTS} points"
+            f"action message is larger than {MAX_MESSAGE_BYTES} bytes: no action needs that "
+            f"much (the largest, a mouse path, holds at most {MAX_PATH_POINTS} points)"
         )
     try:
         return json.loads(text, parse_int=_bounded_int)

@@ -290,6 +290,7 @@ def _far_stamp(t: str, obj: dict[str, Any], log_ns: int) -> tuple[dict[str, Any]
             "edited.mcap: /swarmpaint/gestures: bad swarmpaint.Gesture message: int too large",
         ),
         (None, _at(TOPIC_FLEET, "time_s", None), "time_s = None: expected a finite number"),
+        (None, _at(TOPIC_FLEET, "time_s", "1"), "time_s = '1': expected a finite number"),
         (
             None,
             _at(TOPIC_HANDS, "tick_s", 1.0),

@@ -132,7 +132,7 @@ class ChannelSpec:
             t_s = value.get(self.time_field)
             if isinstance(t_s, bool) or not isinstance(t_s, int | float) or not math.isfinite(t_s):
                 raise InputDataError(
-                    f"{self.time_field} = {str(t_s)[:40]}: expected a finite number"
+                    f"{self.time_field} = {repr(t_s)[:40]}: expected a finite number"
                 )
             return self.decode(value)
         except (ValueError, KeyError, TypeError, OverflowError, InputDataError) as exc:

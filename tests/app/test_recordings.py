@@ -282,7 +282,7 @@ def _far_stamp(t: str, obj: dict[str, Any], log_ns: int) -> tuple[dict[str, Any]
         (
             None,
             _at(TOPIC_HANDS, "tick_s", "1"),
-            "edited.mcap: /swarmpaint/hands: bad swarmpaint.HandFrame message: tick_s = 1: expected a finite",
+            "edited.mcap: /swarmpaint/hands: bad swarmpaint.HandFrame message: tick_s = '1': expected a finite",
         ),
         (
             None,

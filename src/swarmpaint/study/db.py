@@ -307,7 +307,7 @@ class StudyDB:
                     f"participant {participant_id} is being run on {host} (process {pid}) with "
                     f"{self.path}: let that run end there, or run it there again to take it over"
                 )
-            if holder != me and _alive(int(pid)):
+            if holder != me and pid.isdigit() and _alive(int(pid)):
                 raise InputDataError(
                     f"participant {participant_id} is being run by process {pid} with "
                     f"{self.path}: wait for it to end or stop it (kill -INT {pid}), then run "

@@ -336,7 +336,7 @@ def test_an_operator_session_joins_a_flying_swarm_in_hover_and_survives_a_lost_f
 ) -> None:
     """A joining operator started in landed mode, where Land is "not possible"; when the flight
     process was gone, the screen showed its last state without a warning, and EMERGENCY LAND
-    ended the operator's process."""
+    stalled the operator's loop for 6 s, then ended its process."""
     from swarmpaint.session.modes import Mode
     from swarmpaint.session.session import OperatorSession
 
@@ -356,6 +356,6 @@ def test_an_operator_session_joins_a_flying_swarm_in_hover_and_survives_a_lost_f
         assert any(w.startswith("flight process silent for ") for w in warnings), warnings
         assert session.request("emergency_land") == []
         assert session.notice is not None
-        assert "did not answer emergency_land" in session.notice.text
+        assert "emergency_land not sent: flight process silent for" in session.notice.text
         assert "every node holds its drones, then lands them" in session.notice.text
         alice.close(land=False)

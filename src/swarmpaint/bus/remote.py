@@ -234,6 +234,9 @@ class RemoteFleet:
     # the bus --------------------------------------------------------------------------------
 
     def _call(self, name: str, **args: Any) -> None:
+        silent = self.link_warning
+        if silent is not None:  # refused at once: waiting for an answer would stall the loop
+            raise FlightError(f"{name} not sent: {silent}")
         self._seq += 1
         payload = fleet_codec.encode_command(
             self._name, self._seq, name, args, self._cfg.bus.takeover, self._instance

@@ -356,6 +356,6 @@ def test_an_operator_session_joins_a_flying_swarm_in_hover_and_survives_a_lost_f
         assert any(w.startswith("flight process silent for ") for w in warnings), warnings
         assert session.request("emergency_land") == []
         assert session.notice is not None
-        assert "emergency_land not sent: flight process silent for" in session.notice.text
-        assert "every node holds its drones, then lands them" in session.notice.text
+        assert session.notice.text.startswith("emergency_land refused: flight process silent for")
+        assert "each node holds its drones, then lands them" in session.notice.text
         alice.close(land=False)

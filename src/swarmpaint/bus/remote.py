@@ -236,7 +236,7 @@ class RemoteFleet:
     def _call(self, name: str, **args: Any) -> None:
         silent = self.link_warning
         if silent is not None:  # refused at once: waiting for an answer would stall the loop
-            raise FlightError(f"{name} not sent: {silent}")
+            raise FlightError(silent)
         self._seq += 1
         payload = fleet_codec.encode_command(
             self._name, self._seq, name, args, self._cfg.bus.takeover, self._instance
@@ -258,7 +258,7 @@ class RemoteFleet:
             raise FlightError(str(answer.get("error", "refused by the flight process")))
         raise FlightError(
             f"the flight process did not answer {name} within {ANSWER_TIMEOUT_S:g} s (is it "
-            "running?); without it, every node holds its drones, then lands them"
+            "running?); without it, each node holds its drones, then lands them"
         )
 
     def _on_state(self, sample: Any) -> None:

@@ -281,9 +281,9 @@ class FlightServer:
         elif now_s - held_since_s > bus.operator_land_after_s and not self._landed:
             if self._fleet.phase in FLYING:
                 log.warning(
-                    "no operator for %g s: the swarm lands",
-                    now_s - held_since_s + bus.operator_timeout_s,
-                )
+                    "operator %s gave no command for %g s after the hold: the swarm lands",
+                    owner, bus.operator_land_after_s,
+                )  # fmt: skip
                 self._fleet.land()
             with self._lock:
                 self._landed = True

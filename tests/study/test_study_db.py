@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import csv
+import resource
 import signal
 import socket
 import sqlite3
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -281,13 +281,32 @@ def test_an_empty_file_is_not_exported_nor_turned_into_a_database(tmp_path: Path
 
 
 def test_a_new_database_that_cannot_be_made_leaves_no_empty_file(tmp_path: Path) -> None:
-    """A full disk refused the schema with a traceback and left a 0-byte file behind."""
+    """A full disk refused the schema with a traceback and left a 0-byte file behind. The disk
+    is made full for real: the process may write no file past 10 000 bytes."""
     path = tmp_path / "new.sqlite"
-    opened = StudyDB(path)
-    opened._transaction = _refusing_transaction  # type: ignore[method-assign]
-    with pytest.raises(InputDataError, match="database or disk is full"):
-        opened.open()
-    assert not path.exists()
+    opening = (
+        "import sys\n"
+        "from swarmpaint.errors import InputDataError\n"
+        "from swarmpaint.study.db import StudyDB\n"
+        "try:\n"
+        "    StudyDB(sys.argv[1]).open()\n"
+        "except InputDataError as error:\n"
+        "    sys.exit(str(error))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", opening, str(path)], capture_output=True,
+                          text=True, timeout=120, preexec_fn=_limit_file_size,
+                          check=False)  # fmt: skip
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.strip() == (
+        f"cannot write to study database {path} (disk I/O error): free the disk or fix the file,"
+        " then run the same participant again: the study resumes where it stopped"
+    )
+    assert not list(tmp_path.iterdir())
+
+
+def _limit_file_size() -> None:
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG
+    resource.setrlimit(resource.RLIMIT_FSIZE, (10_000, 10_000))
 
 
 def test_one_participant_is_run_by_one_live_process_at_a_time(db: StudyDB) -> None:
@@ -313,9 +332,3 @@ def test_one_participant_is_run_by_one_live_process_at_a_time(db: StudyDB) -> No
     db.release("P01")
     assert "running:P01" not in db.meta()
     assert "running:P02" in db.meta()
-
-
-def _refusing_transaction() -> Any:
-    raise InputDataError(
-        "cannot write to study database new.sqlite (database or disk is full): free the disk"
-    )

@@ -2,7 +2,8 @@
 
 A swarm served by two nodes flies the scripted mission as in one process; a node killed in
 formation leaves its drones as obstacles and the others hover; a flight process that goes away
-leaves each node hovering, then landing; nodes that do not cover the swarm are named.
+leaves each node hovering, then landing; nodes that do not cover the swarm are named; a node
+keeps its drones inside its geofence whatever setpoints it is sent.
 """
 
 from __future__ import annotations
@@ -87,6 +88,9 @@ def test_two_nodes_fly_the_mission_as_one_swarm(
         )
         children["a"].send_signal(signal.SIGTERM)
         assert children["a"].wait(timeout=60) == 130
+        stderr = children["a"].stderr
+        assert stderr is not None
+        assert "geofence" not in stderr.read()  # the flight's own setpoints need no clamping
     report = json.loads((out / "report.json").read_text(encoding="utf-8"))
     assert status == 0
     assert report["drones"] == 6
@@ -197,3 +201,49 @@ def test_nodes_that_do_not_cover_the_swarm_are_named(config_file: tuple[Path, Co
         pytest.raises(DeviceError, match=r"no node serves drone\(s\) 3-5"),
     ):
         Fleet(BusBackend(cfg), cfg).open()
+
+
+def test_a_node_keeps_its_drones_in_its_geofence_whatever_setpoints_a_peer_writes(
+    config_file: tuple[Path, Config],
+) -> None:
+    """Without access control any peer can write a node's setpoints; one that sent drones to
+    50 m flew them through the walls, as the node applied whatever the bus said. Drone 1's
+    setpoint is inside the zone, but its velocity (2 m/s up) alone would carry it 0.3 m past
+    the ceiling."""
+    import queue
+
+    from swarmpaint.bus import messages
+    from swarmpaint.bus.zenoh_session import open_session, setpoints_key, state_key
+    from swarmpaint.swarm.safety import geofence_bounds
+
+    path, cfg = config_file
+    fence_lo_m, fence_hi_m = geofence_bounds(cfg.zone)
+    target_m = np.array([[50.0, -50.0, 30.0], [-50.0, 50.0, 1.0]])
+    states: queue.Queue[messages.State] = queue.Queue()
+    with nodes(path, ("a", 0, 2)) as children:
+        session = open_session(cfg.bus, listen=True)
+        try:
+            session.declare_subscriber(
+                state_key(cfg.bus.swarm, "a"),
+                lambda sample: states.put(messages.decode_state(sample.payload.to_bytes())),
+            )
+            forged = session.declare_publisher(setpoints_key(cfg.bus.swarm, "a"))
+            seen_m = []
+            for seq in range(1, 601):  # 12 s of node ticks, one forged message for each
+                velocity_mps = np.sign(target_m) * 2.0
+                msg = messages.Setpoints(seq, 0.0, 0, target_m, velocity_mps, np.ones(2, bool))
+                forged.put(messages.encode_setpoints(msg))
+                seen_m.append(states.get(timeout=30).positions_m)
+        finally:
+            session.close()
+        children["a"].send_signal(signal.SIGTERM)
+        _, stderr = children["a"].communicate(timeout=60)
+    seen = np.array(seen_m)
+    overshoot_m = 0.05  # of the drone's own dynamics; the fence is zone.margin_m (0.1 m) inside
+    assert (seen >= fence_lo_m - overshoot_m).all()
+    assert (seen <= fence_hi_m + overshoot_m).all()
+    corner_m = np.clip(target_m[0], fence_lo_m, fence_hi_m)
+    np.testing.assert_allclose(seen[-1, 0], corner_m, atol=0.05)  # held on the fence
+    clamped = [line for line in stderr.splitlines() if "would leave the geofence" in line]
+    assert clamped, stderr
+    assert len(clamped) <= 4  # one line per 5 s, with a count

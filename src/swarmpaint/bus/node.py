@@ -7,7 +7,11 @@ then publishes its drones' measured state. It never trusts a silent flight proce
 - setpoints older than ``bus.hold_after_s`` -> every airborne drone hovers where it is;
 - older than ``bus.land_after_s`` (or none ever came) -> airborne drones descend at
   ``vehicle.landing_speed_mps`` and their motors stop on the floor;
-- setpoints out of order (a sequence number not above the last one applied) are dropped.
+- setpoints out of order (a sequence number not above the last one applied) are dropped;
+- setpoints outside the node's own geofence (its configured ``zone``; the floor target of a
+  landing allowed) are clamped onto it, and a velocity outwards is dropped where the setpoint
+  or the drone is outside; this is logged. A peer that writes setpoints in the flight process's
+  place still cannot fly a drone out of the zone.
 
 On exit (``Ctrl-C``, ``SIGTERM``) it lands what still flies the same way before closing its
 backend.
@@ -35,6 +39,7 @@ from swarmpaint.bus.zenoh_session import (
 )
 from swarmpaint.config import Config
 from swarmpaint.errors import InputDataError
+from swarmpaint.swarm.safety import geofence_bounds
 from swarmpaint.vehicles.backend import FloatArray, VehicleBackend
 
 log = logging.getLogger(__name__)
@@ -43,6 +48,8 @@ FLOOR_TARGET_M = -0.1
 """A landing's height setpoint ends this far below the floor [m], so the thrust drops."""
 PROBLEMS_EVERY_TICKS = 25
 """The node re-runs its backend's pre-flight check every this many ticks (twice a second)."""
+CLAMPED_LOG_EVERY_S = 5.0
+"""Setpoints clamped onto the geofence are logged at most once in this long [s], with a count."""
 
 
 @dataclass
@@ -56,6 +63,8 @@ class NodeCounters:
     """Setpoints for other drones than this node's."""
     stops_dropped: int = 0
     """Stop messages dropped: malformed, or not newer than the last setpoints."""
+    clamped: int = 0
+    """Setpoints (one drone's, one tick) clamped onto the node's geofence."""
 
 
 class _Latest:
@@ -149,6 +158,10 @@ class Node:
         self._landing = False
         """True from a landing's start (flight silent) until every drone is down."""
         self._seq = 0
+        self._fence_lo_m, self._fence_hi_m = geofence_bounds(cfg.zone)
+        self._fence_lo_m[2] = FLOOR_TARGET_M
+        self._clamped_logged_s = -np.inf
+        self._clamped_unlogged = 0
 
     @property
     def counters(self) -> NodeCounters:
@@ -220,7 +233,8 @@ class Node:
         if msg is not None and age_s <= bus.hold_after_s:
             self._hold_m = self._descent_m = None
             self._landing = False
-            p, v, a = msg.positions_m, msg.velocities_mps, msg.active
+            p, v = self._fenced(msg.positions_m, msg.velocities_mps, state.positions_m)
+            a = msg.active
         elif msg is not None and age_s <= bus.land_after_s:
             if self._hold_m is None and state.airborne.any():
                 log.warning("node %s: no setpoints for %.2f s: hovering", self._name, age_s)
@@ -234,6 +248,37 @@ class Node:
             p, v, a = self._descend(state.positions_m, state.airborne, dt_s)
         self._backend.send_setpoints(p, v, a)
         self._backend.advance(dt_s)
+
+    def _fenced(
+        self, positions_m: FloatArray, velocities_mps: FloatArray, measured_m: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Setpoints kept to the geofence: positions clamped onto it, and no velocity outwards
+        along an axis where the setpoint or the drone itself is outside (a velocity that
+        pushes a drone past the fence from a setpoint inside it)."""
+        lo_m, hi_m = self._fence_lo_m, self._fence_hi_m
+        below = (positions_m < lo_m) | ((measured_m < lo_m) & (velocities_mps < 0.0))
+        above = (positions_m > hi_m) | ((measured_m > hi_m) & (velocities_mps > 0.0))
+        outside = (below | above).any(axis=1)
+        if not outside.any():
+            return positions_m, velocities_mps
+        velocities_mps = velocities_mps.copy()
+        velocities_mps[below] = np.maximum(velocities_mps[below], 0.0)
+        velocities_mps[above] = np.minimum(velocities_mps[above], 0.0)
+        self.counters.clamped += int(outside.sum())
+        self._clamped_unlogged += int(outside.sum())
+        now_s = self._monotonic()
+        if now_s - self._clamped_logged_s >= CLAMPED_LOG_EVERY_S:
+            first = int(np.flatnonzero(outside)[0])
+            log.warning(
+                "node %s: %d setpoint(s) that would leave the geofence kept to it (drone %d: "
+                "setpoint %s m, velocity %s m/s); the flight process keeps its goals inside, so "
+                "check that every process has the same zone and that no other peer writes "
+                "setpoints", self._name, self._clamped_unlogged, self._offset + first,
+                np.array2string(positions_m[first], precision=2),
+                np.array2string(velocities_mps[first], precision=2),
+            )  # fmt: skip
+            self._clamped_logged_s, self._clamped_unlogged = now_s, 0
+        return np.clip(positions_m, lo_m, hi_m), velocities_mps
 
     def _descend(
         self, positions_m: FloatArray, airborne: np.ndarray, dt_s: float

@@ -242,6 +242,14 @@ class StudyDB:
         except sqlite3.DatabaseError as exc:
             raise InputDataError(self._refused(exc)) from None
 
+    def table(self, sql: str) -> tuple[list[str], list[Any]]:
+        """The column names and rows of one read, as :meth:`_query` reads them."""
+        try:
+            cursor = self.conn.execute(sql)
+            return [d[0] for d in cursor.description], cursor.fetchall()
+        except sqlite3.DatabaseError as exc:
+            raise InputDataError(self._refused(exc)) from None
+
     def _refused(self, exc: sqlite3.DatabaseError) -> str:
         """What went wrong with a refused read or write, and what to do."""
         where = f"study database {self.path}"
@@ -530,11 +538,7 @@ def export_csv(db_path: str | Path, out_dir: str | Path) -> list[Path]:
     texts = {}
     with StudyDB(db_path, read_only=True) as db:  # every file read before any is written
         for name, query in EXPORTS.items():
-            try:
-                cur = db.conn.execute(query)
-                header, rows = [d[0] for d in cur.description], cur.fetchall()
-            except sqlite3.DatabaseError as exc:
-                raise InputDataError(db._refused(exc)) from None
+            header, rows = db.table(query)
             buf = io.StringIO()
             writer = csv.writer(buf, lineterminator="\n")
             writer.writerow(header)

@@ -96,6 +96,30 @@ def test_a_calibration_that_makes_a_gesture_worse_is_refused(real_hands_dir: Pat
     assert "refused" in result.table()
 
 
+@pytest.mark.fixtures
+@pytest.mark.parametrize("shown", ["five", "four"])
+def test_a_gesture_shown_in_another_ones_step_is_refused_for_what_it_costs_others(
+    real_hands_dir: Path, tmp_path: Path, shown: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An open palm (or a four, square in formation mode) shown while thumbs-up was asked for
+    was accepted as "+43 points": the personal model then read most real open palms of every
+    person as thumbs-up, which takes off and lands."""
+    rows = _person(real_hands_dir)
+    steps = calibration.schedule(lead_in_s=1.0, seconds_s=3.0, none_s=5.0,
+                                 gestures=(Gesture.THUMBS_UP,))  # fmt: skip
+    rec = _recording(tmp_path / "me.jsonl.gz", {**rows, "thumbs_up": rows[shown]}, steps)
+    out = tmp_path / "me.npz"
+    argv = ["calibrate", "--recording", str(rec), "--lead-in", "1", "--out", str(out)]
+    assert main([*argv, "--gestures", "thumbs_up"]) == 1
+    said = capsys.readouterr().out.splitlines()
+    assert said[-1].startswith(f"calibration refused: it would cost other people {shown} (")
+    assert said[-1].endswith(
+        f"; the hands recorded for thumbs_up look like {shown}: show each gesture as asked and "
+        "calibrate again; model unchanged"
+    )
+    assert not out.exists()
+
+
 def test_the_schedule_and_collection_follow_the_clock() -> None:
     steps = calibration.schedule(lead_in_s=1.0, seconds_s=2.0, none_s=3.0)
     assert list(dict.fromkeys(s.gesture for s in steps)) == list(calibration.CALIBRATION_ORDER)

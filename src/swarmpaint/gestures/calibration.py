@@ -11,7 +11,11 @@ A gesture that people show in more than one way (:data:`WAYS`: three) is recorde
 way, so that the calibration learns and judges both. Each recording is split in time: its first
 two thirds train, its last third is held back. :func:`calibrate` compares the model before and
 after on the held-back hands and refuses the calibration (``accepted`` False) when any class is
-recognised less often afterwards or more ``none`` hands are accepted as a command.
+recognised less often afterwards or more ``none`` hands are accepted as a command. It also
+judges both on synthetic hands of people the calibration never saw, every class: a gesture shown
+in the wrong step (an open palm while thumbs-up was asked for) looks like a gain on the person's
+own hands, but would turn every other open palm into take-off, so a calibration that costs any
+class more than :data:`MAX_OTHERS_DROP` there is refused too.
 """
 
 from __future__ import annotations
@@ -50,6 +54,14 @@ PERSON_WEIGHT = 3.0
 """Weight of the person's hands relative to the synthetic ones, all classes together."""
 PENALTY = 1e-2
 """L2 penalty on the change of the output layer, per weight."""
+OTHERS_PER_CLASS = 200
+"""Synthetic hands per class, of people neither trained on nor replayed, that judge what a
+calibration does to everyone else."""
+OTHERS_SEED = 202
+MAX_OTHERS_DROP = 0.15
+"""Largest fall of any class's recall on those hands that a calibration may cause. The 29
+people of the real corpus, calibrated as the benchmark calibrates them, cost at most 9 points
+(a person whose fives look like fours); a gesture shown in another's step, 18 to 52."""
 NONE_WEIGHT = 3.0
 """Extra weight of ``none`` hands: accepting a hand that is no command costs more than
 rejecting a command (the operator simply holds it a moment longer)."""
@@ -102,7 +114,7 @@ def split_in_time(data: LabelledHands) -> tuple[LabelledHands, LabelledHands]:
 
 
 def _scores(model: GestureClassifier, held: LabelledHands, threshold: float) -> dict[str, float]:
-    proba = model.predict_proba(features(held.landmarks))
+    proba = model.predict_proba(features(held.landmarks[..., :2]))
     best = model.classes_[proba.argmax(axis=1)]
     pred = np.where(proba.max(axis=1) < threshold, Gesture.NONE.value, best)
     return {
@@ -190,9 +202,37 @@ def calibrate(
     if worse:
         reason = f"worse on {', '.join(worse)} for this person's held-back hands; model unchanged"
         return Calibration(model, before, after, counts, False, reason)
+    others = synthetic_hands(OTHERS_PER_CLASS, seed=OTHERS_SEED, n_people=32)
+    others_before, others_after = (
+        _scores(model, others, threshold),
+        _scores(adapted, others, threshold),
+    )
+    lost = max(others_before, key=lambda n: others_before[n] - others_after[n])
+    if others_before[lost] - others_after[lost] > MAX_OTHERS_DROP:
+        reason = (
+            f"it would cost other people {lost} (recognised in {100 * others_after[lost]:.0f} % "
+            f"of synthetic hands of people never seen, {100 * others_before[lost]:.0f} % before)"
+            f"{_looked_like(model, recorded, threshold)}: show each gesture as asked and "
+            "calibrate again; model unchanged"
+        )
+        return Calibration(model, before, after, counts, False, reason)
     gained = sum(after[n] - before[n] for n in before)
     reason = f"no gesture worse, {100 * gained / len(before):+.1f} points on average"
     return Calibration(adapted, before, after, counts, True, reason)
+
+
+def _looked_like(model: GestureClassifier, recorded: LabelledHands, threshold: float) -> str:
+    """Which recorded gestures the model reads mostly as one other gesture, as a clause."""
+    proba = model.predict_proba(features(recorded.landmarks))
+    best = model.classes_[proba.argmax(axis=1)]
+    read = np.where(proba.max(axis=1) < threshold, Gesture.NONE.value, best)
+    seen = []
+    for name in dict.fromkeys(recorded.labels.tolist()):
+        values, counts = np.unique(read[recorded.labels == name], return_counts=True)
+        other = str(values[counts.argmax()])
+        if other != name and counts.max() > counts.sum() / 2:
+            seen.append(f"the hands recorded for {name} look like {other}")
+    return f"; {', '.join(seen)}" if seen else ""
 
 
 def recorded_hands(

@@ -300,6 +300,10 @@ def test_network_counts_and_layer_lists_are_validated(
         ({"min_confidence": None}, "min_confidence = None is not a number in 0..1"),
         ({"min_confidence": "drop"}, "'min_confidence'"),
         ({"classes": "twice"}, "a class is named twice"),
+        ({"classes": ["one"]}, "classes ['one'] need 'none' and a command"),
+        ({"classes": ["none"]}, "classes ['none'] need 'none' and a command"),
+        ({"info": "abc"}, "info = abc is not an object"),
+        ({"info": [1, 2]}, "info = [1, 2] is not an object"),
     ],
 )
 def test_hand_edited_metadata_is_one_model_error(

@@ -358,6 +358,13 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
         classes = [Gesture(c) for c in meta["classes"]]
         if len(set(classes)) != len(classes):
             raise ValueError(f"a class is named twice in {meta['classes']}")
+        if Gesture.NONE not in classes or len(classes) < 2:
+            raise ValueError(
+                f"classes {meta['classes']} need 'none' and a command: without 'none' every "
+                "hand would be read as a command"
+            )
+        if not isinstance(meta.get("info", {}), dict):
+            raise ValueError(f"info = {str(meta['info'])[:40]} is not an object")
         confidence = meta["min_confidence"]
         if type(confidence) not in (int, float) or not 0.0 <= confidence <= 1.0:
             raise ValueError(f"min_confidence = {str(confidence)[:40]} is not a number in 0..1")
@@ -369,7 +376,7 @@ def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelError(
-            f"{where}: bad classes, min_confidence or layers in metadata: {exc}"
+            f"{where}: bad classes, min_confidence, layers or info in metadata: {exc}"
         ) from exc
     if not ok:
         raise ModelError(

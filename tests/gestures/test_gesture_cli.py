@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -143,6 +144,79 @@ def test_train_refuses_hidden_layers_no_model_can_hold(
     assert main(["gestures", "train", "--hidden", hidden, "--out", str(out)]) == 2
     assert "expected 1 to 7 layer sizes of 1 to 4096" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_train_refuses_a_model_too_large_to_read_back_before_training(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Seven layers of 4096 trained for minutes and wrote a 364 MB model that every command
+    then refused as "not a file SwarmPaint writes"."""
+    out = tmp_path / "m.npz"
+    argv = ["gestures", "train", "--hidden", ",".join(["4096"] * 7), "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        "swarmpaint gestures: error: a model of 3 network(s) of hidden layers "
+        "4096,4096,4096,4096,4096,4096,4096 would unpack to 1223 MB, more than the 256 MB "
+        "SwarmPaint reads: use smaller hidden layers or fewer networks"
+    )
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["new.csv", "model", "m.npz.tmp"])
+def test_a_model_is_written_only_under_an_npz_name(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
+) -> None:
+    """A model saved as new.csv in the corpus folder broke the next training on it."""
+    out = tmp_path / name
+    argv = ["gestures", "train", "--synthetic", "10", "--epochs", "1", "--out", str(out)]
+    assert main(argv) == 2
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .endswith(f"gesture model {out} must be named .npz (it is a NumPy archive)")
+    )
+    assert not out.exists()
+
+
+def test_a_stop_signal_while_the_model_is_written_waits_for_model_report_and_lines(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SIGTERM between the model and its report said only "interrupted", yet had replaced the
+    model, and left a report folder mixing two runs."""
+    import os
+    import signal
+
+    model, report = tmp_path / "m.npz", tmp_path / "report"
+    report.mkdir()
+    (report / "confusion.png").write_bytes(b"an older run's")
+    real_write = training.write_report
+
+    def signalled_write(*args: object, **kwargs: object) -> object:
+        os.kill(os.getpid(), signal.SIGTERM)  # arrives as the report is written
+        return real_write(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(training, "write_report", signalled_write)
+    argv = ["gestures", "train", "--synthetic", "20", "--epochs", "1", "--members", "1"]
+    assert main([*argv, "--test", "5", "--out", str(model), "--report", str(report)]) == 130
+    out, err = capsys.readouterr()
+    assert f"model written to {model}" in out
+    assert err.strip().endswith("interrupted by SIGTERM")
+    assert (report / "confusion.png").read_bytes().startswith(b"\x89PNG")
+    assert json.loads((report / "report.json").read_text())["n"] == 9 * 5
+
+
+def test_weights_that_do_not_fit_float16_are_refused_not_saved(tmp_path: Path) -> None:
+    from swarmpaint.errors import ModelError
+    from swarmpaint.gestures.classifier import GestureClassifier
+
+    big = GestureClassifier.ensemble([load_default()])  # the shipped one stays as it is
+    net = big.networks_[0]
+    big.networks_ = [dataclasses.replace(net, coefs=[net.coefs[0] * 1e6, *net.coefs[1:]])]
+    with pytest.raises(ModelError, match=r"do not fit float16 \(largest .*\): save it as float32"):
+        big.save(tmp_path / "m.npz", weights_dtype="float16")
+    assert not (tmp_path / "m.npz").exists()
+    assert GestureClassifier.load(big.save(tmp_path / "m.npz")).networks_[0].coefs[0].max() > 1e3
 
 
 def _small_bench(tmp_path: Path) -> list[str]:

@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,7 @@ import numpy.typing as npt
 
 from swarmpaint.config import GestureConfig
 from swarmpaint.errors import InputDataError, ModelError
-from swarmpaint.files import atomic_write, read_npz
+from swarmpaint.files import MAX_NPZ_BYTES, atomic_write, read_npz
 from swarmpaint.gestures.features import FEATURE_VERSION, N_FEATURES, features
 from swarmpaint.gestures.types import GESTURES, Gesture, GestureEstimate
 from swarmpaint.parsing import loads_json
@@ -288,7 +289,15 @@ class GestureClassifier:
         for j, net in enumerate(self.networks_):
             arrays[f"k{j}_mean"], arrays[f"k{j}_scale"] = net.mean, net.scale
             for i, (w, b) in enumerate(zip(net.coefs, net.intercepts, strict=True)):
-                arrays[f"k{j}_w{i}"], arrays[f"k{j}_b{i}"] = w.astype(dtype), b.astype(dtype)
+                with np.errstate(over="ignore"):  # an overflow is refused just below
+                    arrays[f"k{j}_w{i}"], arrays[f"k{j}_b{i}"] = w.astype(dtype), b.astype(dtype)
+        if not all(np.isfinite(a).all() for a in arrays.values()):
+            raise ModelError(
+                f"gesture model {path}: its weights do not fit {weights_dtype} (largest "
+                f"{max(float(np.abs(w).max()) for net in self.networks_ for w in net.coefs):.3g})"
+                ": save it as float32"
+            )
+        _check_size(sum(a.nbytes for a in arrays.values()), f"gesture model {path}")
         meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -335,6 +344,27 @@ class GestureClassifier:
         for j, net in enumerate(model.networks_):
             _check_shapes(net, len(model.classes_), f"{where} network {j}")
         return model
+
+
+def _check_size(n_bytes: int, what: str) -> None:
+    """ModelError when a model of ``n_bytes`` unpacked could not be read back."""
+    if n_bytes > 0.99 * MAX_NPZ_BYTES:
+        raise ModelError(
+            f"{what} would unpack to {n_bytes / 1e6:.0f} MB, more than the "
+            f"{MAX_NPZ_BYTES // 1_000_000} MB SwarmPaint reads: use smaller hidden layers or "
+            "fewer networks"
+        )
+
+
+def check_model_size(hidden: Sequence[int], members: int, weights_dtype: str) -> None:
+    """Refuse, before any training, an ensemble too large to be read back."""
+    widths = [N_FEATURES, *hidden, len(GESTURES)]
+    weights = sum(a * b + b for a, b in pairwise(widths))
+    network_bytes = weights * np.dtype(WEIGHT_DTYPES[weights_dtype]).itemsize + 16 * N_FEATURES
+    _check_size(
+        members * network_bytes,
+        f"a model of {members} network(s) of hidden layers {','.join(map(str, hidden))}",
+    )
 
 
 def _read_meta(arrays: dict[str, npt.NDArray[Any]], where: str) -> dict[str, Any]:

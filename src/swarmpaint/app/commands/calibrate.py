@@ -17,10 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from swarmpaint.app.commands.demo import load_config
+from swarmpaint.app.commands.gestures import model_output
 from swarmpaint.app.commands.run import camera_arg
 from swarmpaint.config import number_type
 from swarmpaint.errors import DeviceError
-from swarmpaint.files import check_input_file, check_output_file
+from swarmpaint.files import check_input_file
 from swarmpaint.gestures.types import Gesture, command_gestures
 
 
@@ -83,9 +84,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     base = cfg.gestures.model or default_model_path()
     camera = 0 if args.camera is None else args.camera
     video = camera if isinstance(camera, str) else None
-    out = check_output_file(
-        args.out, "personal gesture model", inputs=(base, args.recording, video)
-    )
+    out = model_output(args.out, "personal gesture model", inputs=(base, args.recording, video))
     model = load_configured(cfg.gestures)
     gestures = args.gestures or calibration.CALIBRATION_ORDER[:-1]
     steps = calibration.schedule(args.lead_in, args.seconds, args.none_seconds, gestures)

@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from swarmpaint.config import GestureConfig, cli_type, number_type
-from swarmpaint.errors import DeviceError, InputDataError
+from swarmpaint.errors import DeviceError, InputDataError, OutputError
 from swarmpaint.files import check_output_dir, check_output_file
 from swarmpaint.gestures.types import GESTURES, Gesture
+from swarmpaint.signals import signals_deferred
 
 if TYPE_CHECKING:
     from swarmpaint.gestures import training
@@ -36,6 +37,9 @@ MAX_HIDDEN_LAYERS = 7
 (:data:`swarmpaint.gestures.classifier.MAX_LAYERS`, the output layer included)."""
 MAX_HIDDEN_UNITS = 4096
 """Largest hidden layer ``--hidden`` takes (128 and 64 are shipped; 10^5 asked for 75 GiB)."""
+MAX_TEST_PER_CLASS = 10_000
+"""Most held-out synthetic hands per gesture (``--test``): scoring takes about 0.1 MB for each
+(2.1 GB at 20 000), so 10 000 need about 1 GB."""
 SHIPPED_MEMBERS = 3
 """Networks in the shipped model's ensemble (``train --members``)."""
 RECIPE_DEFAULTS: dict[str, Any] = {
@@ -235,7 +239,7 @@ def _add_train(tools: Any) -> None:
     )
     p.add_argument(
         "--test",
-        type=number_type(int, 1, 1_000_000),
+        type=number_type(int, 1, MAX_TEST_PER_CLASS),
         default=1000,
         metavar="N",
         help="held-out synthetic hands per gesture",
@@ -329,11 +333,13 @@ def _train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from swarmpaint.gestures import training
+    from swarmpaint.gestures.classifier import check_model_size
     from swarmpaint.gestures.realdata import load_real_hands
 
     recipe = _recipe(args)
+    check_model_size(recipe.hidden, recipe.members, args.weights_dtype)
     corpus = sorted(Path(args.real).glob("**/*.csv")) if args.real else []
-    check_output_file(args.out, "gesture model", inputs=[*args.data, *corpus])
+    model_output(args.out, "gesture model", inputs=[*args.data, *corpus])
     if args.report:
         check_output_dir(args.report, "report folder")
     user_train, user_test = _user_data(args.data)
@@ -363,11 +369,12 @@ def _train(args: argparse.Namespace) -> int:
         user_result = training.evaluate(model, training.merge(*user_test))
         info["heldout_user_accuracy"] = user_result["accuracy"]
         text += "\n\n" + training.report_text(user_result, "held-out last 20 % of the CSV hands")
-    path = model.save(args.out, info, args.weights_dtype)
-    if args.report:
-        training.write_report(args.report, result, "held-out synthetic people")
-    print(text)
-    print(f"\nmodel written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
+    with signals_deferred():  # a stop signal waits: the model, its report and its lines agree
+        path = model.save(args.out, info, args.weights_dtype)
+        if args.report:
+            training.write_report(args.report, result, "held-out synthetic people")
+        print(text)
+        print(f"\nmodel written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
     return 0
 
 
@@ -380,7 +387,7 @@ def _add_combine(tools: Any) -> None:
     p.add_argument("--out", required=True, metavar="MODEL", help="ensemble model file to write")
     p.add_argument(
         "--test",
-        type=number_type(int, 1, 1_000_000),
+        type=number_type(int, 1, MAX_TEST_PER_CLASS),
         default=1000,
         metavar="N",
         help="held-out hands per gesture",
@@ -393,15 +400,25 @@ def _combine(args: argparse.Namespace) -> int:
     from swarmpaint.gestures import training
     from swarmpaint.gestures.classifier import GestureClassifier
 
-    check_output_file(args.out, "gesture model", inputs=args.models)
+    model_output(args.out, "gesture model", inputs=args.models)
     model = GestureClassifier.ensemble([GestureClassifier.load(m) for m in args.models])
     result = training.evaluate(model, training.synthetic_hands(args.test, training.TEST_SEED))
     info = {"combined": [Path(m).name for m in args.models]}
     info["heldout_synthetic_accuracy"] = result["accuracy"]
-    path = model.save(args.out, info, args.weights_dtype)
-    print(training.report_text(result, f"ensemble of {len(model.networks_)} networks"))
-    print(f"\nmodel written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
+    with signals_deferred():
+        path = model.save(args.out, info, args.weights_dtype)
+        print(training.report_text(result, f"ensemble of {len(model.networks_)} networks"))
+        print(f"\nmodel written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
     return 0
+
+
+def model_output(path: str, what: str, inputs: Any) -> Path:
+    """``check_output_file`` for a model file, which must be named ``.npz``: a model saved
+    under another name (``new.csv`` in the corpus folder) broke the next training."""
+    out = check_output_file(path, what, inputs=inputs)
+    if out.suffix.lower() != ".npz":
+        raise OutputError(f"{what} {path} must be named .npz (it is a NumPy archive)")
+    return out
 
 
 def _add_eval(tools: Any) -> None:

@@ -84,6 +84,28 @@ def test_too_many_drones_fail_before_the_screen_is_served(
 
 
 @pytest.mark.parametrize(
+    "args",
+    [
+        ["demo", "--headless", "--out", "{dir}"],
+        ["demo", "--no-browser", "--port", "0"],
+        ["run", "--no-browser", "--port", "0"],
+    ],
+)
+def test_a_bad_gesture_model_fails_before_the_fleet_or_the_screen_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str]
+) -> None:
+    """The fleet and the screen started first: the address, "leaving the fleet block on
+    ModelError: landing every drone" and a camera warning came before the error."""
+    bad = tmp_path / "personal.npz"
+    bad.write_bytes(b"PK\x03\x04 cut short")
+    argv = [a.replace("{dir}", str(tmp_path / "out")) for a in args]
+    assert main([*argv, "--model", str(bad)]) == 2
+    printed = _one_line_error(capsys, f"gesture model {bad} is a damaged or foreign .npz file")
+    assert "http://" not in printed
+    assert not list(tmp_path.glob("out/*"))  # no report of a run that never started
+
+
+@pytest.mark.parametrize(
     ("args", "what"),
     [
         (["replay", "{in}", "--headless", "--out", "{dir}", "--record", "{in}"], "recording"),

@@ -46,6 +46,7 @@ from swarmpaint.config import Config
 from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.experiments.plots import write_plots
 from swarmpaint.experiments.report import MissionStats, summarize, write_report
+from swarmpaint.gestures.classifier import load_configured
 from swarmpaint.perception.recording import RecordingWriter, read_recording
 from swarmpaint.perception.types import Frame
 from swarmpaint.session import Mode
@@ -121,6 +122,7 @@ def run_demo_headless(
     """
     from swarmpaint.app.recordings.recorder import recording_listeners
 
+    load_configured(cfg.gestures)  # a bad model is one line before the fleet starts
     meta, frames = read_recording(recording, cfg.recording)
     run_meta = {"source": "demo", "recording": str(recording), "recording_meta": meta}
     with stop_on_signals(), recording_listeners(cfg, record, live, run_meta, announce) as tell:
@@ -291,7 +293,9 @@ def preflight(cfg: Config) -> None:
     """Open and close the simulated fleet once, so that a swarm it refuses (drones that do not
     fit on the floor, a start layout closer than the safety distance) fails with its reason
     before the operator screen is served, not after its address was printed. An operator on
-    the bus only joins and leaves: the check does not command a swarm that is flying."""
+    the bus only joins and leaves: the check does not command a swarm that is flying. The
+    gesture model is read first, so that a bad one is named before any drone is touched."""
+    load_configured(cfg.gestures)
     if cfg.bus.operator:
         from swarmpaint.bus.remote import RemoteFleet
 

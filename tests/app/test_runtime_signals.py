@@ -58,6 +58,22 @@ def _thumbs_up(t0_s: float, t1_s: float) -> list[Frame]:
     ]
 
 
+def test_a_signal_before_the_first_tick_is_an_interruption_not_an_empty_run() -> None:
+    """A Ctrl-C just before the first control tick ended `demo --headless` with "error: no
+    fleet state was recorded", status 2, instead of "interrupted"."""
+    cfg = Config()
+    ref: list[Runtime] = []
+    with stop_on_signals(), make_fleet(cfg) as fleet:
+        runtime = Runtime(cfg, fleet, ScheduledFrames(_thumbs_up(0.0, 20.0)), SimClock())
+        ref.append(runtime)
+        runtime.publisher = SignalAt(ref, signal.SIGTERM, 0.0)
+        with pytest.raises(Interrupted) as info:
+            runtime.run(max_duration_s=30.0)
+    assert info.value.signal_name == "SIGTERM"
+    assert runtime.recorder is not None
+    assert runtime.recorder.retained_ticks == 0
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
 def test_a_signal_ends_the_run_loop_and_a_second_one_is_only_logged(signum: int) -> None:
     cfg = Config()

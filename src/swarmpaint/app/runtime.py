@@ -371,7 +371,8 @@ class Runtime:
 
         A KeyboardInterrupt (Ctrl-C, or a signal under
         :func:`~swarmpaint.signals.stop_on_signals`) ends the loop too; the result then names the
-        signal in ``stopped_by``.
+        signal in ``stopped_by``. One that comes before the first tick is recorded goes on up,
+        as the command's "interrupted": there is no run to report.
         """
         self._start()
         assert self.session is not None
@@ -385,6 +386,9 @@ class Runtime:
                 if until is not None and until(self):
                     break
         except KeyboardInterrupt as exc:
+            assert self.recorder is not None
+            if self.recorder.retained_ticks == 0:
+                raise
             stopped_by = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
             log.warning("%s: stopping the run loop", stopped_by)
         return RunResult(

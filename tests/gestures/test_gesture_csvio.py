@@ -45,7 +45,7 @@ ROW = ",".join(f"{v:g}" for v in HAND.ravel())
         ([",".join(header()), "one," + ROW, "wave," + ROW], r"bad.csv:3: unknown label 'wave'"),
         (
             [",".join(header()), "one," + ROW, "", "two,0.5,0.5"],
-            r"bad.csv:4: expected a label and 63",
+            r"bad.csv:4: expected a label and 63 values, got 3 cells \(a label and 2 values\)",
         ),
         ([",".join(header()), "five," + ROW.replace("0.5", "x", 1)], r"bad.csv:2: a coordinate"),
         ([",".join(header()), "five," + ROW.replace("0.5", "nan", 1)], r"bad.csv:2: .*finite"),

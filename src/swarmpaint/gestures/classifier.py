@@ -179,8 +179,8 @@ class GestureClassifier:
             m._check_fitted()
             if list(m.classes_) != list(models[0].classes_):
                 raise ModelError(
-                    f"ensemble members disagree on classes: {list(m.classes_)} vs "
-                    f"{list(models[0].classes_)}; train them on the same gestures"
+                    f"ensemble members disagree on classes: {', '.join(map(str, m.classes_))} vs "
+                    f"{', '.join(map(str, models[0].classes_))}; train them on the same gestures"
                 )
         networks = [net for m in models for net in m.networks_]
         if len(networks) > MAX_NETWORKS:

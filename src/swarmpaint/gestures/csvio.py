@@ -91,7 +91,8 @@ def _parse_row(
     n = N_LANDMARKS * k
     if len(row) != n + 1:
         raise InputDataError(
-            f"{path}:{line}: expected a label and {n} values, got {len(row)} cells"
+            f"{path}:{line}: expected a label and {n} values, got {len(row)} cells (a label "
+            f"and {max(len(row) - 1, 0)} values)"
         )
     name = row[0].strip().lower()
     try:

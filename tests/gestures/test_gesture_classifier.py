@@ -174,9 +174,10 @@ def test_a_pickle_is_never_loaded(tmp_path: Path) -> None:
 
 
 def test_a_folder_or_a_missing_file_is_named_as_such(tmp_path: Path) -> None:
-    with pytest.raises(ModelError, match="is a directory, not a file"):
+    """Not with "train one with `swarmpaint gestures train`": the path is what to fix."""
+    with pytest.raises(ModelError, match=r"is a directory, not a file$"):
         GestureClassifier.load(tmp_path)
-    with pytest.raises(ModelError, match="does not exist"):
+    with pytest.raises(ModelError, match=r"absent.npz does not exist$"):
         GestureClassifier.load(tmp_path / "absent.npz")
 
 

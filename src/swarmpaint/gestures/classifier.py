@@ -311,6 +311,8 @@ class GestureClassifier:
         try:
             arrays = read_npz(path, "gesture model", ModelError)
         except ModelError as exc:
+            if isinstance(path, str | Path) and not Path(path).is_file():
+                raise  # a wrong path: the message says what to fix
             raise ModelError(
                 f"{exc}; not a SwarmPaint gesture model: train one with `swarmpaint gestures train`"
             ) from None

@@ -40,3 +40,15 @@ def test_bad_file_exits_2_with_the_field_named(
     path.write_text("[swarm]\nr0_m = -3\n", encoding="utf-8")
     assert main(["config", "--config", str(path)]) == 2
     assert "swarm.r0_m = -3 m: allowed range is" in capsys.readouterr().err
+
+
+def test_a_gesture_bound_twice_in_a_mode_is_named_with_its_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "map.toml"
+    path.write_text('[session]\nhover_land = "one"\n', encoding="utf-8")
+    assert main(["config", "--config", str(path)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"swarmpaint config: error: {path}: session.hover_draw = 'one' is also "
+        "session.hover_land: each gesture may do one thing in hover mode; choose another gesture"
+    )

@@ -12,6 +12,7 @@ import json
 from typing import Any
 
 from swarmpaint import config
+from swarmpaint.errors import ConfigError
 
 
 def register(sub: Any) -> None:
@@ -51,7 +52,10 @@ def _run(args: argparse.Namespace) -> int:
     if args.config:  # a file to validate: one gesture doing two things in a mode is refused too
         from swarmpaint.session.modes import GestureMap  # loads numpy: only when there is a file
 
-        GestureMap(cfg)
+        try:
+            GestureMap(cfg)
+        except ConfigError as exc:
+            raise ConfigError(f"{args.config}: {exc}") from None
     if args.toml:
         print(to_toml(cfg), end="")
     elif args.markdown:

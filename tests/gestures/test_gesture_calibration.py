@@ -120,6 +120,22 @@ def test_a_gesture_shown_in_another_ones_step_is_refused_for_what_it_costs_other
     assert not out.exists()
 
 
+@pytest.mark.fixtures
+def test_a_recording_shorter_than_the_schedule_says_so(
+    real_hands_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """It was told to "keep the hand in view of the camera"."""
+    steps = calibration.schedule(lead_in_s=1.0, gestures=(Gesture.ONE,))
+    rec = _recording(tmp_path / "me.jsonl.gz", _person(real_hands_dir), steps)
+    argv = ["calibrate", "--recording", str(rec), "--lead-in", "1", "--gestures", "one,five"]
+    assert main([*argv, "--out", str(tmp_path / "me.npz")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"swarmpaint calibrate: error: recording {rec} lasts 10.0 s, the calibration's schedule "
+        "14.0 s: record the whole schedule, or shorten it (--gestures, --seconds, "
+        "--none-seconds, --lead-in)"
+    )
+
+
 def test_the_schedule_and_collection_follow_the_clock() -> None:
     steps = calibration.schedule(lead_in_s=1.0, seconds_s=2.0, none_s=3.0)
     assert list(dict.fromkeys(s.gesture for s in steps)) == list(calibration.CALIBRATION_ORDER)

@@ -12,7 +12,7 @@ configuration) flies with it. A landmark recording can stand in for the camera
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ from swarmpaint.app.commands.demo import load_config
 from swarmpaint.app.commands.gestures import model_output
 from swarmpaint.app.commands.run import camera_arg
 from swarmpaint.config import number_type
-from swarmpaint.errors import DeviceError
+from swarmpaint.errors import DeviceError, InputDataError
 from swarmpaint.files import check_input_file
 from swarmpaint.gestures.types import Gesture, command_gestures
 
@@ -88,8 +88,16 @@ def _calibrate(args: argparse.Namespace) -> int:
     model = load_configured(cfg.gestures)
     gestures = args.gestures or calibration.CALIBRATION_ORDER[:-1]
     steps = calibration.schedule(args.lead_in, args.seconds, args.none_seconds, gestures)
+    hands: Iterable[tuple[float, Any]]
     if args.recording:
-        hands = _recorded(check_input_file(args.recording, "recording"), cfg)
+        hands = list(_recorded(check_input_file(args.recording, "recording"), cfg))
+        length_s = hands[-1][0] if hands else 0.0
+        if length_s < steps[-1].end_s - 1.0:
+            raise InputDataError(
+                f"recording {args.recording} lasts {length_s:.1f} s, the calibration's schedule "
+                f"{steps[-1].end_s:.1f} s: record the whole schedule, or shorten it "
+                "(--gestures, --seconds, --none-seconds, --lead-in)"
+            )
     else:
         hands = _live(camera, steps, cfg)
     recorded = calibration.collect(steps, hands)

@@ -52,3 +52,16 @@ def test_a_gesture_bound_twice_in_a_mode_is_named_with_its_file(
         f"swarmpaint config: error: {path}: session.hover_draw = 'one' is also "
         "session.hover_land: each gesture may do one thing in hover mode; choose another gesture"
     )
+
+
+def test_a_configured_gesture_model_is_read_when_the_file_is_checked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`swarmpaint config` called a file valid whose model `run` then could not read."""
+    path = tmp_path / "model.toml"
+    path.write_text(f'[gestures]\nmodel = "{tmp_path / "gone.npz"}"\n', encoding="utf-8")
+    assert main(["config", "--config", str(path)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"swarmpaint config: error: {path}: gestures.model: gesture model {tmp_path / 'gone.npz'} "
+        "does not exist"
+    )

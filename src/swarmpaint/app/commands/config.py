@@ -12,7 +12,7 @@ import json
 from typing import Any
 
 from swarmpaint import config
-from swarmpaint.errors import ConfigError
+from swarmpaint.errors import ConfigError, ModelError
 
 
 def register(sub: Any) -> None:
@@ -56,6 +56,13 @@ def _run(args: argparse.Namespace) -> int:
             GestureMap(cfg)
         except ConfigError as exc:
             raise ConfigError(f"{args.config}: {exc}") from None
+        if cfg.gestures.model:  # the model a run would fly with is read as the run reads it
+            from swarmpaint.gestures.classifier import load_configured
+
+            try:
+                load_configured(cfg.gestures)
+            except ModelError as exc:
+                raise ConfigError(f"{args.config}: gestures.model: {exc}") from None
     if args.toml:
         print(to_toml(cfg), end="")
     elif args.markdown:

@@ -424,13 +424,14 @@ os._exit(0)  # dies at once, as a demo killed with SIGKILL
 """
 GRANDCHILD = """
 import signal, sys
+signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})  # held until sigwait: no race
 print("swarmpaint study: error: the participant's own line", file=sys.stderr, flush=True)
 print("up", flush=True)
-try:
-    signal.pause()
-except KeyboardInterrupt:
+if signal.sigwait({signal.SIGINT}) == signal.SIGINT:
     print("stopped by SIGINT", flush=True)
 """
+"""A participant that waits for its SIGINT. ``signal.pause()`` hung for good, now and then,
+when the signal came between the print and the pause."""
 
 
 def test_a_demo_participant_shows_its_error_line_and_stops_when_the_demo_dies() -> None:

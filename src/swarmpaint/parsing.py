@@ -18,7 +18,8 @@ from typing import Any
 
 from swarmpaint.errors import InputDataError
 
-_NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+_NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+"""A decimal number in ASCII digits: ``\\d`` alone also matches the digits of other scripts."""
 MAX_NUMBER_CHARS = 400
 """Longest number text accepted (a double has 17 significant digits; 400 leaves room for zeros)."""
 MAX_INT_DIGITS = 30

@@ -93,6 +93,7 @@ def test_a_folder_given_as_image_or_video_is_named_a_directory(
         (["gestures", "eval", "--data", "x.csv", "--min-confidence", "5"], "range is [0.0, 1.0]"),
         (["gestures", "eval", "--data", "x.csv", "--min-confidence", "inf"], "'inf' is not a"),
         (["demo", "--headless", "--drones", "1_0"], "'1_0' is not a number"),
+        (["gestures", "train", "--epochs", "\u0663"], "'\u0663' is not a number"),
         (["demo", "--headless", "--drones", "0"], "swarm.n_drones = 0: allowed range"),
         (["fly", "--drones", "2.5"], "swarm.n_drones = 2.5: expected a whole number"),
         (["demo", "--port", "70000"], "value = 70000: allowed range is [0, 65535]"),

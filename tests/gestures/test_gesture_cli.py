@@ -135,7 +135,9 @@ def test_train_refuses_a_corpus_that_is_not_a_folder(
     assert "is not a folder" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("hidden", ["4,4,4,4,4,4,4,4", "100000,100000", "5,,5", "0", "a"])
+@pytest.mark.parametrize(
+    "hidden", ["4,4,4,4,4,4,4,4", "100000,100000", "5,,5", "0", "a", "1_0", "\u0663,8"]
+)
 def test_train_refuses_hidden_layers_no_model_can_hold(
     hidden: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

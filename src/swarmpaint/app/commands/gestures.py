@@ -314,10 +314,10 @@ def _recipe(args: argparse.Namespace) -> Any:
             f"--hidden {args.hidden!r}: expected 1 to {MAX_HIDDEN_LAYERS} layer sizes of 1 to "
             f"{MAX_HIDDEN_UNITS}, like 128,64"
         )
-        try:
-            flags["hidden"] = tuple(int(v) for v in args.hidden.split(","))
-        except ValueError:
-            raise InputDataError(wanted) from None
+        parts = [v.strip() for v in args.hidden.split(",")]
+        if not all(v.isascii() and v.isdigit() for v in parts):  # int() takes "1_0" and "٣"
+            raise InputDataError(wanted)
+        flags["hidden"] = tuple(int(v) for v in parts)
         sizes = flags["hidden"]
         if not 1 <= len(sizes) <= MAX_HIDDEN_LAYERS or not all(
             1 <= n <= MAX_HIDDEN_UNITS for n in sizes

@@ -471,7 +471,8 @@ def _is_host(name: str) -> bool:
     try:
         ipaddress.ip_address(bare)
     except ValueError:
-        return bare == name and _HOST_NAME.fullmatch(name) is not None
+        dotted_digits = name.replace(".", "").isdigit()  # 256.1.1.1: a mistyped address
+        return bare == name and not dotted_digits and _HOST_NAME.fullmatch(name) is not None
     return True
 
 

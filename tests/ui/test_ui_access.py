@@ -179,9 +179,11 @@ def test_bad_configured_tokens_are_refused_on_load(token: str, needle: str) -> N
 
 
 @pytest.mark.parametrize(
-    "host", ["not a host!", "", "127.0.0.1:8765", "a..b", "[localhost]", "-x.example"]
+    "host",
+    ["not a host!", "", "127.0.0.1:8765", "a..b", "[localhost]", "-x.example", "256.1.1.1", "10.1"],
 )
 def test_a_host_that_is_no_address_or_name_is_refused_on_load(host: str) -> None:
+    """256.1.1.1 was taken for a host name: the run asked for a token, then failed to serve."""
     with pytest.raises(ConfigError, match=r"is not an IP address or host name"):
         config.from_dict({"ui": {"host": host, "token": "auto"}})
 

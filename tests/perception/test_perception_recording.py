@@ -142,6 +142,7 @@ def _frame_line(t_s: float = 0.0, **hand_changes: object) -> str:
     ("lines", "message"),
     [
         ([], "empty file"),
+        ([""], "line 1 is blank, expected a swarmpaint-landmarks header"),
         (['{"format": "other"}'], "line 1: not a swarmpaint-landmarks header"),
         (
             [json.dumps({"format": "swarmpaint-landmarks", "version": 99})],

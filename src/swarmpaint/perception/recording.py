@@ -243,8 +243,9 @@ def _open_text(path: Path) -> IO[str]:
 
 def _read_header(lines: IO[str], path: str | Path) -> dict[str, Any]:
     first = _next_line(lines, path)
-    if first is None:
-        raise InputDataError(f"{path}: empty file, expected a {FORMAT_NAME} header on line 1")
+    if first is None or not first.strip():
+        what = "empty file" if first is None else "line 1 is blank"
+        raise InputDataError(f"{path}: {what}, expected a {FORMAT_NAME} header on line 1")
     header = _parse_json(first, path, 1)
     if header.get("format") != FORMAT_NAME:
         raise InputDataError(f"{path} line 1: not a {FORMAT_NAME} header: {first[:80]!r}")

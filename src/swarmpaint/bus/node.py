@@ -261,9 +261,9 @@ class Node:
         outside = (below | above).any(axis=1)
         if not outside.any():
             return positions_m, velocities_mps
-        velocities_mps = velocities_mps.copy()
-        velocities_mps[below] = np.maximum(velocities_mps[below], 0.0)
-        velocities_mps[above] = np.minimum(velocities_mps[above], 0.0)
+        kept_mps = velocities_mps.copy()
+        kept_mps[below] = np.maximum(kept_mps[below], 0.0)
+        kept_mps[above] = np.minimum(kept_mps[above], 0.0)
         self.counters.clamped += int(outside.sum())
         self._clamped_unlogged += int(outside.sum())
         now_s = self._monotonic()
@@ -278,7 +278,7 @@ class Node:
                 np.array2string(velocities_mps[first], precision=2),
             )  # fmt: skip
             self._clamped_logged_s, self._clamped_unlogged = now_s, 0
-        return np.clip(positions_m, lo_m, hi_m), velocities_mps
+        return np.clip(positions_m, lo_m, hi_m), kept_mps
 
     def _descend(
         self, positions_m: FloatArray, airborne: np.ndarray, dt_s: float

@@ -63,8 +63,6 @@ class NodeCounters:
     """Setpoints for other drones than this node's."""
     stops_dropped: int = 0
     """Stop messages dropped: malformed, or not newer than the last setpoints."""
-    clamped: int = 0
-    """Setpoints (one drone's, one tick) clamped onto the node's geofence."""
 
 
 class _Latest:
@@ -264,7 +262,6 @@ class Node:
         kept_mps = velocities_mps.copy()
         kept_mps[below] = np.maximum(kept_mps[below], 0.0)
         kept_mps[above] = np.minimum(kept_mps[above], 0.0)
-        self.counters.clamped += int(outside.sum())
         self._clamped_unlogged += int(outside.sum())
         now_s = self._monotonic()
         if now_s - self._clamped_logged_s >= CLAMPED_LOG_EVERY_S:

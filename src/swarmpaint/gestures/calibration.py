@@ -114,9 +114,7 @@ def split_in_time(data: LabelledHands) -> tuple[LabelledHands, LabelledHands]:
 
 
 def _scores(model: GestureClassifier, held: LabelledHands, threshold: float) -> dict[str, float]:
-    proba = model.predict_proba(features(held.landmarks[..., :2]))
-    best = model.classes_[proba.argmax(axis=1)]
-    pred = np.where(proba.max(axis=1) < threshold, Gesture.NONE.value, best)
+    pred = model.predict(features(held.landmarks[..., :2]), threshold)
     return {
         name: float(np.mean(pred[held.labels == name] == name))
         for name in [g.value for g in GESTURES]
@@ -223,9 +221,7 @@ def calibrate(
 
 def _looked_like(model: GestureClassifier, recorded: LabelledHands, threshold: float) -> str:
     """Which recorded gestures the model reads mostly as one other gesture, as a clause."""
-    proba = model.predict_proba(features(recorded.landmarks))
-    best = model.classes_[proba.argmax(axis=1)]
-    read = np.where(proba.max(axis=1) < threshold, Gesture.NONE.value, best)
+    read = model.predict(features(recorded.landmarks), threshold)
     seen = []
     for name in dict.fromkeys(recorded.labels.tolist()):
         values, counts = np.unique(read[recorded.labels == name], return_counts=True)

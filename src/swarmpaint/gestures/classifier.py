@@ -222,12 +222,16 @@ class GestureClassifier:
             total += net.proba(a)
         return np.asarray(total / len(self.networks_))
 
-    def predict(self, X: npt.ArrayLike) -> npt.NDArray[np.str_]:
-        """Gesture names (m,): the most probable class, ``"none"`` below ``min_confidence`` and
-        where a damaged model gives no finite probabilities (NaN's argmax is the first class)."""
+    def predict(
+        self, X: npt.ArrayLike, min_confidence: float | None = None
+    ) -> npt.NDArray[np.str_]:
+        """Gesture names (m,): the most probable class, ``"none"`` below ``min_confidence``
+        (default: the model's) and where a damaged model gives no finite probabilities (NaN's
+        argmax is the first class)."""
+        threshold = self.min_confidence if min_confidence is None else min_confidence
         proba = self.predict_proba(X)
         best = self.classes_[proba.argmax(axis=1)]
-        unsure = ~(proba.max(axis=1) >= self.min_confidence) | ~np.isfinite(proba).all(axis=1)
+        unsure = ~(proba.max(axis=1) >= threshold) | ~np.isfinite(proba).all(axis=1)
         return np.where(unsure, Gesture.NONE.value, best)
 
     def score(self, X: npt.ArrayLike, y: Sequence[str] | npt.ArrayLike) -> float:
